@@ -1,0 +1,289 @@
+"""The measurement pipeline: image -> laser pixels -> sub-pixel ring points -> rays -> 3-D points
+on the laser plane -> centre and diameter.
+
+It takes an image and a camera/laser description, nothing else, so it works on photographs as
+well as on this project's renders.
+
+Laser extraction samples the image along radial lines from the distortion centre. The camera
+sits inside the pipe and its axis pierces the laser plane inside the ring, so every radial line
+crosses the ring exactly once (the ring is star-shaped about the centre). Per line, the laser
+score ``L - max(O) - |O1 - O2|`` (L the laser's channel, O the other two) peaks on the line: it
+is high for a saturated colour of the laser's hue and low for grey walls, white glare and
+colours of another hue (the orange object in the seed's snapshot). The line's centre is the
+score-weighted centroid along the radial line (sub-pixel). A first frame is searched over the
+whole radius range on a coarse set of azimuths; later frames track the ring in a narrow band
+around the last one (:class:`RingSensor`), falling back to the full search when tracking fails.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .camera import OcamCamera
+from .circlefit import robust_fit
+from .geometry import SensorGeometry
+
+
+@dataclass(frozen=True)
+class PerceptionOptions:
+    """Tuning of the measurement; defaults suit the seed's camera at any resolution.
+
+    laser_channel: 0, 1 or 2 (R, G, B) of the laser's colour.
+    min_contrast: smallest laser score (DN above the line's median) that counts as a laser pixel.
+    azimuths: radial lines in the fine pass (None: 3/8 of the image side, e.g. 720 at 1920 px).
+    min_points, min_arc_deg: a measurement needs that many inliers spread over that much arc.
+    max_residual_mm: geometric RMS above which the ring is not a circle (invalid).
+    expected_diameter_mm, diameter_tolerance: optional consistency check on the fitted diameter.
+    """
+
+    laser_channel: int = 0
+    min_contrast: float = 12.0
+    azimuths: int | None = None
+    coarse_azimuths: int = 180
+    min_points: int = 24
+    min_arc_deg: float = 90.0
+    max_residual_mm: float = 5.0
+    expected_diameter_mm: float | None = None
+    diameter_tolerance: float = 0.1
+
+
+@dataclass
+class Measurement:
+    """What the sensor reports for one frame. ``centre_mm`` is (x right, y up) on the laser plane."""
+
+    valid: bool
+    reason: str = ""
+    centre_mm: tuple[float, float] = (math.nan, math.nan)
+    diameter_mm: float = math.nan
+    residual_rms_mm: float = math.nan
+    n_points: int = 0
+    ring_rc: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # inlier pixels
+    points_mm: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # on the plane (u, v)
+    theta: np.ndarray = field(default_factory=lambda: np.zeros(0))  # colatitude of each ray, rad
+    phi: np.ndarray = field(default_factory=lambda: np.zeros(0))  # azimuth (right -> up), rad
+
+    def to_dict(self) -> dict:
+        def num(v):
+            return None if not math.isfinite(v) else round(float(v), 6)
+        return {"centre_mm": [num(self.centre_mm[0]), num(self.centre_mm[1])],
+                "diameter_mm": num(self.diameter_mm), "residual_rms_mm": num(self.residual_rms_mm),
+                "n_points": int(self.n_points), "valid": bool(self.valid), "reason": self.reason}
+
+
+def laser_score(samples: np.ndarray, channel: int) -> np.ndarray:
+    """Per-sample laser score of RGB samples (..., 3): laser channel minus the others' max and spread."""
+    s = samples.astype(np.float32, copy=False)
+    others = [i for i in range(3) if i != channel]
+    o1, o2 = s[..., others[0]], s[..., others[1]]
+    return s[..., channel] - np.maximum(o1, o2) - np.abs(o1 - o2)
+
+
+def _polar_samples(image: np.ndarray, centre: tuple[float, float], alpha: np.ndarray,
+                   radii: np.ndarray) -> np.ndarray:
+    """Bilinear samples at ``centre + r * (-sin a, cos a)`` (row, col) for each azimuth a (rows)
+    and radius r (columns, 1-D or per azimuth 2-D). Out-of-image samples are 0."""
+    radii = np.broadcast_to(radii, (alpha.size, radii.shape[-1]))
+    rows = (centre[0] - radii * np.sin(alpha)[:, None]).astype(np.float32)
+    cols = (centre[1] + radii * np.cos(alpha)[:, None]).astype(np.float32)
+    return cv2.remap(image, cols, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                     borderValue=(0, 0, 0))
+
+
+def _line_peaks(score: np.ndarray, min_contrast: float, half_window: int):
+    """Sub-pixel peak (in sample units) and strength per row of a score array; NaN where none."""
+    base = np.median(score, axis=1, keepdims=True)
+    s = score - base
+    n = s.shape[1]
+    k = np.argmax(s, axis=1)
+    peak = s[np.arange(len(s)), k]
+    noise = 1.4826 * np.median(np.abs(s), axis=1)
+    found = peak > np.maximum(min_contrast, 6.0 * noise)
+    offs = np.arange(-half_window, half_window + 1)
+    idx = np.clip(k[:, None] + offs[None, :], 0, n - 1)
+    win = s[np.arange(len(s))[:, None], idx]
+    thr = 0.3 * peak[:, None]
+    above = win > thr
+    # Keep only the run of above-threshold samples that contains the peak.
+    centre_col = half_window
+    right = np.cumprod(above[:, centre_col:], axis=1)
+    left = np.cumprod(above[:, centre_col::-1], axis=1)[:, ::-1]
+    keep = np.concatenate([left[:, :-1], right], axis=1).astype(bool)
+    keep &= (k[:, None] + offs[None, :] >= 0) & (k[:, None] + offs[None, :] < n)
+    w = np.where(keep, win - thr, 0.0)
+    wsum = w.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pos = k + (w * offs[None, :]).sum(axis=1) / wsum
+    pos[~found | (wsum <= 0)] = np.nan
+    return pos, peak
+
+
+def _fourier_fit(alpha: np.ndarray, rho: np.ndarray, order: int = 4) -> np.ndarray | None:
+    """Robust low-order Fourier series rho(alpha): the ring's radius in the image, per azimuth."""
+    ok = np.isfinite(rho)
+    if ok.sum() < 2 * order + 4:
+        return None
+    a, r = alpha[ok], rho[ok]
+    basis = _fourier_basis(a, order)
+    w = np.ones_like(r)
+    coef = None
+    for _ in range(6):  # IRLS with Tukey weights rejects the far object and reflections
+        coef, *_ = np.linalg.lstsq(basis * w[:, None], r * w, rcond=None)
+        res = r - basis @ coef
+        scale = max(1.4826 * np.median(np.abs(res)), 0.5)
+        u = res / (4.685 * scale)
+        w = np.where(np.abs(u) < 1, (1 - u * u) ** 2, 0.0)
+        if (w > 0).sum() < 2 * order + 2:
+            return None
+    return coef
+
+
+def _fourier_basis(alpha: np.ndarray, order: int) -> np.ndarray:
+    cols = [np.ones_like(alpha)]
+    for m in range(1, order + 1):
+        cols += [np.cos(m * alpha), np.sin(m * alpha)]
+    return np.stack(cols, axis=1)
+
+
+@dataclass
+class RingPixels:
+    rc: np.ndarray  # (N, 2) sub-pixel ring centre pixels, ordered by azimuth
+    alpha: np.ndarray  # (N,) azimuth in the image of each, rad
+    band: np.ndarray | None  # Fourier coefficients of the ring's image radius, for tracking
+
+
+def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptions,
+                 band: np.ndarray | None = None) -> RingPixels:
+    """Find sub-pixel laser-line centres along radial lines.
+
+    With ``band`` (Fourier coefficients of the ring's radius from the last frame) only a narrow
+    band around it is searched; otherwise a coarse full-radius pass finds the band first.
+    """
+    side = min(camera.width, camera.height)
+    scale = side / 1920.0
+    centre = camera.centre
+    rho_hi = camera.rho_max
+    if band is None:
+        alpha_c = np.linspace(0, 2 * np.pi, options.coarse_azimuths, endpoint=False)
+        radii = np.arange(0.04 * rho_hi, rho_hi, 1.0, dtype=np.float32)
+        score = laser_score(_polar_samples(image, centre, alpha_c, radii), options.laser_channel)
+        pos, _ = _line_peaks(score, options.min_contrast, max(2, round(4 * scale)))
+        rho_c = radii[0] + pos
+        band = _fourier_fit(alpha_c, rho_c)
+        if band is None:
+            return RingPixels(np.zeros((0, 2)), np.zeros(0), None)
+    n_az = options.azimuths or max(180, round(side * 0.375))
+    alpha = np.linspace(0, 2 * np.pi, n_az, endpoint=False)
+    step = 0.5
+    half_band = math.ceil(10 * scale) + 4
+    offsets = np.arange(-half_band, half_band + step, step, dtype=np.float32)
+    centre_r = (_fourier_basis(alpha, (len(band) - 1) // 2) @ band).astype(np.float32)
+    radii = centre_r[:, None] + offsets[None, :]
+    score = laser_score(_polar_samples(image, centre, alpha, radii), options.laser_channel)
+    pos, _ = _line_peaks(score, options.min_contrast, max(3, round(8 * scale)))
+    rho = centre_r + offsets[0] + pos * step
+    ok = np.isfinite(rho)
+    rc = np.column_stack([centre[0] - rho * np.sin(alpha), centre[1] + rho * np.cos(alpha)])[ok]
+    new_band = _fourier_fit(alpha, rho)
+    return RingPixels(rc, alpha[ok], new_band)
+
+
+def reconstruct(rc: np.ndarray, camera: OcamCamera, geometry: SensorGeometry):
+    """Ring pixels -> camera rays -> 3-D points on the laser plane (rig frame) and plane (u, v)."""
+    rays_cam = camera.cam2world(rc)
+    rays_rig = rays_cam @ geometry.cam_to_rig.T
+    pts = geometry.laser.intersect(rays_rig)
+    u, v = geometry.laser.basis()
+    rel = pts - geometry.laser.origin
+    return rays_cam, pts, np.column_stack([rel @ u, rel @ v])
+
+
+def _check_image(image, camera: OcamCamera) -> str:
+    if not isinstance(image, np.ndarray):
+        return f"frame is not an image array (got {type(image).__name__})"
+    if image.ndim != 3 or image.shape[2] != 3:
+        return f"frame must be (H, W, 3) RGB, got shape {image.shape}"
+    if image.shape[:2] != (camera.height, camera.width):
+        return (f"frame size {image.shape[1]}x{image.shape[0]} does not match the camera's "
+                f"{camera.width}x{camera.height}")
+    if image.dtype != np.uint8:
+        return f"frame must be uint8, got {image.dtype}"
+    return ""
+
+
+def measure(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry | None = None,
+            options: PerceptionOptions | None = None, band: np.ndarray | None = None,
+            ) -> tuple[Measurement, np.ndarray | None]:
+    """One frame through the whole pipeline. Returns the measurement and the tracking band.
+
+    Never raises on a bad frame: an empty image, a ring out of view or a frame of the wrong size
+    give ``valid=False`` with a reason.
+    """
+    geometry = geometry or SensorGeometry()
+    options = options or PerceptionOptions()
+    problem = _check_image(image, camera)
+    if problem:
+        return Measurement(False, problem), None
+    ring = extract_ring(image, camera, options, band)
+    if len(ring.rc) < options.min_points:
+        return Measurement(False, f"laser ring not found ({len(ring.rc)} laser points)"), None
+    rays_cam, pts3, pts2 = reconstruct(ring.rc, camera, geometry)
+    fit = robust_fit(pts2, min_points=options.min_points)
+    if fit is None:
+        return Measurement(False, "no circle fits the laser points", n_points=len(ring.rc)), None
+    inl = fit.inliers
+    rel = pts2[inl] - fit.centre
+    ang = np.sort(np.arctan2(rel[:, 1], rel[:, 0]))
+    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))
+    arc = 360.0 - math.degrees(gaps.max())
+    u, v = geometry.laser.basis()
+    c3 = geometry.laser.origin + fit.centre[0] * u + fit.centre[1] * v
+    centre_mm = (float(c3[0]), float(-c3[1]))
+    diameter = 2 * fit.radius
+    rays = rays_cam[inl]
+    reason = ""
+    if inl.sum() < options.min_points:
+        reason = f"too few inliers ({inl.sum()} < {options.min_points})"
+    elif arc < options.min_arc_deg:
+        reason = f"ring arc too short ({arc:.0f} deg < {options.min_arc_deg:.0f} deg)"
+    elif fit.residual_rms > options.max_residual_mm:
+        reason = f"laser points do not form a circle (residual {fit.residual_rms:.2f} mm)"
+    elif options.expected_diameter_mm is not None and (
+            abs(diameter - options.expected_diameter_mm)
+            > options.diameter_tolerance * options.expected_diameter_mm):
+        reason = (f"diameter {diameter:.1f} mm is not the expected "
+                  f"{options.expected_diameter_mm:.1f} mm")
+    m = Measurement(
+        valid=not reason, reason=reason, centre_mm=centre_mm, diameter_mm=diameter,
+        residual_rms_mm=fit.residual_rms, n_points=int(inl.sum()), ring_rc=ring.rc[inl],
+        points_mm=pts2[inl],
+        theta=np.arccos(np.clip(-rays[:, 2], -1, 1)), phi=np.arctan2(-rays[:, 0], rays[:, 1]))
+    return m, (ring.band if m.valid else None)
+
+
+class RingSensor:
+    """The measurement pipeline with ring tracking from frame to frame.
+
+    ``measure(image)`` tracks the ring in a band around the last valid ring and falls back to a
+    full search when tracking finds too little. ``reset()`` forgets the track.
+    """
+
+    def __init__(self, camera: OcamCamera, geometry: SensorGeometry | None = None,
+                 options: PerceptionOptions | None = None):
+        self.camera = camera
+        self.geometry = geometry or SensorGeometry()
+        self.options = options or PerceptionOptions()
+        self._band: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._band = None
+
+    def measure(self, image: np.ndarray) -> Measurement:
+        m, band = measure(image, self.camera, self.geometry, self.options, self._band)
+        if not m.valid and self._band is not None:
+            m, band = measure(image, self.camera, self.geometry, self.options, None)
+        self._band = band
+        return m

@@ -1,0 +1,238 @@
+"""Fisheye image synthesis: a shaded pipe interior with the laser ring, as the seed's camera sees it.
+
+The frame is physically placed, not painted: every pixel's ray is intersected with the pipe's
+wall, the laser's brightness is a Gaussian in the hit point's distance to the laser *sheet*
+(so the ring's width, blur and saturation follow from the geometry), and noise is added last.
+Speed comes from doing the expensive parts only where they matter: the diffuse background is
+shaded on a coarse grid and upsampled, the laser only in a band around the projected ring
+(supersampled there, so sub-pixel positions are not aliased).
+
+Images are ``(H, W, 3)`` uint8 **RGB**, row 0 at the top, black outside the lens's field.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .camera import OcamCamera
+from .geometry import Scene
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How a frame looks. Defaults give a clean, slightly noisy frame like the seed's.
+
+    laser_colour: RGB in [0, 1]; the laser adds ``laser_power * colour`` DN at the sheet's
+        centre (more than 255 saturates, as real lines do), ``bloom`` of it to every channel.
+    sheet_sigma_mm: Gaussian half-thickness of the laser sheet on the wall.
+    blur_sigma_px: optical blur (Gaussian PSF) of the laser line, in pixels at 1920 px and
+        scaled with resolution.
+    noise_sigma: read noise (DN); ``shot_noise`` adds variance proportional to brightness.
+    glare_spots: specular highlights on the wall; ``reflection_ring``: strength of a faint second
+        ring reflected ``reflection_offset_mm`` further along the pipe; ``far_object``: a bright
+        red object seen through the pipe's far opening (a distractor for colour segmentation).
+    laser_power_scale: a fault knob (laser power drop); ``laser_on`` switches the laser.
+    """
+
+    laser_colour: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    laser_power: float = 320.0
+    laser_power_scale: float = 1.0
+    laser_on: bool = True
+    bloom: float = 0.06
+    sheet_sigma_mm: float = 2.5
+    blur_sigma_px: float = 0.8
+    noise_sigma: float = 2.0
+    shot_noise: float = 0.02
+    glare_spots: int = 0
+    reflection_ring: float = 0.0
+    reflection_offset_mm: float = 180.0
+    far_object: bool = False
+    supersample: int = 2
+
+    def __post_init__(self) -> None:
+        if self.sheet_sigma_mm <= 0:
+            raise ValueError(f"render.sheet_sigma_mm must be positive, got {self.sheet_sigma_mm}")
+        if self.noise_sigma < 0 or self.shot_noise < 0:
+            raise ValueError("render.noise_sigma and render.shot_noise must be >= 0")
+        if self.supersample < 1:
+            raise ValueError(f"render.supersample must be >= 1, got {self.supersample}")
+
+
+def _wall_hits(scene: Scene, rays_rig: np.ndarray):
+    """Intersect rays from the optical centre with the pipe's inner wall.
+
+    Returns hit points (N, 3), the axial position of each hit measured from the camera's
+    section, and the wall's unit normal there. The camera is inside the pipe, so each ray
+    meets the (infinite) wall exactly once ahead.
+    """
+    pipe = scene.pipe
+    c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)
+    a, b = pipe.semi_axes
+    q0 = np.array([-(e1 @ c) / a, -(e2 @ c) / b], np.float32)
+    q1 = np.stack([(rays_rig @ e1) / a, (rays_rig @ e2) / b], axis=-1)
+    qa = np.einsum("...i,...i->...", q1, q1)
+    qb = q1 @ q0
+    qc = float(q0 @ q0) - 1.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = (-qb + np.sqrt(np.maximum(qb * qb - qa * qc, 0.0))) / qa
+    pts = rays_rig * s[..., None]
+    cam_axial = float(-(c @ axis))  # axial coordinate of the camera's centre
+    axial = (pts - c) @ axis - cam_axial
+    q = q0 + s[..., None] * q1
+    normal = q[..., :1] / a * e1 + q[..., 1:] / b * e2
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    return pts, axial, normal
+
+
+def _shade_background(scene: Scene, rays_rig: np.ndarray, far_object: bool) -> np.ndarray:
+    """Diffuse radiance (float32 RGB, DN) of the pipe interior and what lies beyond its ends."""
+    pts, axial, normal = _wall_hits(scene, rays_rig)
+    dist = np.linalg.norm(pts, axis=-1)
+    cos_i = np.abs(np.einsum("...i,...i->...", normal, rays_rig))
+    far = scene.pipe.far_end_mm
+    # Headlamp at the camera, light spilling in from the far opening, and a floor lit from above.
+    level = (30.0 + 120.0 * cos_i * np.minimum(700.0 / np.maximum(dist, 1.0), 1.5)
+             + 70.0 * np.exp(-np.clip(far - axial, 0, None) / 600.0)
+             + 25.0 * np.clip(normal[..., 1] * -1.0, 0, 1))
+    wall = level[..., None] * np.array([0.92, 0.95, 1.0], np.float32)
+    out = wall.astype(np.float32)
+    beyond = axial > far
+    if np.any(beyond):  # the hangar seen through the far opening: bright, warm, striped
+        d = rays_rig[beyond]
+        elev = d[:, 1] / np.maximum(d[:, 2], 1e-6)
+        hangar = 200.0 + 30.0 * np.cos(elev * 40.0)
+        col = hangar[:, None] * np.array([1.0, 0.97, 0.85], np.float32)
+        if far_object:
+            u = d[:, 0] / np.maximum(d[:, 2], 1e-6)
+            box = (np.abs(u - 0.10) < 0.06) & (np.abs(elev - 0.08) < 0.05)
+            col[box] = (235.0, 35.0, 25.0)
+        out[beyond] = col
+    behind = axial < -scene.pipe.near_end_mm
+    out[behind] = 12.0
+    return out
+
+
+def _band_mask(camera: OcamCamera, scene: Scene, half_width: int) -> tuple[np.ndarray, tuple]:
+    """Pixels within ``half_width`` of the projected ring, cropped to the ring's bounding box."""
+    pts = scene.ring(1440)
+    rc = camera.world2cam(pts @ scene.geometry.cam_to_rig)
+    ok = np.isfinite(rc[:, 0])
+    if not np.any(ok):
+        return np.zeros((0, 0), bool), (0, 0)
+    r0 = max(int(np.floor(np.nanmin(rc[:, 0]))) - half_width - 1, 0)
+    c0 = max(int(np.floor(np.nanmin(rc[:, 1]))) - half_width - 1, 0)
+    r1 = min(int(np.ceil(np.nanmax(rc[:, 0]))) + half_width + 2, camera.height)
+    c1 = min(int(np.ceil(np.nanmax(rc[:, 1]))) + half_width + 2, camera.width)
+    if r1 <= r0 or c1 <= c0:
+        return np.zeros((0, 0), bool), (0, 0)
+    mask = np.zeros((r1 - r0, c1 - c0), np.uint8)
+    # Polyline through consecutive finite points (cv2 wants (x, y) = (col, row)).
+    runs = np.split(np.arange(len(rc)), np.nonzero(~ok)[0])
+    closed = bool(ok.all())
+    for run in runs:
+        run = run[ok[run]]
+        if run.size < 2:
+            continue
+        xy = np.round((rc[run][:, ::-1] - (r0, c0)[::-1]) * 4).astype(np.int32)
+        cv2.polylines(mask, [xy], closed, 1, thickness=2 * half_width + 1, lineType=cv2.LINE_8, shift=2)
+    return mask.astype(bool), (r0, c0)
+
+
+def _line_half_width(camera: OcamCamera, scene: Scene, options: RenderOptions, blur: float) -> int:
+    """Band half-width (px) that holds the laser line: 4 sigma of the sheet, imaged, plus the blur."""
+    pts = scene.ring(180)
+    _, axis, _, _ = scene.pipe.frame(scene.laser.distance_mm)
+    shift = 4.0 * options.sheet_sigma_mm * axis
+    cam = scene.geometry.cam_to_rig
+    a = camera.world2cam((pts - shift) @ cam)
+    b = camera.world2cam((pts + shift) @ cam)
+    spread = np.nanmax(np.linalg.norm(a - b, axis=1)) / 2 if np.isfinite(a).any() else 4.0
+    return int(math.ceil(spread + 3 * blur + 2))
+
+
+def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None = None,
+                 seed: int | np.random.SeedSequence = 0) -> np.ndarray:
+    """Render one fisheye frame of ``scene`` through ``camera``: (H, W, 3) uint8 RGB.
+
+    Deterministic for a given ``seed``; noise and distractor placement use separate streams.
+    """
+    options = options or RenderOptions()
+    seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    noise_rng, distractor_rng = (np.random.default_rng(s) for s in seq.spawn(2))
+    h, w = camera.height, camera.width
+    cam_to_rig = scene.geometry.cam_to_rig.astype(np.float32)
+
+    step = max(1, min(h, w) // 480)
+    rays = camera.pixel_rays(step) @ cam_to_rig.T
+    bg = _shade_background(scene, rays, options.far_object)
+    bg = np.nan_to_num(bg, nan=0.0)
+    img = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
+    img = np.ascontiguousarray(img, dtype=np.float32)
+
+    blur = options.blur_sigma_px * min(h, w) / 1920.0
+    power = options.laser_power * options.laser_power_scale if options.laser_on else 0.0
+    if power > 0:
+        _draw_laser(camera, scene, options, img, power, blur)
+    if options.glare_spots:
+        _draw_glare(camera, img, options.glare_spots, distractor_rng)
+
+    if options.noise_sigma > 0 or options.shot_noise > 0:
+        sigma = np.sqrt(options.noise_sigma**2 + options.shot_noise * np.clip(img, 0, None))
+        img += sigma * noise_rng.standard_normal(img.shape, dtype=np.float32)
+    img *= camera.field_mask()[..., None]
+    np.clip(img, 0, 255, out=img)
+    return np.rint(img).astype(np.uint8)
+
+
+def _draw_laser(camera, scene, options, img, power, blur) -> None:
+    half = _line_half_width(camera, scene, options, blur)
+    mask, (r0, c0) = _band_mask(camera, scene, half)
+    if mask.size == 0 or not mask.any():
+        return
+    rows, cols = np.nonzero(mask)
+    k = options.supersample
+    offs = (np.arange(k) + 0.5) / k - 0.5
+    dr, dc = np.meshgrid(offs, offs, indexing="ij")
+    sub = np.column_stack([(rows[:, None] + r0 + dr.ravel()).ravel(),
+                           (cols[:, None] + c0 + dc.ravel()).ravel()])
+    rays = camera.cam2world(sub) @ scene.geometry.cam_to_rig.T
+    pts, axial, _ = _wall_hits(scene, rays)
+    n, d = scene.laser.normal, float(scene.laser.origin @ scene.laser.normal)
+    delta = pts @ n - d
+    inv = -0.5 / options.sheet_sigma_mm**2
+    light = np.exp(delta * delta * inv)
+    if options.reflection_ring > 0:
+        delta2 = delta - options.reflection_offset_mm
+        light += options.reflection_ring * np.exp(delta2 * delta2 * inv)
+    az, _ = scene.wall_coordinates(pts)
+    light[scene.occluded(az) | (axial > scene.pipe.far_end_mm) | ~np.isfinite(light)] = 0.0
+    layer = np.zeros(mask.shape, np.float32)
+    layer[rows, cols] = light.reshape(-1, k * k).mean(axis=1)
+    if blur > 0:
+        layer = cv2.GaussianBlur(layer, (0, 0), blur)
+    colour = np.asarray(options.laser_colour, np.float32) * power + options.bloom * power
+    view = img[r0:r0 + mask.shape[0], c0:c0 + mask.shape[1]]
+    view += layer[..., None] * colour
+
+
+def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.Generator) -> None:
+    """Specular spots: white Gaussian blobs at random places inside the field."""
+    scale = min(camera.height, camera.width) / 1920.0
+    for _ in range(count):
+        ang, rad = rng.uniform(0, 2 * np.pi), rng.uniform(0.15, 0.9) * camera.rho_max
+        r = camera.centre[0] + rad * math.sin(ang)
+        c = camera.centre[1] + rad * math.cos(ang)
+        sigma = rng.uniform(6, 18) * scale
+        amp = rng.uniform(120, 240)
+        half = int(3 * sigma) + 1
+        r0, r1 = max(int(r) - half, 0), min(int(r) + half + 1, camera.height)
+        c0, c1 = max(int(c) - half, 0), min(int(c) + half + 1, camera.width)
+        if r1 <= r0 or c1 <= c0:
+            continue
+        rr, cc = np.mgrid[r0:r1, c0:c1]
+        blob = amp * np.exp(-((rr - r) ** 2 + (cc - c) ** 2) / (2 * sigma**2))
+        img[r0:r1, c0:c1] += blob[..., None].astype(np.float32)
