@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -145,6 +145,22 @@ class OcamCamera:
         return cls(ss=tuple(ss), centre=(centre, centre), width=resolution, height=resolution,
                    fov_deg=fov_deg)
 
+    @classmethod
+    def seed_for_disc(cls, centre_rc: tuple[float, float], radius_px: float, width: int,
+                      height: int) -> OcamCamera:
+        """The seed's lens scaled so its 90-degree circle has ``radius_px`` and sits at ``centre_rc``.
+
+        For images cropped or resized from the seed simulator (the paper's figures).
+        """
+        base = cls.seed_default()
+        lens = base.scaled(radius_px / base.off_axis_radius(90.0))
+        return replace(lens, centre=tuple(centre_rc), width=width, height=height)
+
+    def off_axis_radius(self, angle_deg: float) -> float:
+        """Sensor radius (px) of the rays ``angle_deg`` off the forward axis (inside the field)."""
+        theta = math.radians(angle_deg) - math.pi / 2
+        return float(_polyval(np.asarray(self.invpol), np.array([theta]))[0])
+
     def scaled(self, factor: float) -> OcamCamera:
         """The same lens on a sensor scaled by ``factor`` (pixel-centre convention).
 
@@ -219,9 +235,14 @@ class OcamCamera:
         raise ValueError(f"no inverse polynomial up to degree 30 fits this lens to "
                          f"{INVPOL_TOLERANCE_PX} px (last error {err:.3g} px)")
 
-    def _affine_inverse(self) -> np.ndarray:
+    @cached_property
+    def _affine_inverse_t(self) -> np.ndarray:
         c, d, e = self.affine
-        return np.linalg.inv(np.array([[c, d], [e, 1.0]]))
+        return np.linalg.inv(np.array([[c, d], [e, 1.0]])).T
+
+    @cached_property
+    def _ss_array(self) -> np.ndarray:
+        return np.asarray(self.ss)
 
     def cam2world(self, rc: np.ndarray) -> np.ndarray:
         """(N, 2) 0-based (row, col) pixels -> (N, 3) unit rays; NaN beyond the field's edge."""
@@ -229,9 +250,9 @@ class OcamCamera:
         if rc.ndim != 2 or rc.shape[1] != 2:
             raise ValueError(f"cam2world expects an (N, 2) array of (row, col), got shape {rc.shape}")
         d = rc - np.asarray(self.centre)
-        xy = d @ self._affine_inverse().T
+        xy = d @ self._affine_inverse_t
         rho = np.hypot(xy[:, 0], xy[:, 1])
-        z = _polyval(np.asarray(self.ss), rho)
+        z = _polyval(self._ss_array, rho)
         rays = np.column_stack([xy, z])
         rays /= np.linalg.norm(rays, axis=1, keepdims=True)
         rays[rho > self.rho_max + RHO_TOLERANCE_PX] = np.nan

@@ -96,42 +96,104 @@ def geometric(points: np.ndarray, centre: np.ndarray, radius: float,
     p = np.asarray(points, float)
     w = np.ones(len(p)) if weights is None else np.asarray(weights, float)
     c, r = np.asarray(centre, float).copy(), float(radius)
+    cx, cy = float(c[0]), float(c[1])
+    sw = float(w.sum())
+    x, y = p[:, 0], p[:, 1]
     for _ in range(iterations):
-        d = p - c
-        dist = np.hypot(d[:, 0], d[:, 1])
-        dist = np.where(dist > 0, dist, 1e-12)
+        dx, dy = x - cx, y - cy
+        dist = np.maximum(np.sqrt(dx * dx + dy * dy), 1e-12)
+        ux, uy = dx / dist, dy / dist  # the residual's gradient is (-ux, -uy, -1)
         res = dist - r
-        jac = np.column_stack([-d / dist[:, None], -np.ones(len(p))])
-        jw = jac * w[:, None]
-        try:
-            step = np.linalg.solve(jw.T @ jac, -(jw.T @ res))
-        except np.linalg.LinAlgError:
+        wx, wy = w * ux, w * uy
+        # Normal equations (J^T W J) step = -J^T W res, solved in closed form (3 x 3, symmetric).
+        a11, a12, a22 = float(wx @ ux), float(wx @ uy), float(wy @ uy)
+        a13, a23 = float(wx.sum()), float(wy.sum())
+        g1, g2, g3 = float(wx @ res), float(wy @ res), float(w @ res)
+        step = _solve3(a11, a12, a13, a22, a23, sw, g1, g2, g3)
+        if step is None:
             break
-        c += step[:2]
-        r += step[2]
-        if np.abs(step).max() < 1e-9 * max(r, 1.0):
+        cx, cy, r = cx + step[0], cy + step[1], r + step[2]
+        if max(abs(step[0]), abs(step[1]), abs(step[2])) < 1e-7 * max(r, 1.0):
             break
+    c = np.array([cx, cy])
     return c, r
 
 
+def _median(x: np.ndarray) -> float:
+    """Median by partition: np.median's overhead is most of its cost on a few hundred points."""
+    n = len(x)
+    part = np.partition(x, (n - 1) // 2 if n % 2 else [n // 2 - 1, n // 2])
+    return float(part[(n - 1) // 2]) if n % 2 else float(0.5 * (part[n // 2 - 1] + part[n // 2]))
+
+
+def _solve3(a11, a12, a13, a22, a23, a33, b1, b2, b3):
+    """Solve the symmetric system [[a11,a12,a13],[a12,a22,a23],[a13,a23,a33]] x = b (Cramer)."""
+    m11 = a22 * a33 - a23 * a23
+    m12 = a13 * a23 - a12 * a33
+    m13 = a12 * a23 - a13 * a22
+    det = a11 * m11 + a12 * m12 + a13 * m13
+    if det == 0 or not np.isfinite(det):
+        return None
+    m22 = a11 * a33 - a13 * a13
+    m23 = a12 * a13 - a11 * a23
+    m33 = a11 * a22 - a12 * a12
+    return ((m11 * b1 + m12 * b2 + m13 * b3) / det,
+            (m12 * b1 + m22 * b2 + m23 * b3) / det,
+            (m13 * b1 + m23 * b2 + m33 * b3) / det)
+
+
 def robust_fit(points: np.ndarray, min_points: int = 5, noise_floor: float = 0.05,
-               ransac_tolerance: float = 5.0) -> CircleFit | None:
+               ransac_tolerance: float = 5.0,
+               prior: tuple[np.ndarray, float] | None = None) -> CircleFit | None:
     """Robust circle fit for a ring with outliers and missing arcs.
 
-    1. Hypotheses from triples spaced a third of the way round the point list (deterministic,
-       no random stream needed); keep the one with most points within ``ransac_tolerance``.
-    2. Taubin on that consensus set, then geometric refinement with Tukey biweights, the scale
-       from the median absolute deviation (not below ``noise_floor``).
+    1. Start: ``prior`` (centre, radius) when tracking; otherwise hypotheses from triples spaced a
+       third of the way round the point list (deterministic, no random stream needed), keeping
+       the one with most points within ``ransac_tolerance``, and Taubin on its consensus set.
+    2. Geometric refinement with Tukey biweights, the scale from the median absolute deviation
+       (not below ``noise_floor``).
     3. Inliers are points within 3.5 scales; a final unweighted geometric fit on them.
 
     Returns None when fewer than ``min_points`` points remain.
     """
-    p = np.asarray(points, float)
-    p = p[np.all(np.isfinite(p), axis=1)]
+    pts = np.asarray(points, float)
+    finite = np.all(np.isfinite(pts), axis=1)
+    p = pts[finite]
     n = len(p)
-    if n < max(min_points, 3):
+    need = max(min_points, 3)
+    if n < need:
         return None
-    idx = np.unique(np.linspace(0, n, 32, endpoint=False).astype(int))
+    if prior is None:
+        start = _ransac_start(p, ransac_tolerance, need)
+        if start is None:
+            return None
+        c, r = start
+    else:
+        c, r = np.asarray(prior[0], float), float(prior[1])
+    scale = noise_floor
+    for _ in range(1 if prior is not None else 3):
+        resid = np.hypot(p[:, 0] - c[0], p[:, 1] - c[1]) - r
+        scale = max(1.4826 * _median(np.abs(resid - _median(resid))), noise_floor)
+        u = resid / (4.685 * scale)
+        w = np.where(np.abs(u) < 1, (1 - u * u) ** 2, 0.0)
+        if (w > 0).sum() < 3:
+            break
+        c, r = geometric(p, c, r, w, iterations=2 if prior is not None else 3)
+    resid = np.hypot(p[:, 0] - c[0], p[:, 1] - c[1]) - r
+    inliers = np.abs(resid) < 3.5 * scale
+    if inliers.sum() < need:
+        return None
+    c, r = geometric(p[inliers], c, r, iterations=2 if prior is not None else 3)
+    resid = np.hypot(p[inliers, 0] - c[0], p[inliers, 1] - c[1]) - r
+    mask = np.zeros(len(pts), bool)
+    mask[np.nonzero(finite)[0][inliers]] = True
+    return CircleFit(centre=c, radius=float(r), residual_rms=float(np.sqrt(np.mean(resid**2))),
+                     inliers=mask)
+
+
+def _ransac_start(p: np.ndarray, tolerance: float, need: int) -> tuple[np.ndarray, float] | None:
+    n = len(p)
+    idx = np.unique(np.linspace(0, n, 16, endpoint=False).astype(int))
     third = n // 3
     centres, radii = circle_through(p[idx], p[(idx + third) % n], p[(idx + 2 * third) % n])
     ok = np.isfinite(radii)
@@ -140,29 +202,9 @@ def robust_fit(points: np.ndarray, min_points: int = 5, noise_floor: float = 0.0
     centres, radii = centres[ok], radii[ok]
     res = np.abs(np.hypot(p[None, :, 0] - centres[:, None, 0], p[None, :, 1] - centres[:, None, 1])
                  - radii[:, None])
-    tol = np.maximum(ransac_tolerance, 0.01 * radii)[:, None]
+    tol = np.maximum(tolerance, 0.01 * radii)[:, None]
     best = int(np.argmax((res < tol).sum(axis=1)))
     consensus = res[best] < tol[best, 0]
-    if consensus.sum() < max(min_points, 3):
+    if consensus.sum() < need:
         return None
-    c, r = taubin(p[consensus])
-    scale = noise_floor
-    for _ in range(4):
-        resid = np.hypot(*(p - c).T) - r
-        scale = max(1.4826 * np.median(np.abs(resid - np.median(resid))), noise_floor)
-        u = resid / (4.685 * scale)
-        w = np.where(np.abs(u) < 1, (1 - u * u) ** 2, 0.0)
-        if (w > 0).sum() < 3:
-            break
-        c, r = geometric(p, c, r, w, iterations=4)
-    resid = np.hypot(*(p - c).T) - r
-    inliers = np.abs(resid) < 3.5 * scale
-    if inliers.sum() < max(min_points, 3):
-        return None
-    c, r = geometric(p[inliers], c, r)
-    resid = np.hypot(*(p[inliers] - c).T) - r
-    mask = np.zeros(len(points), bool)
-    finite = np.all(np.isfinite(np.asarray(points, float)), axis=1)
-    mask[np.nonzero(finite)[0][inliers]] = True
-    return CircleFit(centre=c, radius=float(r), residual_rms=float(np.sqrt(np.mean(resid**2))),
-                     inliers=mask)
+    return taubin(p[consensus])

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -115,18 +116,22 @@ class LaserPlane:
             raise ValueError(f"laser.distance_mm must be positive (the plane must lie ahead of "
                              f"the camera), got {self.distance_mm}")
 
-    @property
-    def normal(self) -> np.ndarray:
-        return rot_y(self.roll_deg) @ rot_x(self.pitch_deg) @ np.array([0.0, 0.0, 1.0])
+    # Cached: the sensing loop asks for these every frame.
+    @cached_property
+    def rotation(self) -> np.ndarray:
+        return rot_y(self.roll_deg) @ rot_x(self.pitch_deg)
 
-    @property
+    @cached_property
+    def normal(self) -> np.ndarray:
+        return self.rotation[:, 2].copy()
+
+    @cached_property
     def origin(self) -> np.ndarray:
         return np.array([0.0, 0.0, self.distance_mm])
 
     def basis(self) -> tuple[np.ndarray, np.ndarray]:
         """In-plane unit vectors (u right, v up) used for 2-D coordinates on the plane."""
-        r = rot_y(self.roll_deg) @ rot_x(self.pitch_deg)
-        return r @ np.array([1.0, 0.0, 0.0]), r @ np.array([0.0, -1.0, 0.0])
+        return self.rotation[:, 0].copy(), -self.rotation[:, 1]
 
     def intersect(self, rays_rig: np.ndarray) -> np.ndarray:
         """Points where rays from the origin meet the plane; NaN where they never do (ahead)."""
@@ -150,7 +155,7 @@ class SensorGeometry:
     laser: LaserPlane = LaserPlane()
     camera_rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    @property
+    @cached_property
     def cam_to_rig(self) -> np.ndarray:
         return rotation_zyx(*self.camera_rotation_deg) @ OCAM_TO_RIG
 

@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from .camera import OcamCamera
 from .circlefit import robust_fit
@@ -36,7 +38,8 @@ class PerceptionOptions:
     min_contrast: smallest laser score (DN above the line's median) that counts as a laser pixel.
     azimuths: radial lines in the fine pass (None: 3/8 of the image side, e.g. 720 at 1920 px).
     min_points, min_arc_deg: a measurement needs that many inliers spread over that much arc.
-    max_residual_mm: geometric RMS above which the ring is not a circle (invalid).
+    max_residual_fraction: geometric RMS, as a fraction of the radius, above which the laser
+        points are not a circle (invalid). Relative, so it holds at any resolution.
     expected_diameter_mm, diameter_tolerance: optional consistency check on the fitted diameter.
     """
 
@@ -46,7 +49,7 @@ class PerceptionOptions:
     coarse_azimuths: int = 180
     min_points: int = 24
     min_arc_deg: float = 90.0
-    max_residual_mm: float = 5.0
+    max_residual_fraction: float = 0.01
     expected_diameter_mm: float | None = None
     diameter_tolerance: float = 0.1
 
@@ -82,41 +85,47 @@ def laser_score(samples: np.ndarray, channel: int) -> np.ndarray:
     return s[..., channel] - np.maximum(o1, o2) - np.abs(o1 - o2)
 
 
-def _polar_samples(image: np.ndarray, centre: tuple[float, float], alpha: np.ndarray,
+def _polar_samples(image: np.ndarray, centre: tuple[float, float], n_azimuths: int,
                    radii: np.ndarray) -> np.ndarray:
-    """Bilinear samples at ``centre + r * (-sin a, cos a)`` (row, col) for each azimuth a (rows)
-    and radius r (columns, 1-D or per azimuth 2-D). Out-of-image samples are 0."""
-    radii = np.broadcast_to(radii, (alpha.size, radii.shape[-1]))
-    rows = (centre[0] - radii * np.sin(alpha)[:, None]).astype(np.float32)
-    cols = (centre[1] + radii * np.cos(alpha)[:, None]).astype(np.float32)
+    """Bilinear samples at ``centre + r * (-sin a, cos a)`` (row, col) for each of ``n_azimuths``
+    azimuths a (rows) and radius r (columns, 1-D or per azimuth 2-D). Out-of-image samples are 0."""
+    sin, cos = _sin_cos(n_azimuths)
+    rows = (centre[0] - radii * sin[:, None]).astype(np.float32)
+    cols = (centre[1] + radii * cos[:, None]).astype(np.float32)
     return cv2.remap(image, cols, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                      borderValue=(0, 0, 0))
 
 
-def _line_peaks(score: np.ndarray, min_contrast: float, half_window: int):
-    """Sub-pixel peak (in sample units) and strength per row of a score array; NaN where none."""
-    base = np.median(score, axis=1, keepdims=True)
-    s = score - base
-    n = s.shape[1]
+def _line_peaks(score: np.ndarray, min_contrast: float, half_window: int, ends: int = 0):
+    """Sub-pixel peak (in sample units) and strength per row of a score array; NaN where none.
+
+    The background level and noise come from the row's median and MAD, or, with ``ends > 0``,
+    from that many samples at each end of the row (cheaper; used in the narrow tracking band).
+    """
+    if ends:
+        tails = np.concatenate([score[:, :ends], score[:, -ends:]], axis=1)
+        base = tails.mean(axis=1, keepdims=True)
+        noise = tails.std(axis=1)
+        s = score - base
+    else:
+        base = np.median(score, axis=1, keepdims=True)
+        s = score - base
+        noise = 1.4826 * np.median(np.abs(s), axis=1)
+    m, n = s.shape
+    rows = np.arange(m)
     k = np.argmax(s, axis=1)
-    peak = s[np.arange(len(s)), k]
-    noise = 1.4826 * np.median(np.abs(s), axis=1)
+    peak = s[rows, k]
     found = peak > np.maximum(min_contrast, 6.0 * noise)
-    offs = np.arange(-half_window, half_window + 1)
-    idx = np.clip(k[:, None] + offs[None, :], 0, n - 1)
-    win = s[np.arange(len(s))[:, None], idx]
-    thr = 0.3 * peak[:, None]
-    above = win > thr
-    # Keep only the run of above-threshold samples that contains the peak.
-    centre_col = half_window
-    right = np.cumprod(above[:, centre_col:], axis=1)
-    left = np.cumprod(above[:, centre_col::-1], axis=1)[:, ::-1]
-    keep = np.concatenate([left[:, :-1], right], axis=1).astype(bool)
-    keep &= (k[:, None] + offs[None, :] >= 0) & (k[:, None] + offs[None, :] < n)
-    w = np.where(keep, win - thr, 0.0)
+    # Score-weighted centroid over a window about the line's width (weights above 30 % of peak);
+    # zero padding keeps windows at the row's ends in range.
+    padded = np.zeros((m, n + 2 * half_window), s.dtype)
+    padded[:, half_window:half_window + n] = s
+    win = sliding_window_view(padded, 2 * half_window + 1, axis=1)[rows, k]
+    w = np.maximum(win - 0.3 * peak[:, None], 0.0)
+    offs = np.arange(-half_window, half_window + 1, dtype=s.dtype)
     wsum = w.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        pos = k + (w * offs[None, :]).sum(axis=1) / wsum
+        pos = k + (w @ offs) / wsum
     pos[~found | (wsum <= 0)] = np.nan
     return pos, peak
 
@@ -130,7 +139,7 @@ def _fourier_fit(alpha: np.ndarray, rho: np.ndarray, order: int = 4) -> np.ndarr
     basis = _fourier_basis(a, order)
     w = np.ones_like(r)
     coef = None
-    for _ in range(6):  # IRLS with Tukey weights rejects the far object and reflections
+    for _ in range(5):  # IRLS with Tukey weights rejects the far object and reflections
         coef, *_ = np.linalg.lstsq(basis * w[:, None], r * w, rcond=None)
         res = r - basis @ coef
         scale = max(1.4826 * np.median(np.abs(res)), 0.5)
@@ -151,44 +160,60 @@ def _fourier_basis(alpha: np.ndarray, order: int) -> np.ndarray:
 @dataclass
 class RingPixels:
     rc: np.ndarray  # (N, 2) sub-pixel ring centre pixels, ordered by azimuth
-    alpha: np.ndarray  # (N,) azimuth in the image of each, rad
-    band: np.ndarray | None  # Fourier coefficients of the ring's image radius, for tracking
+    index: np.ndarray  # (N,) the fine azimuth each was found on
+    rho: np.ndarray  # (N,) its image radius
+
+
+@lru_cache(maxsize=16)
+def _azimuths(n: int) -> np.ndarray:
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    a.flags.writeable = False
+    return a
+
+
+@lru_cache(maxsize=16)
+def _sin_cos(n: int) -> tuple[np.ndarray, np.ndarray]:
+    a = _azimuths(n)
+    return np.sin(a), np.cos(a)
+
+
+def fine_azimuths(camera: OcamCamera, options: PerceptionOptions) -> int:
+    return options.azimuths or max(180, round(min(camera.width, camera.height) * 0.375))
 
 
 def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptions,
                  band: np.ndarray | None = None) -> RingPixels:
-    """Find sub-pixel laser-line centres along radial lines.
+    """Find sub-pixel laser-line centres along radial lines from the distortion centre.
 
-    With ``band`` (Fourier coefficients of the ring's radius from the last frame) only a narrow
-    band around it is searched; otherwise a coarse full-radius pass finds the band first.
+    ``band`` is the ring's expected image radius on each fine azimuth (from the last frame);
+    only a narrow band around it is searched. Without it, a coarse pass over the whole radius
+    range finds the band first (a robust Fourier series through the coarse peaks).
     """
     side = min(camera.width, camera.height)
     scale = side / 1920.0
     centre = camera.centre
-    rho_hi = camera.rho_max
+    n_az = fine_azimuths(camera, options)
     if band is None:
-        alpha_c = np.linspace(0, 2 * np.pi, options.coarse_azimuths, endpoint=False)
-        radii = np.arange(0.04 * rho_hi, rho_hi, 1.0, dtype=np.float32)
-        score = laser_score(_polar_samples(image, centre, alpha_c, radii), options.laser_channel)
+        n_c = options.coarse_azimuths
+        radii = np.arange(0.04 * camera.rho_max, camera.rho_max, 1.0, dtype=np.float32)
+        score = laser_score(_polar_samples(image, centre, n_c, radii[None, :]), options.laser_channel)
         pos, _ = _line_peaks(score, options.min_contrast, max(2, round(4 * scale)))
-        rho_c = radii[0] + pos
-        band = _fourier_fit(alpha_c, rho_c)
-        if band is None:
-            return RingPixels(np.zeros((0, 2)), np.zeros(0), None)
-    n_az = options.azimuths or max(180, round(side * 0.375))
-    alpha = np.linspace(0, 2 * np.pi, n_az, endpoint=False)
-    step = 0.5
-    half_band = math.ceil(10 * scale) + 4
+        coef = _fourier_fit(_azimuths(n_c), radii[0] + pos)
+        if coef is None:
+            return RingPixels(np.zeros((0, 2)), np.zeros(0, int), np.zeros(0))
+        band = _fourier_basis(_azimuths(n_az), (len(coef) - 1) // 2) @ coef
+    step = 0.5 if scale < 0.75 else 1.0  # finer sampling where the line is only ~1 px wide
+    half_band = math.ceil(6 * scale) + 4
     offsets = np.arange(-half_band, half_band + step, step, dtype=np.float32)
-    centre_r = (_fourier_basis(alpha, (len(band) - 1) // 2) @ band).astype(np.float32)
-    radii = centre_r[:, None] + offsets[None, :]
-    score = laser_score(_polar_samples(image, centre, alpha, radii), options.laser_channel)
-    pos, _ = _line_peaks(score, options.min_contrast, max(3, round(8 * scale)))
-    rho = centre_r + offsets[0] + pos * step
-    ok = np.isfinite(rho)
-    rc = np.column_stack([centre[0] - rho * np.sin(alpha), centre[1] + rho * np.cos(alpha)])[ok]
-    new_band = _fourier_fit(alpha, rho)
-    return RingPixels(rc, alpha[ok], new_band)
+    radii = band.astype(np.float32)[:, None] + offsets[None, :]
+    score = laser_score(_polar_samples(image, centre, n_az, radii), options.laser_channel)
+    pos, _ = _line_peaks(score, options.min_contrast, max(3, round(5 * scale / step)), ends=3)
+    rho = band + offsets[0] + pos * step
+    index = np.flatnonzero(np.isfinite(rho))
+    rho = rho[index]
+    sin, cos = _sin_cos(n_az)
+    rc = np.column_stack([centre[0] - rho * sin[index], centre[1] + rho * cos[index]])
+    return RingPixels(rc, index, rho)
 
 
 def reconstruct(rc: np.ndarray, camera: OcamCamera, geometry: SensorGeometry):
@@ -199,6 +224,15 @@ def reconstruct(rc: np.ndarray, camera: OcamCamera, geometry: SensorGeometry):
     u, v = geometry.laser.basis()
     rel = pts - geometry.laser.origin
     return rays_cam, pts, np.column_stack([rel @ u, rel @ v])
+
+
+@dataclass(frozen=True)
+class Track:
+    """What one frame tells the next: where the ring was in the image and on the plane."""
+
+    band: np.ndarray  # expected image radius on each fine azimuth
+    centre_uv: np.ndarray
+    radius: float
 
 
 def _check_image(image, camera: OcamCamera) -> str:
@@ -215,9 +249,12 @@ def _check_image(image, camera: OcamCamera) -> str:
 
 
 def measure(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry | None = None,
-            options: PerceptionOptions | None = None, band: np.ndarray | None = None,
-            ) -> tuple[Measurement, np.ndarray | None]:
-    """One frame through the whole pipeline. Returns the measurement and the tracking band.
+            options: PerceptionOptions | None = None, track: Track | None = None,
+            ) -> tuple[Measurement, Track | None]:
+    """One frame through the whole pipeline. Returns the measurement and the track for the next.
+
+    With ``track`` (from the previous frame) the ring is searched near where it was and the
+    circle fit starts from the previous circle; without it, a full search and a robust start.
 
     Never raises on a bad frame: an empty image, a ring out of view or a frame of the wrong size
     give ``valid=False`` with a reason.
@@ -227,11 +264,12 @@ def measure(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry | No
     problem = _check_image(image, camera)
     if problem:
         return Measurement(False, problem), None
-    ring = extract_ring(image, camera, options, band)
+    ring = extract_ring(image, camera, options, track.band if track else None)
     if len(ring.rc) < options.min_points:
         return Measurement(False, f"laser ring not found ({len(ring.rc)} laser points)"), None
     rays_cam, pts3, pts2 = reconstruct(ring.rc, camera, geometry)
-    fit = robust_fit(pts2, min_points=options.min_points)
+    fit = robust_fit(pts2, min_points=options.min_points,
+                     prior=(track.centre_uv, track.radius) if track else None)
     if fit is None:
         return Measurement(False, "no circle fits the laser points", n_points=len(ring.rc)), None
     inl = fit.inliers
@@ -249,7 +287,7 @@ def measure(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry | No
         reason = f"too few inliers ({inl.sum()} < {options.min_points})"
     elif arc < options.min_arc_deg:
         reason = f"ring arc too short ({arc:.0f} deg < {options.min_arc_deg:.0f} deg)"
-    elif fit.residual_rms > options.max_residual_mm:
+    elif fit.residual_rms > options.max_residual_fraction * fit.radius:
         reason = f"laser points do not form a circle (residual {fit.residual_rms:.2f} mm)"
     elif options.expected_diameter_mm is not None and (
             abs(diameter - options.expected_diameter_mm)
@@ -261,7 +299,13 @@ def measure(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry | No
         residual_rms_mm=fit.residual_rms, n_points=int(inl.sum()), ring_rc=ring.rc[inl],
         points_mm=pts2[inl],
         theta=np.arccos(np.clip(-rays[:, 2], -1, 1)), phi=np.arctan2(-rays[:, 0], rays[:, 1]))
-    return m, (ring.band if m.valid else None)
+    if not m.valid:
+        return m, None
+    # The next frame looks where this one found the ring; gaps (occlusions, outliers) are
+    # interpolated round the ring, and a full search picks up whatever tracking then misses.
+    alpha = _azimuths(fine_azimuths(camera, options))
+    band = np.interp(alpha, alpha[ring.index[inl]], ring.rho[inl], period=2 * np.pi)
+    return m, Track(band, fit.centre, fit.radius)
 
 
 class RingSensor:
@@ -276,14 +320,41 @@ class RingSensor:
         self.camera = camera
         self.geometry = geometry or SensorGeometry()
         self.options = options or PerceptionOptions()
-        self._band: np.ndarray | None = None
+        self._track: Track | None = None
 
     def reset(self) -> None:
-        self._band = None
+        self._track = None
 
     def measure(self, image: np.ndarray) -> Measurement:
-        m, band = measure(image, self.camera, self.geometry, self.options, self._band)
-        if not m.valid and self._band is not None:
-            m, band = measure(image, self.camera, self.geometry, self.options, None)
-        self._band = band
+        m, track = measure(image, self.camera, self.geometry, self.options, self._track)
+        if not m.valid and self._track is not None:
+            m, track = measure(image, self.camera, self.geometry, self.options, None)
+        self._track = track
         return m
+
+
+def find_fisheye_disc(image: np.ndarray, black_level: int = 12) -> tuple[tuple[float, float], float]:
+    """Centre (row, col) and radius (px) of the bright fisheye disc on a black surround.
+
+    Fits a circle to the outer boundary of the largest non-black region. Raises ValueError
+    when the image has no such disc.
+    """
+    if not isinstance(image, np.ndarray) or image.ndim != 3:
+        raise ValueError("find_fisheye_disc expects an (H, W, 3) image")
+    grey = image.max(axis=2)
+    mask = (grey > black_level).astype(np.uint8)
+    mask[:3], mask[-3:], mask[:, :3], mask[:, -3:] = 0, 0, 0, 0  # crops often leave a bright frame
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        raise ValueError("no fisheye disc found: the image is black")
+    outline = max(contours, key=cv2.contourArea)[:, 0, :].astype(float)  # (x, y) = (col, row)
+    if cv2.contourArea(outline.astype(np.float32)) < 0.05 * grey.size:
+        raise ValueError("no fisheye disc found: the largest bright region is too small")
+    # Drop outline points on the image border (a disc cropped by the frame is not round there).
+    h, w = grey.shape
+    inside = ((outline[:, 0] > 3) & (outline[:, 0] < w - 4)
+              & (outline[:, 1] > 3) & (outline[:, 1] < h - 4))
+    fit = robust_fit(outline[inside][:, ::-1], min_points=20, noise_floor=0.5)
+    if fit is None:
+        raise ValueError("no fisheye disc found: its outline is not a circle")
+    return (float(fit.centre[0]), float(fit.centre[1])), fit.radius

@@ -1,0 +1,1 @@
+"""Runner, metrics, statistics, reports and the performance and accuracy benchmarks."""

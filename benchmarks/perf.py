@@ -1,0 +1,98 @@
+"""Speed of the sensing pipeline, stage by stage, on one core: ``pipealign perf``.
+
+Each stage is timed on a sequence of frames of a pipe moving 2 mm per frame (played forth and
+back), the way the sensor meets frames in a servo loop, so the pipeline runs in its tracking
+mode. ``pipeline_full_search`` is the cost of a frame with no track (the first one, or after the
+ring was lost).
+"""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+
+from pipealign.envs.camera import OcamCamera
+from pipealign.envs.circlefit import robust_fit
+from pipealign.envs.geometry import Pipe, Scene, SensorGeometry
+from pipealign.envs.perception import (
+    PerceptionOptions,
+    RingSensor,
+    extract_ring,
+    measure,
+    reconstruct,
+)
+from pipealign.envs.render import render_frame
+
+
+def _stats(samples_s: list[float]) -> dict:
+    ms = np.asarray(samples_s) * 1e3
+    return {"median_ms": round(float(np.median(ms)), 4), "p90_ms": round(float(np.percentile(ms, 90)), 4)}
+
+
+def _time(fn, args_seq, repeats: int) -> list[float]:
+    out = []
+    for i in range(repeats):
+        args = args_seq[i % len(args_seq)]
+        t0 = time.perf_counter()
+        fn(*args)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def sensing_benchmark(resolution: int, frames: int = 12, repeats: int = 300,
+                      render_repeats: int = 5) -> dict:
+    """Median and p90 ms per frame for render, extract, reconstruct, fit and the whole pipeline."""
+    camera = OcamCamera.seed_default(resolution)
+    geometry, options = SensorGeometry(), PerceptionOptions()
+    path = [(-120.0 + 2.0 * i, -80.0 + 1.5 * i) for i in range(frames)]
+    scenes = [Scene(pipe=Pipe(centre_mm=p)) for p in path]
+    render_times = _time(lambda s, k: render_frame(camera, s, seed=k),
+                         [(s, k) for k, s in enumerate(scenes)], render_repeats)
+    images = [render_frame(camera, s, seed=k) for k, s in enumerate(scenes)]
+    order = list(range(frames)) + list(range(frames - 2, 0, -1))  # forth and back
+
+    tracks, rings, planes = [], [], []
+    for k in range(frames):
+        m, track = measure(images[k], camera, geometry, options)
+        tracks.append(track)
+        rings.append(extract_ring(images[k], camera, options, track.band))
+        planes.append(reconstruct(rings[-1].rc, camera, geometry)[2])
+    prev = [tracks[order[i - 1]] for i in range(len(order))]
+    seq = [order[i] for i in range(len(order))]
+
+    sensor = RingSensor(camera, geometry, options)
+    sensor.measure(images[0])
+    pipeline = _time(sensor.measure, [(images[k],) for k in seq], repeats)
+    return {
+        "render": _stats(render_times),
+        "extract": _stats(_time(lambda im, t: extract_ring(im, camera, options, t.band),
+                                [(images[k], p) for k, p in zip(seq, prev, strict=True)], repeats)),
+        "reconstruct": _stats(_time(lambda r: reconstruct(r.rc, camera, geometry),
+                                    [(rings[k],) for k in seq], repeats)),
+        "fit": _stats(_time(lambda pts, t: robust_fit(pts, options.min_points,
+                                                     prior=(t.centre_uv, t.radius)),
+                            [(planes[k], p) for k, p in zip(seq, prev, strict=True)], repeats)),
+        "pipeline": _stats(pipeline),
+        "pipeline_full_search": _stats(_time(lambda im: measure(im, camera, geometry, options),
+                                             [(images[k],) for k in seq], max(repeats // 5, 10))),
+    }
+
+
+def run(resolutions=(1920, 640), repeats: int = 300) -> dict:
+    """All figures of ``pipealign perf``, keyed by resolution ("1920x1920", ...)."""
+    cv2.setNumThreads(1)  # one core, as the targets are stated
+    return {f"{r}x{r}": sensing_benchmark(r, repeats=repeats) for r in resolutions}
+
+
+def format_table(results: dict) -> str:
+    lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in results)]
+    stages = next(iter(results.values())).keys()
+    for stage in stages:
+        row = f"{stage:<22}"
+        for res in results.values():
+            s = res[stage]
+            row += f"{s['median_ms']:>18.3f} / {s['p90_ms']:<9.3f}"
+        lines.append(row)
+    return "\n".join(lines)

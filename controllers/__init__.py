@@ -1,0 +1,1 @@
+"""Controllers (PID-PBVS, IBVS, MPC, PPO) behind one interface. They see observations only."""

@@ -1,0 +1,176 @@
+"""The ``pipealign`` command line: one verb per job (``pipealign --help`` lists them)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections.abc import Sequence
+
+_NUMBER_PAIR = re.compile(r"^-?\d")
+
+
+def _pair(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected two numbers 'X,Y', got {text!r}") from None
+    return x, y
+
+
+def _triple(text: str) -> tuple[float, float, float]:
+    try:
+        a, b, c = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected three numbers 'A,B,C', got {text!r}") from None
+    return a, b, c
+
+
+def _lens(name: str, resolution: int):
+    from pipealign.envs.camera import OcamCamera
+
+    if name == "seed":
+        return OcamCamera.seed_default(resolution)
+    match = re.fullmatch(r"equidistant-(\d+)", name)
+    if match:
+        return OcamCamera.equidistant(float(match.group(1)), resolution)
+    raise ValueError(f"--lens must be 'seed' or 'equidistant-DEG' (e.g. equidistant-210), got {name!r}")
+
+
+def cmd_render(args) -> int:
+    from pipealign.envs.geometry import LaserPlane, Pipe, Scene
+    from pipealign.envs.imageio import save_image
+    from pipealign.envs.render import RenderOptions, render_frame
+
+    camera = _lens(args.lens, args.resolution)
+    scene = Scene(pipe=Pipe(diameter_mm=args.pipe_diameter, centre_mm=args.offset,
+                            tilt_deg=args.tilt, ovality=args.ovality),
+                  laser=LaserPlane(distance_mm=args.laser_distance),
+                  camera_rotation_deg=args.camera_rotation)
+    options = RenderOptions(glare_spots=3 if args.distractors else 0,
+                            reflection_ring=0.15 if args.distractors else 0.0,
+                            far_object=args.distractors)
+    save_image(args.out, render_frame(camera, scene, options, seed=args.seed))
+    print(f"wrote {args.out} ({camera.width}x{camera.height}, true centre "
+          f"{scene.true_centre_mm()[0]:.2f}, {scene.true_centre_mm()[1]:.2f} mm)")
+    return 0
+
+
+def cmd_measure(args) -> int:
+    from pipealign.envs.camera import OcamCamera
+    from pipealign.envs.geometry import LaserPlane, SensorGeometry
+    from pipealign.envs.imageio import load_image
+    from pipealign.envs.perception import PerceptionOptions, find_fisheye_disc, measure
+
+    image = load_image(args.image)
+    h, w = image.shape[:2]
+    if args.camera:
+        camera = OcamCamera.load(args.camera)
+    elif args.fit_disc:
+        centre, radius = find_fisheye_disc(image)
+        camera = OcamCamera.seed_for_disc(centre, radius, w, h)
+    else:  # the seed lens scaled to the image, centred on it
+        base = OcamCamera.seed_default()
+        camera = OcamCamera.seed_for_disc(((h - 1) / 2, (w - 1) / 2),
+                                          base.off_axis_radius(90.0) * min(h, w) / base.width, w, h)
+    geometry = SensorGeometry(laser=LaserPlane(distance_mm=args.laser_distance))
+    options = PerceptionOptions(expected_diameter_mm=args.pipe_diameter)
+    m, _ = measure(image, camera, geometry, options)
+    if args.json:
+        print(json.dumps(m.to_dict()))
+    else:
+        cx, cy = m.centre_mm
+        print(f"valid: {m.valid}{'' if m.valid else '  (' + m.reason + ')'}")
+        print(f"centre_mm: {cx:.3f}, {cy:.3f}\ndiameter_mm: {m.diameter_mm:.3f}\n"
+              f"residual_rms_mm: {m.residual_rms_mm:.3f}\nn_points: {m.n_points}")
+    return 0 if m.valid else 1
+
+
+def cmd_perf(args) -> int:
+    from pipealign.benchmarks import perf
+
+    results = perf.run(repeats=args.repeats)
+    print(json.dumps(results, indent=2) if args.json else perf.format_table(results))
+    return 0
+
+
+def cmd_accuracy(args) -> int:
+    from pipealign.benchmarks import accuracy
+
+    results = accuracy.run(frames=args.frames)
+    print(json.dumps(results, indent=2) if args.json else accuracy.format_table(results))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pipealign",
+        description="Benchmark suite for vision-based pipe alignment (fisheye camera + laser ring).")
+    sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
+
+    p = sub.add_parser("render", help="render a fisheye frame of the pipe and its laser ring")
+    p.add_argument("--offset", type=_pair, default=(0.0, 0.0), metavar="X,Y",
+                   help="pipe centre in mm, x right, y up (default 0,0)")
+    p.add_argument("--resolution", type=int, default=1920, help="image side in px (default 1920)")
+    p.add_argument("--lens", default="seed", help="seed | equidistant-180 | -210 | -240")
+    p.add_argument("--pipe-diameter", type=float, default=1220.0, metavar="MM")
+    p.add_argument("--laser-distance", type=float, default=666.0, metavar="MM")
+    p.add_argument("--tilt", type=_pair, default=(0.0, 0.0), metavar="PITCH,YAW",
+                   help="pipe axis tilt, degrees")
+    p.add_argument("--ovality", type=float, default=0.0)
+    p.add_argument("--camera-rotation", type=_triple, default=(0.0, 0.0, 0.0), metavar="A,B,C",
+                   help="camera mounting rotation, R = Rz(C) Ry(B) Rx(A), degrees")
+    p.add_argument("--distractors", action="store_true",
+                   help="add glare spots, a reflected ring and a red object beyond the pipe")
+    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--out", required=True, help="output image (PNG)")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("measure", help="measure the pipe's centre and diameter in an image")
+    p.add_argument("image")
+    p.add_argument("--camera", help="camera file: JSON/YAML, or OCamCalib calib_results.txt")
+    p.add_argument("--fit-disc", action="store_true",
+                   help="without --camera: fit the seed lens to the image's fisheye disc")
+    p.add_argument("--laser-distance", type=float, default=666.0, metavar="MM")
+    p.add_argument("--pipe-diameter", type=float, default=None, metavar="MM",
+                   help="expected diameter: a measurement more than 10%% off it is invalid")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_measure)
+
+    p = sub.add_parser("perf", help="benchmark the sensing pipeline's speed, stage by stage")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--repeats", type=int, default=300, help="timed frames per stage")
+    p.set_defaults(func=cmd_perf)
+
+    p = sub.add_parser("accuracy", help="benchmark the measurement's accuracy on known geometry")
+    p.add_argument("--frames", type=int, default=40)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_accuracy)
+    return parser
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """Let ``--offset -300,-250`` through: argparse would take the value for an option."""
+    out: list[str] = []
+    for tok in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and "," in tok \
+                and _NUMBER_PAIR.match(tok) and tok.startswith("-"):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
+    try:
+        return args.func(args)
+    except ValueError as exc:  # bad input: one clear line, no traceback
+        print(f"pipealign {args.verb}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
