@@ -241,6 +241,12 @@ class OcamCamera:
         return np.linalg.inv(np.array([[c, d], [e, 1.0]])).T
 
     @cached_property
+    def _edge_tolerance(self) -> float:
+        """Angle that the RHO_TOLERANCE_PX margin beyond the field's edge spans (same rule both ways)."""
+        edge = self.off_axis_angle_of_rho(self.rho_max + RHO_TOLERANCE_PX)
+        return float(edge - self.half_fov) + _ANGLE_TOL
+
+    @cached_property
     def _ss_array(self) -> np.ndarray:
         return np.asarray(self.ss)
 
@@ -270,7 +276,7 @@ class OcamCamera:
         x, y, z = rays[:, 0], rays[:, 1], rays[:, 2]
         norm = np.hypot(x, y)
         theta = np.arctan2(z, norm)
-        out_of_field = (theta + math.pi / 2 > self.half_fov + _ANGLE_TOL) | ~np.isfinite(theta)
+        out_of_field = (theta + math.pi / 2 > self.half_fov + self._edge_tolerance) | ~np.isfinite(theta)
         out_of_field |= (norm == 0) & (z >= 0)
         if method == "invpol":
             rho = _polyval(np.asarray(self.invpol), theta)
@@ -307,7 +313,7 @@ class OcamCamera:
         comp[:, :, -1] = -coeffs[:, :n] / lead[:, None]
         eig = np.linalg.eigvals(comp)
         real = np.abs(eig.imag) <= 1e-6 * np.maximum(np.abs(eig.real), 1.0)
-        cand = np.where(real & (eig.real >= -1e-9) & (eig.real <= self.rho_max * (1 + 1e-6)),
+        cand = np.where(real & (eig.real >= -1e-9) & (eig.real <= self.rho_max + 2 * RHO_TOLERANCE_PX),
                         eig.real, np.inf)
         root = cand.min(axis=1)
         # Polish with Newton steps: the companion eigenvalues lose digits when lead is tiny.
@@ -392,7 +398,7 @@ class OcamCamera:
     def to_calib_results(self, path: str | Path) -> None:
         """Write OCamCalib's C export format (readable by the toolbox's ``get_ocam_model``)."""
         def fmt(values):
-            return " ".join(f"{v:.15e}" for v in values)
+            return " ".join(f"{v:.17g}" for v in values)
         text = (
             "#polynomial coefficients for the DIRECT mapping function (ocam_model.ss in MATLAB). "
             "These are used by cam2world\n\n"
@@ -401,7 +407,7 @@ class OcamCamera:
             "These are used by world2cam\n\n"
             f"{len(self.invpol)} {fmt(self.invpol)} \n\n"
             '#center: "row" and "column", starting from 0 (C convention)\n\n'
-            f"{self.centre[0]:.15e} {self.centre[1]:.15e}\n\n"
+            f"{self.centre[0]:.17g} {self.centre[1]:.17g}\n\n"
             '#affine parameters "c", "d", "e"\n\n'
             f"{fmt(self.affine)}\n\n"
             '#image size: "height" and "width"\n\n'
