@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from pipealign.envs.camera import OcamCamera
 from pipealign.envs.geometry import Pipe, Scene
 from pipealign.envs.perception import measure

@@ -12,7 +12,6 @@ import time
 
 import cv2
 import numpy as np
-
 from pipealign.envs.camera import OcamCamera
 from pipealign.envs.circlefit import robust_fit
 from pipealign.envs.geometry import Pipe, Scene, SensorGeometry

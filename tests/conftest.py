@@ -1,7 +1,6 @@
 from pathlib import Path
 
 import pytest
-
 from pipealign.envs.camera import OcamCamera
 
 SEED_DIR = Path(__file__).resolve().parents[2] / "shared" / "seed"

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from pipealign.envs.circlefit import geometric, kasa, robust_fit, taubin
 
 

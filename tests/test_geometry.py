@@ -2,7 +2,6 @@ import math
 
 import numpy as np
 import pytest
-
 from pipealign.envs.geometry import LaserPlane, Pipe, Scene, SensorGeometry, rotation_zyx
 
 

@@ -2,7 +2,6 @@ import math
 
 import numpy as np
 import pytest
-
 from pipealign.envs.camera import OcamCamera
 from pipealign.envs.geometry import LaserPlane, Pipe, Scene
 from pipealign.envs.imageio import load_image
