@@ -284,9 +284,8 @@ class OcamCamera:
             rho = self._exact_rho(norm, z)
         else:
             raise ValueError(f"method must be 'invpol' or 'exact', got {method!r}")
-        with np.errstate(invalid="ignore", divide="ignore"):
-            scale = np.where(norm > 0, rho / np.where(norm > 0, norm, 1.0), 0.0)
-        xp, yp = x * scale, y * scale
+        safe = np.where(norm > 0, norm, 1.0)
+        xp, yp = rho * (x / safe), rho * (y / safe)  # direction first: norm may be denormal
         c, d, e = self.affine
         rc = np.column_stack([c * xp + d * yp + self.centre[0], e * xp + yp + self.centre[1]])
         rc[out_of_field] = np.nan
