@@ -340,6 +340,12 @@ class OcamCamera:
             self._cache["field_mask"] = np.isfinite(rays[..., 0])
         return self._cache["field_mask"]
 
+    def field_mask_u8(self) -> np.ndarray:
+        """(H, W) uint8 version of :meth:`field_mask` (255 inside), for OpenCV masking (cached)."""
+        if "field_mask_u8" not in self._cache:
+            self._cache["field_mask_u8"] = self.field_mask().astype(np.uint8) * 255
+        return self._cache["field_mask_u8"]
+
     def pixel_rays(self, step: int = 1) -> np.ndarray:
         """(H/step, W/step, 3) unit rays through pixel centres of a grid with the given stride.
 

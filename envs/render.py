@@ -31,7 +31,9 @@ class RenderOptions:
     sheet_sigma_mm: Gaussian half-thickness of the laser sheet on the wall.
     blur_sigma_px: optical blur (Gaussian PSF) of the laser line, in pixels at 1920 px and
         scaled with resolution.
-    noise_sigma: read noise (DN); ``shot_noise`` adds variance proportional to brightness.
+    noise_sigma: sensor noise (DN), Gaussian, independent per pixel and channel. Frames draw it
+        as a randomly shifted, sign-flipped window of a fixed bank of Gaussian samples (drawing
+        11 M fresh normals per 1920 px frame would cost more than the rest of the frame).
     glare_spots: specular highlights on the wall; ``reflection_ring``: strength of a faint second
         ring reflected ``reflection_offset_mm`` further along the pipe; ``far_object``: a bright
         red object seen through the pipe's far opening (a distractor for colour segmentation).
@@ -45,20 +47,19 @@ class RenderOptions:
     bloom: float = 0.06
     sheet_sigma_mm: float = 2.5
     blur_sigma_px: float = 0.8
-    noise_sigma: float = 2.0
-    shot_noise: float = 0.02
+    noise_sigma: float = 2.5
     glare_spots: int = 0
     reflection_ring: float = 0.0
     reflection_offset_mm: float = 180.0
     far_object: bool = False
-    supersample: int = 2
+    supersample: int | None = None  # laser samples per pixel side; None: 2 where the line is thin
 
     def __post_init__(self) -> None:
         if self.sheet_sigma_mm <= 0:
             raise ValueError(f"render.sheet_sigma_mm must be positive, got {self.sheet_sigma_mm}")
-        if self.noise_sigma < 0 or self.shot_noise < 0:
-            raise ValueError("render.noise_sigma and render.shot_noise must be >= 0")
-        if self.supersample < 1:
+        if self.noise_sigma < 0:
+            raise ValueError(f"render.noise_sigma must be >= 0, got {self.noise_sigma}")
+        if self.supersample is not None and self.supersample < 1:
             raise ValueError(f"render.supersample must be >= 1, got {self.supersample}")
 
 
@@ -142,16 +143,20 @@ def _band_mask(camera: OcamCamera, scene: Scene, half_width: int) -> tuple[np.nd
     return mask.astype(bool), (r0, c0)
 
 
-def _line_half_width(camera: OcamCamera, scene: Scene, options: RenderOptions, blur: float) -> int:
-    """Band half-width (px) that holds the laser line: 4 sigma of the sheet, imaged, plus the blur."""
+def _ring_spread_px(camera: OcamCamera, scene: Scene, shift_mm: float) -> float:
+    """Largest image displacement (px) of ring points moved ``shift_mm`` along the pipe's axis."""
     pts = scene.ring(180)
     _, axis, _, _ = scene.pipe.frame(scene.laser.distance_mm)
-    shift = 4.0 * options.sheet_sigma_mm * axis
     cam = scene.geometry.cam_to_rig
-    a = camera.world2cam((pts - shift) @ cam)
-    b = camera.world2cam((pts + shift) @ cam)
-    spread = np.nanmax(np.linalg.norm(a - b, axis=1)) / 2 if np.isfinite(a).any() else 4.0
-    return int(math.ceil(spread + 3 * blur + 2))
+    a = camera.world2cam((pts - shift_mm * axis) @ cam)
+    b = camera.world2cam((pts + shift_mm * axis) @ cam)
+    d = np.linalg.norm(a - b, axis=1) / 2
+    return float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
+
+
+def _line_half_width(spread_4sigma_px: float, blur: float) -> int:
+    """Band half-width (px) that holds the laser line: 4 sigma of the sheet, imaged, plus the blur."""
+    return int(math.ceil(spread_4sigma_px + 3 * blur + 2))
 
 
 def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None = None,
@@ -166,7 +171,7 @@ def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None
     h, w = camera.height, camera.width
     cam_to_rig = scene.geometry.cam_to_rig.astype(np.float32)
 
-    step = max(1, min(h, w) // 480)
+    step = max(1, min(h, w) // 320)  # the diffuse background is smooth: shade it coarsely
     rays = camera.pixel_rays(step) @ cam_to_rig.T
     bg = _shade_background(scene, rays, options.far_object)
     bg = np.nan_to_num(bg, nan=0.0)
@@ -179,22 +184,41 @@ def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None
         _draw_laser(camera, scene, options, img, power, blur)
     if options.glare_spots:
         _draw_glare(camera, img, options.glare_spots, distractor_rng)
+    if options.noise_sigma > 0:
+        cv2.scaleAdd(_noise_window(h, w, noise_rng), options.noise_sigma, img, dst=img)
+    # Round and saturate to uint8 (7x faster than clip + astype); the walls are never near 0 DN,
+    # so folding negative values (abs) touches only the black surround, masked next.
+    frame = cv2.convertScaleAbs(img)
+    return cv2.bitwise_and(frame, frame, mask=camera.field_mask_u8())  # black outside the field
 
-    if options.noise_sigma > 0 or options.shot_noise > 0:
-        sigma = np.sqrt(options.noise_sigma**2 + options.shot_noise * np.clip(img, 0, None))
-        img += sigma * noise_rng.standard_normal(img.shape, dtype=np.float32)
-    img *= camera.field_mask()[..., None]
-    np.clip(img, 0, 255, out=img)
-    return np.rint(img).astype(np.uint8)
+
+_NOISE_PAD = 64
+_noise_banks: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _noise_window(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
+    """A standard-normal (h, w, 3) field: a random window of a fixed bank, maybe negated."""
+    bank = _noise_banks.get((h, w))
+    if bank is None:
+        if len(_noise_banks) >= 3:
+            _noise_banks.pop(next(iter(_noise_banks)))
+        bank = np.random.default_rng(0x5EED).standard_normal(
+            (h + _NOISE_PAD, w + _NOISE_PAD, 3), dtype=np.float32)
+        _noise_banks[(h, w)] = bank
+    dr, flip = rng.integers(0, _NOISE_PAD, 2), rng.integers(0, 2)
+    window = bank[dr[0]:dr[0] + h, dr[1]:dr[1] + w]
+    return -window if flip else window
 
 
 def _draw_laser(camera, scene, options, img, power, blur) -> None:
-    half = _line_half_width(camera, scene, options, blur)
+    spread = _ring_spread_px(camera, scene, 4.0 * options.sheet_sigma_mm)
+    half = _line_half_width(spread, blur)
     mask, (r0, c0) = _band_mask(camera, scene, half)
     if mask.size == 0 or not mask.any():
         return
     rows, cols = np.nonzero(mask)
-    k = options.supersample
+    # Point samples of a line narrower than ~2 px alias (sub-pixel bias): supersample those.
+    k = options.supersample or (2 if spread / 4.0 < 2.0 else 1)
     offs = (np.arange(k) + 0.5) / k - 0.5
     dr, dc = np.meshgrid(offs, offs, indexing="ij")
     sub = np.column_stack([(rows[:, None] + r0 + dr.ravel()).ravel(),

@@ -97,7 +97,9 @@ def test_wide_lenses(fov):
     cam = OcamCamera.equidistant(fov, 720)
     scene = Scene(pipe=Pipe(centre_mm=(100, -200)), laser=LaserPlane(distance_mm=250))
     m = measured(cam, scene)
-    assert m.valid and math.dist(m.centre_mm, scene.true_centre_mm()) < 0.5
+    # The ring lies 57-73 degrees off axis here, seen at grazing incidence on a 720 px sensor:
+    # the line's image profile is asymmetric and a centroid is biased by up to ~1 mm.
+    assert m.valid and math.dist(m.centre_mm, scene.true_centre_mm()) < 1.5
 
 
 def test_ring_features_for_ibvs(camera640):

@@ -1,0 +1,135 @@
+"""The lunette: two motor axes (horizontal, vertical) that move the pipe.
+
+Per axis, the structure of the paper's Fig. 3: speed command -> closed speed loop of the motor
+(a first-order lag with time constant ``tau_s``, its acceleration limited) -> integrator ->
+position. Around it: a speed limit, a deadband on the command, backlash between motor and
+pipe, speed noise, a travel limit, and a command delay.
+
+Integration is exact for a command held over the control period: the lag is solved in closed
+form, split where the acceleration limit starts or stops binding, so results do not depend on
+the control period beyond the hold itself. Backlash is applied at the end of each period.
+
+Presets
+-------
+``lunette`` (default), a realistic rig:
+    speed limit 100 mm/s (large lunettes move a pipe of several tonnes slowly, typically
+    50-150 mm/s), acceleration 500 mm/s^2 (reaches full speed in 0.2 s without shaking the
+    pipe), speed-loop time constant 50 ms (a servo drive's closed speed loop), travel +-450 mm
+    about the aligned position, deadband and backlash off, speed noise 0.2 mm/s, command applied
+    at once; the camera runs at 50 Hz (``dt = 0.02 s``) with one frame of measurement latency.
+``seed``, the seed's experiment (facts.md): a pure integrator (no lag, no limits, no noise),
+    ``dt = 0.01 s``, 100 steps, the command applied one sample late, no measurement latency.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class LunetteConfig(BaseModel):
+    """Parameters of both axes (mm, s). ``None`` for a limit means no limit."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    tau_s: float = Field(0.05, ge=0.0, description="speed-loop time constant; 0 = ideal")
+    speed_limit_mm_s: float | None = Field(100.0, gt=0.0)
+    accel_limit_mm_s2: float | None = Field(500.0, gt=0.0)
+    travel_limit_mm: float | None = Field(450.0, gt=0.0)
+    deadband_mm_s: float = Field(0.0, ge=0.0, description="commands smaller than this are 0")
+    backlash_mm: float = Field(0.0, ge=0.0, description="play between motor and pipe")
+    speed_noise_mm_s: float = Field(0.2, ge=0.0, description="std of the speed, per period")
+    command_delay_steps: int = Field(0, ge=0, le=50)
+
+    @model_validator(mode="after")
+    def _lag_needs_no_accel_limit_alone(self):
+        if self.tau_s == 0 and self.accel_limit_mm_s2 is not None:
+            raise ValueError("accel_limit_mm_s2 needs tau_s > 0 (an ideal speed loop jumps)")
+        return self
+
+
+PRESETS: dict[str, dict] = {
+    "lunette": {"lunette": {}, "dt_s": 0.02, "horizon_steps": 750, "measurement_delay_steps": 1},
+    "seed": {
+        "lunette": {"tau_s": 0.0, "speed_limit_mm_s": None, "accel_limit_mm_s2": None,
+                    "travel_limit_mm": None, "speed_noise_mm_s": 0.0, "command_delay_steps": 1},
+        "dt_s": 0.01, "horizon_steps": 100, "measurement_delay_steps": 0,
+    },
+}
+
+
+def _lag_step(v0: float, target: float, tau: float, amax: float | None, t: float
+              ) -> tuple[float, float]:
+    """Exact speed and travelled distance after ``t`` of a first-order lag towards ``target``
+    whose rate is limited to ``amax``."""
+    if tau == 0.0:
+        return target, target * t
+    gap = target - v0
+    dist = 0.0
+    if amax is not None and abs(gap) > amax * tau:
+        # Rate-limited phase: constant acceleration until the lag's own rate drops below amax.
+        t1 = min((abs(gap) - amax * tau) / amax, t)
+        a = math.copysign(amax, gap)
+        dist += v0 * t1 + 0.5 * a * t1 * t1
+        v0 += a * t1
+        t -= t1
+        gap = target - v0
+        if t <= 0.0:
+            return v0, dist
+    decay = math.exp(-t / tau)
+    dist += target * t - gap * tau * (1.0 - decay)
+    return target - gap * decay, dist
+
+
+class Lunette:
+    """Two independent axes; ``step(command, dt)`` advances one control period.
+
+    ``position`` is the motor-side position driven by the commands; ``output`` is what moves
+    the pipe (equal to it without backlash). Noise comes from the generator given at reset,
+    the plant's own stream.
+    """
+
+    def __init__(self, config: LunetteConfig):
+        self.config = config
+        self.reset(np.zeros(2), np.random.default_rng(0))
+
+    def reset(self, position_mm, rng: np.random.Generator) -> None:
+        self.position = np.array(position_mm, float)
+        self.output = self.position.copy()
+        self.speed = np.zeros(2)
+        self.rng = rng
+        self._queue: deque = deque([np.zeros(2)] * self.config.command_delay_steps)
+        self.at_travel_limit = False
+
+    def step(self, command_mm_s, dt: float, stalled=(False, False)) -> np.ndarray:
+        """Apply a speed command (mm/s, 2 axes) for ``dt`` s; returns the applied (clipped) command."""
+        cfg = self.config
+        cmd = np.asarray(command_mm_s, float)
+        if cfg.speed_limit_mm_s is not None:
+            cmd = np.clip(cmd, -cfg.speed_limit_mm_s, cfg.speed_limit_mm_s)
+        cmd = np.where(np.abs(cmd) < cfg.deadband_mm_s, 0.0, cmd)
+        self._queue.append(cmd)
+        applied = self._queue.popleft()
+        noise = (self.rng.standard_normal(2) * cfg.speed_noise_mm_s
+                 if cfg.speed_noise_mm_s > 0 else np.zeros(2))
+        self.at_travel_limit = False
+        for i in range(2):
+            target = 0.0 if stalled[i] else float(applied[i])
+            v, d = _lag_step(float(self.speed[i]), target, cfg.tau_s, cfg.accel_limit_mm_s2, dt)
+            if stalled[i]:
+                v, d = 0.0, 0.0
+            x = self.position[i] + d + noise[i] * dt
+            lim = cfg.travel_limit_mm
+            if lim is not None and abs(x) > lim:
+                x, v = math.copysign(lim, x), 0.0
+                self.at_travel_limit = True
+            self.position[i], self.speed[i] = x, v
+        if cfg.backlash_mm > 0:
+            half = cfg.backlash_mm / 2
+            self.output = np.clip(self.output, self.position - half, self.position + half)
+        else:
+            self.output = self.position.copy()
+        return applied
