@@ -265,6 +265,13 @@ def measure(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry | No
     if problem:
         return Measurement(False, problem), None
     ring = extract_ring(image, camera, options, track.band if track else None)
+    return measure_ring(ring, camera, geometry, options, track)
+
+
+def measure_ring(ring: RingPixels, camera: OcamCamera, geometry: SensorGeometry,
+                 options: PerceptionOptions, track: Track | None = None,
+                 ) -> tuple[Measurement, Track | None]:
+    """Ring pixels -> rays -> points on the laser plane -> circle -> measurement and next track."""
     if len(ring.rc) < options.min_points:
         return Measurement(False, f"laser ring not found ({len(ring.rc)} laser points)"), None
     rays_cam, pts3, pts2 = reconstruct(ring.rc, camera, geometry)
@@ -331,6 +338,31 @@ class RingSensor:
             m, track = measure(image, self.camera, self.geometry, self.options, None)
         self._track = track
         return m
+
+    def measure_ring(self, ring: RingPixels) -> Measurement:
+        """The same from ring pixels found by other means (the environment's fast sensing)."""
+        m, track = measure_ring(ring, self.camera, self.geometry, self.options, self._track)
+        if not m.valid and self._track is not None:
+            m, track = measure_ring(ring, self.camera, self.geometry, self.options, None)
+        self._track = track
+        return m
+
+
+def ring_harmonics(theta: np.ndarray, phi: np.ndarray) -> np.ndarray | None:
+    """IBVS feature of a ring: least squares ``theta(phi) = theta0 + a cos(phi) + b sin(phi)``.
+
+    Returns ``(a, b, theta0)`` in radians, or None with fewer than 3 points or azimuths too
+    bunched to separate the terms. (a, b) is the ring's first harmonic: how far, and towards
+    which azimuth, the ring is pushed off the optical axis; insensitive to ovality (second
+    harmonic) and to missing arcs, which only remove rows from the fit.
+    """
+    if len(theta) < 3:
+        return None
+    basis = np.column_stack([np.cos(phi), np.sin(phi), np.ones_like(phi)])
+    gram = basis.T @ basis
+    if np.linalg.cond(gram) > 1e8:
+        return None
+    return np.linalg.solve(gram, basis.T @ theta)
 
 
 def find_fisheye_disc(image: np.ndarray, black_level: int = 12) -> tuple[tuple[float, float], float]:

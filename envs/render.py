@@ -260,3 +260,25 @@ def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.
         rr, cc = np.mgrid[r0:r1, c0:c1]
         blob = amp * np.exp(-((rr - r) ** 2 + (cc - c) ** 2) / (2 * sigma**2))
         img[r0:r1, c0:c1] += blob[..., None].astype(np.float32)
+
+
+def project_ring(camera: OcamCamera, scene: Scene, n_points: int, rng: np.random.Generator,
+                 pixel_noise: float):
+    """Fast sensing: the visible ring's pixels, projected instead of rasterised and extracted.
+
+    Returns ``(rc, index, rho)`` shaped like the image extraction's output: ``n_points`` ring
+    points sampled round the section, each moved by Gaussian noise of ``pixel_noise`` px along
+    its radial line (the direction the extraction measures in), the nearest of ``n_points``
+    radial lines it lies on, and its image radius.
+    """
+    pts, visible = scene.visible_ring(camera, n_points)
+    rc = camera.world2cam(pts[visible] @ scene.geometry.cam_to_rig)
+    rc = rc[np.isfinite(rc[:, 0]) & camera.in_image(rc)]
+    d = rc - np.asarray(camera.centre)
+    rho = np.hypot(d[:, 0], d[:, 1])
+    noisy = rho + pixel_noise * rng.standard_normal(len(rho))
+    rc = np.asarray(camera.centre) + d * (noisy / np.maximum(rho, 1e-9))[:, None]
+    alpha = np.arctan2(-d[:, 0], d[:, 1]) % (2 * np.pi)
+    index = np.round(alpha * (n_points / (2 * np.pi))).astype(int) % n_points
+    order = np.argsort(alpha)
+    return rc[order], index[order], noisy[order]

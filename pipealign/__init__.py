@@ -4,6 +4,8 @@ The public API, re-exported from the package's layers (``pipealign.envs``,
 ``pipealign.controllers``, ``pipealign.benchmarks``).
 """
 
+import gymnasium
+
 from pipealign.envs import (
     LaserPlane,
     Measurement,
@@ -19,6 +21,9 @@ from pipealign.envs import (
 )
 
 __version__ = "0.1.0"
+
+if "PipeAlign-v0" not in gymnasium.registry:
+    gymnasium.register(id="PipeAlign-v0", entry_point="pipealign.envs.pipe_align_env:PipeAlignEnv")
 
 __all__ = ["OcamCamera", "Pipe", "LaserPlane", "Scene", "SensorGeometry", "RenderOptions",
            "render_frame", "Measurement", "PerceptionOptions", "RingSensor", "measure"]

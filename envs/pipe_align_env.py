@@ -1,0 +1,394 @@
+"""``PipeAlign-v0``: align a pipe's centre with a fisheye camera's axis by moving a lunette.
+
+Observation (``Dict``), only what the sensor measured, held from the last valid frame:
+    ``centre_mm`` (2,) measured centre, x right / y up, mm (0 before any valid frame);
+    ``diameter_mm`` (1,); ``residual_rms_mm`` (1,) of the circle fit;
+    ``ring_features`` (3,) IBVS feature ``(a, b, theta0)``, rad: the ring's colatitude
+    ``theta(phi) = theta0 + a cos(phi) + b sin(phi)`` fitted over its points;
+    ``valid`` (MultiBinary 1) whether *this* step's measurement is valid;
+    ``age_steps`` (1,) how many steps old the held measurement is;
+    ``previous_command`` (2,) the speed command applied last step, mm/s;
+    ``image`` (S, S, 3) uint8, the frame downscaled, only with ``image_observation=True``.
+    Ground truth (true centre, disturbance, faults) is in ``info`` only.
+Action: speed commands for the horizontal and vertical axes, mm/s (``Box``), clipped to the
+    lunette's speed limit (``info["clipped"]``); a non-finite action raises ValueError.
+Reward (for RL; benchmarks use the metrics): ``-min(|e|, 500) / error_scale_mm
+    - effort_weight (|u| / u_max)^2 + bonus [|e| < bonus_band_mm] - invalid_penalty [invalid]``,
+    ``e`` the *measured* centre error.
+Start: the scenario's initial offset (``reset(options={"scenario": ...})``, else the configured
+    one: ``"paper"``, or ``"random"``, drawn from the env's seeded generator at each reset).
+End: truncation at the fixed horizon; termination only on failure: the travel limit hit, the
+    camera reaching the pipe's wall, or the ring lost for more than ``max_lost_steps``.
+
+Sensing ``image`` renders each frame and runs the full perception pipeline on it; ``fast``
+projects the ring's points instead of rasterising (same pixel noise level, no image), for RL
+training: clearly a model of the sensor, not the sensor.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections import deque
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import gymnasium as gym
+import numpy as np
+import yaml
+from gymnasium import spaces
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .camera import OcamCamera
+from .geometry import LaserPlane, Pipe, Scene, SensorGeometry
+from .lunette import PRESETS, Lunette, LunetteConfig
+from .perception import (
+    Measurement,
+    PerceptionOptions,
+    RingPixels,
+    RingSensor,
+    fine_azimuths,
+    ring_harmonics,
+)
+from .render import RenderOptions, project_ring, render_frame
+from .scenario import (
+    ActuatorStall,
+    DroppedFrames,
+    ExtraLatency,
+    Glare,
+    LaserPowerDrop,
+    Occlusion,
+    Scenario,
+    paper_scenario,
+    random_scenarios,
+)
+
+
+#: Fast sensing's radial pixel noise, measured on the image pipeline's ring points (per-point
+#: residual of the fit, in px): 0.035 px at 1920, 0.065 px at 640; a power law in between.
+def _fast_noise_px(resolution: int) -> float:
+    return 0.035 * (1920 / resolution) ** 0.56
+
+
+class RewardConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    error_scale_mm: float = Field(100.0, gt=0)
+    effort_weight: float = Field(0.01, ge=0)
+    bonus_band_mm: float = Field(1.0, gt=0)
+    bonus: float = Field(0.1, ge=0)
+    invalid_penalty: float = Field(1.0, ge=0)
+
+
+class RenderConfig(BaseModel):
+    """The frame's look (see :class:`RenderOptions`)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    noise_sigma: float = Field(2.5, ge=0)
+    laser_power: float = Field(320.0, gt=0)
+    glare_spots: int = Field(0, ge=0, le=50)
+    reflection_ring: float = Field(0.0, ge=0, le=1)
+    far_object: bool = False
+
+
+class EnvConfig(BaseModel):
+    """Everything ``PipeAlign-v0`` needs; validated once, errors name the field."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
+
+    preset: Literal["lunette", "seed"] = "lunette"
+    resolution: int = Field(1920, ge=64, le=4096, description="image side, px")
+    lens: str = Field("seed", description="seed | equidistant-180 | equidistant-210 | ...")
+    sensing: Literal["image", "fast"] = "image"
+    pipe_diameter_mm: float = Field(1220.0, gt=0)
+    laser_distance_mm: float = Field(666.0, gt=0, description="laser plane ahead of the camera")
+    scenario: str | Scenario = "paper"
+    random_radius_mm: float = Field(300.0, gt=0)
+    lunette: LunetteConfig | None = None
+    dt_s: float | None = Field(None, gt=0)
+    horizon_steps: int | None = Field(None, ge=1)
+    measurement_delay_steps: int | None = Field(None, ge=0, le=25)
+    max_lost_steps: int = Field(25, ge=1)
+    wall_margin_mm: float = Field(20.0, ge=0)
+    render: RenderConfig = RenderConfig()
+    reward: RewardConfig = RewardConfig()
+    image_observation: bool = False
+    image_size: int = Field(64, ge=16, le=512)
+    fast_pixel_noise_px: float | None = Field(None, ge=0)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if isinstance(self.scenario, str) and self.scenario not in ("paper", "random"):
+            raise ValueError(f"scenario: must be 'paper', 'random' or a scenario, got {self.scenario!r}")
+        if not re.fullmatch(r"seed|equidistant-\d+(\.\d+)?", self.lens):
+            raise ValueError(f"lens: must be 'seed' or 'equidistant-DEG', got {self.lens!r}")
+        half = self.camera().half_fov
+        ring_angle = math.atan2(self.pipe_diameter_mm / 2, self.laser_distance_mm)
+        if ring_angle > half - math.radians(2):
+            raise ValueError(
+                f"laser_distance_mm: a {self.pipe_diameter_mm:g} mm pipe with the laser plane "
+                f"{self.laser_distance_mm:g} mm ahead puts the ring {math.degrees(ring_angle):.1f} deg "
+                f"off axis, outside the lens's field (half-angle {math.degrees(half):.1f} deg)")
+        return self
+
+    def camera(self) -> OcamCamera:
+        if self.lens == "seed":
+            return OcamCamera.seed_default(self.resolution)
+        return OcamCamera.equidistant(float(self.lens.split("-", 1)[1]), self.resolution)
+
+    def plant(self) -> tuple[LunetteConfig, float, int, int]:
+        """(lunette, dt, horizon steps, measurement delay), the preset's unless overridden."""
+        p = PRESETS[self.preset]
+        lunette = self.lunette or LunetteConfig(**p["lunette"])
+        return (lunette, self.dt_s or p["dt_s"], self.horizon_steps or p["horizon_steps"],
+                p["measurement_delay_steps"] if self.measurement_delay_steps is None
+                else self.measurement_delay_steps)
+
+
+def load_env_config(config: str | Path | dict | EnvConfig | None = None, **overrides) -> EnvConfig:
+    """An :class:`EnvConfig` from a YAML/JSON path, a dict, or a config, with keyword overrides.
+
+    Raises ValueError naming each bad field.
+    """
+    if isinstance(config, EnvConfig):
+        if not overrides:
+            return config
+        data = config.model_dump()
+    elif isinstance(config, (str, Path)):
+        try:
+            data = yaml.safe_load(Path(config).read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise ValueError(f"{config}: cannot read env config ({exc})") from exc
+    else:
+        data = dict(config or {})
+    data.update(overrides)
+    try:
+        return EnvConfig.model_validate(data)
+    except ValidationError as exc:
+        lines = [f"{'.'.join(str(p) for p in e['loc']) or 'config'}: {e['msg']}" for e in exc.errors()]
+        raise ValueError("invalid env config:\n  " + "\n  ".join(lines)) from None
+
+
+class PipeAlignEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, config: str | Path | dict | EnvConfig | None = None,
+                 render_mode: str | None = None, **overrides: Any):
+        self.cfg = load_env_config(config, **overrides)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.camera = self.cfg.camera()
+        self.lunette_cfg, self.dt, self.horizon, self.delay = self.cfg.plant()
+        self.lunette = Lunette(self.lunette_cfg)
+        self.nominal = SensorGeometry(LaserPlane(self.cfg.laser_distance_mm))
+        self.u_max = self.lunette_cfg.speed_limit_mm_s or 10000.0
+        self.action_space = spaces.Box(-self.u_max, self.u_max, (2,), np.float32)
+        obs = {
+            "centre_mm": spaces.Box(-2000, 2000, (2,), np.float32),
+            "diameter_mm": spaces.Box(0, 10000, (1,), np.float32),
+            "residual_rms_mm": spaces.Box(0, 10000, (1,), np.float32),
+            "ring_features": spaces.Box(-np.pi, np.pi, (3,), np.float32),
+            "valid": spaces.MultiBinary(1),
+            "age_steps": spaces.Box(0, 1e6, (1,), np.float32),
+            "previous_command": spaces.Box(-self.u_max, self.u_max, (2,), np.float32),
+        }
+        if self.cfg.image_observation:
+            s = self.cfg.image_size
+            obs["image"] = spaces.Box(0, 255, (s, s, 3), np.uint8)
+        self.observation_space = spaces.Dict(obs)
+        self._render_base = RenderOptions(
+            noise_sigma=self.cfg.render.noise_sigma, laser_power=self.cfg.render.laser_power,
+            glare_spots=self.cfg.render.glare_spots, reflection_ring=self.cfg.render.reflection_ring,
+            far_object=self.cfg.render.far_object)
+        self._fast_noise = (self.cfg.fast_pixel_noise_px if self.cfg.fast_pixel_noise_px is not None
+                            else _fast_noise_px(self.cfg.resolution))
+        self.sensor = RingSensor(self.camera, self.nominal, PerceptionOptions())
+        self._n_points = fine_azimuths(self.camera, self.sensor.options)
+        self._frame: np.ndarray | None = None
+        self.scenario: Scenario | None = None
+
+    # ------------------------------------------------------------------ episode
+    def _pick_scenario(self, options: dict | None) -> Scenario:
+        if options and options.get("scenario") is not None:
+            sc = options["scenario"]
+            if isinstance(sc, dict):
+                sc = Scenario.model_validate(sc)
+            if not isinstance(sc, Scenario):
+                raise ValueError(f"options['scenario'] must be a Scenario or dict, got {type(sc).__name__}")
+            return sc
+        if isinstance(self.cfg.scenario, Scenario):
+            return self.cfg.scenario
+        horizon_s = self.horizon * self.dt
+        if self.cfg.scenario == "paper":
+            return paper_scenario(horizon_s)
+        seed = int(self.np_random.integers(0, 2**31 - 1))
+        return random_scenarios(1, seed, horizon_s, self.cfg.random_radius_mm).scenarios[0]
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        sc = self._pick_scenario(options)
+        self.scenario = sc
+        self.truth = self._true_geometry(sc)
+        self.lunette.reset(sc.initial_offset_mm, np.random.default_rng(sc.plant_seed))
+        self.sensor.reset()
+        self.step_count, self.t = 0, 0.0
+        self.lost_steps = 0
+        self.prev_command = np.zeros(2)
+        self._held: Measurement | None = None
+        self._held_step = 0
+        self._history: deque = deque(maxlen=self.delay + 27)
+        m = self._sense()
+        for _ in range(self._history.maxlen):
+            self._history.append(m)
+        obs, valid = self._observe()
+        return obs, self._info(m, valid, np.zeros(2), False)
+
+    def _true_geometry(self, sc: Scenario) -> SensorGeometry:
+        mis = sc.misalignment()
+        if mis is None:
+            return self.nominal
+        return SensorGeometry(
+            LaserPlane(self.cfg.laser_distance_mm + mis.laser_distance_error_mm,
+                       mis.laser_pitch_deg, mis.laser_roll_deg), mis.camera_rotation_deg)
+
+    def true_centre_mm(self) -> np.ndarray:
+        return self.lunette.output + self.scenario.disturbance_mm(self.t)
+
+    def step(self, action):
+        if self.scenario is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be 2 finite speeds (mm/s), got {action!r}")
+        cmd = np.clip(a, -self.u_max, self.u_max)
+        faults = self.scenario.active_faults(self.t)
+        stalled = tuple(any(isinstance(f, ActuatorStall) and f.axis == i for f in faults)
+                        for i in range(2))
+        applied = self.lunette.step(cmd, self.dt, stalled)
+        self.prev_command = cmd
+        self.step_count += 1
+        self.t = self.step_count * self.dt
+
+        failure = ""
+        centre = self.true_centre_mm()
+        if self.lunette.at_travel_limit:
+            failure = "travel limit hit"
+        if math.hypot(*centre) >= self.cfg.pipe_diameter_mm / 2 - self.cfg.wall_margin_mm:
+            failure = "camera reached the pipe's wall"
+            m = Measurement(False, "camera at the wall")
+            self.sensor.reset()
+        else:
+            m = self._sense()
+        self._history.append(m)
+        obs, valid = self._observe()
+        self.lost_steps = 0 if valid else self.lost_steps + 1
+        if self.lost_steps > self.cfg.max_lost_steps and not failure:
+            failure = f"ring lost for {self.lost_steps} steps"
+        err = float(np.hypot(*obs["centre_mm"])) if self._held is not None else 500.0
+        r = self.cfg.reward
+        reward = (-min(err, 500.0) / r.error_scale_mm
+                  - r.effort_weight * float(cmd @ cmd) / self.u_max**2
+                  + (r.bonus if valid and err < r.bonus_band_mm else 0.0)
+                  - (0.0 if valid else r.invalid_penalty))
+        terminated = bool(failure)
+        truncated = self.step_count >= self.horizon and not terminated
+        info = self._info(m, valid, applied, bool(np.any(cmd != a)), a - cmd, failure)
+        return obs, float(reward), terminated, truncated, info
+
+    # ------------------------------------------------------------------ sensing
+    def _scene(self, faults) -> Scene:
+        arcs = tuple(tuple(f.arc_deg) for f in faults if isinstance(f, Occlusion))
+        return Scene(pipe=Pipe(self.cfg.pipe_diameter_mm, tuple(self.true_centre_mm())),
+                     laser=self.truth.laser, camera_rotation_deg=self.truth.camera_rotation_deg,
+                     occluded_arcs_deg=arcs)
+
+    def _sense(self) -> Measurement:
+        """The frame of the current true pose, measured (or not, for a dropped frame)."""
+        faults = self.scenario.active_faults(self.t)
+        frame_index = self.step_count
+        if any(isinstance(f, DroppedFrames) and f.dropped(frame_index, self.t) for f in faults):
+            self.sensor.reset()
+            self._frame = None
+            return Measurement(False, "dropped frame")
+        scene = self._scene(faults)
+        power = min((f.scale for f in faults if isinstance(f, LaserPowerDrop)), default=1.0)
+        frame_seed = np.random.SeedSequence([self.scenario.noise_seed, frame_index])
+        if self.cfg.sensing == "fast" and not self.cfg.image_observation:
+            self._frame = None
+            if power * self.cfg.render.laser_power < 40.0:  # too dim for the extraction to see
+                self.sensor.reset()
+                return Measurement(False, "laser ring not found (laser too dim)")
+            rc, index, rho = project_ring(self.camera, scene, self._n_points,
+                                          np.random.default_rng(frame_seed), self._fast_noise)
+            return self.sensor.measure_ring(RingPixels(rc, index, rho))
+        glare = sum(f.spots for f in faults if isinstance(f, Glare))
+        options = self._render_base
+        if glare or power != 1.0:
+            options = replace(options, glare_spots=options.glare_spots + glare,
+                              laser_power_scale=power)
+        self._frame = render_frame(self.camera, scene, options, seed=frame_seed)
+        return self.sensor.measure(self._frame)
+
+    def _observe(self) -> tuple[dict, bool]:
+        extra = max((f.steps for f in self.scenario.active_faults(self.t)
+                     if isinstance(f, ExtraLatency)), default=0)
+        m = self._history[-1 - min(self.delay + extra, len(self._history) - 1)]
+        if m.valid:
+            self._held, self._held_step = m, self.step_count
+        h = self._held
+        feats = ring_harmonics(h.theta, h.phi) if h is not None else None
+        obs = {
+            "centre_mm": np.asarray(h.centre_mm if h else (0.0, 0.0), np.float32),
+            "diameter_mm": np.asarray([h.diameter_mm if h else 0.0], np.float32),
+            "residual_rms_mm": np.asarray([h.residual_rms_mm if h else 0.0], np.float32),
+            "ring_features": np.asarray(feats if feats is not None else (0.0, 0.0, 0.0), np.float32),
+            "valid": np.asarray([int(m.valid)], np.int8),
+            "age_steps": np.asarray([self.step_count - self._held_step if h else self.step_count],
+                                    np.float32),
+            "previous_command": np.asarray(self.prev_command, np.float32),
+        }
+        if self.cfg.image_observation:
+            s = self.cfg.image_size
+            frame = self._frame if self._frame is not None else np.zeros(
+                (self.camera.height, self.camera.width, 3), np.uint8)
+            obs["image"] = cv2.resize(frame, (s, s), interpolation=cv2.INTER_AREA)
+        return obs, m.valid
+
+    def _info(self, m: Measurement, valid: bool, applied, clipped: bool, clip_amount=(0.0, 0.0),
+              failure: str = "") -> dict:
+        centre = self.true_centre_mm()
+        return {
+            "t_s": self.t, "step": self.step_count, "scenario_id": self.scenario.id,
+            "true_centre_mm": tuple(float(v) for v in centre),
+            "true_error_mm": float(np.hypot(*centre)),
+            "disturbance_mm": tuple(float(v) for v in self.scenario.disturbance_mm(self.t)),
+            "lunette_mm": tuple(float(v) for v in self.lunette.output),
+            "faults": [f.kind for f in self.scenario.active_faults(self.t)],
+            "frame_valid": bool(m.valid), "frame_reason": m.reason, "observation_valid": valid,
+            "applied_command_mm_s": tuple(float(v) for v in applied),
+            "clipped": clipped, "clip_amount_mm_s": tuple(float(v) for v in clip_amount),
+            "failure": failure,
+        }
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        frame = self._frame
+        if frame is None:  # fast sensing or a dropped frame: draw the pose now
+            frame = render_frame(self.camera, self._scene(self.scenario.active_faults(self.t)),
+                                 self._render_base, seed=self.step_count)
+        out = frame.copy()
+        m = self._history[-1]
+        if m.valid:
+            pts = np.round(m.ring_rc[:, ::-1]).astype(np.int32)
+            cv2.polylines(out, [pts], True, (0, 255, 0), max(1, self.camera.width // 640))
+            c = self.camera.world2cam(
+                (np.array([m.centre_mm[0], -m.centre_mm[1], self.cfg.laser_distance_mm])
+                 @ self.nominal.cam_to_rig)[None, :])[0]
+            if np.isfinite(c).all():
+                cv2.drawMarker(out, (int(c[1]), int(c[0])), (0, 255, 0), cv2.MARKER_CROSS,
+                               self.camera.width // 40, max(1, self.camera.width // 640))
+        return out
+

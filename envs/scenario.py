@@ -1,0 +1,274 @@
+"""Scenarios: what a controller faces, as frozen data.
+
+A scenario is an initial centre offset, a disturbance schedule, a fault schedule and its own
+noise seeds. It is fixed before any controller runs; everything random in an episode (sensor
+noise per frame, plant noise, dropped-frame draws, random-walk disturbances) is derived from
+the scenario's seeds, one stream per purpose, and indexed by time or frame number, never by how
+many draws a controller caused. So every controller meets exactly the same episode.
+
+Sets of scenarios are generated from one master seed through ``numpy.random.SeedSequence``
+with an independent child stream per purpose, saved as a JSON manifest with a content hash,
+and reloaded identically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from functools import lru_cache
+from pathlib import Path
+from typing import Annotated, ClassVar, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+Pair = tuple[float, float]
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class _Timed(_Frozen):
+    t_s: float = Field(0.0, ge=0.0, description="onset, seconds from the start")
+    duration_s: float = Field(math.inf, gt=0.0)
+
+    def active(self, t: float) -> bool:
+        return self.t_s <= t < self.t_s + self.duration_s
+
+
+# ------------------------------------------------------------------ disturbances (pipe motion)
+class Step(_Frozen):
+    """The pipe jumps by ``delta_mm`` at ``t_s`` (the paper's disturbance)."""
+
+    kind: Literal["step"] = "step"
+    t_s: float = Field(ge=0.0)
+    delta_mm: Pair
+
+    def offset(self, t: float) -> np.ndarray:
+        return np.asarray(self.delta_mm) if t >= self.t_s else np.zeros(2)
+
+
+class Ramp(_Frozen):
+    """The pipe drifts by ``delta_mm`` over ``duration_s`` from ``t_s`` (thermal sag, creep)."""
+
+    kind: Literal["ramp"] = "ramp"
+    t_s: float = Field(ge=0.0)
+    duration_s: float = Field(gt=0.0)
+    delta_mm: Pair
+
+    def offset(self, t: float) -> np.ndarray:
+        frac = min(max((t - self.t_s) / self.duration_s, 0.0), 1.0)
+        return frac * np.asarray(self.delta_mm)
+
+
+class Vibration(_Frozen):
+    """Sinusoidal vibration of the pipe from ``t_s``: ``amplitude_mm * sin(2 pi f t + phase)``."""
+
+    kind: Literal["vibration"] = "vibration"
+    t_s: float = Field(0.0, ge=0.0)
+    amplitude_mm: Pair
+    frequency_hz: float = Field(gt=0.0)
+    phase_rad: float = 0.0
+
+    def offset(self, t: float) -> np.ndarray:
+        if t < self.t_s:
+            return np.zeros(2)
+        return np.asarray(self.amplitude_mm) * math.sin(
+            2 * math.pi * self.frequency_hz * (t - self.t_s) + self.phase_rad)
+
+
+class RandomWalk(_Frozen):
+    """A Brownian drift of the pipe from ``t_s``, ``sigma`` mm per sqrt(s) per axis, from ``seed``.
+
+    Sampled on a fixed 10 ms grid (linear in between), so it is the same for every control rate.
+    """
+
+    kind: Literal["random_walk"] = "random_walk"
+    t_s: float = Field(0.0, ge=0.0)
+    sigma_mm_per_sqrt_s: float = Field(gt=0.0)
+    seed: int = Field(ge=0)
+
+    GRID_S: ClassVar[float] = 0.01
+    MAX_S: ClassVar[float] = 600.0
+
+    def offset(self, t: float) -> np.ndarray:
+        if t <= self.t_s:
+            return np.zeros(2)
+        path = _walk(self.seed, self.sigma_mm_per_sqrt_s * math.sqrt(self.GRID_S),
+                     int(self.MAX_S / self.GRID_S))
+        x = min((t - self.t_s) / self.GRID_S, len(path) - 1.0)
+        i = int(x)
+        j = min(i + 1, len(path) - 1)
+        return path[i] + (x - i) * (path[j] - path[i])
+
+
+@lru_cache(maxsize=64)
+def _walk(seed: int, step_std: float, n: int) -> np.ndarray:
+    steps = np.random.default_rng(seed).standard_normal((n, 2)) * step_std
+    path = np.vstack([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+    path.flags.writeable = False
+    return path
+
+
+Disturbance = Annotated[Step | Ramp | Vibration | RandomWalk, Field(discriminator="kind")]
+
+
+# ------------------------------------------------------------------ faults (sensor and actuator)
+class DroppedFrames(_Timed):
+    """Each frame in the window is lost with ``probability`` (draws from ``seed`` by frame index)."""
+
+    kind: Literal["dropped_frames"] = "dropped_frames"
+    probability: float = Field(1.0, gt=0.0, le=1.0)
+    seed: int = Field(0, ge=0)
+
+    def dropped(self, frame: int, t: float) -> bool:
+        if not self.active(t):
+            return False
+        return bool(np.random.default_rng([self.seed, frame]).uniform() < self.probability)
+
+
+class Occlusion(_Timed):
+    """An arc of the ring hidden (a roller, a weld bead): ``arc_deg = (start, end)`` azimuths."""
+
+    kind: Literal["occlusion"] = "occlusion"
+    arc_deg: Pair
+
+
+class Glare(_Timed):
+    """Specular glare spots on the wall."""
+
+    kind: Literal["glare"] = "glare"
+    spots: int = Field(4, ge=1, le=50)
+
+
+class LaserPowerDrop(_Timed):
+    """The laser's power scaled by ``scale`` (0 switches it off)."""
+
+    kind: Literal["laser_power_drop"] = "laser_power_drop"
+    scale: float = Field(0.3, ge=0.0, lt=1.0)
+
+
+class Misalignment(_Frozen):
+    """Calibration error: the true rig differs from what the sensor assumes, all episode long."""
+
+    kind: Literal["misalignment"] = "misalignment"
+    camera_rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    laser_pitch_deg: float = 0.0
+    laser_roll_deg: float = 0.0
+    laser_distance_error_mm: float = 0.0
+
+    def active(self, t: float) -> bool:
+        return True
+
+
+class ActuatorStall(_Timed):
+    """An axis (0 horizontal, 1 vertical) does not move whatever it is commanded."""
+
+    kind: Literal["actuator_stall"] = "actuator_stall"
+    axis: Literal[0, 1]
+
+
+class ExtraLatency(_Timed):
+    """The measurement arrives ``steps`` control periods later than usual."""
+
+    kind: Literal["extra_latency"] = "extra_latency"
+    steps: int = Field(ge=1, le=25)
+
+
+Fault = Annotated[DroppedFrames | Occlusion | Glare | LaserPowerDrop | Misalignment
+                  | ActuatorStall | ExtraLatency, Field(discriminator="kind")]
+
+
+class Scenario(_Frozen):
+    """One episode's conditions. Offsets are (x right, y up) in mm."""
+
+    id: str
+    initial_offset_mm: Pair
+    disturbances: tuple[Disturbance, ...] = ()
+    faults: tuple[Fault, ...] = ()
+    noise_seed: int = Field(0, ge=0, description="sensor noise, one stream per frame index")
+    plant_seed: int = Field(0, ge=0, description="motor noise")
+
+    @model_validator(mode="after")
+    def _one_misalignment(self):
+        if sum(isinstance(f, Misalignment) for f in self.faults) > 1:
+            raise ValueError("faults: at most one misalignment per scenario")
+        return self
+
+    def disturbance_mm(self, t: float) -> np.ndarray:
+        total = np.zeros(2)
+        for d in self.disturbances:
+            total = total + d.offset(t)
+        return total
+
+    def active_faults(self, t: float) -> list:
+        return [f for f in self.faults if f.active(t)]
+
+    def misalignment(self) -> Misalignment | None:
+        return next((f for f in self.faults if isinstance(f, Misalignment)), None)
+
+
+def paper_scenario(horizon_s: float) -> Scenario:
+    """The paper's experiment: start at (-300, -250) mm; at mid-episode, once aligned, a step
+    moves the pipe by (200, -150) mm, i.e. to (200, -150) when it was at the goal."""
+    return Scenario(id="paper", initial_offset_mm=(-300.0, -250.0),
+                    disturbances=(Step(t_s=horizon_s / 2, delta_mm=(200.0, -150.0)),))
+
+
+class ScenarioSet(_Frozen):
+    """A named, hashed list of scenarios, generated from ``master_seed`` (or written by hand)."""
+
+    name: str
+    master_seed: int | None = None
+    scenarios: tuple[Scenario, ...]
+
+    @property
+    def content_hash(self) -> str:
+        payload = json.dumps([s.model_dump(mode="json") for s in self.scenarios],
+                             sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(payload.encode()).hexdigest()
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        doc = self.model_dump(mode="json")
+        doc["content_hash"] = self.content_hash
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> ScenarioSet:
+        path = Path(path)
+        doc = json.loads(path.read_text())
+        expected = doc.pop("content_hash", None)
+        loaded = cls.model_validate(doc)
+        if expected is not None and expected != loaded.content_hash:
+            raise ValueError(f"{path}: content hash mismatch: the manifest was edited "
+                             f"(stored {expected[:12]}..., content {loaded.content_hash[:12]}...)")
+        return loaded
+
+
+def random_scenarios(n: int, master_seed: int, horizon_s: float, radius_mm: float = 300.0,
+                     step_radius_mm: float = 200.0, name: str = "random") -> ScenarioSet:
+    """``n`` scenarios: offsets uniform in a disc of ``radius_mm``, one random step disturbance
+    (uniform in a disc of ``step_radius_mm``) at 40-60 % of the horizon.
+
+    Each purpose (offsets, disturbances, seeds) has its own child stream of ``master_seed`` and
+    draws a fixed number of values per scenario, so scenario i never depends on anything else.
+    """
+    offsets_ss, steps_ss, seeds_ss = np.random.SeedSequence(master_seed).spawn(3)
+    off_rng, step_rng, seed_rng = (np.random.default_rng(s) for s in (offsets_ss, steps_ss, seeds_ss))
+    scenarios = []
+    for i in range(n):
+        r, a = radius_mm * math.sqrt(off_rng.uniform()), off_rng.uniform(0, 2 * math.pi)
+        sr, sa, st = (step_radius_mm * math.sqrt(step_rng.uniform()),
+                      step_rng.uniform(0, 2 * math.pi), step_rng.uniform(0.4, 0.6))
+        noise_seed, plant_seed = (int(v) for v in seed_rng.integers(0, 2**31 - 1, 2))
+        scenarios.append(Scenario(
+            id=f"{name}-{i:04d}", initial_offset_mm=(r * math.cos(a), r * math.sin(a)),
+            disturbances=(Step(t_s=round(st * horizon_s, 6),
+                               delta_mm=(sr * math.cos(sa), sr * math.sin(sa))),),
+            noise_seed=noise_seed, plant_seed=plant_seed))
+    return ScenarioSet(name=name, master_seed=master_seed, scenarios=tuple(scenarios))
