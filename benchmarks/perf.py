@@ -79,19 +79,43 @@ def sensing_benchmark(resolution: int, frames: int = 12, repeats: int = 300,
     }
 
 
-def run(resolutions=(1920, 640), repeats: int = 300) -> dict:
+def env_benchmark(resolution: int, sensing: str, steps: int) -> dict:
+    """``PipeAlign-v0`` steps per second under a proportional controller (paper scenario)."""
+    from pipealign.envs.pipe_align_env import PipeAlignEnv
+
+    env = PipeAlignEnv(resolution=resolution, sensing=sensing)
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(-3.0 * obs["centre_mm"])  # warm caches
+    times = []
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        obs, _, term, trunc, _ = env.step(-3.0 * obs["centre_mm"])
+        times.append(time.perf_counter() - t0)
+        if term or trunc:
+            obs, _ = env.reset(seed=0)
+    return {**_stats(times), "steps_per_s": round(1.0 / float(np.median(times)), 1)}
+
+
+def run(resolutions=(1920, 640), repeats: int = 300, env_steps: int = 200) -> dict:
     """All figures of ``pipealign perf``, keyed by resolution ("1920x1920", ...)."""
     cv2.setNumThreads(1)  # one core, as the targets are stated
-    return {f"{r}x{r}": sensing_benchmark(r, repeats=repeats) for r in resolutions}
+    out = {f"{r}x{r}": sensing_benchmark(r, repeats=repeats) for r in resolutions}
+    for r in resolutions:
+        out[f"{r}x{r}"]["env_step_image"] = env_benchmark(r, "image", max(env_steps // 5, 10))
+        out[f"{r}x{r}"]["env_step_fast"] = env_benchmark(r, "fast", env_steps * 5)
+    return out
 
 
 def format_table(results: dict) -> str:
-    lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in results)]
+    lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in results)
+             + "   (env steps/s)"]
     stages = next(iter(results.values())).keys()
     for stage in stages:
         row = f"{stage:<22}"
         for res in results.values():
             s = res[stage]
             row += f"{s['median_ms']:>18.3f} / {s['p90_ms']:<9.3f}"
+            if "steps_per_s" in s:
+                row += f"[{s['steps_per_s']:.0f}/s] "
         lines.append(row)
     return "\n".join(lines)

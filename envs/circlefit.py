@@ -191,6 +191,17 @@ def robust_fit(points: np.ndarray, min_points: int = 5, noise_floor: float = 0.0
                      inliers=mask)
 
 
+def algebraic_fit(points: np.ndarray) -> CircleFit | None:
+    """Taubin's circle through all (finite) points, as a :class:`CircleFit`; None under 3 points."""
+    p = np.asarray(points, float)
+    ok = np.all(np.isfinite(p), axis=1)
+    if ok.sum() < 3:
+        return None
+    c, r = taubin(p[ok])
+    resid = np.hypot(p[ok, 0] - c[0], p[ok, 1] - c[1]) - r
+    return CircleFit(centre=c, radius=r, residual_rms=float(np.sqrt(np.mean(resid**2))), inliers=ok)
+
+
 def _ransac_start(p: np.ndarray, tolerance: float, need: int) -> tuple[np.ndarray, float] | None:
     n = len(p)
     idx = np.unique(np.linspace(0, n, 16, endpoint=False).astype(int))

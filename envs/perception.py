@@ -26,7 +26,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from .camera import OcamCamera
-from .circlefit import robust_fit
+from .circlefit import algebraic_fit, robust_fit
 from .geometry import SensorGeometry
 
 
@@ -269,14 +269,21 @@ def measure(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry | No
 
 
 def measure_ring(ring: RingPixels, camera: OcamCamera, geometry: SensorGeometry,
-                 options: PerceptionOptions, track: Track | None = None,
+                 options: PerceptionOptions, track: Track | None = None, robust: bool = True,
                  ) -> tuple[Measurement, Track | None]:
-    """Ring pixels -> rays -> points on the laser plane -> circle -> measurement and next track."""
+    """Ring pixels -> rays -> points on the laser plane -> circle -> measurement and next track.
+
+    ``robust=False`` fits Taubin's circle to all points (no outliers to reject: the
+    environment's fast sensing model) and returns no track.
+    """
     if len(ring.rc) < options.min_points:
         return Measurement(False, f"laser ring not found ({len(ring.rc)} laser points)"), None
     rays_cam, pts3, pts2 = reconstruct(ring.rc, camera, geometry)
-    fit = robust_fit(pts2, min_points=options.min_points,
-                     prior=(track.centre_uv, track.radius) if track else None)
+    if robust:
+        fit = robust_fit(pts2, min_points=options.min_points,
+                         prior=(track.centre_uv, track.radius) if track else None)
+    else:
+        fit = algebraic_fit(pts2)
     if fit is None:
         return Measurement(False, "no circle fits the laser points", n_points=len(ring.rc)), None
     inl = fit.inliers
@@ -306,7 +313,7 @@ def measure_ring(ring: RingPixels, camera: OcamCamera, geometry: SensorGeometry,
         residual_rms_mm=fit.residual_rms, n_points=int(inl.sum()), ring_rc=ring.rc[inl],
         points_mm=pts2[inl],
         theta=np.arccos(np.clip(-rays[:, 2], -1, 1)), phi=np.arctan2(-rays[:, 0], rays[:, 1]))
-    if not m.valid:
+    if not m.valid or not robust:
         return m, None
     # The next frame looks where this one found the ring; gaps (occlusions, outliers) are
     # interpolated round the ring, and a full search picks up whatever tracking then misses.
@@ -339,14 +346,6 @@ class RingSensor:
         self._track = track
         return m
 
-    def measure_ring(self, ring: RingPixels) -> Measurement:
-        """The same from ring pixels found by other means (the environment's fast sensing)."""
-        m, track = measure_ring(ring, self.camera, self.geometry, self.options, self._track)
-        if not m.valid and self._track is not None:
-            m, track = measure_ring(ring, self.camera, self.geometry, self.options, None)
-        self._track = track
-        return m
-
 
 def ring_harmonics(theta: np.ndarray, phi: np.ndarray) -> np.ndarray | None:
     """IBVS feature of a ring: least squares ``theta(phi) = theta0 + a cos(phi) + b sin(phi)``.
@@ -360,7 +359,7 @@ def ring_harmonics(theta: np.ndarray, phi: np.ndarray) -> np.ndarray | None:
         return None
     basis = np.column_stack([np.cos(phi), np.sin(phi), np.ones_like(phi)])
     gram = basis.T @ basis
-    if np.linalg.cond(gram) > 1e8:
+    if abs(np.linalg.det(gram)) < 1e-9 * len(theta) ** 3:  # azimuths too bunched
         return None
     return np.linalg.solve(gram, basis.T @ theta)
 

@@ -50,6 +50,7 @@ from .perception import (
     RingPixels,
     RingSensor,
     fine_azimuths,
+    measure_ring,
     ring_harmonics,
 )
 from .render import RenderOptions, project_ring, render_frame
@@ -65,6 +66,7 @@ from .scenario import (
     random_scenarios,
 )
 
+FAST_POINTS = 64
 
 #: Fast sensing's radial pixel noise, measured on the image pipeline's ring points (per-point
 #: residual of the fit, in px): 0.035 px at 1920, 0.065 px at 640; a power law in between.
@@ -202,10 +204,14 @@ class PipeAlignEnv(gym.Env):
             noise_sigma=self.cfg.render.noise_sigma, laser_power=self.cfg.render.laser_power,
             glare_spots=self.cfg.render.glare_spots, reflection_ring=self.cfg.render.reflection_ring,
             far_object=self.cfg.render.far_object)
-        self._fast_noise = (self.cfg.fast_pixel_noise_px if self.cfg.fast_pixel_noise_px is not None
-                            else _fast_noise_px(self.cfg.resolution))
         self.sensor = RingSensor(self.camera, self.nominal, PerceptionOptions())
-        self._n_points = fine_azimuths(self.camera, self.sensor.options)
+        # Fast sensing projects FAST_POINTS points; their noise is scaled up so that the fitted
+        # centre is as noisy as the image pipeline's, which fits fine_azimuths() points.
+        per_point = (self.cfg.fast_pixel_noise_px if self.cfg.fast_pixel_noise_px is not None
+                     else _fast_noise_px(self.cfg.resolution))
+        n_image = fine_azimuths(self.camera, self.sensor.options)
+        self._fast_noise = per_point * math.sqrt(FAST_POINTS / n_image)
+        self._fast_options = PerceptionOptions(min_points=FAST_POINTS // 4)
         self._frame: np.ndarray | None = None
         self.scenario: Scenario | None = None
 
@@ -320,9 +326,11 @@ class PipeAlignEnv(gym.Env):
             if power * self.cfg.render.laser_power < 40.0:  # too dim for the extraction to see
                 self.sensor.reset()
                 return Measurement(False, "laser ring not found (laser too dim)")
-            rc, index, rho = project_ring(self.camera, scene, self._n_points,
+            rc, index, rho = project_ring(self.camera, scene, FAST_POINTS,
                                           np.random.default_rng(frame_seed), self._fast_noise)
-            return self.sensor.measure_ring(RingPixels(rc, index, rho))
+            m, _ = measure_ring(RingPixels(rc, index, rho), self.camera, self.nominal,
+                                self._fast_options, robust=False)
+            return m
         glare = sum(f.spots for f in faults if isinstance(f, Glare))
         options = self._render_base
         if glare or power != 1.0:
