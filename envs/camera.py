@@ -346,6 +346,19 @@ class OcamCamera:
             self._cache["field_mask_u8"] = self.field_mask().astype(np.uint8) * 255
         return self._cache["field_mask_u8"]
 
+    def subpixel_rays(self, k: int) -> np.ndarray:
+        """(H, W, k*k, 3) float32 unit rays through a k x k grid inside each pixel (cached)."""
+        key = ("subrays", k)
+        if key not in self._cache:
+            offs = (np.arange(k) + 0.5) / k - 0.5
+            dr, dc = np.meshgrid(offs, offs, indexing="ij")
+            rows = np.arange(self.height)[:, None, None] + dr.ravel()[None, None, :]
+            cols = np.arange(self.width)[None, :, None] + dc.ravel()[None, None, :]
+            rr, cc = np.broadcast_arrays(rows, cols)
+            rays = self.cam2world(np.column_stack([rr.ravel(), cc.ravel()]))
+            self._cache[key] = rays.reshape(self.height, self.width, k * k, 3).astype(np.float32)
+        return self._cache[key]
+
     def pixel_rays(self, step: int = 1) -> np.ndarray:
         """(H/step, W/step, 3) unit rays through pixel centres of a grid with the given stride.
 

@@ -20,7 +20,8 @@ Start: the scenario's initial offset (``reset(options={"scenario": ...})``, else
 End: truncation at the fixed horizon; termination only on failure: the travel limit hit, the
     camera reaching the pipe's wall, or the ring lost for more than ``max_lost_steps``.
 
-Sensing ``image`` renders each frame and runs the full perception pipeline on it; ``fast``
+Sensing ``image`` renders each frame (incrementally, :class:`FrameRenderer`) and runs the full
+perception pipeline on it; ``fast``
 projects the ring's points instead of rasterising (same pixel noise level, no image), for RL
 training: clearly a model of the sensor, not the sensor.
 """
@@ -53,7 +54,7 @@ from .perception import (
     measure_ring,
     ring_harmonics,
 )
-from .render import RenderOptions, project_ring, render_frame
+from .render import FrameRenderer, RenderOptions, project_ring, render_frame
 from .scenario import (
     ActuatorStall,
     DroppedFrames,
@@ -205,6 +206,7 @@ class PipeAlignEnv(gym.Env):
             glare_spots=self.cfg.render.glare_spots, reflection_ring=self.cfg.render.reflection_ring,
             far_object=self.cfg.render.far_object)
         self.sensor = RingSensor(self.camera, self.nominal, PerceptionOptions())
+        self.renderer = FrameRenderer(self.camera)
         # Fast sensing projects FAST_POINTS points; their noise is scaled up so that the fitted
         # centre is as noisy as the image pipeline's, which fits fine_azimuths() points.
         per_point = (self.cfg.fast_pixel_noise_px if self.cfg.fast_pixel_noise_px is not None
@@ -239,6 +241,7 @@ class PipeAlignEnv(gym.Env):
         self.truth = self._true_geometry(sc)
         self.lunette.reset(sc.initial_offset_mm, np.random.default_rng(sc.plant_seed))
         self.sensor.reset()
+        self.renderer = FrameRenderer(self.camera)  # nothing carries over between episodes
         self.step_count, self.t = 0, 0.0
         self.lost_steps = 0
         self.prev_command = np.zeros(2)
@@ -336,7 +339,7 @@ class PipeAlignEnv(gym.Env):
         if glare or power != 1.0:
             options = replace(options, glare_spots=options.glare_spots + glare,
                               laser_power_scale=power)
-        self._frame = render_frame(self.camera, scene, options, seed=frame_seed)
+        self._frame = self.renderer.render(scene, options, frame_seed)
         return self.sensor.measure(self._frame)
 
     def _observe(self) -> tuple[dict, bool]:

@@ -13,7 +13,7 @@ Images are ``(H, W, 3)`` uint8 **RGB**, row 0 at the top, black outside the lens
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -66,8 +66,8 @@ class RenderOptions:
 def _wall_hits(scene: Scene, rays_rig: np.ndarray):
     """Intersect rays from the optical centre with the pipe's inner wall.
 
-    Returns hit points (N, 3), the axial position of each hit measured from the camera's
-    section, and the wall's unit normal there. The camera is inside the pipe, so each ray
+    Returns hit points (N, 3), the axial distance of each hit from the camera's section, and
+    the wall's unit normal there. The camera is inside the pipe, so each ray
     meets the (infinite) wall exactly once ahead.
     """
     pipe = scene.pipe
@@ -81,8 +81,7 @@ def _wall_hits(scene: Scene, rays_rig: np.ndarray):
     with np.errstate(invalid="ignore", divide="ignore"):
         s = (-qb + np.sqrt(np.maximum(qb * qb - qa * qc, 0.0))) / qa
     pts = rays_rig * s[..., None]
-    cam_axial = float(-(c @ axis))  # axial coordinate of the camera's centre
-    axial = (pts - c) @ axis - cam_axial
+    axial = pts @ axis  # along the axis, from the camera's section
     q = q0 + s[..., None] * q1
     normal = q[..., :1] / a * e1 + q[..., 1:] / b * e2
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
@@ -119,7 +118,7 @@ def _shade_background(scene: Scene, rays_rig: np.ndarray, far_object: bool) -> n
 
 def _band_mask(camera: OcamCamera, scene: Scene, half_width: int) -> tuple[np.ndarray, tuple]:
     """Pixels within ``half_width`` of the projected ring, cropped to the ring's bounding box."""
-    pts = scene.ring(1440)
+    pts = scene.ring(max(360, camera.width // 3))  # chords stay within 0.01 px of the ring
     rc = camera.world2cam(pts @ scene.geometry.cam_to_rig)
     ok = np.isfinite(rc[:, 0])
     if not np.any(ok):
@@ -154,9 +153,13 @@ def _ring_spread_px(camera: OcamCamera, scene: Scene, shift_mm: float) -> float:
     return float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
 
 
-def _line_half_width(spread_4sigma_px: float, blur: float) -> int:
-    """Band half-width (px) that holds the laser line: 4 sigma of the sheet, imaged, plus the blur."""
-    return int(math.ceil(spread_4sigma_px + 3 * blur + 2))
+#: The band holds the line out to this many sheet sigmas (0.2 % of its peak, under 1 DN).
+BAND_SIGMAS = 3.5
+
+
+def _line_half_width(spread_px: float, blur: float) -> int:
+    """Band half-width (px) that holds the laser line: BAND_SIGMAS of the sheet, imaged, plus blur."""
+    return int(math.ceil(spread_px + 2.5 * blur + 1.5))
 
 
 def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None = None,
@@ -185,7 +188,7 @@ def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None
     if options.glare_spots:
         _draw_glare(camera, img, options.glare_spots, distractor_rng)
     if options.noise_sigma > 0:
-        cv2.scaleAdd(_noise_window(h, w, noise_rng), options.noise_sigma, img, dst=img)
+        _add_noise(img, options.noise_sigma, noise_rng)
     # Round and saturate to uint8 (7x faster than clip + astype); the walls are never near 0 DN,
     # so folding negative values (abs) touches only the black surround, masked next.
     frame = cv2.convertScaleAbs(img)
@@ -196,8 +199,8 @@ _NOISE_PAD = 64
 _noise_banks: dict[tuple[int, int], np.ndarray] = {}
 
 
-def _noise_window(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
-    """A standard-normal (h, w, 3) field: a random window of a fixed bank, maybe negated."""
+def _noise_bank(h: int, w: int) -> np.ndarray:
+    """A fixed (h + pad, w + pad, 3) bank of standard-normal samples, one per image size."""
     bank = _noise_banks.get((h, w))
     if bank is None:
         if len(_noise_banks) >= 3:
@@ -205,42 +208,185 @@ def _noise_window(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
         bank = np.random.default_rng(0x5EED).standard_normal(
             (h + _NOISE_PAD, w + _NOISE_PAD, 3), dtype=np.float32)
         _noise_banks[(h, w)] = bank
+    return bank
+
+
+def _add_noise(img: np.ndarray, sigma: float, rng: np.random.Generator) -> None:
+    """Add ``sigma`` times a standard-normal field, a random window of the bank, maybe negated."""
+    h, w = img.shape[:2]
+    bank = _noise_bank(h, w)
     dr, flip = rng.integers(0, _NOISE_PAD, 2), rng.integers(0, 2)
     window = bank[dr[0]:dr[0] + h, dr[1]:dr[1] + w]
-    return -window if flip else window
+    cv2.scaleAdd(window, -sigma if flip else sigma, img, dst=img)
+
+
+def _band_pixels(camera: OcamCamera, scene: Scene, options: RenderOptions, blur: float):
+    """Rows and columns of the pixels that can hold laser light, and the line's scale.
+
+    Returns ``(rows, cols, spread)``, ``spread`` the image size (px) of BAND_SIGMAS sheet sigmas.
+    """
+    spread = _ring_spread_px(camera, scene, BAND_SIGMAS * options.sheet_sigma_mm)
+    mask, (r0, c0) = _band_mask(camera, scene, _line_half_width(spread, blur))
+    if mask.size == 0:
+        return np.zeros(0, int), np.zeros(0, int), spread
+    pts = cv2.findNonZero(mask.view(np.uint8))
+    if pts is None:
+        return np.zeros(0, int), np.zeros(0, int), spread
+    pts = pts.reshape(-1, 2)  # (x, y) = (col, row)
+    return pts[:, 1] + r0, pts[:, 0] + c0, spread
+
+
+def _supersampling(options: RenderOptions, spread: float) -> int:
+    # Point samples of a line narrower than ~2 px alias (sub-pixel bias): supersample those.
+    return options.supersample or (2 if spread / BAND_SIGMAS < 2.0 else 1)
+
+
+def _laser_light(scene: Scene, options: RenderOptions, rays_cam: np.ndarray,
+                 sheet_sigma_mm: float) -> np.ndarray:
+    """Laser irradiance (0..1 at the sheet's centre) along camera rays (n, k, 3), mean over k.
+
+    The hot path of the renderer: one matrix product gives every projection the wall hit and
+    the sheet distance need (hit point ``p = s * ray``, so ``n . p = s (n . ray)``).
+    """
+    n, k = rays_cam.shape[:2]
+    pipe = scene.pipe
+    c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)
+    a, b = pipe.semi_axes
+    normal, d = scene.laser.normal, float(scene.laser.origin @ scene.laser.normal)
+    proj = np.column_stack([e1 / a, e2 / b, normal, axis])  # rig-frame projections
+    rays = rays_cam.reshape(-1, 3)
+    m = rays @ (scene.geometry.cam_to_rig.T @ proj).astype(np.float32)
+    q0 = np.array([-(e1 @ c) / a, -(e2 @ c) / b], np.float32)
+    qx, qy = m[:, 0], m[:, 1]
+    qa = qx * qx + qy * qy
+    qb = qx * q0[0] + qy * q0[1]
+    qc = float(q0 @ q0) - 1.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = (np.sqrt(np.maximum(qb * qb - qa * qc, 0.0)) - qb) / qa
+    delta = s * m[:, 2] - d
+    inv = np.float32(-0.5 / sheet_sigma_mm**2)
+    light = np.exp(delta * delta * inv)
+    if options.reflection_ring > 0:
+        delta2 = delta - np.float32(options.reflection_offset_mm)
+        light += np.float32(options.reflection_ring) * np.exp(delta2 * delta2 * inv)
+    beyond = s * m[:, 3] > pipe.far_end_mm  # axial distance from the camera
+    light[beyond | ~np.isfinite(light)] = 0.0
+    if scene.occluded_arcs_deg:
+        az, _ = scene.wall_coordinates(rays.astype(float) @ scene.geometry.cam_to_rig.T * s[:, None])
+        light[scene.occluded(az)] = 0.0
+    return light.reshape(n, k).mean(axis=1)
+
+
+def _laser_colour(options: RenderOptions, power: float) -> np.ndarray:
+    return np.asarray(options.laser_colour, np.float32) * power + options.bloom * power
 
 
 def _draw_laser(camera, scene, options, img, power, blur) -> None:
-    spread = _ring_spread_px(camera, scene, 4.0 * options.sheet_sigma_mm)
-    half = _line_half_width(spread, blur)
-    mask, (r0, c0) = _band_mask(camera, scene, half)
-    if mask.size == 0 or not mask.any():
+    rows, cols, spread = _band_pixels(camera, scene, options, blur)
+    if rows.size == 0:
         return
-    rows, cols = np.nonzero(mask)
-    # Point samples of a line narrower than ~2 px alias (sub-pixel bias): supersample those.
-    k = options.supersample or (2 if spread / 4.0 < 2.0 else 1)
+    k = _supersampling(options, spread)
     offs = (np.arange(k) + 0.5) / k - 0.5
     dr, dc = np.meshgrid(offs, offs, indexing="ij")
-    sub = np.column_stack([(rows[:, None] + r0 + dr.ravel()).ravel(),
-                           (cols[:, None] + c0 + dc.ravel()).ravel()])
-    rays = camera.cam2world(sub) @ scene.geometry.cam_to_rig.T
-    pts, axial, _ = _wall_hits(scene, rays)
-    n, d = scene.laser.normal, float(scene.laser.origin @ scene.laser.normal)
-    delta = pts @ n - d
-    inv = -0.5 / options.sheet_sigma_mm**2
-    light = np.exp(delta * delta * inv)
-    if options.reflection_ring > 0:
-        delta2 = delta - options.reflection_offset_mm
-        light += options.reflection_ring * np.exp(delta2 * delta2 * inv)
-    az, _ = scene.wall_coordinates(pts)
-    light[scene.occluded(az) | (axial > scene.pipe.far_end_mm) | ~np.isfinite(light)] = 0.0
-    layer = np.zeros(mask.shape, np.float32)
-    layer[rows, cols] = light.reshape(-1, k * k).mean(axis=1)
+    sub = np.column_stack([(rows[:, None] + dr.ravel()).ravel(), (cols[:, None] + dc.ravel()).ravel()])
+    light = _laser_light(scene, options, camera.cam2world(sub).reshape(len(rows), k * k, 3),
+                         options.sheet_sigma_mm)
+    r0, c0 = rows.min(), cols.min()
+    layer = np.zeros((rows.max() - r0 + 1, cols.max() - c0 + 1), np.float32)
+    layer[rows - r0, cols - c0] = light
     if blur > 0:
         layer = cv2.GaussianBlur(layer, (0, 0), blur)
-    colour = np.asarray(options.laser_colour, np.float32) * power + options.bloom * power
-    view = img[r0:r0 + mask.shape[0], c0:c0 + mask.shape[1]]
-    view += layer[..., None] * colour
+    view = img[r0:r0 + layer.shape[0], c0:c0 + layer.shape[1]]
+    view += layer[..., None] * _laser_colour(options, power)
+
+
+class FrameRenderer:
+    """Renders a camera's frame sequence incrementally: the environment's renderer.
+
+    The expensive, slowly changing part, the diffuse background with its distractors and a
+    full frame of noise, is redrawn only when the pipe moved more than ``refresh_mm`` since
+    the last redraw, or anything else about the scene or the look changed. Every frame then
+    redraws exactly, with fresh noise, the pixels of this frame's laser band, and puts the last
+    frame's band back as the redraw left it; pixels outside the band keep the redraw's values. The optical blur of the line is
+    folded into the sheet's width (at the ring's image scale) instead of filtering the image.
+
+    ``render`` returns the renderer's own buffer: it is overwritten by the next call.
+    """
+
+    def __init__(self, camera: OcamCamera, refresh_mm: float = 20.0):
+        self.camera = camera
+        self.refresh_mm = refresh_mm
+        self._key = None
+        self._centre = np.zeros(2)
+        self._clean: np.ndarray | None = None  # background radiance, float, no noise
+        self._base: np.ndarray | None = None  # the redraw's frame: background with noise
+        self._frame: np.ndarray | None = None
+        self._prev = (np.zeros(0, int), np.zeros(0, int))
+        self.redraws = 0
+
+    def render(self, scene: Scene, options: RenderOptions, seed) -> np.ndarray:
+        cam = self.camera
+        seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        noise_rng, distractor_rng = (np.random.default_rng(s) for s in seq.spawn(2))
+        key = (replace(scene, pipe=replace(scene.pipe, centre_mm=(0.0, 0.0))),
+               replace(options, laser_power_scale=1.0, laser_on=True))
+        centre = np.asarray(scene.pipe.centre_mm, float)
+        if (self._clean is None or key != self._key
+                or np.hypot(*(centre - self._centre)) > self.refresh_mm):
+            self._redraw(scene, options, noise_rng, distractor_rng)
+            self._key, self._centre = key, centre
+        blur = options.blur_sigma_px * min(cam.height, cam.width) / 1920.0
+        power = options.laser_power * options.laser_power_scale if options.laser_on else 0.0
+        rows, cols = (np.zeros(0, int), np.zeros(0, int))
+        light = np.zeros(0, np.float32)
+        if power > 0:
+            rows, cols, spread = _band_pixels(cam, scene, options, blur)
+            if rows.size:
+                k = _supersampling(options, spread)
+                px_per_mm = max(spread / (BAND_SIGMAS * options.sheet_sigma_mm), 1e-6)
+                sigma = math.hypot(options.sheet_sigma_mm, blur / px_per_mm)
+                rays = cam.subpixel_rays(k)[rows, cols]
+                light = _laser_light(scene, options, rays, sigma) * (options.sheet_sigma_mm / sigma)
+        # Restore last frame's band to the redraw's pixels, then draw this one's with fresh noise.
+        prev = self._prev[0] * cam.width + self._prev[1]
+        self._frame.reshape(-1, 3)[prev] = self._base.reshape(-1, 3)[prev]
+        self._paint(rows, cols, light[:, None] * _laser_colour(options, power), options, noise_rng)
+        self._prev = (rows, cols)
+        return self._frame
+
+    def _redraw(self, scene, options, noise_rng, distractor_rng) -> None:
+        cam = self.camera
+        h, w = cam.height, cam.width
+        step = max(1, min(h, w) // 320)
+        rays = cam.pixel_rays(step) @ scene.geometry.cam_to_rig.astype(np.float32).T
+        bg = np.nan_to_num(_shade_background(scene, rays, options.far_object), nan=0.0)
+        img = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
+        img = np.ascontiguousarray(img, dtype=np.float32)
+        if options.glare_spots:
+            _draw_glare(cam, img, options.glare_spots, distractor_rng)
+        self._clean = img
+        noisy = img.copy()
+        if options.noise_sigma > 0:
+            _add_noise(noisy, options.noise_sigma, noise_rng)
+        frame = cv2.convertScaleAbs(noisy)
+        self._base = cv2.bitwise_and(frame, frame, mask=cam.field_mask_u8())
+        self._frame = self._base.copy()
+        self._prev = (np.zeros(0, int), np.zeros(0, int))
+        self.redraws += 1
+
+    def _paint(self, rows, cols, laser, options, rng) -> None:
+        if rows.size == 0:
+            return
+        cam = self.camera
+        flat = rows * cam.width + cols
+        value = self._clean.reshape(-1, 3)[flat] + laser
+        if options.noise_sigma > 0:  # fresh noise: a random window of the bank, as full frames
+            bank = _noise_bank(cam.height, cam.width)
+            dr, dc = rng.integers(0, _NOISE_PAD, 2)
+            noise = bank.reshape(-1, 3)[(rows + dr) * (cam.width + _NOISE_PAD) + cols + dc]
+            value += np.float32(options.noise_sigma * (1 - 2 * rng.integers(0, 2))) * noise
+        value *= cam.field_mask().reshape(-1)[flat][:, None]
+        self._frame.reshape(-1, 3)[flat] = cv2.convertScaleAbs(value)
 
 
 def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.Generator) -> None:
