@@ -336,8 +336,12 @@ class OcamCamera:
     def field_mask(self) -> np.ndarray:
         """(H, W) bool: pixels whose ray lies inside the lens's field (cached)."""
         if "field_mask" not in self._cache:
-            rays = self.pixel_rays()
-            self._cache["field_mask"] = np.isfinite(rays[..., 0])
+            rr, cc = np.meshgrid(np.arange(self.height) - self.centre[0],
+                                 np.arange(self.width) - self.centre[1], indexing="ij")
+            ai = self._affine_inverse_t  # same rule as cam2world: rho beyond the edge is out
+            x = rr * ai[0, 0] + cc * ai[1, 0]
+            y = rr * ai[0, 1] + cc * ai[1, 1]
+            self._cache["field_mask"] = np.hypot(x, y) <= self.rho_max + RHO_TOLERANCE_PX
         return self._cache["field_mask"]
 
     def field_mask_u8(self) -> np.ndarray:

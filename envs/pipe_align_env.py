@@ -32,6 +32,7 @@ import math
 import re
 from collections import deque
 from dataclasses import replace
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
 
@@ -136,9 +137,7 @@ class EnvConfig(BaseModel):
         return self
 
     def camera(self) -> OcamCamera:
-        if self.lens == "seed":
-            return OcamCamera.seed_default(self.resolution)
-        return OcamCamera.equidistant(float(self.lens.split("-", 1)[1]), self.resolution)
+        return _camera(self.lens, self.resolution)
 
     def plant(self) -> tuple[LunetteConfig, float, int, int]:
         """(lunette, dt, horizon steps, measurement delay), the preset's unless overridden."""
@@ -147,6 +146,14 @@ class EnvConfig(BaseModel):
         return (lunette, self.dt_s or p["dt_s"], self.horizon_steps or p["horizon_steps"],
                 p["measurement_delay_steps"] if self.measurement_delay_steps is None
                 else self.measurement_delay_steps)
+
+
+@lru_cache(maxsize=8)
+def _camera(lens: str, resolution: int) -> OcamCamera:
+    """One camera object per lens and size, so its cached pixel grids serve every env."""
+    if lens == "seed":
+        return OcamCamera.seed_default(resolution)
+    return OcamCamera.equidistant(float(lens.split("-", 1)[1]), resolution)
 
 
 def load_env_config(config: str | Path | dict | EnvConfig | None = None, **overrides) -> EnvConfig:

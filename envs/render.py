@@ -307,8 +307,9 @@ class FrameRenderer:
     full frame of noise, is redrawn only when the pipe moved more than ``refresh_mm`` since
     the last redraw, or anything else about the scene or the look changed. Every frame then
     redraws exactly, with fresh noise, the pixels of this frame's laser band, and puts the last
-    frame's band back as the redraw left it; pixels outside the band keep the redraw's values. The optical blur of the line is
-    folded into the sheet's width (at the ring's image scale) instead of filtering the image.
+    frame's band back as the redraw left it; pixels outside the band keep the redraw's values.
+    The optical blur of the line is folded into the sheet's width (at the ring's image scale)
+    instead of filtering the image.
 
     ``render`` returns the renderer's own buffer: it is overwritten by the next call.
     """
