@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import re
 from collections import deque
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
@@ -180,6 +180,27 @@ def load_env_config(config: str | Path | dict | EnvConfig | None = None, **overr
         raise ValueError("invalid env config:\n  " + "\n  ".join(lines)) from None
 
 
+@dataclass(frozen=True)
+class RigModel:
+    """What a controller may know about the rig: the models, never the scenario's truth.
+
+    The lunette's nominal parameters, the control period and delays, the camera model and the
+    sensor geometry the measurement assumes (nominal or calibrated), the pipe's nominal size.
+    """
+
+    lunette: LunetteConfig
+    dt_s: float
+    horizon_steps: int
+    measurement_delay_steps: int
+    camera: OcamCamera
+    geometry: SensorGeometry
+    pipe_diameter_mm: float
+
+    @property
+    def speed_limit(self) -> float:
+        return self.lunette.speed_limit_mm_s or 10000.0
+
+
 class PipeAlignEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
@@ -223,6 +244,10 @@ class PipeAlignEnv(gym.Env):
         self._fast_options = PerceptionOptions(min_points=FAST_POINTS // 4)
         self._frame: np.ndarray | None = None
         self.scenario: Scenario | None = None
+
+    def rig_model(self) -> RigModel:
+        return RigModel(self.lunette_cfg, self.dt, self.horizon, self.delay, self.camera,
+                        self.nominal, self.cfg.pipe_diameter_mm)
 
     # ------------------------------------------------------------------ episode
     def _pick_scenario(self, options: dict | None) -> Scenario:
