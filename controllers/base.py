@@ -15,9 +15,8 @@ from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, ValidationError
-
 from pipealign.envs.pipe_align_env import RigModel
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 REGISTRY: dict[str, type[Controller]] = {}
 

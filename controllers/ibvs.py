@@ -32,10 +32,9 @@ from collections import deque
 from typing import Literal
 
 import numpy as np
-from pydantic import Field
-
 from pipealign.envs.geometry import Pipe, Scene
 from pipealign.envs.perception import ring_harmonics
+from pydantic import Field
 
 from .base import Controller, ControllerConfig, InvalidHold, register, saturate
 

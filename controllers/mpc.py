@@ -1,1 +1,198 @@
-"""MPC (next commit)."""
+"""Linear MPC on the lunette model, offset-free through a disturbance observer, solved by OSQP.
+
+Per axis, the exact zero-order-hold model of the speed loop and integrator,
+``v+ = a v + (1 - a) u``, ``p+ = p + tau (1 - a) v + (dt - tau (1 - a)) u``, ``a = exp(-dt/tau)``,
+with a chain for the command delay: the lunette's state follows from the commands sent, so the
+model runs it forward. The measured centre is ``p + d``, ``d`` what moves the pipe by itself
+(offsets, disturbances); it is the one thing to estimate, by a steady-state Kalman filter on a
+random walk (python-control's ``dlqe``) fed with ``y_k - p_{k - m}``, ``m`` the measurement
+delay. (With ``p`` estimated too, ``p`` and ``d`` would be indistinguishable: an integrating
+plant cannot tell its own offset from an output disturbance.) Because ``d`` is estimated and
+predicted constant, a step disturbance leaves no steady-state error.
+
+Each step solves, per axis, the condensed QP over ``horizon`` commands
+
+    min  sum_k q (p_k + d)^2 + r u_k^2 + r_delta (u_k - u_{k-1})^2
+    s.t. |u_k| <= speed limit,  |u_k - v_k| <= accel limit * tau  (the speed loop's rate stays
+         under the acceleration limit, so the linear model is exact),  |p_k| <= travel limit,
+
+with OSQP, warm-started from the last solution. If OSQP fails or exceeds ``time_limit_s``, the
+command falls back to a saturated proportional law on the estimate and the step is flagged
+(``flags``). ``model_mismatch`` scales the model's time constant, to study robustness.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import control as ct
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from pydantic import Field
+
+from .base import Controller, ControllerConfig, register, saturate
+
+
+class MPCConfig(ControllerConfig):
+    horizon: int = Field(30, ge=2, le=200)
+    q: float = Field(1.0, gt=0)
+    r: float = Field(1e-5, ge=0)
+    r_delta: float = Field(1e-5, ge=0)
+    process_noise_disturbance_mm: float = Field(2.0, gt=0, description="per step, random walk")
+    measurement_noise_mm: float = Field(0.2, gt=0)
+    model_mismatch: float = Field(1.0, gt=0, description="model tau = true tau * this")
+    time_limit_s: float = Field(0.01, gt=0)
+    max_invalid_steps: int = Field(25, ge=1)
+
+
+def axis_model(dt: float, tau: float, cmd_delay: int):
+    """(A, B, index of p, index of v, index of the applied command or None) for one axis.
+
+    State ``[p, v, w_1 .. w_c]``: position, speed, and the commands still in the delay line.
+    """
+    n = 2 + cmd_delay
+    A, B = np.zeros((n, n)), np.zeros((n, 1))
+    P, V = 0, 1
+    a = math.exp(-dt / tau) if tau > 0 else 0.0
+    bv = tau * (1 - a)
+    w = [2 + i for i in range(cmd_delay)]
+    src = (A, w[-1]) if w else (B, 0)  # where the command acting this step comes from
+    A[P, P], A[P, V], A[V, V] = 1.0, bv, a
+    src[0][P, src[1]] += dt - bv
+    src[0][V, src[1]] += 1 - a
+    if w:
+        B[w[0], 0] = 1.0
+        for i in range(1, cmd_delay):
+            A[w[i], w[i - 1]] = 1.0
+    return A, B, P, V, (w[-1] if w else None)
+
+
+@register
+class MPC(Controller):
+    name = "mpc"
+    Config = MPCConfig
+
+    def _reset(self, scenario_seed: int) -> None:
+        if not hasattr(self, "A"):
+            self._build()
+        self.x = np.zeros((self.A.shape[0], 2))  # lunette model state, one column per axis
+        self.d = np.zeros(2)  # disturbance estimate
+        m = self.rig.measurement_delay_steps
+        self.p_history = deque(maxlen=m + 1)  # model positions, to align with delayed frames
+        self.initialised = False
+        self.u_prev = np.zeros(2)
+        self.invalid_for = 0
+        self.flags: list[str] = []
+        self.solve_times_s: list[float] = []
+
+    def _build(self) -> None:
+        cfg, rig = self.config, self.rig
+        lun = rig.lunette
+        self.tau = lun.tau_s * cfg.model_mismatch
+        self.A, self.B, self.iP, self.iV, self.iApplied = axis_model(
+            rig.dt_s, self.tau, lun.command_delay_steps)
+        A, B, n, N = self.A, self.B, self.A.shape[0], cfg.horizon
+        kf, _, _ = ct.dlqe(np.eye(1), np.eye(1), np.eye(1),
+                           np.array([[cfg.process_noise_disturbance_mm**2]]),
+                           np.array([[cfg.measurement_noise_mm**2]]))
+        self.kalman_gain = float(np.asarray(kf).ravel()[0])
+        # Prediction: x_k = Phi_k x0 + Gam_k U for k = 1..N.
+        Phi, Gam = np.zeros((N, n, n)), np.zeros((N, n, N))
+        xk, gk = np.eye(n), np.zeros((n, N))
+        for k in range(N):
+            gk = A @ gk
+            gk[:, k] += B[:, 0]
+            xk = A @ xk
+            Phi[k], Gam[k] = xk, gk
+        # Constraint rows at step k use the state before the step (x0 for k = 0).
+        prev_phi = np.concatenate([np.eye(n)[None], Phi[:-1]])
+        prev_gam = np.concatenate([np.zeros((1, n, N)), Gam[:-1]])
+        self.Fp, self.Gp = Phi[:, self.iP, :], Gam[:, self.iP, :]
+        if self.iApplied is None:
+            self.Fa, self.Ga = np.zeros((N, n)), np.eye(N)
+        else:
+            self.Fa, self.Ga = prev_phi[:, self.iApplied, :], prev_gam[:, self.iApplied, :]
+        self.Fv, self.Gv = prev_phi[:, self.iV, :], prev_gam[:, self.iV, :]
+        self.Dm = np.eye(N) - np.eye(N, k=-1)
+        H = 2 * (cfg.q * self.Gp.T @ self.Gp + cfg.r * np.eye(N)
+                 + cfg.r_delta * self.Dm.T @ self.Dm)
+        rows = [np.eye(N)]
+        self.has_accel = lun.accel_limit_mm_s2 is not None and self.tau > 0
+        if self.has_accel:
+            rows.append(self.Ga - self.Gv)
+        self.has_travel = lun.travel_limit_mm is not None
+        if self.has_travel:
+            rows.append(self.Gp)
+        Acon = sp.csc_matrix(np.vstack(rows))
+        self.solvers = []
+        for _ in range(2):
+            solver = osqp.OSQP()
+            lo, hi = self._bounds(np.zeros(n))
+            solver.setup(sp.csc_matrix(np.triu(H)), np.zeros(N), Acon, lo, hi, verbose=False,
+                         warm_starting=True, eps_abs=1e-3, eps_rel=1e-4, max_iter=4000,
+                         time_limit=cfg.time_limit_s, polishing=False)
+            self.solvers.append(solver)
+
+    def _bounds(self, x0: np.ndarray):
+        lun, N = self.rig.lunette, self.config.horizon
+        vmax = self.rig.speed_limit
+        lo, hi = [np.full(N, -vmax)], [np.full(N, vmax)]
+        if self.has_accel:
+            slack = lun.accel_limit_mm_s2 * self.tau
+            off = (self.Fa - self.Fv) @ x0
+            lo.append(-slack - off)
+            hi.append(slack - off)
+        if self.has_travel:
+            off = self.Fp @ x0
+            lo.append(-lun.travel_limit_mm - off)
+            hi.append(lun.travel_limit_mm - off)
+        return np.concatenate(lo), np.concatenate(hi)
+
+    def _estimate(self, y: np.ndarray | None) -> None:
+        """Advance the lunette model with the last command; correct d with the measured centre."""
+        if self.initialised:
+            self.x = self.A @ self.x + self.B @ self.u_prev[None, :]
+        elif y is not None:
+            # At rest, the first offset taken as the lunette's own position (so the travel
+            # limit applies to it); whatever moves the pipe later goes into d.
+            self.x[self.iP] = y
+            self.initialised = True
+        self.p_history.append(self.x[self.iP].copy())
+        if y is not None and self.initialised:
+            seen = self.p_history[0]  # the model's position when this frame was taken
+            self.d = self.d + self.kalman_gain * (y - seen - self.d)
+
+    def _act(self, observation: dict) -> np.ndarray:
+        y = np.asarray(observation["centre_mm"], float)
+        valid = bool(observation["valid"][0]) and np.all(np.isfinite(y))
+        self._estimate(y if valid else None)
+        self.invalid_for = 0 if valid else self.invalid_for + 1
+        if not self.initialised or self.invalid_for > self.config.max_invalid_steps:
+            self.flags.append("no estimate")
+            self.u_prev = self.u_prev * 0.7
+            return self.u_prev
+        cfg = self.config
+        u = np.zeros(2)
+        flag = ""
+        for axis in range(2):
+            x0 = self.x[:, axis]
+            e1 = np.zeros(cfg.horizon)
+            e1[0] = self.u_prev[axis]
+            target = self.Fp @ x0 + self.d[axis]  # predicted centre with no further command
+            q = 2 * (cfg.q * self.Gp.T @ target - cfg.r_delta * self.Dm.T @ e1)
+            lo, hi = self._bounds(x0)
+            solver = self.solvers[axis]
+            solver.update(q=q, l=lo, u=hi)
+            res = solver.solve()
+            self.solve_times_s.append(res.info.solve_time + res.info.update_time)
+            if res.info.status_val == osqp.SolverStatus.OSQP_SOLVED and np.all(np.isfinite(res.x)):
+                u[axis] = res.x[0]
+            else:  # safe fallback: a saturated proportional law on the estimate
+                flag = f"fallback ({res.info.status})"
+                u[axis] = -6.0 * float(x0[self.iP] + self.d[axis])
+        u = saturate(u, self.rig.speed_limit)
+        self.flags.append(flag)
+        self.u_prev = u
+        return u

@@ -294,6 +294,22 @@ class PipeAlignEnv(gym.Env):
             LaserPlane(self.cfg.laser_distance_mm + mis.laser_distance_error_mm,
                        mis.laser_pitch_deg, mis.laser_roll_deg), mis.camera_rotation_deg)
 
+    def aligned_observation(self) -> dict:
+        """The observation of a frame taken with the pipe aligned (centre at the camera's axis),
+        through this episode's true rig: "teach by showing" for IBVS. The episode is untouched.
+        """
+        if self.scenario is None:
+            raise RuntimeError("call reset() before aligned_observation()")
+        scene = Scene(pipe=Pipe(self.cfg.pipe_diameter_mm, (0.0, 0.0)), laser=self.truth.laser,
+                      camera_rotation_deg=self.truth.camera_rotation_deg)
+        frame = render_frame(self.camera, scene, self._render_base,
+                             seed=np.random.SeedSequence([self.scenario.noise_seed, 2**31 - 1]))
+        m = RingSensor(self.camera, self.nominal).measure(frame)
+        feats = ring_harmonics(m.theta, m.phi) if m.valid else None
+        return {"centre_mm": np.asarray(m.centre_mm if m.valid else (0.0, 0.0), np.float32),
+                "ring_features": np.asarray(feats if feats is not None else (0.0,) * 3, np.float32),
+                "valid": np.asarray([int(m.valid and feats is not None)], np.int8)}
+
     def true_centre_mm(self) -> np.ndarray:
         return self.lunette.output + self.scenario.disturbance_mm(self.t)
 

@@ -1,7 +1,6 @@
 import math
 
 import numpy as np
-
 from pipealign.envs.geometry import Pipe, Scene
 from pipealign.envs.perception import laser_score, measure
 from pipealign.envs.render import FrameRenderer, RenderOptions, project_ring, render_frame
