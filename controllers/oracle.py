@@ -10,15 +10,15 @@ solved by scipy's HiGHS; bisection on N finds the least N. Two versions of the p
   command ``|w| <= v_max`` (``w = 0`` while commands are still in the delay line); with an
   acceleration limit, ``|v+ - v| <= a_max dt`` and the step's travel within
   ``a_max dt^2 / 2`` of both ``v dt`` and ``v+ dt`` (speed is monotone within a step and its
-  rate bounded) and at most ``v_max dt``; without one, the exact lag. The 2-D band is relaxed to its circumscribed
-  octagon. Travel limits bound the lunette.
+  rate bounded) and at most ``v_max dt``; without one, the exact lag. The 2-D band is relaxed
+  to its circumscribed octagon. Travel limits bound the lunette.
 * ``exact`` (playable): the linear lag with commands held over each step and kept within
   ``a_max tau`` of the speed, so the rate limit never binds and the model is the plant itself;
   this is what ``time_optimal_oracle`` sends, a few steps slower than the bound.
 
-Measurement latency does not enter: an oracle needs no measurement. Its band constraint is
-the disc's circumscribed octagon (relaxed) in both modes; the played plan aims at half the band. The settling time of a
-segment is ``N dt``; it is the reference for the benchmark's settling-time ratios.
+Measurement latency does not enter: an oracle needs no measurement. The played plan aims at
+half the band (a margin for motor noise). The settling time of a segment is ``N dt``; the
+bound is the reference for the benchmark's settling-time ratios.
 """
 
 from __future__ import annotations
@@ -126,8 +126,8 @@ def min_settling_steps(offset_mm, lunette, dt: float, max_steps: int, band: floa
 
     ``relaxed`` (a lower bound) or ``exact`` (playable). ``substeps`` refines the relaxed grid;
     with the travel per interval also capped by the speed limit, the relaxation's slack only acts
-    while accelerating, and 1, 2 and 5 substeps give the same N on the paper's scenario. Returns ``(N, commands)``
-    with one command row per control step, or ``(None, None)`` if no N <= ``max_steps`` works.
+    while accelerating, and 1, 2 and 5 substeps give the same N on the paper's scenario.
+    Returns ``(N, commands)`` with one command row per control step, or ``(None, None)`` if no N <= ``max_steps`` works.
     Requiring the band for only TAIL_STEPS, not to the segment's end, weakens the condition:
     the result stays a lower bound.
     """

@@ -53,4 +53,5 @@ def test_project_ring_matches_the_extraction(camera640):
     assert np.allclose(np.hypot(d[:, 0], d[:, 1]), rho)
     rays = camera640.cam2world(rc) @ scene.geometry.cam_to_rig.T
     pts = scene.laser.intersect(rays)
-    assert np.allclose(np.hypot(pts[:, 0] - 80, pts[:, 1] - 40), 610, atol=0.02)  # rig y is down; invpol < 0.01 px
+    # rig y is down; world2cam's inverse polynomial is within 0.01 px
+    assert np.allclose(np.hypot(pts[:, 0] - 80, pts[:, 1] - 40), 610, atol=0.02)
