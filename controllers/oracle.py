@@ -127,7 +127,8 @@ def min_settling_steps(offset_mm, lunette, dt: float, max_steps: int, band: floa
     ``relaxed`` (a lower bound) or ``exact`` (playable). ``substeps`` refines the relaxed grid;
     with the travel per interval also capped by the speed limit, the relaxation's slack only acts
     while accelerating, and 1, 2 and 5 substeps give the same N on the paper's scenario.
-    Returns ``(N, commands)`` with one command row per control step, or ``(None, None)`` if no N <= ``max_steps`` works.
+    Returns ``(N, commands)`` with one command row per control step, or ``(None, None)`` if
+    no N <= ``max_steps`` works.
     Requiring the band for only TAIL_STEPS, not to the segment's end, weakens the condition:
     the result stays a lower bound.
     """
