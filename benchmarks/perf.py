@@ -96,6 +96,25 @@ def env_benchmark(resolution: int, sensing: str, steps: int) -> dict:
     return {**_stats(times), "steps_per_s": round(1.0 / float(np.median(times)), 1)}
 
 
+def mpc_benchmark(episodes: int = 2) -> dict:
+    """OSQP solve time per MPC step (both axes' QPs), on the paper's scenario, fast sensing."""
+    from pipealign.controllers.base import make_controller
+    from pipealign.envs.pipe_align_env import PipeAlignEnv
+
+    env = PipeAlignEnv(resolution=640, sensing="fast")
+    ctl = make_controller("mpc", env.rig_model())
+    per_step = []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=ep)
+        ctl.reset(ep)
+        for _ in range(env.horizon):
+            obs, *_ = env.step(ctl.act(obs))
+        per_step += ctl.compute_times_s
+    ms = np.asarray(per_step) * 1e3
+    return {"median_ms": round(float(np.median(ms)), 4), "p90_ms": round(float(np.percentile(ms, 90)), 4),
+            "p99_ms": round(float(np.percentile(ms, 99)), 4)}
+
+
 def run(resolutions=(1920, 640), repeats: int = 300, env_steps: int = 200) -> dict:
     """All figures of ``pipealign perf``, keyed by resolution ("1920x1920", ...)."""
     cv2.setNumThreads(1)  # one core, as the targets are stated
@@ -103,19 +122,23 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_steps: int = 200) -> di
     for r in resolutions:
         out[f"{r}x{r}"]["env_step_image"] = env_benchmark(r, "image", max(env_steps // 5, 10))
         out[f"{r}x{r}"]["env_step_fast"] = env_benchmark(r, "fast", env_steps * 5)
+    out["controllers"] = {"mpc_step": mpc_benchmark()}
     return out
 
 
 def format_table(results: dict) -> str:
-    lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in results)
+    sensing = {k: v for k, v in results.items() if k != "controllers"}
+    lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in sensing)
              + "   (env steps/s)"]
-    stages = next(iter(results.values())).keys()
+    stages = next(iter(sensing.values())).keys()
     for stage in stages:
         row = f"{stage:<22}"
-        for res in results.values():
+        for res in sensing.values():
             s = res[stage]
             row += f"{s['median_ms']:>18.3f} / {s['p90_ms']:<9.3f}"
             if "steps_per_s" in s:
                 row += f"[{s['steps_per_s']:.0f}/s] "
         lines.append(row)
+    for name, fig in results.get("controllers", {}).items():
+        lines.append(f"{name:<22}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f} (p99 {fig['p99_ms']:.3f})")
     return "\n".join(lines)

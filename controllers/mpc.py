@@ -16,8 +16,8 @@ Each step solves, per axis, the condensed QP over ``horizon`` commands
     s.t. |u_k| <= speed limit,  |u_k - v_k| <= accel limit * tau  (the speed loop's rate stays
          under the acceleration limit, so the linear model is exact),  |p_k| <= travel limit,
 
-with OSQP, warm-started from the last solution. If OSQP fails or exceeds ``time_limit_s``, the
-command falls back to a saturated proportional law on the estimate and the step is flagged
+with OSQP, warm-started from the last solution. If OSQP fails or reaches ``max_iterations``
+(or an optional ``time_limit_s``, which makes runs timing-dependent), the command falls back to a saturated proportional law on the estimate and the step is flagged
 (``flags``). ``model_mismatch`` scales the model's time constant, to study robustness.
 """
 
@@ -43,7 +43,8 @@ class MPCConfig(ControllerConfig):
     process_noise_disturbance_mm: float = Field(2.0, gt=0, description="per step, random walk")
     measurement_noise_mm: float = Field(0.2, gt=0)
     model_mismatch: float = Field(1.0, gt=0, description="model tau = true tau * this")
-    time_limit_s: float = Field(0.01, gt=0)
+    max_iterations: int = Field(4000, ge=1)
+    time_limit_s: float | None = Field(None, gt=0, description="breaks bit-reproducibility")
     max_invalid_steps: int = Field(25, ge=1)
 
 
@@ -77,6 +78,7 @@ class MPC(Controller):
     def _reset(self, scenario_seed: int) -> None:
         if not hasattr(self, "A"):
             self._build()
+        self._setup_solvers()  # fresh solvers: nothing of the last episode may steer this one
         self.x = np.zeros((self.A.shape[0], 2))  # lunette model state, one column per axis
         self.d = np.zeros(2)  # disturbance estimate
         m = self.rig.measurement_delay_steps
@@ -125,14 +127,22 @@ class MPC(Controller):
         self.has_travel = lun.travel_limit_mm is not None
         if self.has_travel:
             rows.append(self.Gp)
-        Acon = sp.csc_matrix(np.vstack(rows))
+        self._qp = (sp.csc_matrix(np.triu(H)), sp.csc_matrix(np.vstack(rows)))
+
+    def _setup_solvers(self) -> None:
+        cfg = self.config
+        P, Acon = self._qp
+        lo, hi = self._bounds(np.zeros(self.A.shape[0]))
+        # Deterministic: a fixed rho-adaptation interval and an iteration cap (OSQP's defaults
+        # adapt on measured time); a time limit, if asked for, makes results timing-dependent.
+        settings = dict(verbose=False, warm_starting=True, eps_abs=1e-3, eps_rel=1e-4,
+                        max_iter=cfg.max_iterations, adaptive_rho_interval=25, polishing=False)
+        if cfg.time_limit_s is not None:
+            settings["time_limit"] = cfg.time_limit_s
         self.solvers = []
         for _ in range(2):
             solver = osqp.OSQP()
-            lo, hi = self._bounds(np.zeros(n))
-            solver.setup(sp.csc_matrix(np.triu(H)), np.zeros(N), Acon, lo, hi, verbose=False,
-                         warm_starting=True, eps_abs=1e-3, eps_rel=1e-4, max_iter=4000,
-                         time_limit=cfg.time_limit_s, polishing=False)
+            solver.setup(P, np.zeros(cfg.horizon), Acon, lo, hi, **settings)
             self.solvers.append(solver)
 
     def _bounds(self, x0: np.ndarray):
@@ -185,7 +195,7 @@ class MPC(Controller):
             lo, hi = self._bounds(x0)
             solver = self.solvers[axis]
             solver.update(q=q, l=lo, u=hi)
-            res = solver.solve()
+            res = solver.solve(raise_error=False)
             self.solve_times_s.append(res.info.solve_time + res.info.update_time)
             if res.info.status_val == osqp.SolverStatus.OSQP_SOLVED and np.all(np.isfinite(res.x)):
                 u[axis] = res.x[0]

@@ -39,7 +39,8 @@ class PerceptionOptions:
     azimuths: radial lines in the fine pass (None: 3/8 of the image side, e.g. 720 at 1920 px).
     min_points, min_arc_deg: a measurement needs that many inliers spread over that much arc.
     max_residual_fraction: geometric RMS, as a fraction of the radius, above which the laser
-        points are not a circle (invalid). Relative, so it holds at any resolution.
+        points are not a circle (invalid). Relative, so it holds at any resolution; 2 % leaves
+        room for the smooth distortion of an uncalibrated rig (a 3-degree laser tilt gives 1 %).
     expected_diameter_mm, diameter_tolerance: optional consistency check on the fitted diameter.
     """
 
@@ -49,7 +50,7 @@ class PerceptionOptions:
     coarse_azimuths: int = 180
     min_points: int = 24
     min_arc_deg: float = 90.0
-    max_residual_fraction: float = 0.01
+    max_residual_fraction: float = 0.02
     expected_diameter_mm: float | None = None
     diameter_tolerance: float = 0.1
 

@@ -1,0 +1,248 @@
+import math
+
+import numpy as np
+import pytest
+from pipealign.benchmarks.metrics import settling_time
+from pipealign.controllers.base import REGISTRY, make_controller
+from pipealign.controllers.ibvs import analytic_interaction, model_features, numeric_interaction
+from pipealign.controllers.oracle import min_settling_steps
+from pipealign.controllers.pid_pbvs import PIDPBVS
+from pipealign.envs.geometry import LaserPlane, Pipe, Scene
+from pipealign.envs.perception import measure, ring_harmonics
+from pipealign.envs.pipe_align_env import PipeAlignEnv
+from pipealign.envs.render import render_frame
+from pipealign.envs.scenario import Misalignment, Scenario, paper_scenario, random_scenarios
+
+FAST = dict(resolution=640, sensing="fast")
+CLASSICAL = [("pid_pbvs", {}), ("ibvs", {"interaction": "analytic"}),
+             ("ibvs", {"interaction": "numeric"}), ("ibvs", {"interaction": "broyden"}),
+             ("mpc", {})]
+
+
+def episode(name, config=None, scenario=None, env=None, **env_kw):
+    env = env or PipeAlignEnv(**{**FAST, **env_kw})
+    ctl = make_controller(name, env.rig_model(), config)
+    obs, info = env.reset(seed=0, options={"scenario": scenario} if scenario else None)
+    ctl.reset(0)
+    t, err, xy, cmds = [], [], [], []
+    while True:
+        u = ctl.act(obs, info)
+        cmds.append(u)
+        obs, _, term, trunc, info = env.step(u)
+        t.append(info["t_s"])
+        err.append(info["true_error_mm"])
+        xy.append(info["true_centre_mm"])
+        if term or trunc:
+            break
+    return np.array(t), np.array(err), np.array(xy), np.array(cmds), info, ctl
+
+
+def segments(t, err, onset):
+    end = t[-1] + 1e-9
+    return settling_time(t, err, 0.0, onset), settling_time(t, err, onset, end)
+
+
+@pytest.fixture(scope="module")
+def paper_bound():
+    rig = PipeAlignEnv(**FAST).rig_model()
+    n1, _ = min_settling_steps((-300, -250), rig.lunette, rig.dt_s, 375, 1.0)
+    n2, _ = min_settling_steps((200, -150), rig.lunette, rig.dt_s, 375, 1.0, lunette0_mm=(0, 0))
+    return n1 * rig.dt_s, n2 * rig.dt_s
+
+
+def test_registry_and_config_errors():
+    rig = PipeAlignEnv(**FAST).rig_model()
+    for name in ("pid_pbvs", "ibvs", "mpc", "time_optimal_oracle"):
+        assert make_controller(name, rig).name == name
+    assert set(REGISTRY) >= {"pid_pbvs", "ibvs", "mpc", "time_optimal_oracle"}
+    with pytest.raises(ValueError, match="unknown 'pid'.*ibvs.*mpc.*pid_pbvs"):
+        make_controller("pid", rig)
+    with pytest.raises(ValueError, match=r"ibvs\.interaction"):
+        make_controller("ibvs", rig, {"interaction": "magic"})
+    with pytest.raises(ValueError, match=r"mpc\.horizont"):
+        make_controller("mpc", rig, {"horizont": 3})
+
+
+@pytest.mark.parametrize("name, config", CLASSICAL + [("time_optimal_oracle", {})])
+def test_reset_gives_an_identical_second_episode(name, config):
+    env = PipeAlignEnv(**FAST)
+    ctl = make_controller(name, env.rig_model(), config)
+    runs = []
+    for _ in range(2):
+        obs, info = env.reset(seed=0)
+        ctl.reset(0)
+        cmds = []
+        for _ in range(60):
+            u = ctl.act(obs, info)
+            cmds.append(u)
+            obs, _, _, _, info = env.step(u)
+        runs.append(np.array(cmds))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_pid_design_margins():
+    rig = PipeAlignEnv(**FAST).rig_model()
+    d = PIDPBVS.design(rig)
+    assert d["phase_margin_deg"] == pytest.approx(60, abs=0.5)
+    assert d["gain_margin_db"] > 10 and d["crossover_rad_s"] > 3
+    assert 3 < d["kp"] < 10
+
+
+@pytest.mark.parametrize("name, config", CLASSICAL)
+def test_paper_scenario_settles_near_the_bound(name, config, paper_bound):
+    t, err, _, cmds, info, _ = episode(name, config)
+    assert not info["failure"]
+    s1, s2 = segments(t, err, 7.5)
+    assert np.isfinite(s1) and np.isfinite(s2), (s1, s2)
+    assert err[(t > 7.0) & (t < 7.5)].mean() <= 0.3 and err[t > 14.5].mean() <= 0.3
+    assert s1 <= 1.3 * paper_bound[0] and s2 <= 1.3 * paper_bound[1]
+    assert np.all(np.isfinite(cmds))
+
+
+def test_the_best_controller_is_within_ten_percent_of_the_bound(paper_bound):
+    best = min(max(r / b for r, b in zip(segments(*episode("mpc")[:2], 7.5), paper_bound,
+                                         strict=True)),
+               max(r / b for r, b in zip(segments(*episode("ibvs")[:2], 7.5), paper_bound,
+                                         strict=True)))
+    assert best <= 1.1
+
+
+def test_seed_preset_reproduces_fig7():
+    t, err, xy, _, info, _ = episode("pid_pbvs", {"gains": "seed"}, preset="seed")
+    assert len(t) == 100
+    for seg, start in ((slice(0, 49), np.array([-300.0, -250.0])), (slice(51, 100), None)):
+        path = xy[seg]
+        assert np.all(np.diff(np.abs(path), axis=0) <= 1e-9)  # monotone, no overshoot
+        start = path[0] if start is None else start
+        direction = start / np.linalg.norm(start)
+        off_line = np.abs(path[:, 0] * direction[1] - path[:, 1] * direction[0])
+        assert off_line.max() < 1.0  # a straight XY path
+    # With dt = 0.01 s the seed's gains remove 99 % of each offset in 50 steps.
+    assert err[48] < 0.015 * np.hypot(300, 250) and err[-1] < 0.02 * np.hypot(200, 150)
+
+
+@pytest.mark.parametrize("roll", [0.0, 30.0, 100.0])
+def test_interaction_matrices_agree_with_finite_differences(roll):
+    rig = PipeAlignEnv(**FAST).rig_model()
+    np.testing.assert_allclose(analytic_interaction(rig, roll), numeric_interaction(rig, roll_deg=roll),
+                               rtol=0.01, atol=2e-6)
+
+
+def test_interaction_matches_the_measured_features(camera640):
+    """Finite differences of features measured on rendered frames, through perception."""
+    rig = PipeAlignEnv(**FAST).rig_model()
+    cols = []
+    for axis in range(2):
+        f = []
+        for sign in (1, -1):
+            off = np.zeros(2)
+            off[axis] = 4.0 * sign
+            m, _ = measure(render_frame(camera640, Scene(pipe=Pipe(centre_mm=tuple(off))),
+                                        seed=axis), camera640)
+            f.append(ring_harmonics(m.theta, m.phi)[:2])
+        cols.append((f[0] - f[1]) / 8.0)
+    np.testing.assert_allclose(np.column_stack(cols), analytic_interaction(rig), atol=4e-5)
+
+
+def rolled(roll):
+    return paper_scenario(15.0).model_copy(
+        update={"faults": (Misalignment(camera_rotation_deg=(0.0, 0.0, roll)),)})
+
+
+def test_broyden_converges_where_a_fixed_matrix_diverges():
+    t, err, _, _, info, ctl = episode("ibvs", {"interaction": "broyden"}, rolled(100.0))
+    assert np.isfinite(segments(t, err, 7.5)).all()
+    # The estimate has learnt the roll (its size is off: dq is taken from the commands).
+    angle = math.degrees(math.atan2(ctl.L[1, 0] - ctl.L[0, 1], ctl.L[0, 0] + ctl.L[1, 1]))
+    assert angle == pytest.approx(100.0, abs=15.0)
+    t, err, _, _, info, _ = episode("ibvs", {"interaction": "analytic"}, rolled(100.0))
+    assert info["failure"] or err[-1] > 100
+
+
+def test_a_fixed_matrix_spirals_at_sixty_degrees():
+    t, err, xy, _, _, _ = episode("ibvs", {"interaction": "analytic"}, rolled(60.0))
+    first = xy[t < 7.5]
+    path = np.sum(np.linalg.norm(np.diff(first, axis=0), axis=1))
+    assert path > 1.3 * np.hypot(300, 250)  # a spiral, not a straight line
+    t, err, _, _, _, _ = episode("ibvs", {"interaction": "broyden"}, rolled(60.0))
+    assert np.isfinite(segments(t, err, 7.5)).all()
+
+
+def test_teach_by_showing_beats_a_wrong_model():
+    """Laser plane pitched by 3 degrees, unknown to the controller: the model's s* is wrong."""
+    sc = paper_scenario(15.0).model_copy(
+        update={"faults": (Misalignment(laser_pitch_deg=3.0),), "disturbances": ()})
+    env = PipeAlignEnv(**FAST)
+    taught = make_controller("ibvs", env.rig_model(), {"desired": "taught"})
+    obs, info = env.reset(seed=0, options={"scenario": sc})
+    taught.teach(env.aligned_observation())
+    for _ in range(500):
+        obs, _, _, _, info = env.step(taught.act(obs))
+    _, err_model, *_ = episode("ibvs", {}, sc)
+    assert info["true_error_mm"] < 0.5 < err_model[-1]
+
+
+@pytest.mark.parametrize("name, config", CLASSICAL)
+def test_bad_observations_never_give_non_finite_commands(name, config):
+    env = PipeAlignEnv(**FAST)
+    ctl = make_controller(name, env.rig_model(), config)
+    obs, _ = env.reset(seed=0)
+    ctl.act(obs)
+    bad = [
+        {**obs, "valid": np.array([0], np.int8)},
+        {**obs, "ring_features": np.full(3, np.nan, np.float32), "centre_mm": np.full(2, np.nan)},
+        {**obs, "centre_mm": np.array([np.inf, 0.0]), "valid": np.array([1], np.int8)},
+    ]
+    for o in bad * 30:
+        assert np.all(np.isfinite(ctl.act(o)))
+
+
+def test_mpc_falls_back_safely_and_flags_it():
+    env = PipeAlignEnv(**FAST)
+    ctl = make_controller("mpc", env.rig_model(), {"max_iterations": 1})
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        u = ctl.act(obs)
+        obs, *_ = env.step(u)
+        assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= 100.0)
+    assert any(f.startswith("fallback") for f in ctl.flags)
+
+
+def test_mpc_is_offset_free_under_a_ramp_disturbance():
+    from pipealign.envs.scenario import Ramp
+    sc = Scenario(id="ramp", initial_offset_mm=(20, 10),
+                  disturbances=(Ramp(t_s=2.0, duration_s=10.0, delta_mm=(30.0, -20.0)),))
+    t, err, *_ = episode("mpc", None, sc)
+    assert err[(t > 12.5)].max() < 0.3  # the ramp has ended: no steady-state error
+
+
+def test_oracle_bound_is_below_every_controller():
+    rig = PipeAlignEnv(**FAST).rig_model()
+    sset = random_scenarios(3, master_seed=11, horizon_s=15.0)
+    for sc in sset.scenarios:
+        onset = sc.disturbances[0].t_s
+        n1, _ = min_settling_steps(sc.initial_offset_mm, rig.lunette, rig.dt_s,
+                                   int(onset / rig.dt_s), 1.0)
+        for name, config in CLASSICAL[:1] + CLASSICAL[4:] + [("time_optimal_oracle", {})]:
+            t, err, *_ = episode(name, config, sc)
+            s1 = settling_time(t, err, 0.0, onset)
+            assert s1 >= n1 * rig.dt_s - 1e-9, (sc.id, name, s1, n1)
+
+
+def test_relaxation_is_below_the_playable_plan_and_grid_independent():
+    rig = PipeAlignEnv(**FAST).rig_model()
+    relaxed, _ = min_settling_steps((-300, -250), rig.lunette, rig.dt_s, 375)
+    exact, plan = min_settling_steps((-300, -250), rig.lunette, rig.dt_s, 375, mode="exact")
+    assert relaxed <= exact <= relaxed + 5
+    assert min_settling_steps((-300, -250), rig.lunette, rig.dt_s, 375, substeps=2)[0] == relaxed
+    assert np.abs(plan).max() <= 100.0 + 1e-6
+    with pytest.raises(ValueError, match="mode"):
+        min_settling_steps((0, 0), rig.lunette, rig.dt_s, 10, mode="fast")
+    assert math.isfinite(relaxed)
+
+
+def test_model_features_are_zero_when_aligned():
+    rig = PipeAlignEnv(**FAST).rig_model()
+    np.testing.assert_allclose(model_features(rig)[:2], 0.0, atol=1e-12)
+    assert model_features(rig)[2] == pytest.approx(math.atan2(610, 666))
+    assert LaserPlane().distance_mm == 666
