@@ -17,8 +17,8 @@ Each step solves, per axis, the condensed QP over ``horizon`` commands
          under the acceleration limit, so the linear model is exact),  |p_k| <= travel limit,
 
 with OSQP, warm-started from the last solution. If OSQP fails or reaches ``max_iterations``
-(or an optional ``time_limit_s``, which makes runs timing-dependent), the command falls back to a saturated proportional law on the estimate and the step is flagged
-(``flags``). ``model_mismatch`` scales the model's time constant, to study robustness.
+(or an optional ``time_limit_s``, which makes runs timing-dependent), the command falls back
+to a saturated proportional law on the estimate and the step is flagged (``flags``). ``model_mismatch`` scales the model's time constant, to study robustness.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from .base import Controller, ControllerConfig, register, saturate
 
 
 class MPCConfig(ControllerConfig):
-    horizon: int = Field(30, ge=2, le=200)
+    horizon: int = Field(20, ge=2, le=200, description="steps; 0.4 s covers a full stop")
     q: float = Field(1.0, gt=0)
     r: float = Field(1e-5, ge=0)
     r_delta: float = Field(1e-5, ge=0)
