@@ -18,7 +18,8 @@ Each step solves, per axis, the condensed QP over ``horizon`` commands
 
 with OSQP, warm-started from the last solution. If OSQP fails or reaches ``max_iterations``
 (or an optional ``time_limit_s``, which makes runs timing-dependent), the command falls back
-to a saturated proportional law on the estimate and the step is flagged (``flags``). ``model_mismatch`` scales the model's time constant, to study robustness.
+to a saturated proportional law on the estimate and the step is flagged (``flags``).
+``model_mismatch`` scales the model's time constant, to study robustness.
 """
 
 from __future__ import annotations
