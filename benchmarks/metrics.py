@@ -1,8 +1,8 @@
 """Metrics of a stored trajectory: pure functions of arrays, each defined in its docstring.
 
-A trajectory is sampled at ``t`` (s) with the true centre error ``e`` (mm, Euclidean norm of
-the true centre); a *segment* is ``[t0, t1)``: the start of the episode or a disturbance's
-onset, to the next onset or the end.
+A trajectory is sampled at ``t`` (s, after each control step) with the true centre ``xy``
+(mm, N x 2) and its error ``e = |xy|`` (mm); a *segment* is ``[t0, t1)``: from the start of the
+episode or a disturbance's onset to the next onset or the end.
 """
 
 from __future__ import annotations
@@ -10,6 +10,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+
+def _segment(t, values, t0, t1):
+    t = np.asarray(t, float)
+    m = (t >= t0) & (t < t1)
+    return t[m], np.asarray(values, float)[m]
 
 
 def settling_time(t: np.ndarray, error: np.ndarray, t0: float, t1: float,
@@ -21,12 +27,95 @@ def settling_time(t: np.ndarray, error: np.ndarray, t0: float, t1: float,
     NaN (censored: not settled) if the last sample of the segment is outside the band or the
     segment has no samples.
     """
-    t, error = np.asarray(t, float), np.asarray(error, float)
-    m = (t >= t0) & (t < t1)
-    tt, ee = t[m], error[m]
+    tt, ee = _segment(t, error, t0, t1)
     if tt.size == 0 or not (ee[-1] <= band):
         return math.nan
     outside = np.nonzero(~(ee <= band))[0]
     if outside.size == 0:
         return float(tt[0] - t0)
     return float(tt[outside[-1] + 1] - t0)
+
+
+def settling_time_2pct(t, error, t0, t1) -> float:
+    """Settling time into a band of 2 % of the segment's initial error (python-control's
+    ``step_info`` definition, ``SettlingTimeThreshold=0.02``), as :func:`settling_time`."""
+    tt, ee = _segment(t, error, t0, t1)
+    if tt.size == 0:
+        return math.nan
+    return settling_time(t, error, t0, t1, band=0.02 * ee[0])
+
+
+def rise_time(t, error, t0, t1) -> float:
+    """Time for the error to fall from 90 % to 10 % of the segment's initial error (NaN if never)."""
+    tt, ee = _segment(t, error, t0, t1)
+    if tt.size == 0 or ee[0] <= 0:
+        return math.nan
+    hi = np.nonzero(ee <= 0.9 * ee[0])[0]
+    lo = np.nonzero(ee <= 0.1 * ee[0])[0]
+    if hi.size == 0 or lo.size == 0:
+        return math.nan
+    return float(tt[lo[0]] - tt[hi[0]])
+
+
+def overshoot_mm(t, xy, t0, t1) -> float:
+    """Largest travel past the goal against the segment's initial direction, mm (0 if none).
+
+    The initial offset ``xy(t0)`` defines the direction ``d``; overshoot is ``max(0, max_k
+    -(xy_k . d))``: how far the centre went beyond the goal on the other side.
+    """
+    tt, _ = _segment(t, np.zeros(len(t)), t0, t1)
+    m = (np.asarray(t) >= t0) & (np.asarray(t) < t1)
+    seg = np.asarray(xy, float)[m]
+    if seg.shape[0] == 0:
+        return math.nan
+    n = np.linalg.norm(seg[0])
+    if n == 0:
+        return 0.0
+    return float(max(0.0, np.max(-(seg @ (seg[0] / n)))))
+
+
+def iae(t, error, t0, t1, dt: float) -> float:
+    """Integral of the absolute error over the segment, mm s (rectangle rule, step ``dt``)."""
+    _, ee = _segment(t, error, t0, t1)
+    return float(ee.sum() * dt)
+
+
+def itae(t, error, t0, t1, dt: float) -> float:
+    """Integral of time-weighted absolute error, ``sum (t - t0) e dt``, mm s^2."""
+    tt, ee = _segment(t, error, t0, t1)
+    return float(((tt - t0) * ee).sum() * dt)
+
+
+def rmse(t, error, t0, t1) -> float:
+    _, ee = _segment(t, error, t0, t1)
+    return float(np.sqrt(np.mean(ee**2))) if ee.size else math.nan
+
+
+def steady_state(t, error, t0, t1, window_s: float) -> tuple[float, float]:
+    """Mean and max true error over the last ``window_s`` of the segment, mm."""
+    tt, ee = _segment(t, error, max(t0, t1 - window_s), t1)
+    if ee.size == 0:
+        return math.nan, math.nan
+    return float(ee.mean()), float(ee.max())
+
+
+def measurement_bias_mm(t, measured_xy, true_xy, valid, t0, t1, window_s: float) -> float:
+    """Norm of the mean (measured - true) centre over valid frames of the last ``window_s``."""
+    t = np.asarray(t)
+    m = (t >= max(t0, t1 - window_s)) & (t < t1) & np.asarray(valid, bool)
+    if not m.any():
+        return math.nan
+    d = np.asarray(measured_xy, float)[m] - np.asarray(true_xy, float)[m]
+    return float(np.linalg.norm(d.mean(axis=0)))
+
+
+def control_effort(commands, dt: float) -> float:
+    """Integral of the squared command, ``sum |u|^2 dt``, (mm/s)^2 s."""
+    u = np.asarray(commands, float)
+    return float((u * u).sum() * dt)
+
+
+def actuator_travel_mm(lunette_xy) -> float:
+    """Total path length of the lunette, mm."""
+    q = np.asarray(lunette_xy, float)
+    return float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum()) if len(q) > 1 else 0.0

@@ -271,7 +271,11 @@ class PipeAlignEnv(gym.Env):
         sc = self._pick_scenario(options)
         self.scenario = sc
         self.truth = self._true_geometry(sc)
+        self.lunette = Lunette(self.lunette_cfg.model_copy(update={
+            "speed_noise_mm_s": self.lunette_cfg.speed_noise_mm_s * sc.noise_scale}))
         self.lunette.reset(sc.initial_offset_mm, np.random.default_rng(sc.plant_seed))
+        self._render_options = replace(self._render_base,
+                                       noise_sigma=self._render_base.noise_sigma * sc.noise_scale)
         self.sensor.reset()
         self.renderer = FrameRenderer(self.camera)  # nothing carries over between episodes
         self.step_count, self.t = 0, 0.0
@@ -302,7 +306,7 @@ class PipeAlignEnv(gym.Env):
             raise RuntimeError("call reset() before aligned_observation()")
         scene = Scene(pipe=Pipe(self.cfg.pipe_diameter_mm, (0.0, 0.0)), laser=self.truth.laser,
                       camera_rotation_deg=self.truth.camera_rotation_deg)
-        frame = render_frame(self.camera, scene, self._render_base,
+        frame = render_frame(self.camera, scene, self._render_options,
                              seed=np.random.SeedSequence([self.scenario.noise_seed, 2**31 - 1]))
         m = RingSensor(self.camera, self.nominal).measure(frame)
         feats = ring_harmonics(m.theta, m.phi) if m.valid else None
@@ -378,12 +382,13 @@ class PipeAlignEnv(gym.Env):
                 self.sensor.reset()
                 return Measurement(False, "laser ring not found (laser too dim)")
             rc, index, rho = project_ring(self.camera, scene, FAST_POINTS,
-                                          np.random.default_rng(frame_seed), self._fast_noise)
+                                          np.random.default_rng(frame_seed),
+                                          self._fast_noise * self.scenario.noise_scale)
             m, _ = measure_ring(RingPixels(rc, index, rho), self.camera, self.nominal,
                                 self._fast_options, robust=False)
             return m
         glare = sum(f.spots for f in faults if isinstance(f, Glare))
-        options = self._render_base
+        options = self._render_options
         if glare or power != 1.0:
             options = replace(options, glare_spots=options.glare_spots + glare,
                               laser_power_scale=power)
@@ -424,6 +429,7 @@ class PipeAlignEnv(gym.Env):
             "true_error_mm": float(np.hypot(*centre)),
             "disturbance_mm": tuple(float(v) for v in self.scenario.disturbance_mm(self.t)),
             "lunette_mm": tuple(float(v) for v in self.lunette.output),
+            "measured_centre_mm": tuple(float(v) for v in m.centre_mm),
             "faults": [f.kind for f in self.scenario.active_faults(self.t)],
             "frame_valid": bool(m.valid), "frame_reason": m.reason, "observation_valid": valid,
             "applied_command_mm_s": tuple(float(v) for v in applied),
@@ -437,7 +443,7 @@ class PipeAlignEnv(gym.Env):
         frame = self._frame
         if frame is None:  # fast sensing or a dropped frame: draw the pose now
             frame = render_frame(self.camera, self._scene(self.scenario.active_faults(self.t)),
-                                 self._render_base, seed=self.step_count)
+                                 self._render_options, seed=self.step_count)
         out = frame.copy()
         m = self._history[-1]
         if m.valid:

@@ -190,12 +190,19 @@ class Scenario(_Frozen):
     faults: tuple[Fault, ...] = ()
     noise_seed: int = Field(0, ge=0, description="sensor noise, one stream per frame index")
     plant_seed: int = Field(0, ge=0, description="motor noise")
+    noise_scale: float = Field(1.0, ge=0, description="scales sensor and motor noise; 0: noiseless")
 
     @model_validator(mode="after")
     def _one_misalignment(self):
         if sum(isinstance(f, Misalignment) for f in self.faults) > 1:
             raise ValueError("faults: at most one misalignment per scenario")
         return self
+
+    def segment_starts_s(self, horizon_s: float) -> list[float]:
+        """Start times of the segments: 0 and each step's or ramp's onset within the horizon."""
+        onsets = sorted({d.t_s for d in self.disturbances
+                         if isinstance(d, Step | Ramp) and 0 < d.t_s < horizon_s})
+        return [0.0, *onsets]
 
     def disturbance_mm(self, t: float) -> np.ndarray:
         total = np.zeros(2)

@@ -103,6 +103,55 @@ def cmd_accuracy(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from pathlib import Path
+
+    from pipealign.benchmarks import report, runner
+    from pipealign.config import load_bench_config
+    from pipealign.envs.scenario import ScenarioSet
+
+    cfg = load_bench_config(args.config, args.set or [])  # every error before any episode
+    out = Path(args.out or Path("results") / cfg.name)
+    workers = args.workers or cfg.run.workers
+    results = runner.run(cfg, Path(args.store), workers, progress=not args.no_progress)
+    bounds = runner.oracle_bounds(cfg, workers)
+    sset = ScenarioSet(name=cfg.name, scenarios=tuple(runner.scenarios(cfg)))
+    _, summary = report.write_outputs(out, cfg, results, bounds, sset.content_hash,
+                                      ["pipealign", *sys.argv[1:]])
+    print(report.markdown_table(summary))
+    failed = sum(not r["ok"] for r in results.values())
+    print(f"\nwrote {out}/ ({len(results)} episodes, {failed} failed)")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    import csv
+    from pathlib import Path
+
+    runs = []
+    for d in args.dirs:
+        path = Path(d) / "summary.csv"
+        if not path.is_file():
+            raise ValueError(f"{d}: no summary.csv (not a benchmark output folder)")
+        with path.open() as f:
+            runs.append((Path(d).name, list(csv.DictReader(f))))
+    controllers = list(dict.fromkeys(r["controller"] for _, rows in runs for r in rows))
+    metric = args.metric
+    head = "| controller | " + " | ".join(name for name, _ in runs) + " |"
+    lines = [f"{metric} per run", "", head, "|" + "---|" * (len(runs) + 1)]
+    for c in controllers:
+        cells = []
+        for _, rows in runs:
+            vals = [r.get(metric, "") for r in rows if r["controller"] == c]
+            cells.append(", ".join(vals) if vals else "-")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pipealign",
@@ -137,6 +186,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="expected diameter: a measurement more than 10%% off it is invalid")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_measure)
+
+    p = sub.add_parser("bench", help="run a benchmark config: every controller on every scenario")
+    p.add_argument("config", help="a YAML config, e.g. configs/paper.yaml")
+    p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                   help="override a config value (parsed as YAML); repeatable")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: the config's)")
+    p.add_argument("--out", default=None, help="output folder (default results/<config name>)")
+    p.add_argument("--store", default="runs/episodes",
+                   help="where finished episodes are kept, so a rerun resumes (default runs/episodes)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("compare", help="side-by-side table of benchmark output folders")
+    p.add_argument("dirs", nargs="+")
+    p.add_argument("--metric", default="settling_median_s", help="a summary.csv column")
+    p.add_argument("--out", default=None, help="also write the table to this file")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("perf", help="benchmark the sensing pipeline's speed, stage by stage")
     p.add_argument("--json", action="store_true")

@@ -1,0 +1,74 @@
+"""Benchmark plots (matplotlib, PNG): the paper's Fig. 7 per controller, controllers overlaid
+on one scenario, and box plots of settling time and steady-state error."""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _save(fig, path: Path) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(buf.getvalue())
+    os.replace(tmp, path)
+
+
+def fig7(path: Path, title: str, arrays: dict) -> None:
+    """Horizontal and vertical true error against time, and the XY path (the paper's Fig. 7)."""
+    t, xy = arrays["t_s"], arrays["true_centre_mm"]
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3.4))
+    for i, name in enumerate(("horizontal", "vertical")):
+        ax[i].plot(t, xy[:, i], lw=1.4)
+        ax[i].axhline(0, color="k", lw=0.6)
+        for s in arrays["segments_s"][1:]:
+            ax[i].axvline(s, color="grey", ls=":", lw=0.8)
+        ax[i].set(xlabel="t (s)", ylabel=f"{name} centre (mm)", title=f"({'ab'[i]}) {name}")
+    ax[2].plot(xy[:, 0], xy[:, 1], lw=1.2)
+    ax[2].plot([0], [0], "k+", ms=10)
+    ax[2].set(xlabel="x (mm)", ylabel="y (mm)", title="(c) XY path", aspect="equal")
+    fig.suptitle(title)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_all(out: Path, cfg, results: dict, rows: list[dict]) -> None:
+    keys = sorted(k for k, r in results.items() if r["ok"])
+    if not keys:
+        return
+    variant, scenario = keys[0][0], keys[0][2]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
+    for k in keys:
+        if k[0] != variant or k[2] != scenario:
+            continue
+        a = results[k]["arrays"]
+        fig7(out / f"fig7_{k[1]}.png", f"{k[1]} on {scenario}", a)
+        e = np.linalg.norm(a["true_centre_mm"], axis=1)
+        ax[0].semilogy(a["t_s"], np.maximum(e, 1e-3), label=k[1], lw=1.1)
+        ax[1].plot(a["true_centre_mm"][:, 0], a["true_centre_mm"][:, 1], label=k[1], lw=1.1)
+    ax[0].axhline(cfg.metrics.band_mm, color="k", ls="--", lw=0.8)
+    ax[0].set(xlabel="t (s)", ylabel="true error (mm)", title=f"controllers on {scenario}")
+    ax[1].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title="XY paths")
+    ax[0].legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, out / "overlay.png")
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
+    for i, (col, label) in enumerate((("settling_time_s", "settling time (s)"),
+                                      ("steady_state_error_mm", "steady-state error (mm)"))):
+        data = [[r[col] for r in rows if r["controller"] == c and np.isfinite(r[col])]
+                for c in controllers]
+        ax[i].boxplot([d if d else [np.nan] for d in data], tick_labels=controllers)
+        ax[i].set(ylabel=label)
+        ax[i].tick_params(axis="x", rotation=30, labelsize=7)
+    fig.tight_layout()
+    _save(fig, out / "boxplots.png")

@@ -1,0 +1,239 @@
+"""The benchmark runner: every (variant, controller, scenario) episode, in a process pool.
+
+Each episode is a pure function of its task (config, controller spec, frozen scenario), so the
+results do not depend on the number of workers or their order. Finished episodes are stored
+under ``<out>/episodes/<config hash>/<variant>/<controller>/<scenario>.npz`` (written to a
+temporary name, then renamed: an interrupted run leaves no half-written file), and a rerun
+skips them. An exception inside an episode is stored as a failed episode with its traceback
+(``.failed.json``); the others complete.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from pipealign.envs.scenario import Scenario, paper_scenario, random_scenarios
+from tqdm import tqdm
+
+from pipealign.config import BenchConfig, ControllerSpec, Variant
+
+
+@dataclass(frozen=True)
+class Task:
+    variant: str
+    controller: ControllerSpec
+    scenario: Scenario
+    env: dict  # the resolved env config (JSON-able)
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        return (self.variant, self.controller.key, self.scenario.id)
+
+
+def horizon_s(cfg: BenchConfig) -> float:
+    _, dt, steps, _ = cfg.env.plant()
+    return dt * steps
+
+
+def scenarios(cfg: BenchConfig) -> list[Scenario]:
+    """The frozen scenario list of a config (before variants add their faults)."""
+    spec, h = cfg.scenarios, horizon_s(cfg)
+    if spec.kind == "paper":
+        base = paper_scenario(h)
+        out = [base.model_copy(update={"id": "paper-noiseless", "noise_scale": 0.0})]
+        seeds = np.random.SeedSequence(spec.master_seed).generate_state(2 * spec.noisy_runs)
+        for i in range(spec.noisy_runs):
+            out.append(base.model_copy(update={"id": f"paper-noisy-{i:02d}",
+                                               "noise_seed": int(seeds[2 * i]) % 2**31,
+                                               "plant_seed": int(seeds[2 * i + 1]) % 2**31}))
+        return out
+    return list(random_scenarios(spec.n, spec.master_seed, h, spec.radius_mm,
+                                 spec.step_radius_mm).scenarios)
+
+
+def variants(cfg: BenchConfig) -> list[Variant]:
+    return cfg.variants or [Variant(label="base")]
+
+
+def tasks(cfg: BenchConfig) -> list[Task]:
+    out = []
+    for var in variants(cfg):
+        env = {**cfg.env.model_dump(mode="json"), **var.env}
+        for sc in scenarios(cfg):
+            if var.faults:
+                sc = Scenario.model_validate({**sc.model_dump(mode="json"),
+                                              "faults": [*sc.model_dump(mode="json")["faults"],
+                                                         *var.faults]})
+            for ctl in cfg.controllers:
+                out.append(Task(var.label, ctl, sc, env))
+    return out
+
+
+@lru_cache(maxsize=4)
+def _env(env_json: str):
+    from pipealign.envs.pipe_align_env import PipeAlignEnv
+
+    return PipeAlignEnv(config=json.loads(env_json))
+
+
+def run_episode(task: Task) -> dict:
+    """One episode: the whole trajectory as arrays, or a failure with its traceback."""
+    try:
+        import cv2
+        from pipealign.controllers.base import make_controller
+
+        cv2.setNumThreads(1)
+        env = _env(json.dumps(task.env, sort_keys=True))
+        ctl = make_controller(task.controller.name, env.rig_model(), task.controller.config)
+        obs, info = env.reset(seed=0, options={"scenario": task.scenario})
+        ctl.reset(task.scenario.plant_seed)
+        if task.controller.config.get("desired") == "taught":
+            ctl.teach(env.aligned_observation())
+        rec = {k: [] for k in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s",
+                               "valid", "lunette_mm")}
+        failure = ""
+        while True:
+            u = ctl.act(obs, info)
+            obs, _, term, trunc, info = env.step(u)
+            rec["t_s"].append(info["t_s"])
+            rec["true_centre_mm"].append(info["true_centre_mm"])
+            rec["measured_centre_mm"].append(obs["centre_mm"])
+            rec["command_mm_s"].append(info["applied_command_mm_s"])
+            rec["valid"].append(bool(obs["valid"][0]))
+            rec["lunette_mm"].append(info["lunette_mm"])
+            if term or trunc:
+                failure = info["failure"]
+                break
+        arrays = {k: np.asarray(v, float if k != "valid" else bool) for k, v in rec.items()}
+        arrays["compute_s"] = np.asarray(ctl.compute_times_s, float)
+        arrays["segments_s"] = np.asarray(task.scenario.segment_starts_s(env.horizon * env.dt))
+        arrays["horizon_s"] = np.asarray(env.horizon * env.dt)
+        return {"ok": True, "arrays": arrays, "failure": failure,
+                "flags": [f for f in getattr(ctl, "flags", []) if f]}
+    except Exception:  # noqa: BLE001 - one bad episode must not stop the others
+        return {"ok": False, "traceback": traceback.format_exc()}
+
+
+def _path(out: Path, cfg_hash: str, key: tuple[str, str, str]) -> Path:
+    return out / "episodes" / cfg_hash / key[0] / key[1] / key[2]
+
+
+def _store(path: Path, result: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if result["ok"]:
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(tmp, **result["arrays"], failure=np.asarray(result["failure"]),
+                            flags=np.asarray(json.dumps(result["flags"])))
+        os.replace(tmp, path.with_suffix(".npz"))
+    else:
+        tmp = path.with_name(path.name + ".tmp.json")
+        tmp.write_text(json.dumps({"traceback": result["traceback"]}))
+        os.replace(tmp, path.with_suffix(".failed.json"))
+
+
+def load_episode(path: Path) -> dict:
+    """A stored episode: ``{"ok": True, "arrays": ..., "failure": ...}`` or the failure."""
+    if path.with_suffix(".npz").exists():
+        with np.load(path.with_suffix(".npz")) as z:
+            arrays = {k: z[k] for k in z.files if k not in ("failure", "flags")}
+            return {"ok": True, "arrays": arrays, "failure": str(z["failure"]),
+                    "flags": json.loads(str(z["flags"]))}
+    doc = json.loads(path.with_suffix(".failed.json").read_text())
+    return {"ok": False, "traceback": doc["traceback"]}
+
+
+def _done(path: Path) -> bool:
+    return path.with_suffix(".npz").exists() or path.with_suffix(".failed.json").exists()
+
+
+def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool = True) -> dict:
+    """Run (or resume) every episode of ``cfg``; returns ``{task key: stored result}``."""
+    out = Path(out)
+    workers = workers or cfg.run.workers
+    all_tasks = tasks(cfg)
+    todo = [t for t in all_tasks if not _done(_path(out, cfg.config_hash, t.key))]
+    bar = tqdm(total=len(all_tasks), initial=len(all_tasks) - len(todo), disable=not progress,
+               desc=cfg.name, unit="episode", dynamic_ncols=True)
+    failures = 0
+    try:
+        if workers == 1:
+            for t in todo:
+                res = run_episode(t)
+                _store(_path(out, cfg.config_hash, t.key), res)
+                failures += not res["ok"]
+                bar.update()
+                bar.set_postfix(failed=failures)
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                futures = {pool.submit(run_episode, t): t for t in todo}
+                for fut in as_completed(futures):
+                    res = fut.result()
+                    _store(_path(out, cfg.config_hash, futures[fut].key), res)
+                    failures += not res["ok"]
+                    bar.update()
+                    bar.set_postfix(failed=failures)
+    finally:
+        bar.close()
+    return {t.key: load_episode(_path(out, cfg.config_hash, t.key)) for t in all_tasks}
+
+
+def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], list[float]]:
+    """The time-optimal bound (s) of every segment, per (variant, scenario id)."""
+    from pipealign.envs.pipe_align_env import load_env_config
+
+    jobs = {}
+    for var in variants(cfg):
+        env_cfg = load_env_config({**cfg.env.model_dump(mode="json"), **var.env})
+        lunette, dt, steps, _ = env_cfg.plant()
+        for sc in scenarios(cfg):
+            starts = sc.segment_starts_s(dt * steps)
+            segs = []
+            for i, t0 in enumerate(starts):
+                t1 = starts[i + 1] if i + 1 < len(starts) else dt * steps
+                before = sc.disturbance_mm(t0 - 1e-9)
+                if i == 0:  # from the initial offset, the lunette at that offset
+                    offset = np.asarray(sc.initial_offset_mm) + sc.disturbance_mm(0.0)
+                    lunette0 = np.asarray(sc.initial_offset_mm)
+                else:  # aligned and at rest when the disturbance strikes
+                    offset, lunette0 = sc.disturbance_mm(t0) - before, -before
+                segs.append((tuple(offset), tuple(lunette0), int(round((t1 - t0) / dt))))
+            jobs[(var.label, sc.id)] = (lunette, dt, segs, cfg.metrics.band_mm)
+    unique = {}
+    for key, job in jobs.items():
+        unique.setdefault(_job_key(job), []).append(key)
+    results = {}
+    items = list(unique)
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for jk, val in zip(items, pool.map(_bound, [jobs[unique[jk][0]] for jk in items]),
+                               strict=True):
+                results[jk] = val
+    else:
+        for jk in items:
+            results[jk] = _bound(jobs[unique[jk][0]])
+    return {key: results[jk] for jk, keys in unique.items() for key in keys}
+
+
+def _job_key(job) -> str:
+    lunette, dt, segs, band = job
+    return json.dumps([lunette.model_dump(), dt, [[list(map(float, o)), list(map(float, q)), n]
+                                                  for o, q, n in segs], band])
+
+
+def _bound(job) -> list[float]:
+    from pipealign.controllers.oracle import min_settling_steps
+
+    lunette, dt, segs, band = job
+    out = []
+    for offset, lunette0, n in segs:
+        steps, _ = min_settling_steps(offset, lunette, dt, max(n, 1), band, "relaxed", lunette0)
+        out.append(math.nan if steps is None else steps * dt)
+    return out

@@ -1,0 +1,170 @@
+"""Benchmark configs: one pydantic schema, composed from small YAML parts, validated on load.
+
+A config file may list ``include:`` parts (paths relative to it); they are deep-merged in
+order, then the file's own keys on top, then ``--set key.path=value`` overrides, each value
+parsed as a YAML scalar (``yaml.safe_load``; nothing is ever evaluated). The result is
+validated once; every error names the field (``env.pipe_diameter_mm: ...``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from pipealign.envs.pipe_align_env import EnvConfig
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ScenarioSpec(_Strict):
+    """Which scenarios every controller faces.
+
+    ``paper``: the paper's experiment, once without sensor noise and ``noisy_runs`` times with
+    seeded noise. ``random``: ``n`` random offsets with a step disturbance each.
+    """
+
+    kind: Literal["paper", "random"] = "paper"
+    noisy_runs: int = Field(0, ge=0)
+    n: int = Field(10, ge=1)
+    master_seed: int = Field(2026, ge=0)
+    radius_mm: float = Field(300.0, gt=0)
+    step_radius_mm: float = Field(200.0, ge=0)
+
+
+class ControllerSpec(_Strict):
+    name: str
+    label: str | None = None
+    config: dict = {}
+
+    @property
+    def key(self) -> str:
+        return self.label or self.name
+
+
+class Variant(_Strict):
+    """A point of a robustness sweep: env overrides and faults added to every scenario."""
+
+    label: str
+    env: dict = {}
+    faults: list[dict] = []
+
+
+class MetricsSpec(_Strict):
+    band_mm: float = Field(1.0, gt=0)
+    steady_window_s: float = Field(1.0, gt=0)
+
+
+class RunSpec(_Strict):
+    workers: int = Field(1, ge=1, le=64)
+    baseline: str | None = None
+    bootstrap_samples: int = Field(2000, ge=100)
+    seed: int = Field(0, ge=0, description="statistics' bootstrap stream")
+
+
+class BenchConfig(_Strict):
+    name: str
+    env: EnvConfig = EnvConfig()
+    scenarios: ScenarioSpec = ScenarioSpec()
+    controllers: list[ControllerSpec]
+    variants: list[Variant] = []
+    metrics: MetricsSpec = MetricsSpec()
+    run: RunSpec = RunSpec()
+
+    @model_validator(mode="after")
+    def _check(self):
+        from pipealign.controllers.base import REGISTRY, _import_all
+
+        _import_all()
+        keys = [c.key for c in self.controllers]
+        if not keys:
+            raise ValueError("controllers: at least one")
+        if len(set(keys)) != len(keys):
+            raise ValueError(f"controllers: labels must be unique, got {keys}")
+        for i, c in enumerate(self.controllers):
+            if c.name not in REGISTRY:
+                raise ValueError(f"controllers.{i}.name: unknown {c.name!r}; choose one of "
+                                 f"{', '.join(sorted(REGISTRY))}")
+            try:
+                REGISTRY[c.name].Config(**c.config)
+            except ValidationError as exc:
+                e = exc.errors()[0]
+                raise ValueError(f"controllers.{i}.config.{'.'.join(map(str, e['loc']))}: "
+                                 f"{e['msg']}") from None
+        if self.run.baseline is not None and self.run.baseline not in keys:
+            raise ValueError(f"run.baseline: {self.run.baseline!r} is not one of {keys}")
+        return self
+
+    @property
+    def config_hash(self) -> str:
+        doc = self.model_dump(mode="json", exclude={"run": {"workers"}})
+        return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _merge(base: dict, top: dict) -> dict:
+    out = dict(base)
+    for k, v in top.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _read(path: Path, seen: tuple = ()) -> dict:
+    if path in seen:
+        raise ValueError(f"{path}: include cycle")
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read config ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: a config must be a mapping")
+    merged: dict = {}
+    for inc in doc.pop("include", []) or []:
+        merged = _merge(merged, _read((path.parent / inc).resolve(), (*seen, path)))
+    return _merge(merged, doc)
+
+
+def apply_set(doc: dict, assignment: str) -> dict:
+    """Apply one ``key.path=value`` override; the value is parsed as a YAML scalar."""
+    if "=" not in assignment:
+        raise ValueError(f"--set {assignment!r}: expected key.path=value")
+    key, raw = assignment.split("=", 1)
+    parts = [p for p in key.strip().split(".") if p]
+    if not parts:
+        raise ValueError(f"--set {assignment!r}: empty key")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--set {assignment!r}: value is not valid YAML ({exc})") from None
+    out = dict(doc)
+    node = out
+    for p in parts[:-1]:
+        child = node.get(p)
+        node[p] = dict(child) if isinstance(child, dict) else {}
+        node = node[p]
+    node[parts[-1]] = value
+    return out
+
+
+def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfig:
+    """Read, compose, override and validate a benchmark config (ValueError naming the field)."""
+    doc = _read(Path(path).resolve())
+    for s in overrides:
+        doc = apply_set(doc, s)
+    doc.setdefault("name", Path(path).stem)
+    try:
+        return BenchConfig.model_validate(doc)
+    except ValidationError as exc:
+        lines = []
+        for e in exc.errors():
+            loc = ".".join(str(p) for p in e["loc"]) or "config"
+            msg = e["msg"].removeprefix("Value error, ")
+            lines.append(msg if msg.split(":")[0].count(".") and ":" in msg else f"{loc}: {msg}")
+        raise ValueError(f"{path}: invalid config:\n  " + "\n  ".join(lines)) from None
