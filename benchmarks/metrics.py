@@ -63,7 +63,6 @@ def overshoot_mm(t, xy, t0, t1) -> float:
     The initial offset ``xy(t0)`` defines the direction ``d``; overshoot is ``max(0, max_k
     -(xy_k . d))``: how far the centre went beyond the goal on the other side.
     """
-    tt, _ = _segment(t, np.zeros(len(t)), t0, t1)
     m = (np.asarray(t) >= t0) & (np.asarray(t) < t1)
     seg = np.asarray(xy, float)[m]
     if seg.shape[0] == 0:

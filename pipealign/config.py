@@ -145,11 +145,30 @@ def apply_set(doc: dict, assignment: str) -> dict:
         raise ValueError(f"--set {assignment!r}: value is not valid YAML ({exc})") from None
     out = dict(doc)
     node = out
-    for p in parts[:-1]:
-        child = node.get(p)
-        node[p] = dict(child) if isinstance(child, dict) else {}
-        node = node[p]
-    node[parts[-1]] = value
+    for i, p in enumerate(parts[:-1]):
+        child = node[int(p)] if isinstance(node, list) and p.isdigit() else (
+            node.get(p) if isinstance(node, dict) else None)
+        if isinstance(child, list):
+            child = list(child)
+        elif isinstance(child, dict):
+            child = dict(child)
+        else:
+            child = {}
+        if isinstance(node, list):
+            if not p.isdigit() or int(p) >= len(node):
+                raise ValueError(f"--set {assignment!r}: {'.'.join(parts[:i + 1])} is not an "
+                                 f"index of a list of {len(node)}")
+            node[int(p)] = child
+        else:
+            node[p] = child
+        node = child
+    last = parts[-1]
+    if isinstance(node, list):
+        if not last.isdigit() or int(last) >= len(node):
+            raise ValueError(f"--set {assignment!r}: {key} is not an index of a list of {len(node)}")
+        node[int(last)] = value
+    else:
+        node[last] = value
     return out
 
 

@@ -1,0 +1,141 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pipealign.benchmarks import runner
+
+from pipealign.cli import main
+from pipealign.config import apply_set, load_bench_config
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+TINY = """
+name: tiny
+env: {preset: lunette, resolution: 640, sensing: fast, horizon_steps: 150}
+scenarios: {kind: random, n: 3, master_seed: 5, radius_mm: 60, step_radius_mm: 30}
+controllers:
+  - {name: pid_pbvs}
+  - {name: mpc}
+run: {workers: 1, baseline: pid_pbvs, bootstrap_samples: 200}
+"""
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    return path
+
+
+@pytest.mark.parametrize("name", ["paper", "quick", "random", "robustness", "geometry"])
+def test_shipped_configs_load(name):
+    cfg = load_bench_config(CONFIGS / f"{name}.yaml")
+    assert cfg.name == name and cfg.controllers
+    assert runner.tasks(cfg)
+
+
+def test_paper_config_is_the_paper():
+    cfg = load_bench_config(CONFIGS / "paper.yaml")
+    assert (cfg.env.resolution, cfg.env.sensing, cfg.env.preset) == (1920, "image", "lunette")
+    scs = runner.scenarios(cfg)
+    assert len(scs) == 21 and scs[0].noise_scale == 0.0
+    assert all(s.initial_offset_mm == (-300.0, -250.0) for s in scs)
+    assert len({s.noise_seed for s in scs[1:]}) == 20
+
+
+def test_set_overrides_are_yaml_scalars_never_code(tiny):
+    cfg = load_bench_config(tiny, ["env.resolution=800", "scenarios.n=2", "run.baseline=mpc"])
+    assert cfg.env.resolution == 800 and cfg.scenarios.n == 2 and cfg.run.baseline == "mpc"
+    doc = apply_set({}, "name=__import__('os').system('true')")
+    assert doc["name"] == "__import__('os').system('true')"  # a string, not evaluated
+
+
+@pytest.mark.parametrize("override, message", [
+    ("controllers.0.name=pidd", "controllers.0.name: unknown 'pidd'; choose one of"),
+    ("env.pipe_diameter_mm=-3", "env.pipe_diameter_mm"),
+    ("env.resolution=big", "env.resolution"),
+    ("run.baseline=nobody", "run.baseline"),
+    ("metrics.bandwidth=2", "metrics.bandwidth"),
+    ("env.sensing=eyes", "env.sensing"),
+])
+def test_bad_configs_name_the_field(tiny, override, message):
+    with pytest.raises(ValueError, match=message.replace(".", r"\.").replace("(", r"\(")):
+        load_bench_config(tiny, [override])
+
+
+def test_bad_controller_config_names_the_field(tiny):
+    with pytest.raises(ValueError, match=r"controllers\.1\.config\.horizon"):
+        load_bench_config(tiny, ["controllers.1.config.horizon=1"])
+
+
+def test_bench_cli_refuses_a_bad_config_before_running(tiny, tmp_path, capsys):
+    assert main(["bench", str(tiny), "--set", "controllers.0.name=nope", "--store",
+                 str(tmp_path / "s"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown 'nope'" in err and "pid_pbvs" in err
+    assert not (tmp_path / "s").exists()
+
+
+def test_results_do_not_depend_on_the_number_of_workers(tiny, tmp_path):
+    cfg = load_bench_config(tiny)
+    one = runner.run(cfg, tmp_path / "a", workers=1, progress=False)
+    two = runner.run(cfg, tmp_path / "b", workers=2, progress=False)
+    assert one.keys() == two.keys()
+    for k in one:
+        for name, arr in one[k]["arrays"].items():
+            if name != "compute_s":
+                np.testing.assert_array_equal(arr, two[k]["arrays"][name])
+
+
+def test_resume_skips_finished_episodes_and_failures_are_kept(tiny, tmp_path, monkeypatch):
+    cfg = load_bench_config(tiny)
+    real = runner.run_episode
+    calls = []
+
+    def flaky(task):
+        calls.append(task.key)
+        if task.controller.key == "mpc" and task.scenario.id.endswith("0001"):
+            return {"ok": False, "traceback": "Traceback...\nRuntimeError: boom"}
+        return real(task)
+
+    monkeypatch.setattr(runner, "run_episode", flaky)
+    res = runner.run(cfg, tmp_path, workers=1, progress=False)
+    assert len(calls) == 6 and sum(not r["ok"] for r in res.values()) == 1
+    assert "boom" in next(r for r in res.values() if not r["ok"])["traceback"]
+    calls.clear()
+    again = runner.run(cfg, tmp_path, workers=1, progress=False)
+    assert calls == [] and again.keys() == res.keys()
+    assert not list(tmp_path.rglob("*.tmp*"))  # nothing half-written
+
+
+def test_bench_writes_every_output(tiny, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["bench", str(tiny), "--store", str(tmp_path / "s"), "--out", str(out),
+                 "--no-progress"]) == 0
+    for name in ("episodes.csv", "summary.csv", "summary.md", "trajectories.npz", "run.json",
+                 "fig7_pid_pbvs.png", "overlay.png", "boxplots.png"):
+        assert (out / name).is_file(), name
+    header = (out / "episodes.csv").read_text().splitlines()[0].split(",")
+    for col in ("controller", "scenario", "training_seed", "success", "settling_time_s",
+                "recovery_time_s", "steady_state_error_mm", "overshoot_mm", "oracle_ratio",
+                "invalid_frames", "compute_ms_median"):
+        assert col in header
+    with np.load(out / "trajectories.npz") as z:
+        key = "pid_pbvs/random-0000/0/"
+        assert z[key + "true_centre_mm"].shape == (150, 2)
+        assert z[key + "segments_s"][0] == 0.0
+    record = json.loads((out / "run.json").read_text())
+    assert record["config"]["name"] == "tiny" and "scenario_hash" in record
+    assert "pid_pbvs" in capsys.readouterr().out
+    # Rerunning regenerates the same tables (compute-time columns aside).
+    first = (out / "episodes.csv").read_text()
+    main(["bench", str(tiny), "--store", str(tmp_path / "s2"), "--out", str(out), "--no-progress"])
+    assert _strip_timing(first) == _strip_timing((out / "episodes.csv").read_text())
+    assert main(["compare", str(out), str(out)]) == 0
+
+
+def _strip_timing(text):
+    rows = [line.split(",") for line in text.splitlines()]
+    drop = {i for i, c in enumerate(rows[0]) if c.startswith("compute_ms")}
+    return [[c for i, c in enumerate(r) if i not in drop] for r in rows]
