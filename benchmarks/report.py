@@ -219,7 +219,9 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
         prefix = f"{k[0]}:{k[1]}" if several else k[1]
         for name in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s", "valid",
                      "segments_s"):
-            arrays[f"{prefix}/{k[2]}/{TRAINING_SEED}/{name}"] = res["arrays"][name]
+            a = res["arrays"][name]
+            arrays[f"{prefix}/{k[2]}/{TRAINING_SEED}/{name}"] = (
+                a.astype(np.float32) if a.dtype == np.float64 and name != "t_s" else a)
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     _atomic(out / "trajectories.npz", buf.getvalue())

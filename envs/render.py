@@ -356,20 +356,21 @@ class FrameRenderer:
         return self._frame
 
     def _redraw(self, scene, options, noise_rng, distractor_rng) -> None:
+        """The background at full size, in uint8 from the start: the redraw is the costly part."""
         cam = self.camera
         h, w = cam.height, cam.width
         step = max(1, min(h, w) // 320)
         rays = cam.pixel_rays(step) @ scene.geometry.cam_to_rig.astype(np.float32).T
-        bg = np.nan_to_num(_shade_background(scene, rays, options.far_object), nan=0.0)
-        img = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
-        img = np.ascontiguousarray(img, dtype=np.float32)
+        bg = cv2.convertScaleAbs(np.nan_to_num(_shade_background(scene, rays, options.far_object),
+                                               nan=0.0))
+        clean = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
         if options.glare_spots:
-            _draw_glare(cam, img, options.glare_spots, distractor_rng)
-        self._clean = img
-        noisy = img.copy()
+            _draw_glare(cam, clean, options.glare_spots, distractor_rng)
+        self._clean = clean
+        frame = clean
         if options.noise_sigma > 0:
-            _add_noise(noisy, options.noise_sigma, noise_rng)
-        frame = cv2.convertScaleAbs(noisy)
+            window, sign = _noise_window_i16(h, w, options.noise_sigma, noise_rng)
+            frame = (cv2.add if sign > 0 else cv2.subtract)(clean, window, dtype=cv2.CV_8U)
         self._base = cv2.bitwise_and(frame, frame, mask=cam.field_mask_u8())
         self._frame = self._base.copy()
         self._prev = (np.zeros(0, int), np.zeros(0, int))
@@ -380,7 +381,7 @@ class FrameRenderer:
             return
         cam = self.camera
         flat = rows * cam.width + cols
-        value = self._clean.reshape(-1, 3)[flat] + laser
+        value = self._clean.reshape(-1, 3)[flat].astype(np.float32) + laser
         if options.noise_sigma > 0:  # fresh noise: a random window of the bank, as full frames
             bank = _noise_bank(cam.height, cam.width)
             dr, dc = rng.integers(0, _NOISE_PAD, 2)
@@ -388,6 +389,23 @@ class FrameRenderer:
             value += np.float32(options.noise_sigma * (1 - 2 * rng.integers(0, 2))) * noise
         value *= cam.field_mask().reshape(-1)[flat][:, None]
         self._frame.reshape(-1, 3)[flat] = cv2.convertScaleAbs(value)
+
+
+_noise_banks_i16: dict[tuple[int, int, float], np.ndarray] = {}
+
+
+def _noise_window_i16(h: int, w: int, sigma: float, rng: np.random.Generator):
+    """The noise bank scaled by ``sigma`` and rounded to int16 (cached): a random window of it
+    and a random sign, for adding to a uint8 frame in one saturating pass."""
+    key = (h, w, float(sigma))
+    bank = _noise_banks_i16.get(key)
+    if bank is None:
+        if len(_noise_banks_i16) >= 3:
+            _noise_banks_i16.pop(next(iter(_noise_banks_i16)))
+        bank = np.rint(_noise_bank(h, w) * sigma).astype(np.int16)
+        _noise_banks_i16[key] = bank
+    dr, flip = rng.integers(0, _NOISE_PAD, 2), rng.integers(0, 2)
+    return np.ascontiguousarray(bank[dr[0]:dr[0] + h, dr[1]:dr[1] + w]), (-1 if flip else 1)
 
 
 def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.Generator) -> None:
@@ -405,8 +423,12 @@ def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.
         if r1 <= r0 or c1 <= c0:
             continue
         rr, cc = np.mgrid[r0:r1, c0:c1]
-        blob = amp * np.exp(-((rr - r) ** 2 + (cc - c) ** 2) / (2 * sigma**2))
-        img[r0:r1, c0:c1] += blob[..., None].astype(np.float32)
+        blob = (amp * np.exp(-((rr - r) ** 2 + (cc - c) ** 2) / (2 * sigma**2)))[..., None]
+        patch = img[r0:r1, c0:c1]
+        if img.dtype == np.uint8:
+            patch[:] = np.clip(patch + blob, 0, 255).astype(np.uint8)
+        else:
+            patch += blob.astype(np.float32)
 
 
 def project_ring(camera: OcamCamera, scene: Scene, n_points: int, rng: np.random.Generator,
