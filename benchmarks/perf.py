@@ -117,7 +117,10 @@ def mpc_benchmark(episodes: int = 2) -> dict:
 
 def run(resolutions=(1920, 640), repeats: int = 300, env_steps: int = 200) -> dict:
     """All figures of ``pipealign perf``, keyed by resolution ("1920x1920", ...)."""
+    from threadpoolctl import threadpool_limits
+
     cv2.setNumThreads(1)  # one core, as the targets are stated
+    threadpool_limits(1)
     out = {f"{r}x{r}": sensing_benchmark(r, repeats=repeats) for r in resolutions}
     for r in resolutions:
         out[f"{r}x{r}"]["env_step_image"] = env_benchmark(r, "image", max(env_steps // 5, 10))

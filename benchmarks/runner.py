@@ -84,13 +84,21 @@ def _env(env_json: str):
     return PipeAlignEnv(config=json.loads(env_json))
 
 
+def _init_worker() -> None:
+    """One thread per worker: OpenBLAS and OpenCV pools would otherwise spin against the other
+    workers on the same cores."""
+    import cv2
+    from threadpoolctl import threadpool_limits
+
+    cv2.setNumThreads(1)
+    threadpool_limits(1)
+
+
 def run_episode(task: Task) -> dict:
     """One episode: the whole trajectory as arrays, or a failure with its traceback."""
     try:
-        import cv2
         from pipealign.controllers.base import make_controller
 
-        cv2.setNumThreads(1)
         env = _env(json.dumps(task.env, sort_keys=True))
         ctl = make_controller(task.controller.name, env.rig_model(), task.controller.config)
         obs, info = env.reset(seed=0, options={"scenario": task.scenario})
@@ -165,6 +173,7 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
     failures = 0
     try:
         if workers == 1:
+            _init_worker()
             for t in todo:
                 res = run_episode(t)
                 _store(_path(out, cfg.config_hash, t.key), res)
@@ -172,7 +181,7 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
                 bar.update()
                 bar.set_postfix(failed=failures)
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
                 futures = {pool.submit(run_episode, t): t for t in todo}
                 for fut in as_completed(futures):
                     res = fut.result()
@@ -212,7 +221,7 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], l
     results = {}
     items = list(unique)
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
             for jk, val in zip(items, pool.map(_bound, [jobs[unique[jk][0]] for jk in items]),
                                strict=True):
                 results[jk] = val
