@@ -185,5 +185,26 @@ def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfi
         for e in exc.errors():
             loc = ".".join(str(p) for p in e["loc"]) or "config"
             msg = e["msg"].removeprefix("Value error, ")
+            if e["type"] == "extra_forbidden":
+                allowed = _fields_at(BenchConfig, e["loc"][:-1])
+                if allowed:
+                    msg = f"unknown key; allowed: {', '.join(allowed)}"
             lines.append(msg if msg.split(":")[0].count(".") and ":" in msg else f"{loc}: {msg}")
         raise ValueError(f"{path}: invalid config:\n  " + "\n  ".join(lines)) from None
+
+
+def _fields_at(model, loc) -> list[str]:
+    """The field names of the (nested) model that ``loc`` points into, for error messages."""
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return []
+        ann = field.annotation
+        candidates = [ann, *getattr(ann, "__args__", ())]
+        nested = [c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)]
+        if not nested:
+            return []
+        model = nested[0]
+    return list(model.model_fields)
