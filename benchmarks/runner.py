@@ -162,8 +162,43 @@ def _done(path: Path) -> bool:
     return path.with_suffix(".npz").exists() or path.with_suffix(".failed.json").exists()
 
 
-def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool = True) -> dict:
-    """Run (or resume) every episode of ``cfg``; returns ``{task key: stored result}``."""
+def _ray_episode(task: Task) -> dict:
+    _init_worker()
+    return run_episode(task)
+
+
+def _run_ray(todo: list[Task], address: str | None, workers: int, done) -> None:
+    """The same tasks on a Ray cluster (``address``) or a local Ray instance of ``workers`` CPUs."""
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--backend ray needs Ray: pip install 'pipealign[distributed]'") from None
+    started = False
+    if not ray.is_initialized():
+        ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
+                 log_to_driver=False, configure_logging=False)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(_ray_episode)
+        pending = {remote.remote(t): t for t in todo}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                done(pending.pop(ref), ray.get(ref))
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool = True,
+        backend: str = "local", address: str | None = None) -> dict:
+    """Run (or resume) every episode of ``cfg``; returns ``{task key: stored result}``.
+
+    ``backend="ray"`` sends the same tasks to Ray (``address`` of a cluster, or a local
+    instance); the results are the same as the local pool's.
+    """
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     out = Path(out)
     workers = workers or cfg.run.workers
     all_tasks = tasks(cfg)
@@ -171,24 +206,26 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
     bar = tqdm(total=len(all_tasks), initial=len(all_tasks) - len(todo), disable=not progress,
                desc=cfg.name, unit="episode", dynamic_ncols=True)
     failures = 0
+
+    def done(task: Task, res: dict) -> None:
+        nonlocal failures
+        _store(_path(out, cfg.config_hash, task.key), res)
+        failures += not res["ok"]
+        bar.update()
+        bar.set_postfix(failed=failures)
+
     try:
-        if workers == 1:
+        if backend == "ray":
+            _run_ray(todo, address, workers, done)
+        elif workers == 1:
             _init_worker()
             for t in todo:
-                res = run_episode(t)
-                _store(_path(out, cfg.config_hash, t.key), res)
-                failures += not res["ok"]
-                bar.update()
-                bar.set_postfix(failed=failures)
+                done(t, run_episode(t))
         else:
             with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
                 futures = {pool.submit(run_episode, t): t for t in todo}
                 for fut in as_completed(futures):
-                    res = fut.result()
-                    _store(_path(out, cfg.config_hash, futures[fut].key), res)
-                    failures += not res["ok"]
-                    bar.update()
-                    bar.set_postfix(failed=failures)
+                    done(futures[fut], fut.result())
     finally:
         bar.close()
     return {t.key: load_episode(_path(out, cfg.config_hash, t.key)) for t in all_tasks}

@@ -113,7 +113,8 @@ def cmd_bench(args) -> int:
     cfg = load_bench_config(args.config, args.set or [])  # every error before any episode
     out = Path(args.out or Path("results") / cfg.name)
     workers = args.workers or cfg.run.workers
-    results = runner.run(cfg, Path(args.store), workers, progress=not args.no_progress)
+    results = runner.run(cfg, Path(args.store), workers, progress=not args.no_progress,
+                         backend=args.backend, address=args.address)
     bounds = runner.oracle_bounds(cfg, workers)
     sset = ScenarioSet(name=cfg.name, scenarios=tuple(runner.scenarios(cfg)))
     _, summary = report.write_outputs(out, cfg, results, bounds, sset.content_hash,
@@ -195,6 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output folder (default results/<config name>)")
     p.add_argument("--store", default="runs/episodes",
                    help="where finished episodes are kept, so a rerun resumes (default runs/episodes)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local process pool, or Ray (pip install 'pipealign[distributed]')")
+    p.add_argument("--address", default=None, help="with --backend ray: the cluster's address")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
 

@@ -88,6 +88,18 @@ def test_results_do_not_depend_on_the_number_of_workers(tiny, tmp_path):
                 np.testing.assert_array_equal(arr, two[k]["arrays"][name])
 
 
+def test_ray_backend_gives_the_same_results(tiny, tmp_path):
+    pytest.importorskip("ray")
+    cfg = load_bench_config(tiny, ["scenarios.n=2"])
+    local = runner.run(cfg, tmp_path / "local", workers=1, progress=False)
+    remote = runner.run(cfg, tmp_path / "ray", workers=2, progress=False, backend="ray")
+    assert local.keys() == remote.keys()
+    for k in local:
+        for name, arr in local[k]["arrays"].items():
+            if name != "compute_s":
+                np.testing.assert_array_equal(arr, remote[k]["arrays"][name])
+
+
 def test_resume_skips_finished_episodes_and_failures_are_kept(tiny, tmp_path, monkeypatch):
     cfg = load_bench_config(tiny)
     real = runner.run_episode
