@@ -41,7 +41,26 @@ def fig7(path: Path, title: str, arrays: dict) -> None:
     _save(fig, path)
 
 
-def plot_all(out: Path, cfg, results: dict, rows: list[dict]) -> None:
+def sweep(path: Path, summary: list[dict]) -> None:
+    """Each controller's median settling time across the variants, with its 95 % interval."""
+    variants = list(dict.fromkeys(r["variant"] for r in summary))
+    fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(variants)), 3.8))
+    x = np.arange(len(variants))
+    for controller in dict.fromkeys(r["controller"] for r in summary):
+        rows = {r["variant"]: r for r in summary if r["controller"] == controller}
+        med = np.array([rows[v]["settling_median_s"] if v in rows else np.nan for v in variants])
+        lo = np.array([rows[v]["settling_median_ci"][0] if v in rows else np.nan for v in variants])
+        hi = np.array([rows[v]["settling_median_ci"][1] if v in rows else np.nan for v in variants])
+        ax.plot(x, med, marker="o", lw=1.2, label=controller)
+        ax.fill_between(x, lo, hi, alpha=0.2)
+    ax.set_xticks(x, variants, rotation=30, ha="right", fontsize=7)
+    ax.set(ylabel="settling time, median (s)", title="robustness sweep (95 % bootstrap bands)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict]) -> None:
     keys = sorted(k for k, r in results.items() if r["ok"])
     if not keys:
         return
@@ -72,3 +91,5 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict]) -> None:
         ax[i].tick_params(axis="x", rotation=30, labelsize=7)
     fig.tight_layout()
     _save(fig, out / "boxplots.png")
+    if len({r["variant"] for r in summary}) > 1:
+        sweep(out / "sweep.png", summary)

@@ -227,5 +227,5 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     _atomic(out / "trajectories.npz", buf.getvalue())
     _atomic(out / "run.json", json.dumps(run_record(cfg, scenario_hash, argv), indent=1) + "\n")
     from .plots import plot_all
-    plot_all(out, cfg, results, rows)
+    plot_all(out, cfg, results, rows, summary)
     return rows, summary

@@ -147,6 +147,26 @@ def test_bench_writes_every_output(tiny, tmp_path, capsys):
     assert main(["compare", str(out), str(out)]) == 0
 
 
+def test_sweeps_run_every_variant_on_the_same_scenarios(tiny, tmp_path):
+    doc = tiny.read_text() + """
+variants:
+  - {label: nominal}
+  - {label: dropped, faults: [{kind: dropped_frames, probability: 0.3, seed: 2}]}
+  - {label: backlash, env: {lunette: {backlash_mm: 0.5}}}
+"""
+    tiny.write_text(doc)
+    cfg = load_bench_config(tiny, ["scenarios.n=1"])
+    tasks = runner.tasks(cfg)
+    assert len(tasks) == 3 * 2
+    assert len({t.scenario.initial_offset_mm for t in tasks}) == 1
+    out = tmp_path / "out"
+    assert main(["bench", str(tiny), "--set", "scenarios.n=1", "--store", str(tmp_path / "s"),
+                 "--out", str(out), "--no-progress"]) == 0
+    assert (out / "sweep.png").is_file()
+    rows = (out / "episodes.csv").read_text().splitlines()
+    assert len(rows) == 1 + 6 and any(r.startswith("dropped,") for r in rows)
+
+
 def _strip_timing(text):
     rows = [line.split(",") for line in text.splitlines()]
     drop = {i for i, c in enumerate(rows[0]) if c.startswith("compute_ms")}
