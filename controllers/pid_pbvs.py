@@ -12,8 +12,8 @@ Gain design (``gains: design``), with python-control on the lunette model: per a
 sample (zero-order hold), the delay as a 3rd-order Pade approximant. ``Kp`` is set by bisection
 for a phase margin of 60 degrees with the integral corner a decade below the crossover
 (``Ki = Kp wc / 10``), no derivative (the speed loop already damps). For the ``lunette``
-preset (tau 50 ms, T 30 ms) this gives Kp = 5.9 /s, Ki = 3.5 /s^2, crossover 5.8 rad/s,
-phase margin 60 deg, gain margin 17.4 dB; ``PIDPBVS.design`` returns the figures.
+preset (tau 50 ms, T 30 ms) this gives Kp = 5.55 /s, Ki = 2.97 /s^2, crossover 5.38 rad/s,
+phase margin 60.0 deg, gain margin 16.0 dB; ``PIDPBVS.design`` returns the figures.
 
 ``gains: seed`` is the seed's loop (facts.md): Kp = 100 / 10000 m/s per mm = 10 mm/s per mm,
 Ki = 0.1 /s, Kd = 0.1 s, on the seed preset's pure integrator.
