@@ -38,7 +38,6 @@ COLUMNS = ["variant", "controller", "scenario", "training_seed", "success", "fai
            "rmse_mm", "control_effort", "actuator_travel_mm", "invalid_frames",
            "compute_ms_median", "compute_ms_p99", "oracle_settling_s", "oracle_ratio",
            "oracle_recovery_s", "recovery_oracle_ratio", "solver_flags"]
-TIMING_COLUMNS = {"compute_ms_median", "compute_ms_p99"}
 
 
 def episode_row(key, result, bounds, cfg: BenchConfig) -> dict:

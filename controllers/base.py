@@ -107,7 +107,3 @@ class InvalidHold:
             self.last = self.last * self.decay
         return self.last
 
-
-def is_valid(observation: dict) -> bool:
-    return bool(np.asarray(observation.get("valid", [0])).reshape(-1)[0]) and int(
-        np.asarray(observation.get("age_steps", [0])).reshape(-1)[0]) == 0

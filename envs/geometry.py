@@ -56,12 +56,6 @@ def rotation_zyx(a_deg: float, b_deg: float, c_deg: float) -> np.ndarray:
     return rot_z(c_deg) @ rot_y(b_deg) @ rot_x(a_deg)
 
 
-def up_to_rig(xy_up) -> np.ndarray:
-    """Reported (x right, y up) -> rig (x right, y down)."""
-    xy = np.asarray(xy_up, float)
-    return np.stack([xy[..., 0], -xy[..., 1]], axis=-1)
-
-
 @dataclass(frozen=True)
 class Pipe:
     """The pipe's inner surface. ``centre_mm`` is (x right, y up) at the measured section."""
