@@ -60,6 +60,13 @@ def test_make_with_overrides_and_info_truth():
     assert "true_centre_mm" not in obs
 
 
+def test_make_by_module_path_in_a_fresh_process():
+    code = ("import gymnasium as gym; env = gym.make('pipealign:PipeAlign-v0', resolution=640, "
+            "sensing='fast'); print(env.reset(seed=0)[1]['true_centre_mm'])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "(-300.0, -250.0)" in out.stdout
+
+
 def test_gymnasium_env_checker():
     from gymnasium.utils.env_checker import check_env
     check_env(PipeAlignEnv(**IMAGE), skip_render_check=False)
