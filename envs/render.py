@@ -237,8 +237,9 @@ def _band_pixels(camera: OcamCamera, scene: Scene, options: RenderOptions, blur:
 
 
 def _supersampling(options: RenderOptions, spread: float) -> int:
-    # Point samples of a line narrower than ~2 px alias (sub-pixel bias): supersample those.
-    return options.supersample or (2 if spread / BAND_SIGMAS < 2.0 else 1)
+    # Point samples of a line narrower than ~1 px alias (sub-pixel bias): supersample those.
+    # (At 1920 px the sheet images 1.15 px wide: 1 and 2 samples measure the same, 0.006 mm.)
+    return options.supersample or (2 if spread / BAND_SIGMAS < 1.0 else 1)
 
 
 def _laser_light(scene: Scene, options: RenderOptions, rays_cam: np.ndarray,
