@@ -223,7 +223,7 @@ def test_oracle_bound_is_below_every_controller():
         onset = sc.disturbances[0].t_s
         n1, _ = min_settling_steps(sc.initial_offset_mm, rig.lunette, rig.dt_s,
                                    int(onset / rig.dt_s), 1.0)
-        for name, config in CLASSICAL[:1] + CLASSICAL[4:] + [("time_optimal_oracle", {})]:
+        for name, config in CLASSICAL + [("time_optimal_oracle", {})]:
             t, err, *_ = episode(name, config, sc)
             s1 = settling_time(t, err, 0.0, onset)
             assert s1 >= n1 * rig.dt_s - 1e-9, (sc.id, name, s1, n1)
