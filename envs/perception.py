@@ -23,7 +23,6 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from .camera import OcamCamera
 from .circlefit import algebraic_fit, robust_fit
@@ -105,8 +104,10 @@ def _line_peaks(score: np.ndarray, min_contrast: float, half_window: int, ends: 
     """
     if ends:
         tails = np.concatenate([score[:, :ends], score[:, -ends:]], axis=1)
-        base = tails.mean(axis=1, keepdims=True)
-        noise = tails.std(axis=1)
+        n_tails = tails.shape[1]
+        base = tails.sum(axis=1, keepdims=True) / n_tails  # mean and std, spelled out: cheaper
+        dev = tails - base
+        noise = np.sqrt((dev * dev).sum(axis=1) / n_tails)
         s = score - base
     else:
         base = np.median(score, axis=1, keepdims=True)
@@ -121,7 +122,7 @@ def _line_peaks(score: np.ndarray, min_contrast: float, half_window: int, ends: 
     # zero padding keeps windows at the row's ends in range.
     padded = np.zeros((m, n + 2 * half_window), s.dtype)
     padded[:, half_window:half_window + n] = s
-    win = sliding_window_view(padded, 2 * half_window + 1, axis=1)[rows, k]
+    win = padded[rows[:, None], k[:, None] + np.arange(2 * half_window + 1)]
     w = np.maximum(win - 0.3 * peak[:, None], 0.0)
     offs = np.arange(-half_window, half_window + 1, dtype=s.dtype)
     wsum = w.sum(axis=1)
