@@ -279,9 +279,11 @@ class PipeAlignEnv(gym.Env):
         self.sensor.reset()
         self.renderer = FrameRenderer(self.camera)  # nothing carries over between episodes
         self.step_count, self.t = 0, 0.0
+        self._snapshot()
         self.lost_steps = 0
         self.prev_command = np.zeros(2)
         self._held: Measurement | None = None
+        self._held_features = None
         self._held_step = 0
         self._history: deque = deque(maxlen=self.delay + 27)
         m = self._sense()
@@ -314,6 +316,11 @@ class PipeAlignEnv(gym.Env):
                 "ring_features": np.asarray(feats if feats is not None else (0.0,) * 3, np.float32),
                 "valid": np.asarray([int(m.valid and feats is not None)], np.int8)}
 
+    def _snapshot(self) -> None:
+        """The truth at the current time, computed once per step for every use in it."""
+        self._faults = self.scenario.active_faults(self.t)
+        self._centre = self.true_centre_mm()
+
     def true_centre_mm(self) -> np.ndarray:
         return self.lunette.output + self.scenario.disturbance_mm(self.t)
 
@@ -331,12 +338,12 @@ class PipeAlignEnv(gym.Env):
         self.prev_command = cmd
         self.step_count += 1
         self.t = self.step_count * self.dt
+        self._snapshot()
 
         failure = ""
-        centre = self.true_centre_mm()
         if self.lunette.at_travel_limit:
             failure = "travel limit hit"
-        if math.hypot(*centre) >= self.cfg.pipe_diameter_mm / 2 - self.cfg.wall_margin_mm:
+        if math.hypot(*self._centre) >= self.cfg.pipe_diameter_mm / 2 - self.cfg.wall_margin_mm:
             failure = "camera reached the pipe's wall"
             m = Measurement(False, "camera at the wall")
             self.sensor.reset()
@@ -361,13 +368,13 @@ class PipeAlignEnv(gym.Env):
     # ------------------------------------------------------------------ sensing
     def _scene(self, faults) -> Scene:
         arcs = tuple(tuple(f.arc_deg) for f in faults if isinstance(f, Occlusion))
-        return Scene(pipe=Pipe(self.cfg.pipe_diameter_mm, tuple(self.true_centre_mm())),
+        return Scene(pipe=Pipe(self.cfg.pipe_diameter_mm, tuple(self._centre)),
                      laser=self.truth.laser, camera_rotation_deg=self.truth.camera_rotation_deg,
                      occluded_arcs_deg=arcs)
 
     def _sense(self) -> Measurement:
         """The frame of the current true pose, measured (or not, for a dropped frame)."""
-        faults = self.scenario.active_faults(self.t)
+        faults = self._faults
         frame_index = self.step_count
         if any(isinstance(f, DroppedFrames) and f.dropped(frame_index, self.t) for f in faults):
             self.sensor.reset()
@@ -396,13 +403,14 @@ class PipeAlignEnv(gym.Env):
         return self.sensor.measure(self._frame)
 
     def _observe(self) -> tuple[dict, bool]:
-        extra = max((f.steps for f in self.scenario.active_faults(self.t)
-                     if isinstance(f, ExtraLatency)), default=0)
+        extra = max((f.steps for f in self._faults if isinstance(f, ExtraLatency)), default=0)
         m = self._history[-1 - min(self.delay + extra, len(self._history) - 1)]
         if m.valid:
+            if m is not self._held:  # the features of a held measurement are fitted once
+                self._held_features = ring_harmonics(m.theta, m.phi)
             self._held, self._held_step = m, self.step_count
         h = self._held
-        feats = ring_harmonics(h.theta, h.phi) if h is not None else None
+        feats = self._held_features if h is not None else None
         obs = {
             "centre_mm": np.asarray(h.centre_mm if h else (0.0, 0.0), np.float32),
             "diameter_mm": np.asarray([h.diameter_mm if h else 0.0], np.float32),
@@ -422,7 +430,7 @@ class PipeAlignEnv(gym.Env):
 
     def _info(self, m: Measurement, valid: bool, applied, clipped: bool, clip_amount=(0.0, 0.0),
               failure: str = "") -> dict:
-        centre = self.true_centre_mm()
+        centre = self._centre
         return {
             "t_s": self.t, "step": self.step_count, "scenario_id": self.scenario.id,
             "true_centre_mm": tuple(float(v) for v in centre),
@@ -430,7 +438,7 @@ class PipeAlignEnv(gym.Env):
             "disturbance_mm": tuple(float(v) for v in self.scenario.disturbance_mm(self.t)),
             "lunette_mm": tuple(float(v) for v in self.lunette.output),
             "measured_centre_mm": tuple(float(v) for v in m.centre_mm),
-            "faults": [f.kind for f in self.scenario.active_faults(self.t)],
+            "faults": [f.kind for f in self._faults],
             "frame_valid": bool(m.valid), "frame_reason": m.reason, "observation_valid": valid,
             "applied_command_mm_s": tuple(float(v) for v in applied),
             "clipped": clipped, "clip_amount_mm_s": tuple(float(v) for v in clip_amount),
@@ -442,7 +450,7 @@ class PipeAlignEnv(gym.Env):
             return None
         frame = self._frame
         if frame is None:  # fast sensing or a dropped frame: draw the pose now
-            frame = render_frame(self.camera, self._scene(self.scenario.active_faults(self.t)),
+            frame = render_frame(self.camera, self._scene(self._faults),
                                  self._render_options, seed=self.step_count)
         out = frame.copy()
         m = self._history[-1]

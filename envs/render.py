@@ -117,18 +117,19 @@ def _shade_background(scene: Scene, rays_rig: np.ndarray, far_object: bool) -> n
 
 
 def _band_mask(camera: OcamCamera, scene: Scene, half_width: int) -> tuple[np.ndarray, tuple]:
-    """Pixels within ``half_width`` of the projected ring, cropped to the ring's bounding box."""
+    """uint8 mask (1 = band) of the pixels within ``half_width`` of the projected ring, cropped to
+    the ring's bounding box, and the box's corner."""
     pts = scene.ring(max(360, camera.width // 3))  # chords stay within 0.01 px of the ring
     rc = camera.world2cam(pts @ scene.geometry.cam_to_rig)
     ok = np.isfinite(rc[:, 0])
     if not np.any(ok):
-        return np.zeros((0, 0), bool), (0, 0)
+        return np.zeros((0, 0), np.uint8), (0, 0)
     r0 = max(int(np.floor(np.nanmin(rc[:, 0]))) - half_width - 1, 0)
     c0 = max(int(np.floor(np.nanmin(rc[:, 1]))) - half_width - 1, 0)
     r1 = min(int(np.ceil(np.nanmax(rc[:, 0]))) + half_width + 2, camera.height)
     c1 = min(int(np.ceil(np.nanmax(rc[:, 1]))) + half_width + 2, camera.width)
     if r1 <= r0 or c1 <= c0:
-        return np.zeros((0, 0), bool), (0, 0)
+        return np.zeros((0, 0), np.uint8), (0, 0)
     mask = np.zeros((r1 - r0, c1 - c0), np.uint8)
     # Polyline through consecutive finite points (cv2 wants (x, y) = (col, row)).
     runs = np.split(np.arange(len(rc)), np.nonzero(~ok)[0])
@@ -139,7 +140,7 @@ def _band_mask(camera: OcamCamera, scene: Scene, half_width: int) -> tuple[np.nd
             continue
         xy = np.round((rc[run][:, ::-1] - (r0, c0)[::-1]) * 4).astype(np.int32)
         cv2.polylines(mask, [xy], closed, 1, thickness=2 * half_width + 1, lineType=cv2.LINE_8, shift=2)
-    return mask.astype(bool), (r0, c0)
+    return mask, (r0, c0)
 
 
 def _ring_spread_px(camera: OcamCamera, scene: Scene, shift_mm: float) -> float:
@@ -229,7 +230,7 @@ def _band_pixels(camera: OcamCamera, scene: Scene, options: RenderOptions, blur:
     mask, (r0, c0) = _band_mask(camera, scene, _line_half_width(spread, blur))
     if mask.size == 0:
         return np.zeros(0, int), np.zeros(0, int), spread
-    pts = cv2.findNonZero(mask.view(np.uint8))
+    pts = cv2.findNonZero(mask)
     if pts is None:
         return np.zeros(0, int), np.zeros(0, int), spread
     pts = pts.reshape(-1, 2)  # (x, y) = (col, row)
