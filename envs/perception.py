@@ -27,6 +27,7 @@ import numpy as np
 from .camera import OcamCamera
 from .circlefit import algebraic_fit, robust_fit
 from .geometry import SensorGeometry
+from .radial_scan import scan_band
 
 
 @dataclass(frozen=True)
@@ -207,13 +208,13 @@ def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptio
     step = 0.5 if scale < 0.75 else 1.0  # finer sampling where the line is only ~1 px wide
     half_band = math.ceil(6 * scale) + 4
     offsets = np.arange(-half_band, half_band + step, step, dtype=np.float32)
-    radii = band.astype(np.float32)[:, None] + offsets[None, :]
-    score = laser_score(_polar_samples(image, centre, n_az, radii), options.laser_channel)
-    pos, _ = _line_peaks(score, options.min_contrast, max(3, round(5 * scale / step)), ends=3)
+    sin, cos = _sin_cos(n_az)
+    pos = scan_band(image, np.asarray(centre, float), sin, cos, np.asarray(band, float),
+                    offsets.astype(float), options.laser_channel, float(options.min_contrast),
+                    max(3, round(5 * scale / step)), 3)
     rho = band + offsets[0] + pos * step
     index = np.flatnonzero(np.isfinite(rho))
     rho = rho[index]
-    sin, cos = _sin_cos(n_az)
     rc = np.column_stack([centre[0] - rho * sin[index], centre[1] + rho * cos[index]])
     return RingPixels(rc, index, rho)
 

@@ -18,8 +18,9 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from .camera import OcamCamera
-from .geometry import Scene
+from . import raster
+from .camera import RHO_TOLERANCE_PX, OcamCamera
+from .geometry import Scene, rot_x, rot_y
 
 
 @dataclass(frozen=True)
@@ -63,57 +64,17 @@ class RenderOptions:
             raise ValueError(f"render.supersample must be >= 1, got {self.supersample}")
 
 
-def _wall_hits(scene: Scene, rays_rig: np.ndarray):
-    """Intersect rays from the optical centre with the pipe's inner wall.
-
-    Returns hit points (N, 3), the axial distance of each hit from the camera's section, and
-    the wall's unit normal there. The camera is inside the pipe, so each ray
-    meets the (infinite) wall exactly once ahead.
-    """
+def _shade_background(scene: Scene, rays_rig: np.ndarray, far_object: bool) -> np.ndarray:
+    """Diffuse radiance (float32 RGB, DN) of the pipe interior and what lies beyond its ends,
+    along rig-frame rays of any shape (..., 3): see ``raster.shade_background``."""
     pipe = scene.pipe
     c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)
     a, b = pipe.semi_axes
-    q0 = np.array([-(e1 @ c) / a, -(e2 @ c) / b], np.float32)
-    q1 = np.stack([(rays_rig @ e1) / a, (rays_rig @ e2) / b], axis=-1)
-    qa = np.einsum("...i,...i->...", q1, q1)
-    qb = q1 @ q0
-    qc = float(q0 @ q0) - 1.0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s = (-qb + np.sqrt(np.maximum(qb * qb - qa * qc, 0.0))) / qa
-    pts = rays_rig * s[..., None]
-    axial = pts @ axis  # along the axis, from the camera's section
-    q = q0 + s[..., None] * q1
-    normal = q[..., :1] / a * e1 + q[..., 1:] / b * e2
-    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
-    return pts, axial, normal
-
-
-def _shade_background(scene: Scene, rays_rig: np.ndarray, far_object: bool) -> np.ndarray:
-    """Diffuse radiance (float32 RGB, DN) of the pipe interior and what lies beyond its ends."""
-    pts, axial, normal = _wall_hits(scene, rays_rig)
-    dist = np.linalg.norm(pts, axis=-1)
-    cos_i = np.abs(np.einsum("...i,...i->...", normal, rays_rig))
-    far = scene.pipe.far_end_mm
-    # Headlamp at the camera, light spilling in from the far opening, and a floor lit from above.
-    level = (30.0 + 120.0 * cos_i * np.minimum(700.0 / np.maximum(dist, 1.0), 1.5)
-             + 70.0 * np.exp(-np.clip(far - axial, 0, None) / 600.0)
-             + 25.0 * np.clip(normal[..., 1] * -1.0, 0, 1))
-    wall = level[..., None] * np.array([0.92, 0.95, 1.0], np.float32)
-    out = wall.astype(np.float32)
-    beyond = axial > far
-    if np.any(beyond):  # the hangar seen through the far opening: bright, warm, striped
-        d = rays_rig[beyond]
-        elev = d[:, 1] / np.maximum(d[:, 2], 1e-6)
-        hangar = 200.0 + 30.0 * np.cos(elev * 40.0)
-        col = hangar[:, None] * np.array([1.0, 0.97, 0.85], np.float32)
-        if far_object:
-            u = d[:, 0] / np.maximum(d[:, 2], 1e-6)
-            box = (np.abs(u - 0.10) < 0.06) & (np.abs(elev - 0.08) < 0.05)
-            col[box] = (235.0, 35.0, 25.0)
-        out[beyond] = col
-    behind = axial < -scene.pipe.near_end_mm
-    out[behind] = 12.0
-    return out
+    q0 = np.array([-(e1 @ c) / a, -(e2 @ c) / b])
+    flat = np.ascontiguousarray(rays_rig.reshape(-1, 3), dtype=np.float64)
+    out = raster.shade_background(flat, np.stack([e1, e2, axis]), np.array([a, b], float), q0,
+                                  float(pipe.far_end_mm), float(pipe.near_end_mm), bool(far_object))
+    return out.reshape(rays_rig.shape)
 
 
 def _band_mask(camera: OcamCamera, scene: Scene, half_width: int) -> tuple[np.ndarray, tuple]:
@@ -302,6 +263,43 @@ def _draw_laser(camera, scene, options, img, power, blur) -> None:
     view += layer[..., None] * _laser_colour(options, power)
 
 
+_NO_SPANS = np.zeros((0, 3), np.int32)
+
+
+def _laser_kernel_geometry(scene: Scene, options: RenderOptions, sigma_mm: float):
+    """The scene as ``raster.paint_spans`` takes it: the (3, 6) projection of camera rays and
+    the parameter vector (see there); the same quantities as :func:`_laser_light` uses."""
+    pipe = scene.pipe
+    c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)
+    a, b = pipe.semi_axes
+    normal, d = scene.laser.normal, float(scene.laser.origin @ scene.laser.normal)
+    r_tilt = rot_y(pipe.tilt_deg[1]) @ rot_x(pipe.tilt_deg[0])
+    ex, ey_up = r_tilt[:, 0], -r_tilt[:, 1]  # azimuth axes, as Scene.wall_coordinates
+    proj = scene.geometry.cam_to_rig.T @ np.column_stack([e1 / a, e2 / b, normal, axis, ex, ey_up])
+    q0 = np.array([-(e1 @ c) / a, -(e2 @ c) / b])
+    params = np.array([q0[0], q0[1], float(q0 @ q0) - 1.0, d, 0.5 / sigma_mm**2, pipe.far_end_mm,
+                       options.reflection_ring, options.reflection_offset_mm, c @ ex, c @ ey_up])
+    return np.ascontiguousarray(proj), params
+
+
+def _lens_vector(cam: OcamCamera) -> np.ndarray:
+    """The lens as ``raster.paint_spans`` takes it (the same rule as ``cam2world``)."""
+    ai = cam._affine_inverse_t
+    return np.array([cam.centre[0], cam.centre[1], ai[0, 0], ai[0, 1], ai[1, 0], ai[1, 1],
+                     cam.rho_max + RHO_TOLERANCE_PX])
+
+
+_band_bank: list[np.ndarray] = []
+
+
+def _band_noise_bank() -> np.ndarray:
+    """The fixed 65 536 standard normals the laser band's noise is hashed from (stays in cache)."""
+    if not _band_bank:
+        _band_bank.append(np.random.default_rng(0xBA5D).standard_normal(
+            raster.NOISE_BANK_SIZE).astype(np.float32))
+    return _band_bank[0]
+
+
 class FrameRenderer:
     """Renders a camera's frame sequence incrementally: the environment's renderer.
 
@@ -324,7 +322,7 @@ class FrameRenderer:
         self._clean: np.ndarray | None = None  # background radiance, float, no noise
         self._base: np.ndarray | None = None  # the redraw's frame: background with noise
         self._frame: np.ndarray | None = None
-        self._prev = (np.zeros(0, int), np.zeros(0, int))
+        self._spans = _NO_SPANS  # the last frame's laser band, as row spans
         self.redraws = 0
 
     def render(self, scene: Scene, options: RenderOptions, seed) -> np.ndarray:
@@ -340,22 +338,40 @@ class FrameRenderer:
             self._key, self._centre = key, centre
         blur = options.blur_sigma_px * min(cam.height, cam.width) / 1920.0
         power = options.laser_power * options.laser_power_scale if options.laser_on else 0.0
-        rows, cols = (np.zeros(0, int), np.zeros(0, int))
-        light = np.zeros(0, np.float32)
+        raster.restore_spans(self._frame, self._base, self._spans)
+        self._spans = _NO_SPANS
         if power > 0:
-            rows, cols, spread = _band_pixels(cam, scene, options, blur)
-            if rows.size:
-                k = _supersampling(options, spread)
-                px_per_mm = max(spread / (BAND_SIGMAS * options.sheet_sigma_mm), 1e-6)
-                sigma = math.hypot(options.sheet_sigma_mm, blur / px_per_mm)
-                rays = cam.subpixel_rays(k)[rows, cols]
-                light = _laser_light(scene, options, rays, sigma) * (options.sheet_sigma_mm / sigma)
-        # Restore last frame's band to the redraw's pixels, then draw this one's with fresh noise.
-        prev = self._prev[0] * cam.width + self._prev[1]
-        self._frame.reshape(-1, 3)[prev] = self._base.reshape(-1, 3)[prev]
-        self._paint(rows, cols, light[:, None] * _laser_colour(options, power), options, noise_rng)
-        self._prev = (rows, cols)
+            self._spans = self._paint_laser(scene, options, power, blur, noise_rng)
         return self._frame
+
+    def _paint_laser(self, scene: Scene, options: RenderOptions, power: float, blur: float,
+                     rng: np.random.Generator) -> np.ndarray:
+        """Paint this frame's laser band with fresh noise (the compiled kernel); its spans."""
+        cam = self.camera
+        n = max(360, cam.width // 3)  # chords stay within 0.01 px of the ring
+        _, axis, _, _ = scene.pipe.frame(scene.laser.distance_mm)
+        ring = scene.ring(n)
+        shift = BAND_SIGMAS * options.sheet_sigma_mm * axis
+        rc = cam.world2cam(np.concatenate([ring, ring - shift, ring + shift])
+                           @ scene.geometry.cam_to_rig).reshape(3, n, 2)
+        spread = np.maximum(np.linalg.norm(rc[1] - rc[0], axis=1), np.linalg.norm(rc[2] - rc[0], axis=1))
+        ok = np.isfinite(rc[0, :, 0]) & np.isfinite(spread)
+        if ok.sum() < 3:
+            return _NO_SPANS
+        # The optical blur is folded into the sheet's width at the ring's image scale.
+        px_per_mm = max(float(spread[ok].max()) / (BAND_SIGMAS * options.sheet_sigma_mm), 1e-6)
+        sigma = math.hypot(options.sheet_sigma_mm, blur / px_per_mm)
+        half_width = spread[ok] * (sigma / options.sheet_sigma_mm) + 1.0
+        spans = raster.band_spans(np.ascontiguousarray(rc[0, ok]), half_width,
+                                      np.asarray(cam.centre, float), cam.height, cam.width)
+        k = _supersampling(options, float(spread[ok].max()))
+        proj, params = _laser_kernel_geometry(scene, options, sigma)
+        arcs = np.array([(s, (e - s) % 360.0) for s, e in scene.occluded_arcs_deg], float).reshape(-1, 2)
+        colour = _laser_colour(options, power).astype(float) * (options.sheet_sigma_mm / sigma)
+        key = int(rng.integers(0, 2**62))
+        raster.paint_spans(self._frame, self._clean, spans, _lens_vector(cam), cam._ss_array, k,
+                               proj, params, arcs, colour, _band_noise_bank(), key, options.noise_sigma)
+        return spans
 
     def _redraw(self, scene, options, noise_rng, distractor_rng) -> None:
         """The background at full size, in uint8 from the start: the redraw is the costly part."""
@@ -369,36 +385,27 @@ class FrameRenderer:
         if options.glare_spots:
             _draw_glare(cam, clean, options.glare_spots, distractor_rng)
         self._clean = clean
-        frame = clean
-        if options.noise_sigma > 0:
-            window, sign = _noise_window_i16(h, w, options.noise_sigma, noise_rng)
-            frame = (cv2.add if sign > 0 else cv2.subtract)(clean, window, dtype=cv2.CV_8U)
-        self._base = cv2.bitwise_and(frame, frame, mask=cam.field_mask_u8())
-        self._frame = self._base.copy()
-        self._prev = (np.zeros(0, int), np.zeros(0, int))
+        if self._base is None:  # reused: fresh 11 MB buffers would cost their page faults
+            self._base, self._frame = np.empty_like(clean), np.empty_like(clean)
+        noise, dr, dc, sign = _noise_window_i16(h, w, options.noise_sigma, noise_rng)
+        raster.compose_base(clean, noise, dr, dc, sign, _field_rgb(cam), self._base, self._frame)
+        self._spans = _NO_SPANS
         self.redraws += 1
-
-    def _paint(self, rows, cols, laser, options, rng) -> None:
-        if rows.size == 0:
-            return
-        cam = self.camera
-        flat = rows * cam.width + cols
-        value = self._clean.reshape(-1, 3)[flat].astype(np.float32) + laser
-        if options.noise_sigma > 0:  # fresh noise: a random window of the bank, as full frames
-            bank = _noise_bank(cam.height, cam.width)
-            dr, dc = rng.integers(0, _NOISE_PAD, 2)
-            noise = bank.reshape(-1, 3)[(rows + dr) * (cam.width + _NOISE_PAD) + cols + dc]
-            value += np.float32(options.noise_sigma * (1 - 2 * rng.integers(0, 2))) * noise
-        value *= cam.field_mask().reshape(-1)[flat][:, None]
-        self._frame.reshape(-1, 3)[flat] = cv2.convertScaleAbs(value)
 
 
 _noise_banks_i16: dict[tuple[int, int, float], np.ndarray] = {}
 
 
+def _field_rgb(cam: OcamCamera) -> np.ndarray:
+    """(H, W, 3) uint8: 255 inside the lens's field, 0 outside (cached on the camera)."""
+    if "field_rgb" not in cam._cache:
+        cam._cache["field_rgb"] = np.repeat(cam.field_mask_u8()[..., None], 3, axis=2)
+    return cam._cache["field_rgb"]
+
+
 def _noise_window_i16(h: int, w: int, sigma: float, rng: np.random.Generator):
-    """The noise bank scaled by ``sigma`` and rounded to int16 (cached): a random window of it
-    and a random sign, for adding to a uint8 frame in one saturating pass."""
+    """The noise bank scaled by ``sigma`` and rounded to int16 (cached), and a random window
+    (row and column offset) and sign of it, for adding to a uint8 frame in one saturating pass."""
     key = (h, w, float(sigma))
     bank = _noise_banks_i16.get(key)
     if bank is None:
@@ -407,7 +414,7 @@ def _noise_window_i16(h: int, w: int, sigma: float, rng: np.random.Generator):
         bank = np.rint(_noise_bank(h, w) * sigma).astype(np.int16)
         _noise_banks_i16[key] = bank
     dr, flip = rng.integers(0, _NOISE_PAD, 2), rng.integers(0, 2)
-    return np.ascontiguousarray(bank[dr[0]:dr[0] + h, dr[1]:dr[1] + w]), (-1 if flip else 1)
+    return bank, int(dr[0]), int(dr[1]), (-1 if flip else 1)
 
 
 def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.Generator) -> None:

@@ -1,0 +1,86 @@
+"""The ring tracker's inner loop, compiled (numba): scan a narrow band along each radial line.
+
+``perception.extract_ring`` in tracking mode samples every fine azimuth's radial line in a band
+round the last frame's ring, scores each sample for laser light and takes a sub-pixel centroid
+of the line. Done with OpenCV and numpy this is a dozen passes over small arrays; here it is
+one pass per line, with the same rules (see ``perception.laser_score`` and
+``perception._line_peaks`` with ``ends``) and exact bilinear interpolation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def _bilinear(image, row, col, ch):
+    """Bilinear sample of ``image[..., ch]`` at a sub-pixel (row, col); 0 outside the image."""
+    h, w = image.shape[0], image.shape[1]
+    r0, c0 = int(math.floor(row)), int(math.floor(col))
+    fr, fc = row - r0, col - c0
+    out = 0.0
+    for dr in range(2):
+        rr = r0 + dr
+        if rr < 0 or rr >= h:
+            continue
+        wr = fr if dr else 1.0 - fr
+        for dc in range(2):
+            cc = c0 + dc
+            if cc < 0 or cc >= w:
+                continue
+            out += wr * (fc if dc else 1.0 - fc) * image[rr, cc, ch]
+    return out
+
+
+@njit(cache=True)
+def scan_band(image, centre_rc, sin, cos, band, offsets, channel, min_contrast, half_window,
+              ends):
+    """Sub-pixel line position (in samples from ``offsets[0]``) on each radial line; NaN where
+    no line stands out.
+
+    Line ``i`` is sampled at radii ``band[i] + offsets`` along ``(-sin[i], cos[i])`` (row, col)
+    from ``centre_rc``. A sample's score is the laser channel minus the other two's max and
+    their difference. The background and its noise are the mean and standard deviation of the
+    ``ends`` samples at each end; the line is found where the best score beats both
+    ``min_contrast`` and 6 noise sigmas, and placed at the centroid of the scores above 30 % of
+    the peak within ``half_window`` samples of it.
+    """
+    n_lines, n = band.shape[0], offsets.shape[0]
+    o1, o2 = (1, 2) if channel == 0 else ((0, 2) if channel == 1 else (0, 1))
+    pos = np.full(n_lines, np.nan)
+    score = np.empty(n)
+    for i in range(n_lines):
+        for j in range(n):
+            rad = band[i] + offsets[j]
+            row, col = centre_rc[0] - rad * sin[i], centre_rc[1] + rad * cos[i]
+            a = _bilinear(image, row, col, channel)
+            b = _bilinear(image, row, col, o1)
+            c = _bilinear(image, row, col, o2)
+            score[j] = a - max(b, c) - abs(b - c)
+        total = 0.0
+        for j in range(ends):
+            total += score[j] + score[n - 1 - j]
+        base = total / (2 * ends)
+        var = 0.0
+        for j in range(ends):
+            var += (score[j] - base) ** 2 + (score[n - 1 - j] - base) ** 2
+        noise = math.sqrt(var / (2 * ends))
+        k = 0
+        for j in range(1, n):
+            if score[j] > score[k]:
+                k = j
+        peak = score[k] - base
+        if not peak > max(min_contrast, 6.0 * noise):
+            continue
+        wsum, wpos = 0.0, 0.0
+        for j in range(max(k - half_window, 0), min(k + half_window + 1, n)):
+            wj = score[j] - base - 0.3 * peak
+            if wj > 0.0:
+                wsum += wj
+                wpos += wj * (j - k)
+        if wsum > 0.0:
+            pos[i] = k + wpos / wsum
+    return pos

@@ -1,0 +1,315 @@
+"""The renderer's compiled per-pixel kernels (numba): the laser band, the background, a redraw.
+
+Each frame of an episode differs from the last only in a thin band round the laser ring (the
+background is redrawn rarely, see ``render.FrameRenderer``). This module finds that band and
+paints it in one compiled pass, so a 1920 px frame costs well under a millisecond:
+
+1. The band is the annulus between the ring's projection pushed out and pulled in along each
+   image radius by that point's half-width. The ring is star-shaped about the principal point
+   (every image azimuth meets it once: the camera is inside the pipe and the sheet crosses the
+   optical axis ahead of it), so these two closed polygons bound it, and an even-odd scanline
+   fill turns them into row spans.
+2. Every band pixel gets the background it had at the last redraw, plus the laser's irradiance
+   (the same formula as ``render._laser_light``: wall hit along the pixel's rays, Gaussian in
+   the hit's distance to the sheet, reflected ring, far opening, occluded arcs), plus fresh
+   noise from a window of the noise bank; then it is rounded and saturated to uint8.
+3. The previous frame's spans are first put back to the redraw's pixels.
+
+Numbers stay float64 inside the loop; no fast-math, so results are reproducible bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: At most this many polygon crossings per image row (an annulus has 4).
+MAX_CROSSINGS = 16
+
+#: Light below exp(-EXP_CUTOFF) of the sheet's peak (1e-13) is taken as none.
+EXP_CUTOFF = 30.0
+#: exp(-x) on [0, EXP_CUTOFF] is read from a table with linear interpolation (relative error
+#: under 1e-5, i.e. < 0.003 DN at full power: four times cheaper than libm's exp here).
+EXP_TABLE_SIZE = 4096
+_EXP_STEP = EXP_CUTOFF / EXP_TABLE_SIZE
+EXP_TABLE = np.exp(-np.arange(EXP_TABLE_SIZE + 2) * _EXP_STEP)
+
+
+@njit(cache=True, inline="always")
+def _exp_neg(x, table):
+    """exp(-x) for x >= 0 from ``table`` (0 beyond EXP_CUTOFF)."""
+    if x >= EXP_CUTOFF:
+        return 0.0
+    u = x * (EXP_TABLE_SIZE / EXP_CUTOFF)
+    i = int(u)
+    return table[i] + (u - i) * (table[i + 1] - table[i])
+
+
+@njit(cache=True)
+def band_spans(ring_rc, half_width, centre_rc, height, width):
+    """Row spans ``(row, first col, last col + 1)`` (int32, n x 3) of the pixels whose centres
+    lie within ``half_width[i]`` of the ring along the image radius.
+
+    ``ring_rc`` (n x 2) are ring points in image order round the principal ``centre_rc``.
+    """
+    n = ring_rc.shape[0]
+    empty = np.zeros((0, 3), np.int32)
+    if n < 3:
+        return empty
+    outer = np.empty((n, 2))
+    inner = np.empty((n, 2))
+    rmin, rmax = 1e18, -1e18
+    for i in range(n):
+        dr, dc = ring_rc[i, 0] - centre_rc[0], ring_rc[i, 1] - centre_rc[1]
+        rho = math.sqrt(dr * dr + dc * dc)
+        if rho < 1e-9:
+            return empty
+        grow, shrink = (rho + half_width[i]) / rho, max(rho - half_width[i], 0.0) / rho
+        outer[i, 0], outer[i, 1] = centre_rc[0] + dr * grow, centre_rc[1] + dc * grow
+        inner[i, 0], inner[i, 1] = centre_rc[0] + dr * shrink, centre_rc[1] + dc * shrink
+        rmin, rmax = min(rmin, outer[i, 0]), max(rmax, outer[i, 0])
+    r0 = max(int(math.ceil(rmin)), 0)
+    r1 = min(int(math.ceil(rmax)), height)  # rows r0 .. r1 - 1
+    if r1 <= r0:
+        return empty
+    cross = np.empty((r1 - r0, MAX_CROSSINGS))
+    count = np.zeros(r1 - r0, np.int64)
+    for poly in (outer, inner):
+        for i in range(n):
+            y0, x0 = poly[i, 0], poly[i, 1]
+            y1, x1 = poly[(i + 1) % n, 0], poly[(i + 1) % n, 1]
+            if y0 == y1:
+                continue
+            lo, hi = min(y0, y1), max(y0, y1)
+            slope = (x1 - x0) / (y1 - y0)
+            for r in range(max(int(math.ceil(lo)), r0), min(int(math.ceil(hi)), r1)):
+                k = count[r - r0]
+                if k < MAX_CROSSINGS:
+                    cross[r - r0, k] = x0 + (r - y0) * slope
+                    count[r - r0] = k + 1
+    spans = np.empty(((r1 - r0) * MAX_CROSSINGS // 2, 3), np.int32)
+    m = 0
+    for j in range(r1 - r0):
+        k = count[j]
+        for p in range(1, k):  # insertion sort: a row has a handful of crossings
+            v, q = cross[j, p], p - 1
+            while q >= 0 and cross[j, q] > v:
+                cross[j, q + 1] = cross[j, q]
+                q -= 1
+            cross[j, q + 1] = v
+        for p in range(0, k - 1, 2):
+            c0 = max(int(math.ceil(cross[j, p])), 0)
+            c1 = min(int(math.ceil(cross[j, p + 1])), width)
+            if c1 > c0:
+                spans[m, 0], spans[m, 1], spans[m, 2] = r0 + j, c0, c1
+                m += 1
+    return spans[:m].copy()
+
+
+@njit(cache=True)
+def shade_background(rays, frame_vectors, semi_axes, q0, far, near, far_object):
+    """Diffuse radiance (float32 RGB, DN) along rig-frame rays (n, 3): the pipe's wall lit by a
+    headlamp at the camera, light spilling in from the far opening and a floor lit from above;
+    the hangar (bright, warm, striped, with an optional red object) beyond the far opening,
+    darkness behind the near one, and 0 for NaN rays (outside the lens's field).
+
+    frame_vectors: rows e1, e2 (the section's axes) and the pipe's axis; q0 the camera's centre
+    in the section's (e1 / a, e2 / b) coordinates.
+    """
+    n = rays.shape[0]
+    out = np.zeros((n, 3), np.float32)
+    e1, e2, axis = frame_vectors[0], frame_vectors[1], frame_vectors[2]
+    a, b = semi_axes[0], semi_axes[1]
+    qc = q0[0] * q0[0] + q0[1] * q0[1] - 1.0
+    for i in range(n):
+        x, y, z = rays[i, 0], rays[i, 1], rays[i, 2]
+        if not (x == x and y == y and z == z):
+            continue
+        q1x = (x * e1[0] + y * e1[1] + z * e1[2]) / a
+        q1y = (x * e2[0] + y * e2[1] + z * e2[2]) / b
+        qa = q1x * q1x + q1y * q1y
+        qb = q1x * q0[0] + q1y * q0[1]
+        s = (math.sqrt(max(qb * qb - qa * qc, 0.0)) - qb) / qa if qa > 0.0 else 1e12
+        axial = s * (x * axis[0] + y * axis[1] + z * axis[2])
+        if axial > far:  # the hangar seen through the far opening
+            elev = y / max(z, 1e-6)
+            level = 200.0 + 30.0 * math.cos(elev * 40.0)
+            u = x / max(z, 1e-6)
+            if far_object and abs(u - 0.10) < 0.06 and abs(elev - 0.08) < 0.05:
+                out[i, 0], out[i, 1], out[i, 2] = 235.0, 35.0, 25.0
+            else:
+                out[i, 0], out[i, 1], out[i, 2] = level, level * 0.97, level * 0.85
+            continue
+        if axial < -near:
+            out[i, 0] = out[i, 1] = out[i, 2] = 12.0
+            continue
+        qx, qy = q0[0] + s * q1x, q0[1] + s * q1y
+        nx = qx / a * e1[0] + qy / b * e2[0]
+        ny = qx / a * e1[1] + qy / b * e2[1]
+        nz = qx / a * e1[2] + qy / b * e2[2]
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        dist = s * math.sqrt(x * x + y * y + z * z)
+        cos_i = abs(nx * x + ny * y + nz * z) / (norm * math.sqrt(x * x + y * y + z * z))
+        level = (30.0 + 120.0 * cos_i * min(700.0 / max(dist, 1.0), 1.5)
+                 + 70.0 * math.exp(-max(far - axial, 0.0) / 600.0)
+                 + 25.0 * min(max(-ny / norm, 0.0), 1.0))
+        out[i, 0], out[i, 1], out[i, 2] = level * 0.92, level * 0.95, level
+    return out
+
+
+@njit(cache=True)
+def compose_base(clean, noise, dr, dc, sign, field_rgb, base, frame):
+    """A redraw's frame: ``clean`` plus ``sign`` times the (dr, dc) window of the int16 noise
+    field, saturated to uint8 and cleared where ``field_rgb`` (H, W, 3 uint8, 255 inside the
+    field, 0 outside) is 0; written to ``base`` and ``frame``."""
+    h, w = clean.shape[0], clean.shape[1]
+    for r in range(h):  # branch-free inner loop over the row's bytes, so that it vectorises
+        src, out, out2 = clean[r].ravel(), base[r].ravel(), frame[r].ravel()
+        nz, f = noise[r + dr, dc:dc + w].ravel(), field_rgb[r].ravel()
+        for j in range(3 * w):
+            v = min(max(np.int32(src[j]) + sign * np.int32(nz[j]), 0), 255) & np.int32(f[j])
+            out[j] = out2[j] = v
+
+
+@njit(cache=True)
+def restore_spans(frame, base, spans):
+    """Put the pixels of ``spans`` back to ``base``'s values."""
+    for i in range(spans.shape[0]):
+        r, c0, c1 = spans[i, 0], spans[i, 1], spans[i, 2]
+        frame[r, c0:c1] = base[r, c0:c1]
+
+
+#: Size of the in-cache Gaussian bank the band's noise is drawn from (256 KiB of float32).
+NOISE_BANK_SIZE = 1 << 16
+
+
+@njit(cache=True, inline="always")
+def _mix(x):
+    """A 64-bit integer hash (splitmix64's finaliser): pixel -> noise-bank index."""
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@njit(cache=True)
+def _sample_points(spans, sub, centre_rc):
+    """Image (row, col) of every sub-sample of every span pixel: ``sub`` points per pixel, spread
+    across it along the image radius (the direction in which the line's profile varies)."""
+    n = 0
+    for i in range(spans.shape[0]):
+        n += spans[i, 2] - spans[i, 1]
+    rows, cols = np.empty(n * sub), np.empty(n * sub)
+    m = 0
+    for i in range(spans.shape[0]):
+        r = spans[i, 0]
+        for c in range(spans[i, 1], spans[i, 2]):
+            if sub == 1:
+                rows[m], cols[m] = r, c
+                m += 1
+                continue
+            dr, dc = r - centre_rc[0], c - centre_rc[1]
+            norm = math.sqrt(dr * dr + dc * dc)
+            ur, uc = (dr / norm, dc / norm) if norm > 0.0 else (0.0, 0.0)
+            for k in range(sub):
+                off = (k + 0.5) / sub - 0.5
+                rows[m], cols[m] = r + off * ur, c + off * uc
+                m += 1
+    return rows, cols
+
+
+@njit(cache=True)
+def laser_irradiance(rows, cols, lens, ss, proj, params, arcs):
+    """Laser irradiance (1 at the sheet's centre) at image points: the pixel's ray through the
+    lens, its hit on the pipe's wall, a Gaussian in the hit's distance to the sheet.
+
+    lens: centre row, centre col, the inverse affine matrix's transpose (4 values) and the
+    field's edge radius, as ``OcamCamera.cam2world`` uses them; ``ss`` its polynomial. proj:
+    (3, 6) maps a camera ray to (q_x, q_y, sheet normal, pipe axis, azimuth x, azimuth y-up)
+    components. params: q0_x, q0_y, q_c, sheet offset d, 1 / (2 sigma^2), far end (mm),
+    reflection strength, reflection offset (mm), azimuth origin x, azimuth origin y. arcs: (m, 2)
+    occluded arcs (start, span) in degrees. Points beyond the field's edge get NaN.
+
+    Written as simple passes over arrays so that the compiler vectorises them.
+    """
+    n = rows.shape[0]
+    q0x, q0y, qc, d, inv, far = params[0], params[1], params[2], params[3], params[4], params[5]
+    refl, refl_off, ox, oy = params[6], params[7], params[8], params[9]
+    x, y, rho, z = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        dr, dc = rows[i] - lens[0], cols[i] - lens[1]
+        x[i] = dr * lens[2] + dc * lens[4]
+        y[i] = dr * lens[3] + dc * lens[5]
+        rho[i] = math.sqrt(x[i] * x[i] + y[i] * y[i])
+        z[i] = ss[ss.shape[0] - 1]
+    for j in range(ss.shape[0] - 2, -1, -1):
+        for i in range(n):
+            z[i] = z[i] * rho[i] + ss[j]
+    # The rays (x, y, z) are not normalised: every quantity below is scale-free.
+    s, delta, e = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        mx = x[i] * proj[0, 0] + y[i] * proj[1, 0] + z[i] * proj[2, 0]
+        my = x[i] * proj[0, 1] + y[i] * proj[1, 1] + z[i] * proj[2, 1]
+        qa = mx * mx + my * my
+        qb = mx * q0x + my * q0y
+        s[i] = (math.sqrt(max(qb * qb - qa * qc, 0.0)) - qb) / qa
+        delta[i] = s[i] * (x[i] * proj[0, 2] + y[i] * proj[1, 2] + z[i] * proj[2, 2]) - d
+        axial = s[i] * (x[i] * proj[0, 3] + y[i] * proj[1, 3] + z[i] * proj[2, 3])
+        e[i] = delta[i] * delta[i] * inv if axial <= far else -1.0  # -1: the far opening, no wall
+    light = np.empty(n)
+    for i in range(n):
+        if e[i] < 0.0:
+            light[i] = 0.0 if rho[i] <= lens[6] else np.nan
+            continue
+        value = _exp_neg(e[i], EXP_TABLE)
+        if refl > 0.0:
+            dd = delta[i] - refl_off
+            value += refl * _exp_neg(dd * dd * inv, EXP_TABLE)
+        if arcs.shape[0] and value > 0.0:
+            ax = s[i] * (x[i] * proj[0, 4] + y[i] * proj[1, 4] + z[i] * proj[2, 4]) - ox
+            ay = s[i] * (x[i] * proj[0, 5] + y[i] * proj[1, 5] + z[i] * proj[2, 5]) - oy
+            az = math.degrees(math.atan2(ay, ax)) % 360.0
+            for a in range(arcs.shape[0]):
+                if (az - arcs[a, 0]) % 360.0 <= arcs[a, 1]:
+                    value = 0.0
+                    break
+        light[i] = value if rho[i] <= lens[6] else np.nan
+    return light
+
+
+@njit(cache=True)
+def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, noise, noise_key,
+                noise_gain):
+    """Write background + laser + noise, rounded to uint8, into the pixels of ``spans``.
+
+    Each pixel's irradiance is the mean of ``laser_irradiance`` over ``sub`` points spread
+    across it along the image radius (a box filter against aliasing); see there for ``lens``,
+    ``ss``, ``proj``, ``params`` and ``arcs``. colour: DN per channel at full irradiance. Noise:
+    ``noise_gain`` times the sample of ``noise`` that (noise_key, pixel, channel) hashes to.
+    Pixels beyond the lens's field are black, as in the full frame.
+    """
+    rows, cols = _sample_points(spans, sub, lens[:2])
+    light = laser_irradiance(rows, cols, lens, ss, proj, params, arcs)
+    width = frame.shape[1]
+    mask = np.uint64(noise.shape[0] - 1)  # the bank's size is a power of two, <= 2**16
+    key = np.uint64(noise_key)
+    m = 0
+    for i in range(spans.shape[0]):
+        r = spans[i, 0]
+        for c in range(spans[i, 1], spans[i, 2]):
+            total = 0.0
+            for k in range(sub):
+                total += light[m + k]
+            m += sub
+            if not total == total:  # NaN: outside the lens's field
+                frame[r, c, 0] = frame[r, c, 1] = frame[r, c, 2] = 0
+                continue
+            total /= sub
+            h = _mix(np.uint64(r * width + c) + key)  # 3 x 16 bits: one bank index per channel
+            for ch in range(3):
+                v = clean[r, c, ch] + total * colour[ch]
+                if noise_gain != 0.0:
+                    v += noise_gain * noise[(h >> np.uint64(16 * ch)) & mask]
+                v = abs(v) + 0.5  # as cv2.convertScaleAbs: |x|, rounded, saturated
+                frame[r, c, ch] = 255 if v >= 255.0 else np.uint8(v)

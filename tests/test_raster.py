@@ -1,0 +1,107 @@
+"""The compiled kernels agree with the numpy reference formulas they replace."""
+
+import math
+
+import numpy as np
+import pytest
+from pipealign.envs import raster
+from pipealign.envs.geometry import LaserPlane, Pipe, Scene
+from pipealign.envs.perception import PerceptionOptions, _line_peaks, _polar_samples, laser_score
+from pipealign.envs.radial_scan import scan_band
+from pipealign.envs.render import (
+    FrameRenderer,
+    RenderOptions,
+    _lens_vector,
+    _laser_kernel_geometry,
+    _laser_light,
+)
+
+SCENES = [
+    Scene(pipe=Pipe(centre_mm=(-120.0, 80.0))),
+    Scene(pipe=Pipe(centre_mm=(40.0, -10.0), ovality=0.02, tilt_deg=(1.0, -0.5)),
+          laser=LaserPlane(666.0, 1.5, -1.0), camera_rotation_deg=(0.5, -0.8, 2.0)),
+    Scene(pipe=Pipe(centre_mm=(10.0, 30.0)), occluded_arcs_deg=((30.0, 75.0), (300.0, 20.0))),
+]
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_kernel_irradiance_matches_the_reference(camera640, scene):
+    opts = RenderOptions(reflection_ring=0.3)
+    rng = np.random.default_rng(1)
+    rc = np.column_stack([rng.uniform(0, 640, 5000), rng.uniform(0, 640, 5000)])
+    sigma = 3.1
+    proj, params = _laser_kernel_geometry(scene, opts, sigma)
+    arcs = np.array([(s, (e - s) % 360.0) for s, e in scene.occluded_arcs_deg], float).reshape(-1, 2)
+    got = raster.laser_irradiance(rc[:, 0].copy(), rc[:, 1].copy(), _lens_vector(camera640),
+                                  camera640._ss_array, proj, params, arcs)
+    rays = camera640.cam2world(rc)
+    inside = np.isfinite(rays[:, 0])
+    want = _laser_light(scene, opts, rays[inside][:, None, :].astype(np.float32), sigma)
+    assert np.all(np.isnan(got[~inside]))
+    assert np.max(np.abs(got[inside] - want)) < 2e-4  # float32 reference, table exp
+    assert want.max() > 0.9  # the sample does cross the ring
+
+
+@pytest.mark.parametrize("scene", SCENES[:2])
+def test_band_holds_all_the_light(camera640, scene):
+    renderer = FrameRenderer(camera640)
+    renderer.render(scene, RenderOptions(noise_sigma=0.0), seed=0)
+    inside = np.zeros((640, 640), bool)
+    for r, c0, c1 in renderer._spans:
+        inside[r, c0:c1] = True
+    rr, cc = np.nonzero(~inside & camera640.field_mask())
+    rays = camera640.cam2world(np.column_stack([rr, cc]))
+    light = _laser_light(scene, RenderOptions(), rays[:, None, :].astype(np.float32), 2.5)
+    assert light.max() < 0.01  # outside the band the line is below 1 % of its peak
+    assert inside.sum() < 0.05 * inside.size
+
+
+def test_field_edge_is_black_in_the_band(camera640):
+    frame = np.full((640, 640, 3), 7, np.uint8)
+    spans = np.array([[40, 0, 640]], np.int32)  # a row across the whole image
+    proj, params = _laser_kernel_geometry(SCENES[0], RenderOptions(), 3.0)
+    raster.paint_spans(frame, np.full_like(frame, 50), spans, _lens_vector(camera640),
+                       camera640._ss_array, 1, proj, params, np.zeros((0, 2)), np.ones(3),
+                       np.zeros(16, np.float32), 0, 0.0)
+    outside = ~camera640.field_mask()[40]
+    assert outside.any() and np.all(frame[40][outside] == 0)
+    assert np.all(frame[40][~outside] >= 50)
+    assert np.all(frame[39] == 7)  # nothing outside the spans is touched
+
+
+def test_band_spans_cover_an_annulus():
+    centre = np.array([100.0, 100.0])
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    ring = centre + 50.0 * np.column_stack([-np.sin(t), np.cos(t)])
+    spans = raster.band_spans(ring, np.full(400, 5.0), centre, 200, 200)
+    mask = np.zeros((200, 200), bool)
+    for r, c0, c1 in spans:
+        mask[r, c0:c1] = True
+    rr, cc = np.mgrid[:200, :200]
+    rho = np.hypot(rr - 100.0, cc - 100.0)
+    assert np.all(mask[(rho > 45.3) & (rho < 54.7)])
+    assert not np.any(mask[(rho < 44.7) | (rho > 55.3)])
+
+
+def test_scan_band_matches_the_numpy_scan(camera640):
+    from pipealign.envs.perception import _sin_cos
+    renderer = FrameRenderer(camera640)
+    frame = renderer.render(Scene(pipe=Pipe(centre_mm=(-30.0, 20.0))), RenderOptions(), seed=3)
+    opts = PerceptionOptions()
+    n = 240
+    alpha = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = renderer._spans  # any band near the ring will do: take the spans' mean radius
+    rho = np.hypot(ring[:, 0] - camera640.centre[0], (ring[:, 1] + ring[:, 2]) / 2 - camera640.centre[1])
+    band = np.full(n, float(np.median(rho)))
+    offsets = np.arange(-30, 30.5, 0.5)
+    sin, cos = _sin_cos(n)
+    got = scan_band(frame, np.asarray(camera640.centre, float), sin, cos, band, offsets, 0,
+                    float(opts.min_contrast), 6, 3)
+    radii = band[:, None] + offsets[None, :]
+    score = laser_score(_polar_samples(frame, camera640.centre, n, radii), 0)
+    want, _ = _line_peaks(score, opts.min_contrast, 6, ends=3)
+    both = np.isfinite(got) & np.isfinite(want)
+    assert both.mean() > 0.9
+    # OpenCV's remap rounds samples to uint8 and positions to 1/32 px: within a tenth of a sample.
+    assert np.max(np.abs(got[both] - want[both])) < 0.1
+    assert not math.isnan(np.median(got))
