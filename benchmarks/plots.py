@@ -65,9 +65,12 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     if not keys:
         return
     variant, scenario = keys[0][0], keys[0][2]
+    first_seed = {}
+    for k in keys:  # a trained controller is drawn with its first training seed
+        first_seed.setdefault(k[1], k[3])
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
     for k in keys:
-        if k[0] != variant or k[2] != scenario:
+        if k[0] != variant or k[2] != scenario or k[3] != first_seed[k[1]]:
             continue
         a = results[k]["arrays"]
         fig7(out / f"fig7_{k[1]}.png", f"{k[1]} on {scenario}", a)

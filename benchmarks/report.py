@@ -29,8 +29,6 @@ from pipealign.config import BenchConfig
 from . import metrics as M
 from .stats import paired_comparison, summarise
 
-TRAINING_SEED = 0  # classical controllers have no training seed; PPO runs use theirs
-
 COLUMNS = ["variant", "controller", "scenario", "training_seed", "success", "failed",
            "failure", "settling_time_s", "recovery_time_s", "settling_time_2pct_s",
            "rise_time_s", "overshoot_mm", "steady_state_error_mm", "steady_state_max_mm",
@@ -41,10 +39,10 @@ COLUMNS = ["variant", "controller", "scenario", "training_seed", "success", "fai
 
 
 def episode_row(key, result, bounds, cfg: BenchConfig) -> dict:
-    variant, controller, scenario = key
+    variant, controller, scenario, training_seed = key
     row = dict.fromkeys(COLUMNS, math.nan)
     row.update(variant=variant, controller=controller, scenario=scenario,
-               training_seed=TRAINING_SEED, failed=not result["ok"], failure="", solver_flags=0)
+               training_seed=training_seed, failed=not result["ok"], failure="", solver_flags=0)
     if not result["ok"]:
         row.update(success=False, failure=result["traceback"].strip().splitlines()[-1])
         return row
@@ -118,6 +116,7 @@ def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
                 "recovery_oracle_ratio_median": _nanmedian(col["recovery_oracle_ratio"]),
                 "compute_ms_median": _nanmedian(col["compute_ms_median"]),
             }
+            row.update(_across_seeds(cr))
             if baseline and controller != baseline and base:
                 paired = [(x["settling_time_s"], base[x["scenario"]]["settling_time_s"])
                           for x in cr if x["scenario"] in base]
@@ -127,6 +126,21 @@ def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
                            vs_baseline_diff_ci=cmp["median_difference_ci"],
                            vs_baseline_wilcoxon_p=cmp["wilcoxon_p"])
             out.append(row)
+    return out
+
+
+def _across_seeds(rows: list[dict]) -> dict:
+    """A trained controller's spread across its training seeds: the standard deviation
+    (ddof 1) of the per-seed settle rate and median settling time; NaN with one seed."""
+    seeds = sorted({r["training_seed"] for r in rows})
+    out = {"training_seeds": len(seeds), "success_rate_seed_sd": math.nan,
+           "settling_median_seed_sd_s": math.nan}
+    if len(seeds) > 1:
+        per = [[r for r in rows if r["training_seed"] == s] for s in seeds]
+        out["success_rate_seed_sd"] = float(np.std([np.mean([r["success"] for r in p]) for p in per],
+                                                   ddof=1))
+        out["settling_median_seed_sd_s"] = float(np.std(
+            [_nanmedian([r["settling_time_s"] for r in p]) for p in per], ddof=1))
     return out
 
 
@@ -149,7 +163,7 @@ def markdown_table(summary: list[dict]) -> str:
             ("settling_iqm_s", "IQM"), ("oracle_ratio_median", "x bound"),
             ("recovery_median_s", "recovery s"), ("recovery_oracle_ratio_median", "x bound"),
             ("steady_state_median_mm", "steady error mm"), ("overshoot_median_mm", "overshoot mm"),
-            ("compute_ms_median", "compute ms")]
+            ("settling_median_seed_sd_s", "seed sd s"), ("compute_ms_median", "compute ms")]
     lines = []
     for variant in dict.fromkeys(r["variant"] for r in summary):
         if len({r["variant"] for r in summary}) > 1:
@@ -176,7 +190,8 @@ def _csv(rows: list[dict], columns: list[str]) -> str:
     return buf.getvalue()
 
 
-def run_record(cfg: BenchConfig, scenario_hash: str, argv: list[str]) -> dict:
+def provenance(argv: list[str]) -> dict:
+    """Where a result came from: git commit, command line, package versions, machine."""
     def version(pkg):
         try:
             return metadata.version(pkg)
@@ -187,13 +202,17 @@ def run_record(cfg: BenchConfig, scenario_hash: str, argv: list[str]) -> dict:
                                 cwd=Path(__file__).parent, timeout=5).stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
         commit = None
-    return {"config": cfg.model_dump(mode="json"), "config_hash": cfg.config_hash,
-            "scenario_hash": scenario_hash, "git_commit": commit, "command_line": argv,
+    return {"git_commit": commit, "command_line": argv,
             "versions": {p: version(p) for p in ("pipealign", "numpy", "scipy", "opencv-python-headless",
-                                                 "gymnasium", "osqp", "control", "torch",
+                                                 "numba", "gymnasium", "osqp", "control", "torch",
                                                  "stable-baselines3")},
             "python": sys.version.split()[0], "machine": platform.platform(),
             "cpus": os.cpu_count()}
+
+
+def run_record(cfg: BenchConfig, scenario_hash: str, argv: list[str]) -> dict:
+    return {"config": cfg.model_dump(mode="json"), "config_hash": cfg.config_hash,
+            "scenario_hash": scenario_hash, **provenance(argv)}
 
 
 def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scenario_hash: str,
@@ -219,7 +238,7 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
         for name in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s", "valid",
                      "segments_s"):
             a = res["arrays"][name]
-            arrays[f"{prefix}/{k[2]}/{TRAINING_SEED}/{name}"] = (
+            arrays[f"{prefix}/{k[2]}/{k[3]}/{name}"] = (
                 a.astype(np.float32) if a.dtype == np.float64 and name != "t_s" else a)
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)

@@ -32,10 +32,13 @@ class Task:
     controller: ControllerSpec
     scenario: Scenario
     env: dict  # the resolved env config (JSON-able)
+    training_seed: int = 0
+    controller_config: dict | None = None  # the spec's config, with the training seed set
 
     @property
-    def key(self) -> tuple[str, str, str]:
-        return (self.variant, self.controller.key, self.scenario.id)
+    def key(self) -> tuple[str, str, str, int]:
+        """(variant, controller label, scenario id, training seed: 0 for untrained ones)."""
+        return (self.variant, self.controller.key, self.scenario.id, self.training_seed)
 
 
 def horizon_s(cfg: BenchConfig) -> float:
@@ -73,7 +76,8 @@ def tasks(cfg: BenchConfig) -> list[Task]:
                                               "faults": [*sc.model_dump(mode="json")["faults"],
                                                          *var.faults]})
             for ctl in cfg.controllers:
-                out.append(Task(var.label, ctl, sc, env))
+                for seed, config in ctl.seeded_configs():
+                    out.append(Task(var.label, ctl, sc, env, seed, config))
     return out
 
 
@@ -100,10 +104,11 @@ def run_episode(task: Task) -> dict:
         from pipealign.controllers.base import make_controller
 
         env = _env(json.dumps(task.env, sort_keys=True))
-        ctl = make_controller(task.controller.name, env.rig_model(), task.controller.config)
+        config = task.controller.config if task.controller_config is None else task.controller_config
+        ctl = make_controller(task.controller.name, env.rig_model(), config)
         obs, info = env.reset(seed=0, options={"scenario": task.scenario})
         ctl.reset(task.scenario.plant_seed)
-        if task.controller.config.get("desired") == "taught":
+        if config.get("desired") == "taught":
             ctl.teach(env.aligned_observation())
         rec = {k: [] for k in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s",
                                "valid", "lunette_mm")}
@@ -130,8 +135,9 @@ def run_episode(task: Task) -> dict:
         return {"ok": False, "traceback": traceback.format_exc()}
 
 
-def _path(out: Path, cfg_hash: str, key: tuple[str, str, str]) -> Path:
-    return out / "episodes" / cfg_hash / key[0] / key[1] / key[2]
+def _path(out: Path, cfg_hash: str, key: tuple[str, str, str, int]) -> Path:
+    seed = f".seed{key[3]}" if key[3] else ""
+    return out / "episodes" / cfg_hash / key[0] / key[1] / f"{key[2]}{seed}"
 
 
 def _store(path: Path, result: dict) -> None:

@@ -76,7 +76,7 @@ def make_controller(name: str, rig: RigModel, config: dict | None = None) -> Con
 
 
 def _import_all() -> None:
-    from pipealign.controllers import ibvs, mpc, oracle, pid_pbvs  # noqa: F401
+    from pipealign.controllers import ibvs, mpc, oracle, pid_pbvs, ppo  # noqa: F401
 
 
 def saturate(u: np.ndarray, limit: float) -> np.ndarray:

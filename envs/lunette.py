@@ -16,7 +16,10 @@ Presets
     50-150 mm/s), acceleration 500 mm/s^2 (reaches full speed in 0.2 s without shaking the
     pipe), speed-loop time constant 50 ms (a servo drive's closed speed loop), travel +-450 mm
     about the aligned position, deadband and backlash off, speed noise 0.2 mm/s, command applied
-    at once; the camera runs at 50 Hz (``dt = 0.02 s``) with one frame of measurement latency.
+    at once; the camera runs at 50 Hz (``dt = 0.02 s``) with one frame of measurement latency;
+    episodes last 12 s (600 steps): the paper's 390 mm start takes at least 3.1 s at the speed
+    limit, and a controller 1.5 times slower than PID-PBVS (3.7 s) still settles before the
+    mid-episode disturbance at 6 s, with 2 s of steady state left.
 ``seed``, the seed's experiment (facts.md): a pure integrator (no lag, no limits, no noise),
     ``dt = 0.01 s``, 100 steps, the command applied one sample late, no measurement latency.
 """
@@ -52,7 +55,7 @@ class LunetteConfig(BaseModel):
 
 
 PRESETS: dict[str, dict] = {
-    "lunette": {"lunette": {}, "dt_s": 0.02, "horizon_steps": 750, "measurement_delay_steps": 1},
+    "lunette": {"lunette": {}, "dt_s": 0.02, "horizon_steps": 600, "measurement_delay_steps": 1},
     "seed": {
         "lunette": {"tau_s": 0.0, "speed_limit_mm_s": None, "accel_limit_mm_s2": None,
                     "travel_limit_mm": None, "speed_noise_mm_s": 0.0, "command_delay_steps": 1},

@@ -16,23 +16,30 @@ from numba import njit
 
 
 @njit(cache=True, inline="always")
-def _bilinear(image, row, col, ch):
-    """Bilinear sample of ``image[..., ch]`` at a sub-pixel (row, col); 0 outside the image."""
+def _bilinear_rgb(image, row, col, out):
+    """Bilinear sample of the three channels at a sub-pixel (row, col) into ``out``; pixels
+    outside the image count as 0 (OpenCV's constant border)."""
     h, w = image.shape[0], image.shape[1]
     r0, c0 = int(math.floor(row)), int(math.floor(col))
     fr, fc = row - r0, col - c0
-    out = 0.0
-    for dr in range(2):
-        rr = r0 + dr
-        if rr < 0 or rr >= h:
-            continue
-        wr = fr if dr else 1.0 - fr
-        for dc in range(2):
-            cc = c0 + dc
-            if cc < 0 or cc >= w:
-                continue
-            out += wr * (fc if dc else 1.0 - fc) * image[rr, cc, ch]
-    return out
+    w00, w01 = (1.0 - fr) * (1.0 - fc), (1.0 - fr) * fc
+    w10, w11 = fr * (1.0 - fc), fr * fc
+    if 0 <= r0 and r0 + 1 < h and 0 <= c0 and c0 + 1 < w:
+        for ch in range(3):
+            out[ch] = (w00 * image[r0, c0, ch] + w01 * image[r0, c0 + 1, ch]
+                       + w10 * image[r0 + 1, c0, ch] + w11 * image[r0 + 1, c0 + 1, ch])
+        return
+    for ch in range(3):  # at the border: only the taps inside
+        v = 0.0
+        if 0 <= r0 < h and 0 <= c0 < w:
+            v += w00 * image[r0, c0, ch]
+        if 0 <= r0 < h and 0 <= c0 + 1 < w:
+            v += w01 * image[r0, c0 + 1, ch]
+        if 0 <= r0 + 1 < h and 0 <= c0 < w:
+            v += w10 * image[r0 + 1, c0, ch]
+        if 0 <= r0 + 1 < h and 0 <= c0 + 1 < w:
+            v += w11 * image[r0 + 1, c0 + 1, ch]
+        out[ch] = v
 
 
 @njit(cache=True)
@@ -52,13 +59,12 @@ def scan_band(image, centre_rc, sin, cos, band, offsets, channel, min_contrast, 
     o1, o2 = (1, 2) if channel == 0 else ((0, 2) if channel == 1 else (0, 1))
     pos = np.full(n_lines, np.nan)
     score = np.empty(n)
+    rgb = np.empty(3)
     for i in range(n_lines):
         for j in range(n):
             rad = band[i] + offsets[j]
-            row, col = centre_rc[0] - rad * sin[i], centre_rc[1] + rad * cos[i]
-            a = _bilinear(image, row, col, channel)
-            b = _bilinear(image, row, col, o1)
-            c = _bilinear(image, row, col, o2)
+            _bilinear_rgb(image, centre_rc[0] - rad * sin[i], centre_rc[1] + rad * cos[i], rgb)
+            a, b, c = rgb[channel], rgb[o1], rgb[o2]
             score[j] = a - max(b, c) - abs(b - c)
         total = 0.0
         for j in range(ends):

@@ -279,3 +279,61 @@ def random_scenarios(n: int, master_seed: int, horizon_s: float, radius_mm: floa
                                delta_mm=(sr * math.cos(sa), sr * math.sin(sa))),),
             noise_seed=noise_seed, plant_seed=plant_seed))
     return ScenarioSet(name=name, master_seed=master_seed, scenarios=tuple(scenarios))
+
+
+class Randomisation(_Frozen):
+    """The distribution RL training draws its scenarios from (domain randomisation).
+
+    Offsets uniform in a disc of ``radius_mm``; with ``step_probability`` a step disturbance
+    (uniform in a disc of ``step_radius_mm``) at 30-70 % of the horizon, else with
+    ``ramp_probability`` a ramp of that size over 1-3 s; sensor and motor noise scaled by a
+    factor uniform in ``noise_scale``; with ``latency_probability`` an extra measurement latency
+    of 1 to ``max_extra_latency_steps`` frames all episode; with ``calibration_probability`` a
+    misalignment: camera rotations and laser pitch/roll normal with ``calibration_sigma_deg``.
+    """
+
+    radius_mm: float = Field(350.0, gt=0)
+    step_probability: float = Field(0.7, ge=0, le=1)
+    ramp_probability: float = Field(0.15, ge=0, le=1)
+    step_radius_mm: float = Field(250.0, ge=0)
+    noise_scale: Pair = (0.5, 2.0)
+    latency_probability: float = Field(0.3, ge=0, le=1)
+    max_extra_latency_steps: int = Field(2, ge=1, le=25)
+    calibration_probability: float = Field(0.0, ge=0, le=1)
+    calibration_sigma_deg: float = Field(0.5, ge=0)
+
+    @model_validator(mode="after")
+    def _check(self):
+        lo, hi = self.noise_scale
+        if not 0 <= lo <= hi:
+            raise ValueError(f"noise_scale: need 0 <= low <= high, got {self.noise_scale}")
+        return self
+
+
+def randomised_scenario(spec: Randomisation, master_seed: int, index: int,
+                        horizon_s: float) -> Scenario:
+    """Scenario ``index`` of the stream ``master_seed``: a pure function of the two, drawn from
+    its own ``SeedSequence([master_seed, index])`` (a fixed number of draws, in a fixed order)."""
+    rng = np.random.default_rng(np.random.SeedSequence([master_seed, index]))
+    u = rng.uniform(size=12)
+    noise_seed, plant_seed = (int(v) for v in rng.integers(0, 2**31 - 1, 2))
+    r, a = spec.radius_mm * math.sqrt(u[0]), 2 * math.pi * u[1]
+    sr, sa = spec.step_radius_mm * math.sqrt(u[2]), 2 * math.pi * u[3]
+    delta = (sr * math.cos(sa), sr * math.sin(sa))
+    disturbances: tuple = ()
+    if u[4] < spec.step_probability:
+        disturbances = (Step(t_s=round((0.3 + 0.4 * u[5]) * horizon_s, 6), delta_mm=delta),)
+    elif u[4] < spec.step_probability + spec.ramp_probability:
+        disturbances = (Ramp(t_s=round((0.3 + 0.4 * u[5]) * horizon_s, 6),
+                             duration_s=1.0 + 2.0 * u[6], delta_mm=delta),)
+    faults: list = []
+    if u[7] < spec.latency_probability:
+        faults.append(ExtraLatency(steps=1 + int(u[8] * spec.max_extra_latency_steps)))
+    if u[9] < spec.calibration_probability:
+        g = rng.standard_normal(5) * spec.calibration_sigma_deg
+        faults.append(Misalignment(camera_rotation_deg=tuple(g[:3]), laser_pitch_deg=g[3],
+                                   laser_roll_deg=g[4]))
+    lo, hi = spec.noise_scale
+    return Scenario(id=f"rand{master_seed}-{index:07d}", initial_offset_mm=(r * math.cos(a), r * math.sin(a)),
+                    disturbances=disturbances, faults=tuple(faults), noise_seed=noise_seed,
+                    plant_seed=plant_seed, noise_scale=lo + (hi - lo) * u[10])

@@ -125,6 +125,29 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_train(args) -> int:
+    from pathlib import Path
+
+    from pipealign.config import load_train_config
+
+    overrides = list(args.set or [])
+    if args.n_envs is not None:
+        overrides.append(f"train.n_envs={args.n_envs}")
+    cfg = load_train_config(args.config, overrides)  # every error before training starts
+    seeds = args.seed or cfg.train.seeds
+    if args.resume and len(seeds) != 1:
+        raise ValueError("--resume continues one run: give exactly one --seed")
+    from pipealign.benchmarks.training import train
+
+    out = Path(args.out or Path("runs") / "train" / cfg.name)
+    for seed in seeds:
+        rec = train(cfg, out / f"seed{seed}", seed, Path(args.resume) if args.resume else None,
+                    progress=not args.no_progress, argv=["pipealign", *sys.argv[1:]])
+        print(f"seed {seed}: {rec['env_steps']} steps in {rec['wall_time_s']:.0f} s "
+              f"({rec['steps_per_s']:.0f} steps/s) -> {out / f'seed{seed}'}")
+    return 0
+
+
 def cmd_compare(args) -> int:
     import csv
     from pathlib import Path
@@ -201,6 +224,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", default=None, help="with --backend ray: the cluster's address")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("train", help="train the PPO baseline (stable-baselines3) from a config")
+    p.add_argument("config", help="a training config, e.g. configs/ppo.yaml")
+    p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                   help="override a config value (parsed as YAML); repeatable")
+    p.add_argument("--out", default=None,
+                   help="run folder (default runs/train/<config name>); each seed in seed<N>/")
+    p.add_argument("--seed", type=int, action="append", default=None,
+                   help="training seed (repeatable; default: the config's train.seeds)")
+    p.add_argument("--n-envs", type=int, default=None, help="parallel environments (default: the config's)")
+    p.add_argument("--resume", default=None, metavar="CHECKPOINT",
+                   help="continue from a checkpoint (checkpoints/ppo_<N>_steps.zip), one seed")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("compare", help="side-by-side table of benchmark output folders")
     p.add_argument("dirs", nargs="+")

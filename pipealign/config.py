@@ -17,6 +17,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from pipealign.envs.pipe_align_env import EnvConfig
+from pipealign.envs.scenario import Randomisation
 
 
 class _Strict(BaseModel):
@@ -39,9 +40,19 @@ class ScenarioSpec(_Strict):
 
 
 class ControllerSpec(_Strict):
+    """A controller of the comparison. ``training_seeds`` (learned controllers only): one
+    episode per scenario and seed, each with ``config.training_seed`` set to the seed."""
+
     name: str
     label: str | None = None
     config: dict = {}
+    training_seeds: list[int] = []
+
+    def seeded_configs(self) -> list[tuple[int, dict]]:
+        """(training seed, controller config) pairs; seed 0 alone for an untrained controller."""
+        if not self.training_seeds:
+            return [(0, self.config)]
+        return [(s, {**self.config, "training_seed": s}) for s in self.training_seeds]
 
     @property
     def key(self) -> str:
@@ -91,12 +102,20 @@ class BenchConfig(_Strict):
             if c.name not in REGISTRY:
                 raise ValueError(f"controllers.{i}.name: unknown {c.name!r}; choose one of "
                                  f"{', '.join(sorted(REGISTRY))}")
-            try:
-                REGISTRY[c.name].Config(**c.config)
-            except ValidationError as exc:
-                e = exc.errors()[0]
-                raise ValueError(f"controllers.{i}.config.{'.'.join(map(str, e['loc']))}: "
-                                 f"{e['msg']}") from None
+            cls = REGISTRY[c.name]
+            if c.training_seeds and "training_seed" not in cls.Config.model_fields:
+                raise ValueError(f"controllers.{i}.training_seeds: {c.name!r} is not a trained "
+                                 "controller (it has no training_seed)")
+            if len(set(c.training_seeds)) != len(c.training_seeds):
+                raise ValueError(f"controllers.{i}.training_seeds: repeated seeds {c.training_seeds}")
+            for _, config in c.seeded_configs():
+                try:
+                    cls.Config(**config)
+                except ValidationError as exc:
+                    e = exc.errors()[0]
+                    where = ".".join(map(str, e["loc"]))
+                    raise ValueError(f"controllers.{i}.config{'.' + where if where else ''}: "
+                                     f"{e['msg'].removeprefix('Value error, ')}") from None
         if self.run.baseline is not None and self.run.baseline not in keys:
             raise ValueError(f"run.baseline: {self.run.baseline!r} is not one of {keys}")
         return self
@@ -105,6 +124,59 @@ class BenchConfig(_Strict):
     def config_hash(self) -> str:
         doc = self.model_dump(mode="json", exclude={"run": {"workers"}})
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+class PPOHyperparameters(_Strict):
+    """stable-baselines3 PPO's arguments (``n_steps`` per environment)."""
+
+    learning_rate: float = Field(3e-4, gt=0)
+    n_steps: int = Field(1024, ge=8)
+    batch_size: int = Field(256, ge=8)
+    n_epochs: int = Field(10, ge=1)
+    gamma: float = Field(0.98, gt=0, le=1)
+    gae_lambda: float = Field(0.95, gt=0, le=1)
+    clip_range: float = Field(0.2, gt=0)
+    ent_coef: float = Field(0.0, ge=0)
+    vf_coef: float = Field(0.5, gt=0)
+    max_grad_norm: float = Field(0.5, gt=0)
+    net_arch: list[int] = [64, 64]
+    log_std_init: float = -1.0
+
+
+class SplitSpec(_Strict):
+    """Training and held-out evaluation scenarios come from different master seeds, so no
+    evaluation scenario can appear in training."""
+
+    train_seed: int = Field(1, ge=0)
+    eval_seed: int = Field(2, ge=0)
+    eval_episodes: int = Field(8, ge=1)
+
+    @model_validator(mode="after")
+    def _disjoint(self):
+        if self.train_seed == self.eval_seed:
+            raise ValueError(f"split.eval_seed: must differ from split.train_seed ({self.train_seed})")
+        return self
+
+
+class TrainRunSpec(_Strict):
+    total_timesteps: int = Field(300_000, ge=1)
+    n_envs: int = Field(4, ge=1, le=64)
+    vec_env: Literal["subproc", "dummy"] = "subproc"
+    eval_freq: int = Field(25_000, ge=1, description="environment steps between evaluations")
+    checkpoint_freq: int = Field(50_000, ge=1, description="environment steps between checkpoints")
+    seeds: list[int] = [0, 1, 2]
+
+
+class TrainConfig(_Strict):
+    """A training run of the RL baseline (``pipealign train``)."""
+
+    name: str
+    algorithm: Literal["ppo"] = "ppo"
+    env: EnvConfig = EnvConfig(sensing="fast")
+    randomisation: Randomisation = Randomisation()
+    split: SplitSpec = SplitSpec()
+    ppo: PPOHyperparameters = PPOHyperparameters()
+    train: TrainRunSpec = TrainRunSpec()
 
 
 def _merge(base: dict, top: dict) -> dict:
@@ -174,19 +246,28 @@ def apply_set(doc: dict, assignment: str) -> dict:
 
 def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfig:
     """Read, compose, override and validate a benchmark config (ValueError naming the field)."""
+    return _load(BenchConfig, path, overrides)
+
+
+def load_train_config(path: str | Path, overrides: list[str] = ()) -> TrainConfig:
+    """Read, compose, override and validate a training config (ValueError naming the field)."""
+    return _load(TrainConfig, path, overrides)
+
+
+def _load(model, path: str | Path, overrides: list[str]):
     doc = _read(Path(path).resolve())
     for s in overrides:
         doc = apply_set(doc, s)
     doc.setdefault("name", Path(path).stem)
     try:
-        return BenchConfig.model_validate(doc)
+        return model.model_validate(doc)
     except ValidationError as exc:
         lines = []
         for e in exc.errors():
             loc = ".".join(str(p) for p in e["loc"]) or "config"
             msg = e["msg"].removeprefix("Value error, ")
             if e["type"] == "extra_forbidden":
-                allowed = _fields_at(BenchConfig, e["loc"][:-1])
+                allowed = _fields_at(model, e["loc"][:-1])
                 if allowed:
                     msg = f"unknown key; allowed: {', '.join(allowed)}"
             lines.append(msg if msg.split(":")[0].count(".") and ":" in msg else f"{loc}: {msg}")

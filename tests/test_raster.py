@@ -11,9 +11,9 @@ from pipealign.envs.radial_scan import scan_band
 from pipealign.envs.render import (
     FrameRenderer,
     RenderOptions,
-    _lens_vector,
     _laser_kernel_geometry,
     _laser_light,
+    _lens_vector,
 )
 
 SCENES = [
@@ -89,7 +89,6 @@ def test_scan_band_matches_the_numpy_scan(camera640):
     frame = renderer.render(Scene(pipe=Pipe(centre_mm=(-30.0, 20.0))), RenderOptions(), seed=3)
     opts = PerceptionOptions()
     n = 240
-    alpha = np.linspace(0, 2 * np.pi, n, endpoint=False)
     ring = renderer._spans  # any band near the ring will do: take the spans' mean radius
     rho = np.hypot(ring[:, 0] - camera640.centre[0], (ring[:, 1] + ring[:, 2]) / 2 - camera640.centre[1])
     band = np.full(n, float(np.median(rho)))

@@ -1,0 +1,189 @@
+"""Training the RL baseline: stable-baselines3 PPO on ``PipeAlign-v0`` (``pipealign train``).
+
+Each training environment draws its episodes from the domain randomisation
+(:class:`~pipealign.envs.scenario.Randomisation`): scenario ``k`` of environment ``i`` is
+``randomised_scenario(spec, split.train_seed, i + n_envs * k)``, a pure function of those
+numbers, so a run is reproducible and no two environments share an episode. The held-out
+evaluation scenarios come from ``split.eval_seed`` (a different master seed: the split is
+disjoint by construction, and the config refuses equal seeds). The policy meets the env through
+:class:`~pipealign.controllers.ppo.PolicyInterface`, the same mapping the controller uses.
+
+A run directory holds ``model.zip`` and ``vecnormalize.pkl`` (what the controller loads),
+``config.json`` (the resolved config), ``run.json`` (seed, split, provenance, wall time,
+environment steps, steps per second), ``progress.csv`` and the TensorBoard event file
+(``tensorboard --logdir`` on the folder), ``checkpoints/`` (model and normalisation every
+``checkpoint_freq`` steps),
+``eval/evaluations.npz`` and ``training_curve.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from pipealign.controllers.ppo import PolicyInterface
+from pipealign.envs.scenario import Randomisation, Scenario, randomised_scenario
+
+from pipealign.config import TrainConfig
+
+
+class ScenarioStream(gym.Wrapper):
+    """Resets the env into scenarios ``first, first + stride, ...`` of a randomised stream; with
+    ``cycle`` it goes round ``cycle`` scenarios (a fixed evaluation set)."""
+
+    def __init__(self, env: gym.Env, spec: Randomisation, master_seed: int, first: int,
+                 stride: int, cycle: int | None = None):
+        super().__init__(env)
+        self.randomisation, self.master_seed = spec, master_seed
+        self.first, self.stride, self.cycle = first, stride, cycle
+        self.episodes = 0
+
+    def scenario(self, k: int) -> Scenario:
+        k = k % self.cycle if self.cycle else k
+        horizon_s = self.env.unwrapped.horizon * self.env.unwrapped.dt
+        index = self.first + self.stride * k
+        return randomised_scenario(self.randomisation, self.master_seed, index, horizon_s)
+
+    def reset(self, *, seed=None, options=None):
+        sc = self.scenario(self.episodes)
+        self.episodes += 1
+        return self.env.reset(seed=seed, options={**(options or {}), "scenario": sc})
+
+
+def _env_factory(cfg: TrainConfig, master_seed: int, first: int, stride: int,
+                 cycle: int | None = None):
+    def make():
+        from pipealign.envs.pipe_align_env import PipeAlignEnv
+        from stable_baselines3.common.monitor import Monitor
+
+        env = PipeAlignEnv(config=cfg.env)
+        stream = ScenarioStream(env, cfg.randomisation, master_seed, first, stride, cycle)
+        return Monitor(PolicyInterface(stream, env.rig_model().speed_limit))
+    return make
+
+
+def _vec_env(cfg: TrainConfig, factories):
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if cfg.train.vec_env == "subproc" and len(factories) > 1:
+        return SubprocVecEnv(factories, start_method="spawn")
+    return DummyVecEnv(factories)
+
+
+def training_envs(cfg: TrainConfig):
+    n = cfg.train.n_envs
+    return _vec_env(cfg, [_env_factory(cfg, cfg.split.train_seed, i, n) for i in range(n)])
+
+
+def evaluation_env(cfg: TrainConfig):
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    return DummyVecEnv([_env_factory(cfg, cfg.split.eval_seed, 0, 1, cfg.split.eval_episodes)])
+
+
+def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
+          progress: bool = True, argv: list[str] | None = None) -> dict:
+    """Train one seed into ``out`` (or continue from the checkpoint ``resume``); the run record."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .report import _atomic, provenance
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    n = cfg.train.n_envs
+    venv = training_envs(cfg)
+    eval_env = evaluation_env(cfg)
+    p = cfg.ppo
+    if resume is not None:
+        model, venv = _resume(Path(resume), venv)
+    else:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=p.gamma)
+        model = PPO("MlpPolicy", venv, learning_rate=p.learning_rate, n_steps=p.n_steps,
+                    batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=p.gamma,
+                    gae_lambda=p.gae_lambda, clip_range=p.clip_range, ent_coef=p.ent_coef,
+                    vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=seed, device="cpu",
+                    policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init})
+    eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
+    model.set_logger(configure(str(out), ["csv", "tensorboard"]))
+    # SB3 counts callback frequencies in calls, one call per n_envs environment steps.
+    callbacks = CallbackList([
+        CheckpointCallback(max(cfg.train.checkpoint_freq // n, 1), str(out / "checkpoints"),
+                           name_prefix="ppo", save_vecnormalize=True),
+        EvalCallback(eval_env, n_eval_episodes=cfg.split.eval_episodes,
+                     eval_freq=max(cfg.train.eval_freq // n, 1), log_path=str(out / "eval"),
+                     deterministic=True, verbose=0),
+    ])
+    _atomic(out / "config.json", json.dumps(cfg.model_dump(mode="json"), indent=1) + "\n")
+    t0 = time.perf_counter()
+    start_steps = model.num_timesteps
+    model.learn(cfg.train.total_timesteps - start_steps if resume else cfg.train.total_timesteps,
+                callback=callbacks, progress_bar=progress, reset_num_timesteps=resume is None)
+    wall = time.perf_counter() - t0
+    steps = model.num_timesteps - start_steps
+    model.save(out / "model.zip")
+    venv.save(str(out / "vecnormalize.pkl"))
+    venv.close()
+    eval_env.close()
+    record = {"seed": seed, "algorithm": cfg.algorithm, "split": cfg.split.model_dump(),
+              "resumed_from": str(resume) if resume else None, "wall_time_s": round(wall, 1),
+              "env_steps": int(steps), "steps_per_s": round(steps / wall, 1),
+              "total_timesteps": int(model.num_timesteps), **provenance(argv or [])}
+    _atomic(out / "run.json", json.dumps(record, indent=1) + "\n")
+    plot_training_curve(out)
+    return record
+
+
+def _resume(checkpoint: Path, venv):
+    """A checkpoint (``ppo_<N>_steps.zip``) and its normalisation, attached to ``venv``."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if not checkpoint.is_file():
+        raise ValueError(f"--resume: {checkpoint} not found")
+    stats = checkpoint.with_name(checkpoint.name.replace("ppo_", "ppo_vecnormalize_").replace(".zip", ".pkl"))
+    if not stats.is_file():
+        stats = checkpoint.parent / "vecnormalize.pkl"
+    if not stats.is_file():
+        raise ValueError(f"--resume: no normalisation statistics beside {checkpoint}")
+    try:
+        venv = VecNormalize.load(str(stats), venv)
+        model = PPO.load(checkpoint, env=venv, device="cpu")
+    except (ValueError, KeyError, EOFError, OSError) as exc:
+        raise ValueError(f"--resume: cannot continue from {checkpoint}: {exc}") from exc
+    return model, venv
+
+
+def plot_training_curve(out: Path) -> None:
+    """``training_curve.png``: training episodes' mean return and the held-out evaluations."""
+    import csv
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 3.6))
+    progress = out / "progress.csv"
+    if progress.is_file():
+        with progress.open() as f:
+            rows = [r for r in csv.DictReader(f) if r.get("rollout/ep_rew_mean")]
+        if rows:
+            ax.plot([float(r["time/total_timesteps"]) for r in rows],
+                    [float(r["rollout/ep_rew_mean"]) for r in rows], label="training episodes")
+    evals = out / "eval" / "evaluations.npz"
+    if evals.is_file():
+        with np.load(evals) as z:
+            ax.errorbar(z["timesteps"], z["results"].mean(axis=1), yerr=z["results"].std(axis=1),
+                        fmt="o-", ms=3, capsize=2, label="held-out evaluation")
+    ax.set(xlabel="environment steps", ylabel="episode return", title=f"PPO training: {out.name}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "training_curve.png", dpi=110)
+    plt.close(fig)

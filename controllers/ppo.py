@@ -1,0 +1,120 @@
+"""A PPO policy (stable-baselines3) as a controller, and the interface it was trained through.
+
+The policy sees a small feature vector made from the observation (:func:`policy_features`):
+the measured centre coarsely (``e / 100 mm``) and finely (``tanh(e / 2 mm)``, so that the last
+millimetre is as visible to the network as the first hundred), the previous command as a
+fraction of the speed limit, the frame's validity and the measurement's age. Its action in
+``[-1, 1]^2`` is a fraction of the speed limit. :class:`PolicyInterface` applies the same
+mapping to the environment during training, so the trained policy and this controller agree
+by construction. At evaluation the action is the policy's mean (deterministic).
+
+A model directory holds ``model.zip`` (SB3 PPO) and ``vecnormalize.pkl`` (the observation
+normalisation's statistics, frozen here); ``training_seed`` picks ``<models_dir>/seed<N>``.
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from pydantic import Field, model_validator
+
+from .base import Controller, ControllerConfig, register
+
+N_FEATURES = 8
+COARSE_MM, FINE_MM, AGE_STEPS = 100.0, 2.0, 20.0
+_REPO = Path(__file__).resolve().parents[1]
+
+
+def policy_features(observation: dict, speed_limit: float) -> np.ndarray:
+    """The policy's input (float32, N_FEATURES) from a ``PipeAlign-v0`` observation."""
+    e = np.asarray(observation["centre_mm"], np.float64)
+    u = np.asarray(observation["previous_command"], np.float64) / speed_limit
+    valid = float(observation["valid"][0])
+    age = min(float(observation["age_steps"][0]), AGE_STEPS) / AGE_STEPS
+    return np.array([*(e / COARSE_MM), *np.tanh(e / FINE_MM), *u, valid, age], np.float32)
+
+
+class PolicyInterface(gym.Wrapper):
+    """``PipeAlign-v0`` as the policy meets it: features in, a fraction of the speed limit out."""
+
+    def __init__(self, env: gym.Env, speed_limit: float):
+        super().__init__(env)
+        self.speed_limit = float(speed_limit)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (N_FEATURES,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return policy_features(obs, self.speed_limit), info
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
+        obs, reward, term, trunc, info = self.env.step(a * self.speed_limit)
+        return policy_features(obs, self.speed_limit), reward, term, trunc, info
+
+
+def resolve_model_dir(path: str) -> Path:
+    """A model directory as given, else relative to the repository (configs name it so)."""
+    p = Path(path)
+    return p if p.is_absolute() or p.exists() else _REPO / p
+
+
+def check_model_dir(path: Path) -> None:
+    """ValueError naming what is missing or unreadable in a model directory."""
+    for name in ("model.zip", "vecnormalize.pkl"):
+        if not (path / name).is_file():
+            raise ValueError(f"model: {path / name} not found (train one with `pipealign train "
+                             f"configs/ppo.yaml`, or point models_dir at a trained run)")
+
+
+class PPOConfig(ControllerConfig):
+    models_dir: str = Field("results/models/ppo", description="holds seed<N>/model.zip")
+    training_seed: int = Field(0, ge=0)
+
+    @model_validator(mode="after")
+    def _model_exists(self):
+        check_model_dir(self.model_dir)
+        return self
+
+    @property
+    def model_dir(self) -> Path:
+        return resolve_model_dir(self.models_dir) / f"seed{self.training_seed}"
+
+
+def load_policy(model_dir: Path):
+    """(SB3 PPO model, observation mean, observation variance, clip, epsilon) of a directory."""
+    from stable_baselines3 import PPO
+
+    check_model_dir(model_dir)
+    try:
+        model = PPO.load(model_dir / "model.zip", device="cpu")
+        with open(model_dir / "vecnormalize.pkl", "rb") as f:
+            norm = pickle.load(f)
+    except Exception as exc:  # a truncated or foreign file: say which
+        raise ValueError(f"model: cannot load {model_dir}: {exc}") from exc
+    if model.observation_space.shape != (N_FEATURES,) or model.action_space.shape != (2,):
+        raise ValueError(f"model: {model_dir} was trained for observations "
+                         f"{model.observation_space.shape} and actions {model.action_space.shape}, "
+                         f"not ({N_FEATURES},) and (2,)")
+    rms = norm.obs_rms
+    return model, rms.mean.astype(np.float64), rms.var.astype(np.float64), norm.clip_obs, norm.epsilon
+
+
+@register
+class PPOController(Controller):
+    name = "ppo"
+    Config = PPOConfig
+
+    def _reset(self, scenario_seed: int) -> None:
+        if not hasattr(self, "model"):
+            self.model, self.mean, self.var, self.clip, self.eps = load_policy(self.config.model_dir)
+
+    def _act(self, observation: dict) -> np.ndarray:
+        x = policy_features(observation, self.rig.speed_limit)
+        x = np.clip((x - self.mean) / np.sqrt(self.var + self.eps), -self.clip, self.clip)
+        action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
+        return np.clip(action, -1.0, 1.0) * self.rig.speed_limit

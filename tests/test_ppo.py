@@ -1,0 +1,139 @@
+"""The PPO baseline: training smoke test, the shipped model, the train/eval split, bad input."""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pipealign.benchmarks.training import ScenarioStream, evaluation_env, train, training_envs
+from pipealign.controllers.base import make_controller
+from pipealign.controllers.ppo import PPOController, check_model_dir, policy_features
+from pipealign.envs.pipe_align_env import PipeAlignEnv
+from pipealign.envs.scenario import Randomisation, randomised_scenario
+
+from pipealign.config import TrainConfig, load_bench_config, load_train_config
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "results" / "models" / "ppo"
+
+
+def tiny_config(**train) -> TrainConfig:
+    return TrainConfig.model_validate({
+        "name": "tiny",
+        "env": {"sensing": "fast", "resolution": 640, "horizon_steps": 64},
+        "ppo": {"n_steps": 128, "batch_size": 64, "n_epochs": 2},
+        "train": {"total_timesteps": 1024, "n_envs": 2, "vec_env": "dummy", "eval_freq": 256,
+                  "checkpoint_freq": 256, **train},
+        "split": {"eval_episodes": 2}})
+
+
+def test_training_smoke_writes_a_model_that_reloads_and_learns(tmp_path):
+    cfg = tiny_config()
+    rec = train(cfg, tmp_path / "seed3", seed=3, progress=False)
+    run = tmp_path / "seed3"
+    assert rec["env_steps"] == 1024 and rec["steps_per_s"] > 0
+    for name in ("model.zip", "vecnormalize.pkl", "config.json", "run.json", "training_curve.png",
+                 "eval/evaluations.npz", "checkpoints/ppo_256_steps.zip"):
+        assert (run / name).is_file(), name
+    with open(run / "progress.csv") as f:
+        losses = [float(r["train/loss"]) for r in csv.DictReader(f) if r.get("train/loss")]
+    assert len(losses) >= 2 and len(set(losses)) > 1  # the optimiser moved
+    assert json.loads((run / "run.json").read_text())["seed"] == 3
+    env = PipeAlignEnv(resolution=640, sensing="fast")
+    ctl = make_controller("ppo", env.rig_model(), {"models_dir": str(tmp_path), "training_seed": 3})
+    obs, _ = env.reset(seed=0)
+    u = ctl.act(obs)
+    assert u.shape == (2,) and np.all(np.abs(u) <= env.rig_model().speed_limit + 1e-9)
+
+
+def test_training_resumes_from_a_checkpoint(tmp_path):
+    cfg = tiny_config(total_timesteps=768)
+    train(tiny_config(), tmp_path / "a", seed=0, progress=False)
+    rec = train(cfg, tmp_path / "b", seed=0, progress=False,
+                resume=tmp_path / "a" / "checkpoints" / "ppo_512_steps.zip")
+    assert rec["total_timesteps"] == 768 and rec["env_steps"] == 256
+    with pytest.raises(ValueError, match="not found"):
+        train(cfg, tmp_path / "c", seed=0, progress=False, resume=tmp_path / "nope.zip")
+
+
+@pytest.mark.skipif(not (SHIPPED / "seed0" / "model.zip").is_file(), reason="no shipped model")
+def test_shipped_model_acts_deterministically():
+    env = PipeAlignEnv(resolution=640, sensing="fast")
+    a = make_controller("ppo", env.rig_model(), {})
+    b = make_controller("ppo", env.rig_model(), {})
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        ua, ub = a.act(obs), b.act(obs)
+        assert np.array_equal(ua, ub) and np.array_equal(ua, a.act(obs))
+        obs, *_ = env.step(ua)
+    # Off to the left and below: the policy drives the pipe right and up.
+    x = {"centre_mm": np.array([-200.0, -150.0]), "previous_command": np.zeros(2),
+         "valid": np.array([1]), "age_steps": np.array([0.0])}
+    u = a.act(x)
+    assert u[0] > 10 and u[1] > 10
+    for seed in (0, 1, 2):
+        size = sum(p.stat().st_size for p in (SHIPPED / f"seed{seed}").iterdir())
+        assert size < 1_000_000
+
+
+def test_train_and_eval_scenarios_are_disjoint():
+    cfg = tiny_config(n_envs=4)
+    spec, h = cfg.randomisation, 12.0
+    train_ids = {(s.noise_seed, s.plant_seed, s.initial_offset_mm) for s in
+                 (randomised_scenario(spec, cfg.split.train_seed, k, h) for k in range(4000))}
+    evals = [randomised_scenario(spec, cfg.split.eval_seed, k, h) for k in range(cfg.split.eval_episodes)]
+    assert not train_ids & {(s.noise_seed, s.plant_seed, s.initial_offset_mm) for s in evals}
+    # The envs really use those streams: env i plays scenarios i, i + n, ...
+    venv, ev = training_envs(cfg), evaluation_env(cfg)
+    streams = [e.env.env for e in venv.envs]
+    assert all(isinstance(s, ScenarioStream) for s in streams)
+    assert [s.scenario(1).id for s in streams] == [f"rand1-{4 + i:07d}" for i in range(4)]
+    assert ev.envs[0].env.env.scenario(2).id == "rand2-0000000"  # cycles its 2 scenarios
+    with pytest.raises(ValueError, match="split.eval_seed"):
+        TrainConfig.model_validate({"name": "x", "split": {"train_seed": 5, "eval_seed": 5}})
+
+
+def test_randomisation_draws_every_kind():
+    spec = Randomisation(calibration_probability=0.5)
+    scs = [randomised_scenario(spec, 9, k, 12.0) for k in range(300)]
+    kinds = {d.kind for s in scs for d in s.disturbances} | {f.kind for s in scs for f in s.faults}
+    assert {"step", "ramp", "extra_latency", "misalignment"} <= kinds
+    scales = [s.noise_scale for s in scs]
+    assert 0.5 <= min(scales) < 0.6 and 1.9 < max(scales) <= 2.0
+    assert randomised_scenario(spec, 9, 17, 12.0) == scs[17]  # a pure function of (seed, index)
+
+
+def test_policy_features_see_the_last_millimetre():
+    obs = {"centre_mm": np.array([1.0, -0.5]), "previous_command": np.array([50.0, 0.0]),
+           "valid": np.array([1]), "age_steps": np.array([3.0])}
+    f = policy_features(obs, 100.0)
+    assert f.shape == (8,) and f.dtype == np.float32
+    assert f[2] == pytest.approx(np.tanh(0.5)) and f[4] == pytest.approx(0.5)
+
+
+def test_missing_or_bad_model_is_a_clear_error(tmp_path):
+    with pytest.raises(ValueError, match="model.zip not found"):
+        check_model_dir(tmp_path)
+    (tmp_path / "seed0").mkdir()
+    (tmp_path / "seed0" / "model.zip").write_bytes(b"not a zip")
+    (tmp_path / "seed0" / "vecnormalize.pkl").write_bytes(b"nor a pickle")
+    env = PipeAlignEnv(resolution=640, sensing="fast")
+    with pytest.raises(ValueError, match="cannot load"):
+        PPOController(env.rig_model(), {"models_dir": str(tmp_path)})
+    bench = tmp_path / "b.yaml"
+    bench.write_text(f"controllers:\n  - {{name: ppo, config: {{models_dir: {tmp_path / 'none'}}}, "
+                     "training_seeds: [0, 1]}\n")
+    with pytest.raises(ValueError, match=r"controllers\.0\.config: model: .*not found"):
+        load_bench_config(bench)
+    bench.write_text("controllers:\n  - {name: pid_pbvs, training_seeds: [0, 1]}\n")
+    with pytest.raises(ValueError, match="not a trained controller"):
+        load_bench_config(bench)
+
+
+def test_train_config_errors_name_the_field(tmp_path):
+    path = tmp_path / "t.yaml"
+    path.write_text("ppo: {learning_rate: -1}\ntrain: {n_envz: 3}\n")
+    with pytest.raises(ValueError) as exc:
+        load_train_config(path)
+    assert "ppo.learning_rate" in str(exc.value) and "train.n_envz: unknown key" in str(exc.value)
