@@ -69,6 +69,7 @@ class Measurement:
     points_mm: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # on the plane (u, v)
     theta: np.ndarray = field(default_factory=lambda: np.zeros(0))  # colatitude of each ray, rad
     phi: np.ndarray = field(default_factory=lambda: np.zeros(0))  # azimuth (right -> up), rad
+    features: np.ndarray | None = None  # ring_harmonics(theta, phi), where already computed
 
     def to_dict(self) -> dict:
         def num(v):
@@ -299,18 +300,7 @@ def measure_ring(ring: RingPixels, camera: OcamCamera, geometry: SensorGeometry,
     centre_mm = (float(c3[0]), float(-c3[1]))
     diameter = 2 * fit.radius
     rays = rays_cam[inl]
-    reason = ""
-    if inl.sum() < options.min_points:
-        reason = f"too few inliers ({inl.sum()} < {options.min_points})"
-    elif arc < options.min_arc_deg:
-        reason = f"ring arc too short ({arc:.0f} deg < {options.min_arc_deg:.0f} deg)"
-    elif fit.residual_rms > options.max_residual_fraction * fit.radius:
-        reason = f"laser points do not form a circle (residual {fit.residual_rms:.2f} mm)"
-    elif options.expected_diameter_mm is not None and (
-            abs(diameter - options.expected_diameter_mm)
-            > options.diameter_tolerance * options.expected_diameter_mm):
-        reason = (f"diameter {diameter:.1f} mm is not the expected "
-                  f"{options.expected_diameter_mm:.1f} mm")
+    reason = validity_reason(int(inl.sum()), arc, fit.residual_rms, fit.radius, options)
     m = Measurement(
         valid=not reason, reason=reason, centre_mm=centre_mm, diameter_mm=diameter,
         residual_rms_mm=fit.residual_rms, n_points=int(inl.sum()), ring_rc=ring.rc[inl],
@@ -323,6 +313,24 @@ def measure_ring(ring: RingPixels, camera: OcamCamera, geometry: SensorGeometry,
     alpha = _azimuths(fine_azimuths(camera, options))
     band = np.interp(alpha, alpha[ring.index[inl]], ring.rho[inl], period=2 * np.pi)
     return m, Track(band, fit.centre, fit.radius)
+
+
+def validity_reason(n_inliers: int, arc_deg: float, residual_rms: float, radius: float,
+                    options: PerceptionOptions) -> str:
+    """Why a fitted ring is not a valid measurement ("" when it is)."""
+    diameter = 2 * radius
+    if n_inliers < options.min_points:
+        return f"too few inliers ({n_inliers} < {options.min_points})"
+    if not arc_deg >= options.min_arc_deg:
+        return f"ring arc too short ({arc_deg:.0f} deg < {options.min_arc_deg:.0f} deg)"
+    if not residual_rms <= options.max_residual_fraction * radius:
+        return f"laser points do not form a circle (residual {residual_rms:.2f} mm)"
+    if options.expected_diameter_mm is not None and (
+            abs(diameter - options.expected_diameter_mm)
+            > options.diameter_tolerance * options.expected_diameter_mm):
+        return (f"diameter {diameter:.1f} mm is not the expected "
+                f"{options.expected_diameter_mm:.1f} mm")
+    return ""
 
 
 class RingSensor:

@@ -43,19 +43,19 @@ import yaml
 from gymnasium import spaces
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .camera import OcamCamera
-from .geometry import LaserPlane, Pipe, Scene, SensorGeometry
+from .camera import RHO_TOLERANCE_PX, OcamCamera
+from .fast_sensor import measure_projected_ring
+from .geometry import LaserPlane, Pipe, Scene, SensorGeometry, rot_x, rot_y
 from .lunette import PRESETS, Lunette, LunetteConfig
 from .perception import (
     Measurement,
     PerceptionOptions,
-    RingPixels,
     RingSensor,
     fine_azimuths,
-    measure_ring,
     ring_harmonics,
+    validity_reason,
 )
-from .render import FrameRenderer, RenderOptions, project_ring, render_frame
+from .render import FrameRenderer, RenderOptions, render_frame
 from .scenario import (
     ActuatorStall,
     DroppedFrames,
@@ -146,6 +146,18 @@ class EnvConfig(BaseModel):
         return (lunette, self.dt_s or p["dt_s"], self.horizon_steps or p["horizon_steps"],
                 p["measurement_delay_steps"] if self.measurement_delay_steps is None
                 else self.measurement_delay_steps)
+
+
+_FAST_NOISE_BANK = np.random.default_rng(0xFA57).standard_normal(1 << 16)
+
+
+def _fast_noise_draws(noise_seed: int, frame_index: int) -> np.ndarray:
+    """FAST_POINTS standard normals for one frame: a window of a fixed bank at a place hashed
+    from (noise seed, frame) (a SeedSequence per frame would cost more than the whole step)."""
+    h = (noise_seed * 0x9E3779B97F4A7C15 + frame_index * 0xBF58476D1CE4E5B9) & 0xFFFFFFFFFFFFFFFF
+    h = ((h ^ (h >> 31)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
+    start = (h ^ (h >> 29)) % (len(_FAST_NOISE_BANK) - FAST_POINTS)
+    return _FAST_NOISE_BANK[start:start + FAST_POINTS]
 
 
 @lru_cache(maxsize=8)
@@ -382,32 +394,87 @@ class PipeAlignEnv(gym.Env):
             return Measurement(False, "dropped frame")
         scene = self._scene(faults)
         power = min((f.scale for f in faults if isinstance(f, LaserPowerDrop)), default=1.0)
-        frame_seed = np.random.SeedSequence([self.scenario.noise_seed, frame_index])
         if self.cfg.sensing == "fast" and not self.cfg.image_observation:
             self._frame = None
             if power * self.cfg.render.laser_power < 40.0:  # too dim for the extraction to see
                 self.sensor.reset()
                 return Measurement(False, "laser ring not found (laser too dim)")
-            rc, index, rho = project_ring(self.camera, scene, FAST_POINTS,
-                                          np.random.default_rng(frame_seed),
-                                          self._fast_noise * self.scenario.noise_scale)
-            m, _ = measure_ring(RingPixels(rc, index, rho), self.camera, self.nominal,
-                                self._fast_options, robust=False)
-            return m
+            return self._fast_sense(scene, _fast_noise_draws(self.scenario.noise_seed, frame_index))
         glare = sum(f.spots for f in faults if isinstance(f, Glare))
         options = self._render_options
         if glare or power != 1.0:
             options = replace(options, glare_spots=options.glare_spots + glare,
                               laser_power_scale=power)
+        frame_seed = np.random.SeedSequence([self.scenario.noise_seed, frame_index])
         self._frame = self.renderer.render(scene, options, frame_seed)
         return self.sensor.measure(self._frame)
+
+    def _fast_sense(self, scene: Scene, noise: np.ndarray) -> Measurement:
+        """Fast sensing (compiled, ``fast_sensor``): ``project_ring`` then ``measure_ring``
+        without outlier rejection, and the IBVS feature, in one pass. ``noise``: FAST_POINTS
+        standard normals, the radial pixel noise of the frame's points."""
+        k = self._fast_kernel_inputs(scene)
+        x, y = scene.pipe.centre_mm
+        c = np.array([x, -y, scene.laser.distance_mm])  # as Pipe.frame
+        _, normal, offset, along, axis = k["ring"]
+        ring = c + k["ring"][0] + ((offset - c @ normal) / along)[:, None] * axis
+        wall = np.concatenate([c, k["wall_axes"]])
+        arcs = np.array([(a, (b - a) % 360.0) for a, b in scene.occluded_arcs_deg], float).reshape(-1, 2)
+        rc, out = measure_projected_ring(ring, k["true_cam_to_rig"], wall, arcs, k["lens"],
+                                         k["invpol"], self.camera._ss_array, noise,
+                                         self._fast_noise * self.scenario.noise_scale,
+                                         k["assumed_cam_to_rig"], k["plane"])
+        n = int(out[0])
+        if n < self._fast_options.min_points:
+            return Measurement(False, f"laser ring not found ({n} laser points)", n_points=n)
+        cu, cv, radius, rms, arc = (float(x) for x in out[1:6])
+        if not math.isfinite(radius):
+            return Measurement(False, "no circle fits the laser points", n_points=n)
+        laser = self.nominal.laser
+        u, v = laser.basis()
+        c3 = laser.origin + cu * u + cv * v
+        return Measurement(
+            valid=not (reason := validity_reason(n, arc, rms, radius, self._fast_options)),
+            reason=reason, centre_mm=(float(c3[0]), float(-c3[1])), diameter_mm=2 * radius,
+            residual_rms_mm=rms, n_points=n, ring_rc=rc,
+            features=out[6:9].copy() if out[9] == 1.0 else None)
+
+    def _fast_kernel_inputs(self, scene: Scene) -> dict:
+        """What fast sensing needs that stays fixed while only the pipe's centre moves (cached)."""
+        key = (scene.pipe.tilt_deg, scene.pipe.ovality, scene.pipe.ovality_angle_deg,
+               scene.pipe.diameter_mm, scene.laser, scene.camera_rotation_deg)
+        if getattr(self, "_fast_key", None) != key:
+            cam, pipe = self.camera, scene.pipe
+            c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)
+            a, b = pipe.semi_axes
+            t = np.linspace(0.0, 2 * math.pi, FAST_POINTS, endpoint=False)
+            shape = a * np.cos(t)[:, None] * e1 + b * np.sin(t)[:, None] * e2  # as Scene.ring
+            normal = scene.laser.normal
+            offset = float(scene.laser.origin @ normal) - shape @ normal
+            r_tilt = rot_y(pipe.tilt_deg[1]) @ rot_x(pipe.tilt_deg[0])
+            ai, laser = cam._affine_inverse_t, self.nominal.laser
+            u, v = laser.basis()
+            self._fast_inputs = {
+                "ring": (shape, normal, offset, float(axis @ normal), axis),
+                "wall_axes": np.concatenate([r_tilt[:, 0], -r_tilt[:, 1]]),
+                "true_cam_to_rig": np.ascontiguousarray(scene.geometry.cam_to_rig),
+                "assumed_cam_to_rig": np.ascontiguousarray(self.nominal.cam_to_rig),
+                "lens": np.array([*cam.centre, *cam.affine, ai[0, 0], ai[0, 1], ai[1, 0], ai[1, 1],
+                                  cam.half_fov, cam.rho_max + RHO_TOLERANCE_PX,
+                                  cam.height, cam.width], float),
+                "invpol": np.asarray(cam.invpol, float),
+                "plane": np.concatenate([laser.origin, laser.normal, u, v]),
+            }
+            self._fast_key = key
+        return self._fast_inputs
 
     def _observe(self) -> tuple[dict, bool]:
         extra = max((f.steps for f in self._faults if isinstance(f, ExtraLatency)), default=0)
         m = self._history[-1 - min(self.delay + extra, len(self._history) - 1)]
         if m.valid:
             if m is not self._held:  # the features of a held measurement are fitted once
-                self._held_features = ring_harmonics(m.theta, m.phi)
+                self._held_features = (m.features if m.features is not None
+                                       else ring_harmonics(m.theta, m.phi))
             self._held, self._held_step = m, self.step_count
         h = self._held
         feats = self._held_features if h is not None else None

@@ -45,8 +45,8 @@ def segments(t, err, onset):
 @pytest.fixture(scope="module")
 def paper_bound():
     rig = PipeAlignEnv(**FAST).rig_model()
-    n1, _ = min_settling_steps((-300, -250), rig.lunette, rig.dt_s, 375, 1.0)
-    n2, _ = min_settling_steps((200, -150), rig.lunette, rig.dt_s, 375, 1.0, lunette0_mm=(0, 0))
+    n1, _ = min_settling_steps((-300, -250), rig.lunette, rig.dt_s, 300, 1.0)
+    n2, _ = min_settling_steps((200, -150), rig.lunette, rig.dt_s, 300, 1.0, lunette0_mm=(0, 0))
     return n1 * rig.dt_s, n2 * rig.dt_s
 
 
@@ -92,17 +92,17 @@ def test_pid_design_margins():
 def test_paper_scenario_settles_near_the_bound(name, config, paper_bound):
     t, err, _, cmds, info, _ = episode(name, config)
     assert not info["failure"]
-    s1, s2 = segments(t, err, 7.5)
+    s1, s2 = segments(t, err, 6.0)
     assert np.isfinite(s1) and np.isfinite(s2), (s1, s2)
-    assert err[(t > 7.0) & (t < 7.5)].mean() <= 0.3 and err[t > 14.5].mean() <= 0.3
+    assert err[(t > 5.5) & (t < 6.0)].mean() <= 0.3 and err[t > 11.5].mean() <= 0.3
     assert s1 <= 1.3 * paper_bound[0] and s2 <= 1.3 * paper_bound[1]
     assert np.all(np.isfinite(cmds))
 
 
 def test_the_best_controller_is_within_ten_percent_of_the_bound(paper_bound):
-    best = min(max(r / b for r, b in zip(segments(*episode("mpc")[:2], 7.5), paper_bound,
+    best = min(max(r / b for r, b in zip(segments(*episode("mpc")[:2], 6.0), paper_bound,
                                          strict=True)),
-               max(r / b for r, b in zip(segments(*episode("ibvs")[:2], 7.5), paper_bound,
+               max(r / b for r, b in zip(segments(*episode("ibvs")[:2], 6.0), paper_bound,
                                          strict=True)))
     assert best <= 1.1
 
@@ -145,13 +145,13 @@ def test_interaction_matches_the_measured_features(camera640):
 
 
 def rolled(roll):
-    return paper_scenario(15.0).model_copy(
+    return paper_scenario(12.0).model_copy(
         update={"faults": (Misalignment(camera_rotation_deg=(0.0, 0.0, roll)),)})
 
 
 def test_broyden_converges_where_a_fixed_matrix_diverges():
     t, err, _, _, info, ctl = episode("ibvs", {"interaction": "broyden"}, rolled(100.0))
-    assert np.isfinite(segments(t, err, 7.5)).all()
+    assert np.isfinite(segments(t, err, 6.0)).all()
     # The estimate has learnt the roll (its size is off: dq is taken from the commands).
     angle = math.degrees(math.atan2(ctl.L[1, 0] - ctl.L[0, 1], ctl.L[0, 0] + ctl.L[1, 1]))
     assert angle == pytest.approx(100.0, abs=15.0)
@@ -161,16 +161,16 @@ def test_broyden_converges_where_a_fixed_matrix_diverges():
 
 def test_a_fixed_matrix_spirals_at_sixty_degrees():
     t, err, xy, _, _, _ = episode("ibvs", {"interaction": "analytic"}, rolled(60.0))
-    first = xy[t < 7.5]
+    first = xy[t < 6.0]
     path = np.sum(np.linalg.norm(np.diff(first, axis=0), axis=1))
     assert path > 1.3 * np.hypot(300, 250)  # a spiral, not a straight line
     t, err, _, _, _, _ = episode("ibvs", {"interaction": "broyden"}, rolled(60.0))
-    assert np.isfinite(segments(t, err, 7.5)).all()
+    assert np.isfinite(segments(t, err, 6.0)).all()
 
 
 def test_teach_by_showing_beats_a_wrong_model():
     """Laser plane pitched by 3 degrees, unknown to the controller: the model's s* is wrong."""
-    sc = paper_scenario(15.0).model_copy(
+    sc = paper_scenario(12.0).model_copy(
         update={"faults": (Misalignment(laser_pitch_deg=3.0),), "disturbances": ()})
     env = PipeAlignEnv(**FAST)
     taught = make_controller("ibvs", env.rig_model(), {"desired": "taught"})
@@ -211,14 +211,14 @@ def test_mpc_falls_back_safely_and_flags_it():
 def test_mpc_is_offset_free_under_a_ramp_disturbance():
     from pipealign.envs.scenario import Ramp
     sc = Scenario(id="ramp", initial_offset_mm=(20, 10),
-                  disturbances=(Ramp(t_s=2.0, duration_s=10.0, delta_mm=(30.0, -20.0)),))
+                  disturbances=(Ramp(t_s=2.0, duration_s=8.0, delta_mm=(30.0, -20.0)),))
     t, err, *_ = episode("mpc", None, sc)
-    assert err[(t > 12.5)].max() < 0.3  # the ramp has ended: no steady-state error
+    assert err[(t > 10.5)].max() < 0.3  # the ramp has ended: no steady-state error
 
 
 def test_oracle_bound_is_below_every_controller():
     rig = PipeAlignEnv(**FAST).rig_model()
-    sset = random_scenarios(3, master_seed=11, horizon_s=15.0)
+    sset = random_scenarios(3, master_seed=11, horizon_s=12.0)
     for sc in sset.scenarios:
         onset = sc.disturbances[0].t_s
         n1, _ = min_settling_steps(sc.initial_offset_mm, rig.lunette, rig.dt_s,

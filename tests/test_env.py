@@ -82,10 +82,10 @@ def test_paper_scenario_converges_and_recovers():
     env = PipeAlignEnv(**FAST)
     trace = rollout(env, 1000)
     infos = [i for _, i in trace]
-    assert len(trace) == 751 and not infos[-1]["failure"]
-    before_step = infos[370]  # 7.4 s, just before the disturbance
+    assert len(trace) == 601 and not infos[-1]["failure"]
+    before_step = infos[295]  # 5.9 s, just before the disturbance
     assert before_step["true_error_mm"] < 1.0
-    assert infos[380]["true_error_mm"] > 100  # the step hit
+    assert infos[305]["true_error_mm"] > 100  # the step hit
     assert infos[-1]["true_error_mm"] < 1.0
 
 

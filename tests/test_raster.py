@@ -1,4 +1,4 @@
-"""The compiled kernels agree with the numpy reference formulas they replace."""
+"""The compiled kernels agree with the numpy reference code they replace."""
 
 import math
 
@@ -104,3 +104,29 @@ def test_scan_band_matches_the_numpy_scan(camera640):
     # OpenCV's remap rounds samples to uint8 and positions to 1/32 px: within a tenth of a sample.
     assert np.max(np.abs(got[both] - want[both])) < 0.1
     assert not math.isnan(np.median(got))
+
+
+@pytest.mark.parametrize("faults", [(), ({"kind": "occlusion", "arc_deg": [200.0, 290.0]},),
+                                    ({"kind": "misalignment", "camera_rotation_deg": [0.8, -0.5, 1.0],
+                                      "laser_pitch_deg": 1.5},)])
+def test_fast_sensing_kernel_matches_the_reference_pipeline(faults):
+    from pipealign.envs.perception import RingPixels, measure_ring, ring_harmonics
+    from pipealign.envs.pipe_align_env import FAST_POINTS, PipeAlignEnv
+    from pipealign.envs.render import project_ring
+    from pipealign.envs.scenario import Scenario
+
+    env = PipeAlignEnv(resolution=640, sensing="fast")
+    sc = Scenario.model_validate({"id": "k", "initial_offset_mm": [-140.0, 95.0], "faults": list(faults)})
+    env.reset(options={"scenario": sc})
+    scene = env._scene(env._faults)
+    sigma = env._fast_noise
+    got = env._fast_sense(scene, np.random.default_rng(5).standard_normal(FAST_POINTS))
+    rc, index, rho = project_ring(env.camera, scene, FAST_POINTS, np.random.default_rng(5), sigma)
+    want, _ = measure_ring(RingPixels(rc, index, rho), env.camera, env.nominal, env._fast_options,
+                           robust=False)
+    assert got.valid == want.valid and got.n_points == want.n_points
+    assert np.allclose(got.centre_mm, want.centre_mm, atol=1e-9)
+    assert got.diameter_mm == pytest.approx(want.diameter_mm, abs=1e-9)
+    assert got.residual_rms_mm == pytest.approx(want.residual_rms_mm, abs=1e-9)
+    assert np.allclose(got.features, ring_harmonics(want.theta, want.phi), atol=1e-12)
+    assert np.allclose(np.sort(got.ring_rc, axis=0), np.sort(want.ring_rc, axis=0), atol=1e-9)

@@ -1,0 +1,173 @@
+"""Fast sensing, compiled (numba): the ring projected instead of rasterised, then measured.
+
+The same model as ``render.project_ring`` followed by ``perception.measure_ring(robust=False)``
+and ``perception.ring_harmonics``, in one pass over the ring's points: visibility (the lens's
+field, occluded arcs), projection through the true rig (inverse polynomial), radial pixel noise,
+back-projection through the *assumed* geometry onto the laser plane, Taubin's circle, the arc the
+points cover, and the IBVS feature. RL training spends most of its time here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _taubin(u, v):
+    """Taubin's circle (centre u, centre v, radius) through points, as ``circlefit.taubin``."""
+    n = u.shape[0]
+    mu, mv = u.mean(), v.mean()
+    mxx = myy = mxy = mxz = myz = mzz = 0.0
+    for i in range(n):
+        x, y = u[i] - mu, v[i] - mv
+        z = x * x + y * y
+        mxx += x * x
+        myy += y * y
+        mxy += x * y
+        mxz += x * z
+        myz += y * z
+        mzz += z * z
+    mxx, myy, mxy, mxz, myz, mzz = mxx / n, myy / n, mxy / n, mxz / n, myz / n, mzz / n
+    mz = mxx + myy
+    cov_xy = mxx * myy - mxy * mxy
+    var_z = mzz - mz * mz
+    a3, a2 = 4.0 * mz, -3.0 * mz * mz - mzz
+    a1 = var_z * mz + 4.0 * cov_xy * mz - mxz * mxz - myz * myz
+    a0 = mxz * (mxz * myy - myz * mxy) + myz * (myz * mxx - mxz * mxy) - var_z * cov_xy
+    root, value = 0.0, np.inf
+    for _ in range(50):  # Newton from 0: the smallest positive root of the characteristic cubic
+        new_value = a0 + root * (a1 + root * (a2 + root * a3))
+        if abs(new_value) > abs(value):
+            break
+        value = new_value
+        slope = a1 + root * (2 * a2 + 3 * a3 * root)
+        if slope == 0:
+            break
+        step = value / slope
+        root -= step
+        if abs(step) <= 1e-12 * max(abs(root), 1e-300):
+            break
+    det = root * root - root * mz + cov_xy
+    if det == 0:
+        return np.nan, np.nan, np.nan
+    cx = (mxz * (myy - root) - myz * mxy) / det / 2.0
+    cy = (myz * (mxx - root) - mxz * mxy) / det / 2.0
+    return cx + mu, cy + mv, math.sqrt(cx * cx + cy * cy + mz)
+
+
+@njit(cache=True)
+def measure_projected_ring(ring, true_cam_to_rig, wall, arcs, lens, invpol, ss, noise, sigma_px,
+                           assumed_cam_to_rig, plane):
+    """Project, perturb and measure the ring's points; returns ``(rc, summary)``.
+
+    ring: (n, 3) ring points, rig frame. wall: azimuth origin (3), azimuth x axis (3) and y-up
+    axis (3) of the pipe's section, for ``arcs`` ((m, 2) start and span, degrees). lens: centre
+    row and col, affine (c, d, e), the inverse affine's transpose (4), half field of view plus
+    its edge tolerance (rad), the field's edge radius (px), height, width. noise: n standard
+    normals (one per visible point, in ring order). plane: origin (3), normal (3), u (3), v (3)
+    of the assumed laser plane.
+
+    summary: [points, centre u, centre v, radius, residual RMS, arc covered (deg), a, b,
+    theta0, features ok] on the plane (mm) and in radians; NaN where undefined.
+    """
+    n = ring.shape[0]
+    cr, cc, ac, ad, ae = lens[0], lens[1], lens[2], lens[3], lens[4]
+    ai00, ai01, ai10, ai11 = lens[5], lens[6], lens[7], lens[8]
+    edge, rho_lim, height, width = lens[9], lens[10], lens[11], lens[12]
+    rc = np.empty((n, 2))
+    u, v = np.empty(n), np.empty(n)
+    theta, phi = np.empty(n), np.empty(n)
+    k = 0  # visible points projected so far (the noise index)
+    m = 0  # points measured
+    for i in range(n):
+        px, py, pz = ring[i, 0], ring[i, 1], ring[i, 2]
+        if arcs.shape[0]:
+            rx, ry, rz = px - wall[0], py - wall[1], pz - wall[2]
+            az = math.degrees(math.atan2(rx * wall[6] + ry * wall[7] + rz * wall[8],
+                                         rx * wall[3] + ry * wall[4] + rz * wall[5])) % 360.0
+            hidden = False
+            for a in range(arcs.shape[0]):
+                if (az - arcs[a, 0]) % 360.0 <= arcs[a, 1]:
+                    hidden = True
+            if hidden:
+                continue
+        # rig -> camera: the transpose of cam_to_rig
+        x = px * true_cam_to_rig[0, 0] + py * true_cam_to_rig[1, 0] + pz * true_cam_to_rig[2, 0]
+        y = px * true_cam_to_rig[0, 1] + py * true_cam_to_rig[1, 1] + pz * true_cam_to_rig[2, 1]
+        z = px * true_cam_to_rig[0, 2] + py * true_cam_to_rig[1, 2] + pz * true_cam_to_rig[2, 2]
+        norm = math.sqrt(x * x + y * y)
+        t = math.atan2(z, norm)
+        if t + math.pi / 2 > edge or norm == 0.0:
+            continue
+        rho = invpol[invpol.shape[0] - 1]
+        for j in range(invpol.shape[0] - 2, -1, -1):
+            rho = rho * t + invpol[j]
+        xp, yp = rho * x / norm, rho * y / norm
+        row, col = ac * xp + ad * yp + cr, ae * xp + yp + cc
+        if not (-0.5 <= row <= height - 0.5 and -0.5 <= col <= width - 0.5):
+            continue
+        dr, dc = row - cr, col - cc
+        r_img = math.sqrt(dr * dr + dc * dc)
+        scale = (r_img + sigma_px * noise[k]) / max(r_img, 1e-9)
+        k += 1
+        row, col = cr + dr * scale, cc + dc * scale
+        # Back through the assumed geometry: pixel -> camera ray -> rig -> laser plane.
+        dr, dc = row - cr, col - cc
+        x, y = dr * ai00 + dc * ai10, dr * ai01 + dc * ai11
+        rho = math.sqrt(x * x + y * y)
+        if rho > rho_lim:
+            continue
+        z = ss[ss.shape[0] - 1]
+        for j in range(ss.shape[0] - 2, -1, -1):
+            z = z * rho + ss[j]
+        length = math.sqrt(x * x + y * y + z * z)
+        x, y, z = x / length, y / length, z / length
+        gx = assumed_cam_to_rig[0, 0] * x + assumed_cam_to_rig[0, 1] * y + assumed_cam_to_rig[0, 2] * z
+        gy = assumed_cam_to_rig[1, 0] * x + assumed_cam_to_rig[1, 1] * y + assumed_cam_to_rig[1, 2] * z
+        gz = assumed_cam_to_rig[2, 0] * x + assumed_cam_to_rig[2, 1] * y + assumed_cam_to_rig[2, 2] * z
+        denom = gx * plane[3] + gy * plane[4] + gz * plane[5]
+        s = (plane[0] * plane[3] + plane[1] * plane[4] + plane[2] * plane[5]) / denom
+        if not s > 0.0:
+            continue
+        qx, qy, qz = s * gx - plane[0], s * gy - plane[1], s * gz - plane[2]
+        rc[m, 0], rc[m, 1] = row, col
+        u[m] = qx * plane[6] + qy * plane[7] + qz * plane[8]
+        v[m] = qx * plane[9] + qy * plane[10] + qz * plane[11]
+        theta[m] = math.acos(min(max(-z, -1.0), 1.0))
+        phi[m] = math.atan2(-x, y)
+        m += 1
+    out = np.full(10, np.nan)
+    out[0] = m
+    if m < 3:
+        return rc[:m].copy(), out
+    cu, cv, r = _taubin(u[:m], v[:m])
+    ss_res = 0.0
+    ang = np.empty(m)
+    for i in range(m):
+        res = math.sqrt((u[i] - cu) ** 2 + (v[i] - cv) ** 2) - r
+        ss_res += res * res
+        ang[i] = math.atan2(v[i] - cv, u[i] - cu)
+    ang.sort()
+    gap = ang[0] + 2 * math.pi - ang[m - 1]
+    for i in range(1, m):
+        gap = max(gap, ang[i] - ang[i - 1])
+    out[1], out[2], out[3], out[4] = cu, cv, r, math.sqrt(ss_res / m)
+    out[5] = 360.0 - math.degrees(gap)
+    # IBVS feature: least squares theta = theta0 + a cos(phi) + b sin(phi).
+    g = np.zeros((3, 3))
+    h = np.zeros(3)
+    for i in range(m):
+        f = (math.cos(phi[i]), math.sin(phi[i]), 1.0)
+        for p in range(3):
+            h[p] += f[p] * theta[i]
+            for q in range(3):
+                g[p, q] += f[p] * f[q]
+    if abs(np.linalg.det(g)) >= 1e-9 * m**3:
+        sol = np.linalg.solve(g, h)
+        out[6], out[7], out[8], out[9] = sol[0], sol[1], sol[2], 1.0
+    else:
+        out[9] = 0.0
+    return rc[:m].copy(), out
