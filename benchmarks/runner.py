@@ -101,9 +101,13 @@ def _init_worker() -> None:
 def run_episode(task: Task) -> dict:
     """One episode: the whole trajectory as arrays, or a failure with its traceback."""
     try:
-        from pipealign.controllers.base import make_controller
+        from pipealign.controllers.base import REGISTRY, _import_all, make_controller
 
-        env = _env(json.dumps(task.env, sort_keys=True))
+        _import_all()
+        env_cfg = task.env
+        if REGISTRY[task.controller.name].uses_ground_truth:  # an oracle never reads a frame
+            env_cfg = {**env_cfg, "sensing": "none"}
+        env = _env(json.dumps(env_cfg, sort_keys=True))
         config = task.controller.config if task.controller_config is None else task.controller_config
         ctl = make_controller(task.controller.name, env.rig_model(), config)
         obs, info = env.reset(seed=0, options={"scenario": task.scenario})

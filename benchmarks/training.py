@@ -106,7 +106,8 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
         model, venv = _resume(Path(resume), venv)
     else:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=p.gamma)
-        model = PPO("MlpPolicy", venv, learning_rate=p.learning_rate, n_steps=p.n_steps,
+        lr = p.learning_rate if p.lr_schedule == "constant" else (lambda left: p.learning_rate * left)
+        model = PPO("MlpPolicy", venv, learning_rate=lr, n_steps=p.n_steps,
                     batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=p.gamma,
                     gae_lambda=p.gae_lambda, clip_range=p.clip_range, ent_coef=p.ent_coef,
                     vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=seed, device="cpu",

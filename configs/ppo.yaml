@@ -5,7 +5,7 @@ include: [parts/env_lunette.yaml]
 env:
   sensing: fast          # training uses the projected ring; benchmarks evaluate on images
   horizon_steps: 300     # 6 s training episodes: more starts and disturbances per step
-  reward: {error_scale_mm: 100.0, effort_weight: 0.01, bonus_band_mm: 1.0, bonus: 0.5}
+  reward: {error_scale_mm: 100.0, log_weight: 0.3, effort_weight: 0.01, bonus_band_mm: 0.25, bonus: 0.5}
 randomisation:
   radius_mm: 350
   step_probability: 0.7
@@ -18,6 +18,7 @@ randomisation:
 split: {train_seed: 1, eval_seed: 2, eval_episodes: 8}
 ppo:
   learning_rate: 1.0e-3
+  lr_schedule: linear
   n_steps: 512
   batch_size: 256
   n_epochs: 10
@@ -28,9 +29,9 @@ ppo:
   net_arch: [64, 64]
   log_std_init: -1.0
 train:
-  total_timesteps: 300000
+  total_timesteps: 500000
   n_envs: 4
-  vec_env: subproc
-  eval_freq: 30000
+  vec_env: dummy        # the env steps in ~0.1 ms: SubprocVecEnv's IPC would cost more (subproc: --set)
+  eval_freq: 50000
   checkpoint_freq: 100000
   seeds: [0, 1, 2]

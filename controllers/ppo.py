@@ -3,10 +3,13 @@
 The policy sees a small feature vector made from the observation (:func:`policy_features`):
 the measured centre coarsely (``e / 100 mm``) and finely (``tanh(e / 2 mm)``, so that the last
 millimetre is as visible to the network as the first hundred), the previous command as a
-fraction of the speed limit, the frame's validity and the measurement's age. Its action in
-``[-1, 1]^2`` is a fraction of the speed limit. :class:`PolicyInterface` applies the same
-mapping to the environment during training, so the trained policy and this controller agree
-by construction. At evaluation the action is the policy's mean (deterministic).
+fraction of the speed limit, the frame's validity and the measurement's age. Its action ``a`` in
+``[-1, 1]^2`` maps to ``u = a |a| u_max`` (:func:`command_of_action`): full speed at the ends,
+and a fine lever near zero (``a = 0.1`` is 1 mm/s), where holding the last tenth of a
+millimetre needs it and where exploration noise would otherwise shake the pipe.
+:class:`PolicyInterface` applies the same mapping to the environment during training, so the
+trained policy and this controller agree by construction. At evaluation the action is the
+policy's mean (deterministic).
 
 A model directory holds ``model.zip`` (SB3 PPO) and ``vecnormalize.pkl`` (the observation
 normalisation's statistics, frozen here); ``training_seed`` picks ``<models_dir>/seed<N>``.
@@ -38,6 +41,12 @@ def policy_features(observation: dict, speed_limit: float) -> np.ndarray:
     return np.array([*(e / COARSE_MM), *np.tanh(e / FINE_MM), *u, valid, age], np.float32)
 
 
+def command_of_action(action: np.ndarray, speed_limit: float) -> np.ndarray:
+    """Speed command (mm/s) of a policy action in [-1, 1]^2: signed square, times the limit."""
+    a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
+    return a * np.abs(a) * speed_limit
+
+
 class PolicyInterface(gym.Wrapper):
     """``PipeAlign-v0`` as the policy meets it: features in, a fraction of the speed limit out."""
 
@@ -52,8 +61,7 @@ class PolicyInterface(gym.Wrapper):
         return policy_features(obs, self.speed_limit), info
 
     def step(self, action):
-        a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
-        obs, reward, term, trunc, info = self.env.step(a * self.speed_limit)
+        obs, reward, term, trunc, info = self.env.step(command_of_action(action, self.speed_limit))
         return policy_features(obs, self.speed_limit), reward, term, trunc, info
 
 
@@ -117,4 +125,4 @@ class PPOController(Controller):
         x = policy_features(observation, self.rig.speed_limit)
         x = np.clip((x - self.mean) / np.sqrt(self.var + self.eps), -self.clip, self.clip)
         action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
-        return np.clip(action, -1.0, 1.0) * self.rig.speed_limit
+        return command_of_action(action, self.rig.speed_limit)

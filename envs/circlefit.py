@@ -3,13 +3,16 @@
 Pure functions on ``(N, 2)`` arrays. Written here rather than taken from scipy because the
 sensing loop runs it every frame on a few hundred points, where a vectorised Gauss-Newton takes
 tens of microseconds and ``scipy.optimize.least_squares`` about a millisecond of overhead.
+Taubin's fit is compiled (numba) so that the fast sensing kernel can call it too.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True)
@@ -41,11 +44,29 @@ def taubin(points: np.ndarray) -> tuple[np.ndarray, float]:
     Nearly unbiased on partial arcs; the usual start for a geometric fit.
     """
     p = np.asarray(points, float)
-    m = p.mean(axis=0)
-    x, y = (p - m).T
-    z = x * x + y * y
-    mxx, myy, mxy = (x * x).mean(), (y * y).mean(), (x * y).mean()
-    mxz, myz, mzz = (x * z).mean(), (y * z).mean(), (z * z).mean()
+    cu, cv, r = taubin_uv(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]))
+    if not np.isfinite(r):
+        return kasa(points)
+    return np.array([cu, cv]), float(r)
+
+
+@njit(cache=True)
+def taubin_uv(u, v):
+    """Taubin's circle (centre u, centre v, radius) through points given as coordinate arrays
+    (compiled: fast sensing calls it from its own kernel); NaN when the cubic degenerates."""
+    n = u.shape[0]
+    mu, mv = u.mean(), v.mean()
+    mxx = myy = mxy = mxz = myz = mzz = 0.0
+    for i in range(n):
+        x, y = u[i] - mu, v[i] - mv
+        z = x * x + y * y
+        mxx += x * x
+        myy += y * y
+        mxy += x * y
+        mxz += x * z
+        myz += y * z
+        mzz += z * z
+    mxx, myy, mxy, mxz, myz, mzz = mxx / n, myy / n, mxy / n, mxz / n, myz / n, mzz / n
     mz = mxx + myy
     cov_xy = mxx * myy - mxy * mxy
     var_z = mzz - mz * mz
@@ -67,10 +88,10 @@ def taubin(points: np.ndarray) -> tuple[np.ndarray, float]:
             break
     det = root * root - root * mz + cov_xy
     if det == 0:
-        return kasa(points)
+        return np.nan, np.nan, np.nan
     cx = (mxz * (myy - root) - myz * mxy) / det / 2.0
     cy = (myz * (mxx - root) - mxz * mxy) / det / 2.0
-    return np.array([cx, cy]) + m, float(np.sqrt(cx * cx + cy * cy + mz))
+    return cx + mu, cy + mv, math.sqrt(cx * cx + cy * cy + mz)
 
 
 def circle_through(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -95,28 +116,49 @@ def geometric(points: np.ndarray, centre: np.ndarray, radius: float,
     """Weighted geometric least squares, ``min sum w (|p - c| - r)^2``, by Gauss-Newton."""
     p = np.asarray(points, float)
     w = np.ones(len(p)) if weights is None else np.asarray(weights, float)
-    c, r = np.asarray(centre, float).copy(), float(radius)
-    cx, cy = float(c[0]), float(c[1])
-    sw = float(w.sum())
-    x, y = p[:, 0], p[:, 1]
+    c = np.asarray(centre, float)
+    cx, cy, r = _gauss_newton(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
+                              np.ascontiguousarray(w), float(c[0]), float(c[1]), float(radius),
+                              iterations)
+    return np.array([cx, cy]), r
+
+
+@njit(cache=True)
+def _gauss_newton(x, y, w, cx, cy, r, iterations):
+    sw = w.sum()
     for _ in range(iterations):
-        dx, dy = x - cx, y - cy
-        dist = np.maximum(np.sqrt(dx * dx + dy * dy), 1e-12)
-        ux, uy = dx / dist, dy / dist  # the residual's gradient is (-ux, -uy, -1)
-        res = dist - r
-        wx, wy = w * ux, w * uy
-        # Normal equations (J^T W J) step = -J^T W res, solved in closed form (3 x 3, symmetric).
-        a11, a12, a22 = float(wx @ ux), float(wx @ uy), float(wy @ uy)
-        a13, a23 = float(wx.sum()), float(wy.sum())
-        g1, g2, g3 = float(wx @ res), float(wy @ res), float(w @ res)
-        step = _solve3(a11, a12, a13, a22, a23, sw, g1, g2, g3)
-        if step is None:
+        # Normal equations (J^T W J) step = -J^T W res, J's rows (-ux, -uy, -1), in closed form.
+        a11 = a12 = a22 = a13 = a23 = g1 = g2 = g3 = 0.0
+        for i in range(x.shape[0]):
+            dx, dy = x[i] - cx, y[i] - cy
+            dist = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+            ux, uy = dx / dist, dy / dist
+            res = dist - r
+            wx, wy = w[i] * ux, w[i] * uy
+            a11 += wx * ux
+            a12 += wx * uy
+            a22 += wy * uy
+            a13 += wx
+            a23 += wy
+            g1 += wx * res
+            g2 += wy * res
+            g3 += w[i] * res
+        m11 = a22 * sw - a23 * a23
+        m12 = a13 * a23 - a12 * sw
+        m13 = a12 * a23 - a13 * a22
+        det = a11 * m11 + a12 * m12 + a13 * m13
+        if det == 0 or not math.isfinite(det):
             break
-        cx, cy, r = cx + step[0], cy + step[1], r + step[2]
-        if max(abs(step[0]), abs(step[1]), abs(step[2])) < 1e-7 * max(r, 1.0):
+        m22 = a11 * sw - a13 * a13
+        m23 = a12 * a13 - a11 * a23
+        m33 = a11 * a22 - a12 * a12
+        s1 = (m11 * g1 + m12 * g2 + m13 * g3) / det
+        s2 = (m12 * g1 + m22 * g2 + m23 * g3) / det
+        s3 = (m13 * g1 + m23 * g2 + m33 * g3) / det
+        cx, cy, r = cx + s1, cy + s2, r + s3
+        if max(abs(s1), abs(s2), abs(s3)) < 1e-7 * max(r, 1.0):
             break
-    c = np.array([cx, cy])
-    return c, r
+    return cx, cy, r
 
 
 def _median(x: np.ndarray) -> float:
@@ -124,22 +166,6 @@ def _median(x: np.ndarray) -> float:
     n = len(x)
     part = np.partition(x, (n - 1) // 2 if n % 2 else [n // 2 - 1, n // 2])
     return float(part[(n - 1) // 2]) if n % 2 else float(0.5 * (part[n // 2 - 1] + part[n // 2]))
-
-
-def _solve3(a11, a12, a13, a22, a23, a33, b1, b2, b3):
-    """Solve the symmetric system [[a11,a12,a13],[a12,a22,a23],[a13,a23,a33]] x = b (Cramer)."""
-    m11 = a22 * a33 - a23 * a23
-    m12 = a13 * a23 - a12 * a33
-    m13 = a12 * a23 - a13 * a22
-    det = a11 * m11 + a12 * m12 + a13 * m13
-    if det == 0 or not np.isfinite(det):
-        return None
-    m22 = a11 * a33 - a13 * a13
-    m23 = a12 * a13 - a11 * a23
-    m33 = a11 * a22 - a12 * a12
-    return ((m11 * b1 + m12 * b2 + m13 * b3) / det,
-            (m12 * b1 + m22 * b2 + m23 * b3) / det,
-            (m13 * b1 + m23 * b2 + m33 * b3) / det)
 
 
 def robust_fit(points: np.ndarray, min_points: int = 5, noise_floor: float = 0.05,

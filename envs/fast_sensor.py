@@ -14,48 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True)
-def _taubin(u, v):
-    """Taubin's circle (centre u, centre v, radius) through points, as ``circlefit.taubin``."""
-    n = u.shape[0]
-    mu, mv = u.mean(), v.mean()
-    mxx = myy = mxy = mxz = myz = mzz = 0.0
-    for i in range(n):
-        x, y = u[i] - mu, v[i] - mv
-        z = x * x + y * y
-        mxx += x * x
-        myy += y * y
-        mxy += x * y
-        mxz += x * z
-        myz += y * z
-        mzz += z * z
-    mxx, myy, mxy, mxz, myz, mzz = mxx / n, myy / n, mxy / n, mxz / n, myz / n, mzz / n
-    mz = mxx + myy
-    cov_xy = mxx * myy - mxy * mxy
-    var_z = mzz - mz * mz
-    a3, a2 = 4.0 * mz, -3.0 * mz * mz - mzz
-    a1 = var_z * mz + 4.0 * cov_xy * mz - mxz * mxz - myz * myz
-    a0 = mxz * (mxz * myy - myz * mxy) + myz * (myz * mxx - mxz * mxy) - var_z * cov_xy
-    root, value = 0.0, np.inf
-    for _ in range(50):  # Newton from 0: the smallest positive root of the characteristic cubic
-        new_value = a0 + root * (a1 + root * (a2 + root * a3))
-        if abs(new_value) > abs(value):
-            break
-        value = new_value
-        slope = a1 + root * (2 * a2 + 3 * a3 * root)
-        if slope == 0:
-            break
-        step = value / slope
-        root -= step
-        if abs(step) <= 1e-12 * max(abs(root), 1e-300):
-            break
-    det = root * root - root * mz + cov_xy
-    if det == 0:
-        return np.nan, np.nan, np.nan
-    cx = (mxz * (myy - root) - myz * mxy) / det / 2.0
-    cy = (myz * (mxx - root) - mxz * mxy) / det / 2.0
-    return cx + mu, cy + mv, math.sqrt(cx * cx + cy * cy + mz)
+from .circlefit import taubin_uv
 
 
 @njit(cache=True)
@@ -143,7 +102,7 @@ def measure_projected_ring(ring, true_cam_to_rig, wall, arcs, lens, invpol, ss, 
     out[0] = m
     if m < 3:
         return rc[:m].copy(), out
-    cu, cv, r = _taubin(u[:m], v[:m])
+    cu, cv, r = taubin_uv(u[:m], v[:m])
     ss_res = 0.0
     ang = np.empty(m)
     for i in range(m):

@@ -13,8 +13,9 @@ Observation (``Dict``), only what the sensor measured, held from the last valid 
 Action: speed commands for the horizontal and vertical axes, mm/s (``Box``), clipped to the
     lunette's speed limit (``info["clipped"]``); a non-finite action raises ValueError.
 Reward (for RL; benchmarks use the metrics): ``-min(|e|, 500) / error_scale_mm
-    - effort_weight (|u| / u_max)^2 + bonus [|e| < bonus_band_mm] - invalid_penalty [invalid]``,
-    ``e`` the *measured* centre error.
+    - log_weight log(1 + min(|e|, 500) / bonus_band_mm) - effort_weight (|u| / u_max)^2
+    + bonus [|e| < bonus_band_mm] - invalid_penalty [invalid]``, ``e`` the *measured* centre
+    error (the log term keeps a gradient down to the last tenth of a millimetre).
 Start: the scenario's initial offset (``reset(options={"scenario": ...})``, else the configured
     one: ``"paper"``, or ``"random"``, drawn from the env's seeded generator at each reset).
 End: truncation at the fixed horizon; termination only on failure: the travel limit hit, the
@@ -23,7 +24,9 @@ End: truncation at the fixed horizon; termination only on failure: the travel li
 Sensing ``image`` renders each frame (incrementally, :class:`FrameRenderer`) and runs the full
 perception pipeline on it; ``fast``
 projects the ring's points instead of rasterising (same pixel noise level, no image), for RL
-training: clearly a model of the sensor, not the sensor.
+training: clearly a model of the sensor, not the sensor. ``none`` measures nothing (every
+observation invalid, never a "ring lost" failure): the benchmark runs ground-truth controllers
+(oracles) so, since they never read a measurement.
 """
 
 from __future__ import annotations
@@ -83,6 +86,7 @@ class RewardConfig(BaseModel):
     bonus_band_mm: float = Field(1.0, gt=0)
     bonus: float = Field(0.1, ge=0)
     invalid_penalty: float = Field(1.0, ge=0)
+    log_weight: float = Field(0.0, ge=0, description="precision term: log(1 + |e| / bonus band)")
 
 
 class RenderConfig(BaseModel):
@@ -104,7 +108,7 @@ class EnvConfig(BaseModel):
     preset: Literal["lunette", "seed"] = "lunette"
     resolution: int = Field(1920, ge=64, le=4096, description="image side, px")
     lens: str = Field("seed", description="seed | equidistant-180 | equidistant-210 | ...")
-    sensing: Literal["image", "fast"] = "image"
+    sensing: Literal["image", "fast", "none"] = "image"
     pipe_diameter_mm: float = Field(1220.0, gt=0)
     laser_distance_mm: float = Field(666.0, gt=0, description="laser plane ahead of the camera")
     scenario: str | Scenario = "paper"
@@ -364,11 +368,12 @@ class PipeAlignEnv(gym.Env):
         self._history.append(m)
         obs, valid = self._observe()
         self.lost_steps = 0 if valid else self.lost_steps + 1
-        if self.lost_steps > self.cfg.max_lost_steps and not failure:
+        if self.lost_steps > self.cfg.max_lost_steps and not failure and self.cfg.sensing != "none":
             failure = f"ring lost for {self.lost_steps} steps"
         err = float(np.hypot(*obs["centre_mm"])) if self._held is not None else 500.0
         r = self.cfg.reward
         reward = (-min(err, 500.0) / r.error_scale_mm
+                  - r.log_weight * math.log1p(min(err, 500.0) / r.bonus_band_mm)
                   - r.effort_weight * float(cmd @ cmd) / self.u_max**2
                   + (r.bonus if valid and err < r.bonus_band_mm else 0.0)
                   - (0.0 if valid else r.invalid_penalty))
@@ -394,6 +399,8 @@ class PipeAlignEnv(gym.Env):
             return Measurement(False, "dropped frame")
         scene = self._scene(faults)
         power = min((f.scale for f in faults if isinstance(f, LaserPowerDrop)), default=1.0)
+        if self.cfg.sensing == "none":
+            return Measurement(False, "no sensing (a ground-truth controller's episode)")
         if self.cfg.sensing == "fast" and not self.cfg.image_observation:
             self._frame = None
             if power * self.cfg.render.laser_power < 40.0:  # too dim for the extraction to see

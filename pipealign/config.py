@@ -130,6 +130,7 @@ class PPOHyperparameters(_Strict):
     """stable-baselines3 PPO's arguments (``n_steps`` per environment)."""
 
     learning_rate: float = Field(3e-4, gt=0)
+    lr_schedule: Literal["constant", "linear"] = "constant"  # linear: down to 0 at the end
     n_steps: int = Field(1024, ge=8)
     batch_size: int = Field(256, ge=8)
     n_epochs: int = Field(10, ge=1)

@@ -137,3 +137,31 @@ def test_train_config_errors_name_the_field(tmp_path):
     with pytest.raises(ValueError) as exc:
         load_train_config(path)
     assert "ppo.learning_rate" in str(exc.value) and "train.n_envz: unknown key" in str(exc.value)
+
+
+@pytest.mark.skipif(not (SHIPPED / "seed2" / "model.zip").is_file(), reason="no shipped model")
+def test_bench_runs_every_training_seed_and_reports_their_spread(tmp_path):
+    from pipealign.benchmarks import report, runner
+
+    path = tmp_path / "b.yaml"
+    path.write_text("""
+env: {preset: lunette, resolution: 640, sensing: fast, horizon_steps: 200}
+scenarios: {kind: random, n: 2, master_seed: 5, radius_mm: 100, step_radius_mm: 50}
+controllers:
+  - {name: pid_pbvs}
+  - {name: ppo, training_seeds: [0, 1, 2]}
+  - {name: time_optimal_oracle}
+run: {workers: 1, baseline: pid_pbvs, bootstrap_samples: 200}
+""")
+    cfg = load_bench_config(path)
+    results = runner.run(cfg, tmp_path / "store", progress=False)
+    assert sorted({k[3] for k in results if k[1] == "ppo"}) == [0, 1, 2] and len(results) == 10
+    oracle = next(r for k, r in results.items() if k[1] == "time_optimal_oracle")
+    assert oracle["ok"] and not oracle["arrays"]["valid"].any()  # the oracle never sensed
+    rows, summary = report.write_outputs(tmp_path / "out", cfg, results, {}, "h", ["test"])
+    assert sorted(r["training_seed"] for r in rows if r["controller"] == "ppo") == [0, 0, 1, 1, 2, 2]
+    ppo = next(s for s in summary if s["controller"] == "ppo")
+    assert ppo["training_seeds"] == 3 and ppo["episodes"] == 6
+    assert np.isfinite(ppo["success_rate_seed_sd"])
+    with np.load(tmp_path / "out" / "trajectories.npz") as z:
+        assert {n.split("/")[2] for n in z.files if n.startswith("ppo/")} == {"0", "1", "2"}
