@@ -2,7 +2,7 @@
 
 Each episode is a pure function of its task (config, controller spec, frozen scenario), so the
 results do not depend on the number of workers or their order. Finished episodes are stored
-under ``<out>/episodes/<config hash>/<variant>/<controller>/<scenario>.npz`` (written to a
+under ``<out>/episodes/<config hash>/<variant>/<controller>[/seed<N>]/<scenario>.npz`` (written to a
 temporary name, then renamed: an interrupted run leaves no half-written file), and a rerun
 skips them. An exception inside an episode is stored as a failed episode with its traceback
 (``.failed.json``); the others complete.
@@ -140,8 +140,8 @@ def run_episode(task: Task) -> dict:
 
 
 def _path(out: Path, cfg_hash: str, key: tuple[str, str, str, int]) -> Path:
-    seed = f".seed{key[3]}" if key[3] else ""
-    return out / "episodes" / cfg_hash / key[0] / key[1] / f"{key[2]}{seed}"
+    folder = out / "episodes" / cfg_hash / key[0] / key[1]
+    return (folder / f"seed{key[3]}" if key[3] else folder) / key[2]
 
 
 def _store(path: Path, result: dict) -> None:

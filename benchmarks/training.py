@@ -88,6 +88,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
           progress: bool = True, argv: list[str] | None = None) -> dict:
     """Train one seed into ``out`` (or continue from the checkpoint ``resume``); the run record."""
     import torch
+    from pipealign.controllers.ppo_policy import SymmetricPolicy
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.logger import configure
@@ -105,14 +106,16 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     if resume is not None:
         model, venv = _resume(Path(resume), venv)
     else:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=p.gamma)
+        # The features are of unit scale already; normalising them would break the network's
+        # symmetry (controllers/ppo_policy.py), so VecNormalize scales the reward only.
+        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=p.gamma)
         lr = p.learning_rate if p.lr_schedule == "constant" else (lambda left: p.learning_rate * left)
-        model = PPO("MlpPolicy", venv, learning_rate=lr, n_steps=p.n_steps,
+        model = PPO(SymmetricPolicy, venv, learning_rate=lr, n_steps=p.n_steps,
                     batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=p.gamma,
                     gae_lambda=p.gae_lambda, clip_range=p.clip_range, ent_coef=p.ent_coef,
                     vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=seed, device="cpu",
                     policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init})
-    eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
+    eval_env = VecNormalize(eval_env, norm_obs=False, norm_reward=False, training=False)
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     # SB3 counts callback frequencies in calls, one call per n_envs environment steps.
     callbacks = CallbackList([

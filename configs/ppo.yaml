@@ -18,7 +18,7 @@ randomisation:
 split: {train_seed: 1, eval_seed: 2, eval_episodes: 8}
 ppo:
   learning_rate: 1.0e-3
-  lr_schedule: linear
+  lr_schedule: constant
   n_steps: 512
   batch_size: 256
   n_epochs: 10
@@ -29,7 +29,7 @@ ppo:
   net_arch: [64, 64]
   log_std_init: -1.0
 train:
-  total_timesteps: 500000
+  total_timesteps: 800000
   n_envs: 4
   vec_env: dummy        # the env steps in ~0.1 ms: SubprocVecEnv's IPC would cost more (subproc: --set)
   eval_freq: 50000

@@ -11,8 +11,11 @@ millimetre needs it and where exploration noise would otherwise shake the pipe.
 trained policy and this controller agree by construction. At evaluation the action is the
 policy's mean (deterministic).
 
-A model directory holds ``model.zip`` (SB3 PPO) and ``vecnormalize.pkl`` (the observation
-normalisation's statistics, frozen here); ``training_seed`` picks ``<models_dir>/seed<N>``.
+The network (``ppo_policy.SymmetricPolicy``) is odd in the offset and command features, as the
+rig is symmetric, so the policy rests exactly on the axis. A model directory holds
+``model.zip`` (SB3 PPO) and ``vecnormalize.pkl`` (the normalisation statistics: of the reward
+only for this network, and of the observation too for a plain one, applied here, frozen);
+``training_seed`` picks ``<models_dir>/seed<N>``.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ from .base import Controller, ControllerConfig, register
 
 N_FEATURES = 8
 COARSE_MM, FINE_MM, AGE_STEPS = 100.0, 2.0, 20.0
+#: The point reflection through the camera's axis, on the features: offset and command flip.
+MIRROR = (-1.0,) * 6 + (1.0, 1.0)
 _REPO = Path(__file__).resolve().parents[1]
 
 
@@ -94,8 +99,10 @@ class PPOConfig(ControllerConfig):
 
 
 def load_policy(model_dir: Path):
-    """(SB3 PPO model, observation mean, observation variance, clip, epsilon) of a directory."""
+    """(SB3 PPO model, observation normaliser or None) of a model directory."""
     from stable_baselines3 import PPO
+
+    from . import ppo_policy  # noqa: F401 - the network class the model names
 
     check_model_dir(model_dir)
     try:
@@ -108,8 +115,11 @@ def load_policy(model_dir: Path):
         raise ValueError(f"model: {model_dir} was trained for observations "
                          f"{model.observation_space.shape} and actions {model.action_space.shape}, "
                          f"not ({N_FEATURES},) and (2,)")
+    if not norm.norm_obs:
+        return model, None
     rms = norm.obs_rms
-    return model, rms.mean.astype(np.float64), rms.var.astype(np.float64), norm.clip_obs, norm.epsilon
+    mean, scale = rms.mean.astype(np.float64), np.sqrt(rms.var.astype(np.float64) + norm.epsilon)
+    return model, lambda x: np.clip((x - mean) / scale, -norm.clip_obs, norm.clip_obs)
 
 
 @register
@@ -119,10 +129,11 @@ class PPOController(Controller):
 
     def _reset(self, scenario_seed: int) -> None:
         if not hasattr(self, "model"):
-            self.model, self.mean, self.var, self.clip, self.eps = load_policy(self.config.model_dir)
+            self.model, self.normalise = load_policy(self.config.model_dir)
 
     def _act(self, observation: dict) -> np.ndarray:
         x = policy_features(observation, self.rig.speed_limit)
-        x = np.clip((x - self.mean) / np.sqrt(self.var + self.eps), -self.clip, self.clip)
+        if self.normalise is not None:
+            x = self.normalise(x)
         action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
         return command_of_action(action, self.rig.speed_limit)

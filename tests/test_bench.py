@@ -171,3 +171,23 @@ def _strip_timing(text):
     rows = [line.split(",") for line in text.splitlines()]
     drop = {i for i, c in enumerate(rows[0]) if c.startswith("compute_ms")}
     return [[c for i, c in enumerate(r) if i not in drop] for r in rows]
+
+
+PAPER = Path(__file__).resolve().parents[1] / "results" / "paper"
+
+
+@pytest.mark.skipif(not (PAPER / "trajectories.npz").is_file(), reason="results/paper not generated")
+@pytest.mark.parametrize("controller, scenario, seed", [("pid_pbvs", "paper-noiseless", 0),
+                                                         ("ppo", "paper-noisy-03", 1)])
+def test_committed_paper_results_regenerate(controller, scenario, seed):
+    """Two episodes of the committed results/paper, rerun: the same trajectories, bit for bit."""
+    cfg = load_bench_config(CONFIGS / "paper.yaml")
+    task = next(t for t in runner.tasks(cfg)
+                if t.key[1:] == (controller, scenario, seed))
+    res = runner.run_episode(task)
+    assert res["ok"], res.get("traceback")
+    with np.load(PAPER / "trajectories.npz") as z:
+        for name in ("true_centre_mm", "measured_centre_mm", "command_mm_s", "valid"):
+            want = z[f"{controller}/{scenario}/{seed}/{name}"]
+            got = res["arrays"][name]
+            np.testing.assert_array_equal(got.astype(want.dtype), want)

@@ -45,6 +45,14 @@ def test_training_smoke_writes_a_model_that_reloads_and_learns(tmp_path):
     obs, _ = env.reset(seed=0)
     u = ctl.act(obs)
     assert u.shape == (2,) and np.all(np.abs(u) <= env.rig_model().speed_limit + 1e-9)
+    # The actor is odd in offset and command: the mirrored rig gets the mirrored command, and
+    # the pipe at rest on the axis gets none (no bias, so no steady-state error).
+    x = {"centre_mm": np.array([37.0, -12.0]), "previous_command": np.array([20.0, -5.0]),
+         "valid": np.array([1]), "age_steps": np.array([0.0])}
+    mirrored = {**x, "centre_mm": -x["centre_mm"], "previous_command": -x["previous_command"]}
+    np.testing.assert_allclose(ctl.act(mirrored), -ctl.act(x), atol=1e-5)
+    rest = {**x, "centre_mm": np.zeros(2), "previous_command": np.zeros(2)}
+    np.testing.assert_allclose(ctl.act(rest), 0.0, atol=1e-9)
 
 
 def test_training_resumes_from_a_checkpoint(tmp_path):
@@ -156,6 +164,9 @@ run: {workers: 1, baseline: pid_pbvs, bootstrap_samples: 200}
     cfg = load_bench_config(path)
     results = runner.run(cfg, tmp_path / "store", progress=False)
     assert sorted({k[3] for k in results if k[1] == "ppo"}) == [0, 1, 2] and len(results) == 10
+    paths = [results[k]["arrays"]["command_mm_s"] for k in sorted(results) if k[1] == "ppo"]
+    assert not np.array_equal(paths[0], paths[1])  # each seed's own model, stored apart
+    assert len(list((tmp_path / "store").rglob("seed2/*.npz"))) == 2
     oracle = next(r for k, r in results.items() if k[1] == "time_optimal_oracle")
     assert oracle["ok"] and not oracle["arrays"]["valid"].any()  # the oracle never sensed
     rows, summary = report.write_outputs(tmp_path / "out", cfg, results, {}, "h", ["test"])

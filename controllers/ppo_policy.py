@@ -1,0 +1,63 @@
+"""The PPO baseline's network: an actor that is odd in the pipe's offset (torch, SB3).
+
+The rig is symmetric under the point reflection through the camera's axis: a pipe off by ``e``
+moving at ``u`` is the mirror image of one off by ``-e`` moving at ``-u``. The actor is built to
+respect that: its mean action is ``W (h(f) - h(M f))`` with ``M`` flipping the signs of the
+offset and command features (``controllers.ppo.MIRROR``) and no output bias, so it is an odd
+function of them and exactly zero at the goal at rest. A plain MLP learns an almost odd function
+with a small bias, and a bias is a steady-state error: the policy comes to rest where its output
+crosses zero, tenths of a millimetre off the axis. The critic is a plain MLP.
+
+Observations reach the network unnormalised (the features are already of unit scale, and a
+running mean would break the symmetry); ``VecNormalize`` normalises the reward only.
+"""
+
+from __future__ import annotations
+
+import torch
+from stable_baselines3.common.policies import ActorCriticPolicy
+from torch import nn
+
+from .ppo import MIRROR
+
+
+def _mlp(n_in: int, arch: list[int], activation) -> nn.Sequential:
+    layers, d = [], n_in
+    for width in arch:
+        layers += [nn.Linear(d, width), activation()]
+        d = width
+    return nn.Sequential(*layers)
+
+
+class OddActorExtractor(nn.Module):
+    """Latent features: the actor's odd under ``MIRROR``, the critic's unconstrained."""
+
+    def __init__(self, feature_dim: int, arch: list[int], activation):
+        super().__init__()
+        self.policy_net = _mlp(feature_dim, arch, activation)
+        self.value_net = _mlp(feature_dim, arch, activation)
+        self.latent_dim_pi = self.latent_dim_vf = arch[-1] if arch else feature_dim
+        self.register_buffer("mirror", torch.tensor(MIRROR, dtype=torch.float32))
+
+    def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
+        return self.policy_net(features) - self.policy_net(features * self.mirror)
+
+    def forward_critic(self, features: torch.Tensor) -> torch.Tensor:
+        return self.value_net(features)
+
+    def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+
+class SymmetricPolicy(ActorCriticPolicy):
+    """SB3's actor-critic with :class:`OddActorExtractor` and a bias-free action layer."""
+
+    def _build_mlp_extractor(self) -> None:
+        arch = self.net_arch if isinstance(self.net_arch, list) else self.net_arch["pi"]
+        self.mlp_extractor = OddActorExtractor(self.features_dim, list(arch), self.activation_fn)
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        with torch.no_grad():
+            self.action_net.bias.zero_()
+        self.action_net.bias.requires_grad_(False)  # a bias would break the symmetry
