@@ -21,6 +21,7 @@ only for this network, and of the observation too for a plain one, applied here,
 from __future__ import annotations
 
 import pickle
+from functools import lru_cache
 from pathlib import Path
 
 import gymnasium as gym
@@ -98,8 +99,10 @@ class PPOConfig(ControllerConfig):
         return resolve_model_dir(self.models_dir) / f"seed{self.training_seed}"
 
 
+@lru_cache(maxsize=8)
 def load_policy(model_dir: Path):
-    """(SB3 PPO model, observation normaliser or None) of a model directory."""
+    """(SB3 PPO model, observation normaliser or None) of a model directory (cached: a benchmark
+    builds a controller per episode, and loading costs more than an episode's inference)."""
     from stable_baselines3 import PPO
 
     from . import ppo_policy  # noqa: F401 - the network class the model names
@@ -129,11 +132,18 @@ class PPOController(Controller):
 
     def _reset(self, scenario_seed: int) -> None:
         if not hasattr(self, "model"):
+            import torch
+
+            torch.set_num_threads(1)  # a 64-unit MLP: threads cost more than they give
             self.model, self.normalise = load_policy(self.config.model_dir)
 
     def _act(self, observation: dict) -> np.ndarray:
         x = policy_features(observation, self.rig.speed_limit)
         if self.normalise is not None:
             x = self.normalise(x)
-        action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
+        import torch
+
+        with torch.no_grad():  # the policy's mean, without predict()'s checks (half the time)
+            action = self.model.policy._predict(torch.from_numpy(x[None].astype(np.float32)),
+                                                deterministic=True)[0].numpy()
         return command_of_action(action, self.rig.speed_limit)

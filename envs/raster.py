@@ -161,7 +161,7 @@ def shade_background(rays, frame_vectors, semi_axes, q0, far, near, far_object):
 
 @njit(cache=True)
 def compose_base(clean, noise, dr, dc, sign, field_rgb, base, frame):
-    """A redraw's frame: ``clean`` plus ``sign`` times the (dr, dc) window of the int16 noise
+    """A redraw's frame: ``clean`` plus ``sign`` times the (dr, dc) window of the integer noise
     field, saturated to uint8 and cleared where ``field_rgb`` (H, W, 3 uint8, 255 inside the
     field, 0 outside) is 0; written to ``base`` and ``frame``."""
     h, w = clean.shape[0], clean.shape[1]
@@ -177,20 +177,15 @@ def compose_base(clean, noise, dr, dc, sign, field_rgb, base, frame):
 def restore_spans(frame, base, spans):
     """Put the pixels of ``spans`` back to ``base``'s values."""
     for i in range(spans.shape[0]):
-        r, c0, c1 = spans[i, 0], spans[i, 1], spans[i, 2]
-        frame[r, c0:c1] = base[r, c0:c1]
+        r = spans[i, 0]
+        for c in range(spans[i, 1], spans[i, 2]):
+            for ch in range(3):
+                frame[r, c, ch] = base[r, c, ch]
 
 
-#: Size of the in-cache Gaussian bank the band's noise is drawn from (256 KiB of float32).
-NOISE_BANK_SIZE = 1 << 16
-
-
-@njit(cache=True, inline="always")
-def _mix(x):
-    """A 64-bit integer hash (splitmix64's finaliser): pixel -> noise-bank index."""
-    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return x ^ (x >> np.uint64(31))
+#: Size of the Gaussian bank the band's noise is read from (4 MiB of float32): each frame reads
+#: it from its own random offset, pixel after pixel, as the full frame reads its noise bank.
+NOISE_BANK_SIZE = 1 << 20
 
 
 @njit(cache=True)
@@ -286,14 +281,13 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
     Each pixel's irradiance is the mean of ``laser_irradiance`` over ``sub`` points spread
     across it along the image radius (a box filter against aliasing); see there for ``lens``,
     ``ss``, ``proj``, ``params`` and ``arcs``. colour: DN per channel at full irradiance. Noise:
-    ``noise_gain`` times the sample of ``noise`` that (noise_key, pixel, channel) hashes to.
+    ``noise_gain`` times ``noise[(noise_key + 3 * pixel + channel) mod size]`` (size a power of 2).
     Pixels beyond the lens's field are black, as in the full frame.
     """
     rows, cols = _sample_points(spans, sub, lens[:2])
     light = laser_irradiance(rows, cols, lens, ss, proj, params, arcs)
     width = frame.shape[1]
-    mask = np.uint64(noise.shape[0] - 1)  # the bank's size is a power of two, <= 2**16
-    key = np.uint64(noise_key)
+    mask = noise.shape[0] - 1  # the bank's size is a power of two
     m = 0
     for i in range(spans.shape[0]):
         r = spans[i, 0]
@@ -306,10 +300,10 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
                 frame[r, c, 0] = frame[r, c, 1] = frame[r, c, 2] = 0
                 continue
             total /= sub
-            h = _mix(np.uint64(r * width + c) + key)  # 3 x 16 bits: one bank index per channel
+            at = noise_key + 3 * (r * width + c)
             for ch in range(3):
                 v = clean[r, c, ch] + total * colour[ch]
                 if noise_gain != 0.0:
-                    v += noise_gain * noise[(h >> np.uint64(16 * ch)) & mask]
+                    v += noise_gain * noise[(at + ch) & mask]
                 v = abs(v) + 0.5  # as cv2.convertScaleAbs: |x|, rounded, saturated
                 frame[r, c, ch] = 255 if v >= 255.0 else np.uint8(v)

@@ -293,7 +293,7 @@ _band_bank: list[np.ndarray] = []
 
 
 def _band_noise_bank() -> np.ndarray:
-    """The fixed 65 536 standard normals the laser band's noise is hashed from (stays in cache)."""
+    """The fixed standard normals the laser band's noise is read from (``raster.NOISE_BANK_SIZE``)."""
     if not _band_bank:
         _band_bank.append(np.random.default_rng(0xBA5D).standard_normal(
             raster.NOISE_BANK_SIZE).astype(np.float32))
@@ -361,14 +361,14 @@ class FrameRenderer:
         # The optical blur is folded into the sheet's width at the ring's image scale.
         px_per_mm = max(float(spread[ok].max()) / (BAND_SIGMAS * options.sheet_sigma_mm), 1e-6)
         sigma = math.hypot(options.sheet_sigma_mm, blur / px_per_mm)
-        half_width = spread[ok] * (sigma / options.sheet_sigma_mm) + 1.0
+        half_width = spread[ok] * (sigma / options.sheet_sigma_mm) + 0.5  # + half a pixel centre
         spans = raster.band_spans(np.ascontiguousarray(rc[0, ok]), half_width,
                                       np.asarray(cam.centre, float), cam.height, cam.width)
         k = _supersampling(options, float(spread[ok].max()))
         proj, params = _laser_kernel_geometry(scene, options, sigma)
         arcs = np.array([(s, (e - s) % 360.0) for s, e in scene.occluded_arcs_deg], float).reshape(-1, 2)
         colour = _laser_colour(options, power).astype(float) * (options.sheet_sigma_mm / sigma)
-        key = int(rng.integers(0, 2**62))
+        key = int(rng.integers(0, raster.NOISE_BANK_SIZE))
         raster.paint_spans(self._frame, self._clean, spans, _lens_vector(cam), cam._ss_array, k,
                                proj, params, arcs, colour, _band_noise_bank(), key, options.noise_sigma)
         return spans
@@ -404,14 +404,17 @@ def _field_rgb(cam: OcamCamera) -> np.ndarray:
 
 
 def _noise_window_i16(h: int, w: int, sigma: float, rng: np.random.Generator):
-    """The noise bank scaled by ``sigma`` and rounded to int16 (cached), and a random window
-    (row and column offset) and sign of it, for adding to a uint8 frame in one saturating pass."""
+    """The noise bank scaled by ``sigma`` and rounded to integers (cached; int8 while it fits, so
+    that a redraw reads half the bytes), and a random window (row and column offset) and sign of
+    it, for adding to a uint8 frame in one saturating pass."""
     key = (h, w, float(sigma))
     bank = _noise_banks_i16.get(key)
     if bank is None:
         if len(_noise_banks_i16) >= 3:
             _noise_banks_i16.pop(next(iter(_noise_banks_i16)))
-        bank = np.rint(_noise_bank(h, w) * sigma).astype(np.int16)
+        values = np.rint(_noise_bank(h, w) * sigma)
+        small = np.abs(values).max() <= 127
+        bank = values.astype(np.int8 if small else np.int16)
         _noise_banks_i16[key] = bank
     dr, flip = rng.integers(0, _NOISE_PAD, 2), rng.integers(0, 2)
     return bank, int(dr[0]), int(dr[1]), (-1 if flip else 1)
