@@ -16,17 +16,24 @@ def iqm(x) -> float:
     return float(stats.trim_mean(x, 0.25)) if x.size else math.nan
 
 
+def _iqm_along(x, axis=-1):
+    """The interquartile mean along an axis (for the vectorised bootstrap; finite input)."""
+    return stats.trim_mean(x, 0.25, axis=axis)
+
+
 def bootstrap_ci(x, statistic, samples: int, seed: int, level: float = 0.95):
     """Percentile bootstrap interval of ``statistic`` (seeded: the same inputs give the same
-    interval); ``(nan, nan)`` under two finite values."""
+    interval); ``(nan, nan)`` under two finite values. ``np.median`` and :func:`iqm` are
+    evaluated on all resamples at once (the same resamples as one at a time)."""
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     if x.size < 2 or np.all(x == x[0]):
         v = statistic(x) if x.size else math.nan
         return float(v), float(v)
-    res = stats.bootstrap((x,), statistic, n_resamples=samples, confidence_level=level,
+    along = {np.median: np.median, iqm: _iqm_along}.get(statistic)
+    res = stats.bootstrap((x,), along or statistic, n_resamples=samples, confidence_level=level,
                           method="percentile", random_state=np.random.default_rng(seed),
-                          vectorized=False)
+                          vectorized=along is not None)
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
