@@ -129,6 +129,12 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_steps: int = 200) -> di
     return out
 
 
+#: The issues' targets: median ms per frame for the tracking pipeline, env steps per second.
+TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.5 ms",
+           ("1920x1920", "env_step_image"): ">= 400/s", ("640x640", "env_step_image"): ">= 1500/s",
+           ("1920x1920", "env_step_fast"): ">= 10000/s", ("640x640", "env_step_fast"): ">= 10000/s"}
+
+
 def format_table(results: dict) -> str:
     sensing = {k: v for k, v in results.items() if k != "controllers"}
     lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in sensing)
@@ -141,6 +147,9 @@ def format_table(results: dict) -> str:
             row += f"{s['median_ms']:>18.3f} / {s['p90_ms']:<9.3f}"
             if "steps_per_s" in s:
                 row += f"[{s['steps_per_s']:.0f}/s] "
+        targets = [f"{res} {TARGETS[(res, stage)]}" for res in sensing if (res, stage) in TARGETS]
+        if targets:
+            row += "  target: " + ", ".join(targets)
         lines.append(row)
     for name, fig in results.get("controllers", {}).items():
         lines.append(f"{name:<22}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f} (p99 {fig['p99_ms']:.3f})")
