@@ -5,7 +5,8 @@ Files (all written atomically) in the output folder:
 ``summary.csv`` / ``summary.md`` per variant and controller: settle rate, median and IQM with
 95 % bootstrap intervals, the ratio to the time-optimal bound, paired comparisons with the
 baseline; ``trajectories.npz`` ``<controller>/<scenario>/<training_seed>/<name>`` arrays (the
-variant prefixes the controller when there are several); ``run.json`` the resolved config,
+variant prefixes the controller when there are several; with ``run.trajectories: first`` only
+the first scenario's); ``run.json`` the resolved config,
 scenario hash, git commit, versions, command line, machine; PNG plots.
 """
 
@@ -229,10 +230,11 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
             f"intervals ({cfg.run.bootstrap_samples} resamples, seeded).\n\n")
     _atomic(out / "summary.md", title + note + markdown_table(summary) + "\n")
     several = len({k[0] for k in keys}) > 1
+    first = min(k[2] for k in keys) if cfg.run.trajectories == "first" else None
     arrays = {}
     for k in keys:
         res = results[k]
-        if not res["ok"]:
+        if not res["ok"] or (first is not None and k[2] != first):
             continue
         prefix = f"{k[0]}:{k[1]}" if several else k[1]
         for name in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s", "valid",

@@ -9,3 +9,4 @@ variants:
   - {label: d1220-equi180, env: {lens: equidistant-180}}
   - {label: d1220-equi210, env: {lens: equidistant-210, laser_distance_mm: 400}}
   - {label: d1220-equi240, env: {lens: equidistant-240, laser_distance_mm: 300}}
+run: {workers: 2}

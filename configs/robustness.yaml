@@ -14,3 +14,4 @@ variants:
   - {label: glare-8, faults: [{kind: glare, spots: 8}]}
   - {label: backlash-1mm, env: {lunette: {backlash_mm: 1.0}}}
   - {label: latency-plus-2, faults: [{kind: extra_latency, steps: 2}]}
+run: {workers: 2, trajectories: first}  # 700 episodes: full trajectories stay in the store

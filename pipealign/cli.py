@@ -212,9 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_measure)
 
     p = sub.add_parser("bench", help="run a benchmark config: every controller on every scenario")
-    p.add_argument("config", help="a YAML config, e.g. configs/paper.yaml")
-    p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
-                   help="override a config value (parsed as YAML); repeatable")
+    _config_arguments(p, "a YAML config, e.g. configs/paper.yaml")
     p.add_argument("--workers", type=int, default=None, help="processes (default: the config's)")
     p.add_argument("--out", default=None, help="output folder (default results/<config name>)")
     p.add_argument("--store", default="runs/episodes",
@@ -226,9 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("train", help="train the PPO baseline (stable-baselines3) from a config")
-    p.add_argument("config", help="a training config, e.g. configs/ppo.yaml")
-    p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
-                   help="override a config value (parsed as YAML); repeatable")
+    _config_arguments(p, "a training config, e.g. configs/ppo.yaml")
     p.add_argument("--out", default=None,
                    help="run folder (default runs/train/<config name>); each seed in seed<N>/")
     p.add_argument("--seed", type=int, action="append", default=None,
@@ -255,6 +251,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_accuracy)
     return parser
+
+
+def _config_arguments(p: argparse.ArgumentParser, what: str) -> None:
+    """A config path and its ``--set`` overrides (bench and train)."""
+    p.add_argument("config", help=what)
+    p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                   help="override a config value (parsed as YAML); repeatable")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:

@@ -73,7 +73,13 @@ class MetricsSpec(_Strict):
 
 
 class RunSpec(_Strict):
+    """How to run and report (none of it changes an episode, so none of it enters the hash but
+    the bootstrap settings). ``trajectories``: ``all`` episodes' arrays in trajectories.npz, or
+    only the ``first`` scenario's (for sets of hundreds of episodes, whose full trajectories
+    stay in the episode store)."""
+
     workers: int = Field(1, ge=1, le=64)
+    trajectories: Literal["all", "first"] = "all"
     baseline: str | None = None
     bootstrap_samples: int = Field(2000, ge=100)
     seed: int = Field(0, ge=0, description="statistics' bootstrap stream")
@@ -122,7 +128,7 @@ class BenchConfig(_Strict):
 
     @property
     def config_hash(self) -> str:
-        doc = self.model_dump(mode="json", exclude={"run": {"workers"}})
+        doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories"}})
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 

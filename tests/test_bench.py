@@ -191,3 +191,14 @@ def test_committed_paper_results_regenerate(controller, scenario, seed):
             want = z[f"{controller}/{scenario}/{seed}/{name}"]
             got = res["arrays"][name]
             np.testing.assert_array_equal(got.astype(want.dtype), want)
+
+
+def test_trajectories_first_keeps_one_scenario_and_the_same_hash(tiny, tmp_path):
+    cfg = load_bench_config(tiny, ["scenarios.n=2"])
+    lean = load_bench_config(tiny, ["scenarios.n=2", "run.trajectories=first"])
+    assert cfg.config_hash == lean.config_hash  # an output option: the store is shared
+    assert main(["bench", str(tiny), "--set", "scenarios.n=2", "--set", "run.trajectories=first",
+                 "--store", str(tmp_path / "s"), "--out", str(tmp_path / "o"), "--no-progress"]) == 0
+    with np.load(tmp_path / "o" / "trajectories.npz") as z:
+        assert {n.split("/")[1] for n in z.files} == {"random-0000"}
+    assert len((tmp_path / "o" / "episodes.csv").read_text().splitlines()) == 1 + 4
