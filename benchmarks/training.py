@@ -96,6 +96,8 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
 
     from .report import _atomic, provenance
 
+    if resume is not None and not Path(resume).is_file():  # before any environment is built
+        raise ValueError(f"--resume: {resume} not found")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
@@ -150,8 +152,6 @@ def _resume(checkpoint: Path, venv):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    if not checkpoint.is_file():
-        raise ValueError(f"--resume: {checkpoint} not found")
     stats = checkpoint.with_name(checkpoint.name.replace("ppo_", "ppo_vecnormalize_").replace(".zip", ".pkl"))
     if not stats.is_file():
         stats = checkpoint.parent / "vecnormalize.pkl"

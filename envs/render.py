@@ -387,13 +387,13 @@ class FrameRenderer:
         self._clean = clean
         if self._base is None:  # reused: fresh 11 MB buffers would cost their page faults
             self._base, self._frame = np.empty_like(clean), np.empty_like(clean)
-        noise, dr, dc, sign = _noise_window_i16(h, w, options.noise_sigma, noise_rng)
+        noise, dr, dc, sign = _noise_window_int(h, w, options.noise_sigma, noise_rng)
         raster.compose_base(clean, noise, dr, dc, sign, _field_rgb(cam), self._base, self._frame)
         self._spans = _NO_SPANS
         self.redraws += 1
 
 
-_noise_banks_i16: dict[tuple[int, int, float], np.ndarray] = {}
+_noise_banks_int: dict[tuple[int, int, float], np.ndarray] = {}
 
 
 def _field_rgb(cam: OcamCamera) -> np.ndarray:
@@ -403,19 +403,19 @@ def _field_rgb(cam: OcamCamera) -> np.ndarray:
     return cam._cache["field_rgb"]
 
 
-def _noise_window_i16(h: int, w: int, sigma: float, rng: np.random.Generator):
+def _noise_window_int(h: int, w: int, sigma: float, rng: np.random.Generator):
     """The noise bank scaled by ``sigma`` and rounded to integers (cached; int8 while it fits, so
     that a redraw reads half the bytes), and a random window (row and column offset) and sign of
     it, for adding to a uint8 frame in one saturating pass."""
     key = (h, w, float(sigma))
-    bank = _noise_banks_i16.get(key)
+    bank = _noise_banks_int.get(key)
     if bank is None:
-        if len(_noise_banks_i16) >= 3:
-            _noise_banks_i16.pop(next(iter(_noise_banks_i16)))
+        if len(_noise_banks_int) >= 3:
+            _noise_banks_int.pop(next(iter(_noise_banks_int)))
         values = np.rint(_noise_bank(h, w) * sigma)
         small = np.abs(values).max() <= 127
         bank = values.astype(np.int8 if small else np.int16)
-        _noise_banks_i16[key] = bank
+        _noise_banks_int[key] = bank
     dr, flip = rng.integers(0, _NOISE_PAD, 2), rng.integers(0, 2)
     return bank, int(dr[0]), int(dr[1]), (-1 if flip else 1)
 
@@ -446,6 +446,9 @@ def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.
 def project_ring(camera: OcamCamera, scene: Scene, n_points: int, rng: np.random.Generator,
                  pixel_noise: float):
     """Fast sensing: the visible ring's pixels, projected instead of rasterised and extracted.
+
+    The readable reference of the model that ``fast_sensor.measure_projected_ring`` (what the
+    environment runs) compiles; the tests hold the two to 1e-9.
 
     Returns ``(rc, index, rho)`` shaped like the image extraction's output: ``n_points`` ring
     points sampled round the section, each moved by Gaussian noise of ``pixel_noise`` px along
