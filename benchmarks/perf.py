@@ -115,6 +115,30 @@ def mpc_benchmark(episodes: int = 2) -> dict:
             "p99_ms": round(float(np.percentile(ms, 99)), 4)}
 
 
+def serve_benchmark(size: int = 1920, frames: int = 60) -> dict:
+    """``pipealign serve`` on loopback: op 0 frames per second at ``size`` x ``size`` while the
+    rig moves 0.5 mm per frame (an op 7 before each op 0), the default unlit laser."""
+    from pipealign.envs.seed_protocol import SeedClient, SeedServer, SeedSimulator
+
+    server = SeedServer(SeedSimulator(), port=0)
+    server.start()
+    try:
+        client = SeedClient(*server.server_address[:2])
+        client.send(5, 100.0, -80.0, 0.0)
+        client.image(size, size)  # connection, caches and the first full redraw
+        times = []
+        for _ in range(frames):
+            t0 = time.perf_counter()
+            client.send(7, 0.03)  # 0.5 mm in one frame time
+            client.image(size, size)
+            times.append(time.perf_counter() - t0)
+        client.close()
+    finally:
+        server.shutdown()
+        server.server_close()
+    return {**_stats(times), "frames_per_s": round(len(times) / float(np.sum(times)), 1)}
+
+
 def run(resolutions=(1920, 640), repeats: int = 300, env_steps: int = 200) -> dict:
     """All figures of ``pipealign perf``, keyed by resolution ("1920x1920", ...)."""
     from threadpoolctl import threadpool_limits
@@ -126,6 +150,7 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_steps: int = 200) -> di
         out[f"{r}x{r}"]["env_step_image"] = env_benchmark(r, "image", max(env_steps // 5, 10))
         out[f"{r}x{r}"]["env_step_fast"] = env_benchmark(r, "fast", env_steps * 5)
     out["controllers"] = {"mpc_step": mpc_benchmark()}
+    out["serve"] = {"op0_1920": serve_benchmark(1920)}
     return out
 
 
@@ -136,7 +161,7 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
 
 
 def format_table(results: dict) -> str:
-    sensing = {k: v for k, v in results.items() if k != "controllers"}
+    sensing = {k: v for k, v in results.items() if k not in ("controllers", "serve")}
     lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in sensing)
              + "   (env steps/s)"]
     stages = next(iter(sensing.values())).keys()
@@ -153,4 +178,7 @@ def format_table(results: dict) -> str:
         lines.append(row)
     for name, fig in results.get("controllers", {}).items():
         lines.append(f"{name:<22}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f} (p99 {fig['p99_ms']:.3f})")
+    for name, fig in results.get("serve", {}).items():
+        lines.append(f"serve {name:<16}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f}  "
+                     f"[{fig['frames_per_s']:.0f} frames/s]  target: >= 30 frames/s")
     return "\n".join(lines)

@@ -109,8 +109,9 @@ def run_episode(task: Task) -> dict:
             env_cfg = {**env_cfg, "sensing": "none"}
         env = _env(json.dumps(env_cfg, sort_keys=True))
         config = task.controller.config if task.controller_config is None else task.controller_config
-        ctl = make_controller(task.controller.name, env.rig_model(), config)
         obs, info = env.reset(seed=0, options={"scenario": task.scenario})
+        # After reset: a snapshot calibration sets the geometry the controller may know.
+        ctl = make_controller(task.controller.name, env.rig_model(), config)
         ctl.reset(task.scenario.plant_seed)
         if config.get("desired") == "taught":
             ctl.teach(env.aligned_observation())

@@ -124,8 +124,12 @@ class LaserPlane:
         return np.array([0.0, 0.0, self.distance_mm])
 
     def basis(self) -> tuple[np.ndarray, np.ndarray]:
-        """In-plane unit vectors (u right, v up) used for 2-D coordinates on the plane."""
-        return self.rotation[:, 0].copy(), -self.rotation[:, 1]
+        """Axes (u right, v up) of the 2-D coordinates the ring is fitted in: the rig's x and
+        y-up, so a point's coordinates are its position across the pipe's axis (the projection
+        along it). A tilted plane cuts the pipe in an ellipse; projected along the axis it is
+        the pipe's circular section again, so a calibrated tilt gives the true diameter. For
+        an untilted plane these are the plane's own axes (the nominal case is unchanged)."""
+        return np.array([1.0, 0.0, 0.0]), np.array([-0.0, -1.0, -0.0])
 
     def intersect(self, rays_rig: np.ndarray) -> np.ndarray:
         """Points where rays from the origin meet the plane; NaN where they never do (ahead)."""

@@ -66,7 +66,7 @@ class Measurement:
     residual_rms_mm: float = math.nan
     n_points: int = 0
     ring_rc: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # inlier pixels
-    points_mm: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # on the plane (u, v)
+    points_mm: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (u, v) across the axis
     theta: np.ndarray = field(default_factory=lambda: np.zeros(0))  # colatitude of each ray, rad
     phi: np.ndarray = field(default_factory=lambda: np.zeros(0))  # azimuth (right -> up), rad
     features: np.ndarray | None = None  # ring_harmonics(theta, phi), where already computed
@@ -221,7 +221,8 @@ def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptio
 
 
 def reconstruct(rc: np.ndarray, camera: OcamCamera, geometry: SensorGeometry):
-    """Ring pixels -> camera rays -> 3-D points on the laser plane (rig frame) and plane (u, v)."""
+    """Ring pixels -> camera rays -> 3-D points on the laser plane (rig frame) and their (u, v)
+    across the pipe's axis (:meth:`LaserPlane.basis`)."""
     rays_cam = camera.cam2world(rc)
     rays_rig = rays_cam @ geometry.cam_to_rig.T
     pts = geometry.laser.intersect(rays_rig)

@@ -27,6 +27,12 @@ projects the ring's points instead of rasterising (same pixel noise level, no im
 training: clearly a model of the sensor, not the sensor. ``none`` measures nothing (every
 observation invalid, never a "ring lost" failure): the benchmark runs ground-truth controllers
 (oracles) so, since they never read a measurement.
+
+The geometry the sensor assumes is the ideal one, a calibration file (``calibration: FILE``,
+``pipealign calibrate``) or a calibration on the target through each episode's true rig
+(``calibration: snapshot``). ``backend: unity`` takes frames from, and sends the lunette's
+motion to, a server speaking the seed's protocol (``seed_protocol``), e.g. the authors' Unity
+simulator or ``pipealign serve``.
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ import yaml
 from gymnasium import spaces
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .calibration import CalibrationError, calibrate, load_calibration
 from .camera import RHO_TOLERANCE_PX, OcamCamera
 from .fast_sensor import measure_projected_ring
 from .geometry import LaserPlane, Pipe, Scene, SensorGeometry, rot_x, rot_y
@@ -70,6 +77,8 @@ from .scenario import (
     paper_scenario,
     random_scenarios,
 )
+from .seed_protocol import SeedClient
+from .target import render_target
 
 FAST_POINTS = 64
 
@@ -100,6 +109,18 @@ class RenderConfig(BaseModel):
     far_object: bool = False
 
 
+class UnityConfig(BaseModel):
+    """Where the ``unity`` backend finds a simulator speaking the seed's protocol."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    host: str = "127.0.0.1"
+    port: int = Field(55001, ge=1, le=65535)
+    timeout_s: float = Field(10.0, gt=0)
+    frame_time_s: float = Field(1 / 60, gt=0, description="how long one move command lasts")
+    command_pause_s: float = Field(0.0, ge=0, description="wait after each command (the "
+                                   "original server merges commands closer than 3 ms)")
+
+
 class EnvConfig(BaseModel):
     """Everything ``PipeAlign-v0`` needs; validated once, errors name the field."""
 
@@ -124,11 +145,27 @@ class EnvConfig(BaseModel):
     image_observation: bool = False
     image_size: int = Field(64, ge=16, le=512)
     fast_pixel_noise_px: float | None = Field(None, ge=0)
+    backend: Literal["sim", "unity"] = Field(
+        "sim", description="sim: this project's simulator in-process; unity: a live server "
+        "speaking the seed's protocol (the authors' Unity simulator or pipealign serve)")
+    unity: UnityConfig = UnityConfig()
+    calibration: str | None = Field(
+        None, description="the geometry the sensor assumes: None (ideal: camera straight, laser "
+        "square to the axis), 'snapshot' (calibrate on the target before each episode, through "
+        "the scenario's true rig) or the path of a calibration file (pipealign calibrate)")
 
     @model_validator(mode="after")
     def _check(self):
         if isinstance(self.scenario, str) and self.scenario not in ("paper", "random"):
             raise ValueError(f"scenario: must be 'paper', 'random' or a scenario, got {self.scenario!r}")
+        if self.backend == "unity" and self.sensing != "image":
+            raise ValueError(f"sensing: the unity backend measures served frames: it needs "
+                             f"sensing 'image', got {self.sensing!r}")
+        if self.calibration not in (None, "snapshot"):
+            try:
+                load_calibration(self.calibration)
+            except ValueError as exc:
+                raise ValueError(f"calibration: {exc}") from None
         if not re.fullmatch(r"seed|equidistant-\d+(\.\d+)?", self.lens):
             raise ValueError(f"lens: must be 'seed' or 'equidistant-DEG', got {self.lens!r}")
         half = self.camera().half_fov
@@ -162,6 +199,22 @@ def _fast_noise_draws(noise_seed: int, frame_index: int) -> np.ndarray:
     h = ((h ^ (h >> 31)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
     start = (h ^ (h >> 29)) % (len(_FAST_NOISE_BANK) - FAST_POINTS)
     return _FAST_NOISE_BANK[start:start + FAST_POINTS]
+
+
+@lru_cache(maxsize=32)
+def _snapshot_calibration(lens: str, resolution: int, truth: SensorGeometry, pipe_diameter_mm: float,
+                          noise_sigma: float) -> SensorGeometry:
+    """Calibrate on one image of the target, centred in the pipe, taken through the true rig
+    (the same for every episode with that rig, hence cached). Raises ValueError when the
+    calibration fails (the episode is then recorded as failed)."""
+    camera = _camera(lens, resolution)
+    scene = Scene(pipe=Pipe(pipe_diameter_mm), laser=truth.laser,
+                  camera_rotation_deg=truth.camera_rotation_deg)
+    image = render_target(camera, scene, options=RenderOptions(noise_sigma=noise_sigma), seed=0)
+    try:
+        return calibrate(image, camera).geometry
+    except CalibrationError as exc:
+        raise ValueError(f"snapshot calibration failed: {exc}") from None
 
 
 @lru_cache(maxsize=8)
@@ -229,7 +282,11 @@ class PipeAlignEnv(gym.Env):
         self.camera = self.cfg.camera()
         self.lunette_cfg, self.dt, self.horizon, self.delay = self.cfg.plant()
         self.lunette = Lunette(self.lunette_cfg)
-        self.nominal = SensorGeometry(LaserPlane(self.cfg.laser_distance_mm))
+        # What the sensor assumes ("nominal" even when calibrated: it is the estimate, not the
+        # truth); with snapshot calibration it is set at each reset.
+        self.ideal = SensorGeometry(LaserPlane(self.cfg.laser_distance_mm))
+        self.nominal = (self.ideal if self.cfg.calibration in (None, "snapshot")
+                        else load_calibration(self.cfg.calibration))
         self.u_max = self.lunette_cfg.speed_limit_mm_s or 10000.0
         self.action_space = spaces.Box(-self.u_max, self.u_max, (2,), np.float32)
         obs = {
@@ -260,6 +317,15 @@ class PipeAlignEnv(gym.Env):
         self._fast_options = PerceptionOptions(min_points=FAST_POINTS // 4)
         self._frame: np.ndarray | None = None
         self.scenario: Scenario | None = None
+        self.remote = None
+        if self.cfg.backend == "unity":
+            u = self.cfg.unity
+            self.remote = SeedClient(u.host, u.port, u.timeout_s, u.command_pause_s)
+
+    def close(self) -> None:
+        if self.remote is not None:
+            self.remote.close()
+        super().close()
 
     def rig_model(self) -> RigModel:
         return RigModel(self.lunette_cfg, self.dt, self.horizon, self.delay, self.camera,
@@ -287,6 +353,11 @@ class PipeAlignEnv(gym.Env):
         sc = self._pick_scenario(options)
         self.scenario = sc
         self.truth = self._true_geometry(sc)
+        if self.cfg.calibration == "snapshot":
+            self.nominal = _snapshot_calibration(self.cfg.lens, self.cfg.resolution, self.truth,
+                                                 self.cfg.pipe_diameter_mm,
+                                                 self._render_base.noise_sigma)
+            self.sensor.geometry = self.nominal
         self.lunette = Lunette(self.lunette_cfg.model_copy(update={
             "speed_noise_mm_s": self.lunette_cfg.speed_noise_mm_s * sc.noise_scale}))
         self.lunette.reset(sc.initial_offset_mm, np.random.default_rng(sc.plant_seed))
@@ -295,6 +366,8 @@ class PipeAlignEnv(gym.Env):
         self.sensor.reset()
         self.renderer = FrameRenderer(self.camera)  # nothing carries over between episodes
         self.step_count, self.t = 0, 0.0
+        if self.remote is not None:
+            self._start_remote()
         self._snapshot()
         self.lost_steps = 0
         self.prev_command = np.zeros(2)
@@ -311,7 +384,7 @@ class PipeAlignEnv(gym.Env):
     def _true_geometry(self, sc: Scenario) -> SensorGeometry:
         mis = sc.misalignment()
         if mis is None:
-            return self.nominal
+            return self.ideal
         return SensorGeometry(
             LaserPlane(self.cfg.laser_distance_mm + mis.laser_distance_error_mm,
                        mis.laser_pitch_deg, mis.laser_roll_deg), mis.camera_rotation_deg)
@@ -335,7 +408,34 @@ class PipeAlignEnv(gym.Env):
     def _snapshot(self) -> None:
         """The truth at the current time, computed once per step for every use in it."""
         self._faults = self.scenario.active_faults(self.t)
-        self._centre = self.true_centre_mm()
+        if self.remote is not None:  # the server's rig, as it reports it (op 2)
+            x, y, _ = self.remote.position()
+            self._centre = -np.array([x, y], float)
+        else:
+            self._centre = self.true_centre_mm()
+
+    # ------------------------------------------------------------------ unity backend
+    # The server's rig is minus the pipe's centre (seed_protocol); our lunette model decides
+    # each step's motion, sent as one move per axis (m/s for one frame time), and a jump of
+    # the scenario's disturbance as an absolute position.
+    def _start_remote(self) -> None:
+        self.remote.connect()  # a fresh connection: the server's frame count starts at 0
+        self.remote.send(4, 1.0)
+        self.remote.send(3, 0.0)
+        self._remote_set(self.true_centre_mm())
+
+    def _remote_set(self, centre: np.ndarray) -> None:
+        self.remote.send(5, -float(centre[0]), -float(centre[1]), 0.0)
+        self._sent_disturbance = self.scenario.disturbance_mm(self.t)
+
+    def _drive_remote(self, lunette_before: np.ndarray) -> None:
+        d = self.scenario.disturbance_mm(self.t)
+        if np.any(d != self._sent_disturbance):
+            self._remote_set(self.true_centre_mm())
+            return
+        move = (self.lunette.output - lunette_before) / (1000.0 * self.cfg.unity.frame_time_s)
+        self.remote.send(7, -float(move[0]))
+        self.remote.send(6, -float(move[1]))
 
     def true_centre_mm(self) -> np.ndarray:
         return self.lunette.output + self.scenario.disturbance_mm(self.t)
@@ -350,10 +450,13 @@ class PipeAlignEnv(gym.Env):
         faults = self.scenario.active_faults(self.t)
         stalled = tuple(any(isinstance(f, ActuatorStall) and f.axis == i for f in faults)
                         for i in range(2))
+        before = self.lunette.output.copy()
         applied = self.lunette.step(cmd, self.dt, stalled)
         self.prev_command = cmd
         self.step_count += 1
         self.t = self.step_count * self.dt
+        if self.remote is not None:
+            self._drive_remote(before)
         self._snapshot()
 
         failure = ""
@@ -393,6 +496,17 @@ class PipeAlignEnv(gym.Env):
         """The frame of the current true pose, measured (or not, for a dropped frame)."""
         faults = self._faults
         frame_index = self.step_count
+        if self.remote is not None:
+            # The server draws its own scene (the protocol cannot carry the scenario's sensor
+            # faults); a dropped frame is still fetched, so the server's frame count stays
+            # the step count.
+            frame = self.remote.image(self.camera.height, self.camera.width)
+            if any(isinstance(f, DroppedFrames) and f.dropped(frame_index, self.t) for f in faults):
+                self.sensor.reset()
+                self._frame = None
+                return Measurement(False, "dropped frame")
+            self._frame = frame
+            return self.sensor.measure(frame)
         if any(isinstance(f, DroppedFrames) and f.dropped(frame_index, self.t) for f in faults):
             self.sensor.reset()
             self._frame = None
@@ -449,7 +563,7 @@ class PipeAlignEnv(gym.Env):
     def _fast_kernel_inputs(self, scene: Scene) -> dict:
         """What fast sensing needs that stays fixed while only the pipe's centre moves (cached)."""
         key = (scene.pipe.tilt_deg, scene.pipe.ovality, scene.pipe.ovality_angle_deg,
-               scene.pipe.diameter_mm, scene.laser, scene.camera_rotation_deg)
+               scene.pipe.diameter_mm, scene.laser, scene.camera_rotation_deg, self.nominal)
         if getattr(self, "_fast_key", None) != key:
             cam, pipe = self.camera, scene.pipe
             c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)

@@ -46,8 +46,14 @@ def cmd_render(args) -> int:
     camera = _lens(args.lens, args.resolution)
     scene = Scene(pipe=Pipe(diameter_mm=args.pipe_diameter, centre_mm=args.offset,
                             tilt_deg=args.tilt, ovality=args.ovality),
-                  laser=LaserPlane(distance_mm=args.laser_distance),
+                  laser=LaserPlane(args.laser_distance, *args.laser_tilt),
                   camera_rotation_deg=args.camera_rotation)
+    if args.target:
+        from pipealign.envs.target import render_target
+
+        save_image(args.out, render_target(camera, scene, seed=args.seed))
+        print(f"wrote {args.out} ({camera.width}x{camera.height}, calibration target)")
+        return 0
     options = RenderOptions(glare_spots=3 if args.distractors else 0,
                             reflection_ring=0.15 if args.distractors else 0.0,
                             far_object=args.distractors)
@@ -57,24 +63,35 @@ def cmd_render(args) -> int:
     return 0
 
 
-def cmd_measure(args) -> int:
+def _image_camera(args, image):
+    """The camera of a user's image: --camera FILE, the seed lens fitted to its disc
+    (--fit-disc), or the seed lens scaled to the image and centred on it."""
     from pipealign.envs.camera import OcamCamera
-    from pipealign.envs.geometry import LaserPlane, SensorGeometry
-    from pipealign.envs.imageio import load_image
-    from pipealign.envs.perception import PerceptionOptions, find_fisheye_disc, measure
+    from pipealign.envs.perception import find_fisheye_disc
 
-    image = load_image(args.image)
     h, w = image.shape[:2]
     if args.camera:
         camera = OcamCamera.load(args.camera)
-    elif args.fit_disc:
+    elif getattr(args, "fit_disc", False):
         centre, radius = find_fisheye_disc(image)
         camera = OcamCamera.seed_for_disc(centre, radius, w, h)
-    else:  # the seed lens scaled to the image, centred on it
+    else:
         base = OcamCamera.seed_default()
         camera = OcamCamera.seed_for_disc(((h - 1) / 2, (w - 1) / 2),
                                           base.off_axis_radius(90.0) * min(h, w) / base.width, w, h)
-    geometry = SensorGeometry(laser=LaserPlane(distance_mm=args.laser_distance))
+    return camera
+
+
+def cmd_measure(args) -> int:
+    from pipealign.envs.calibration import load_calibration
+    from pipealign.envs.geometry import LaserPlane, SensorGeometry
+    from pipealign.envs.imageio import load_image
+    from pipealign.envs.perception import PerceptionOptions, measure
+
+    image = load_image(args.image)
+    camera = _image_camera(args, image)
+    geometry = (load_calibration(args.calibration) if args.calibration
+                else SensorGeometry(laser=LaserPlane(distance_mm=args.laser_distance)))
     options = PerceptionOptions(expected_diameter_mm=args.pipe_diameter)
     m, _ = measure(image, camera, geometry, options)
     if args.json:
@@ -85,6 +102,82 @@ def cmd_measure(args) -> int:
         print(f"centre_mm: {cx:.3f}, {cy:.3f}\ndiameter_mm: {m.diameter_mm:.3f}\n"
               f"residual_rms_mm: {m.residual_rms_mm:.3f}\nn_points: {m.n_points}")
     return 0 if m.valid else 1
+
+
+def cmd_calibrate(args) -> int:
+    from pipealign.envs.calibration import calibrate
+    from pipealign.envs.imageio import load_image
+    from pipealign.envs.target import CalibrationTarget
+
+    image = load_image(args.image)
+    camera = _image_camera(args, image)
+    target = CalibrationTarget(width_mm=args.target_width, length_mm=args.target_length,
+                               band_mm=args.target_band)
+    result = calibrate(image, camera, target)
+    result.save(args.out)
+    g, sd = result.geometry, result.std
+    print(f"camera rotation (a, b, c): {', '.join(f'{v:.3f}' for v in g.camera_rotation_deg)} deg"
+          f"  (sd {sd['camera_pitch_deg']:.3f}, {sd['camera_yaw_deg']:.3f}, "
+          f"{sd['camera_roll_deg']:.3f})")
+    print(f"laser plane: pitch {g.laser.pitch_deg:.3f} deg (sd {sd['laser_pitch_deg']:.3f}), "
+          f"roll {g.laser.roll_deg:.3f} deg (sd {sd['laser_roll_deg']:.3f}), "
+          f"distance {g.laser.distance_mm:.2f} mm (sd {sd['laser_distance_mm']:.2f})")
+    print(f"target centre {result.target_offset_mm[0]:.2f}, {result.target_offset_mm[1]:.2f} mm, "
+          f"entrance {result.target_offset_mm[2]:.1f} mm ahead; RMS {result.rms_px:.3f} px "
+          f"over {sum(result.n_features.values())} features")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_table1(args) -> int:
+    from pathlib import Path
+
+    from pipealign.benchmarks import table1
+
+    if args.trials < 1:
+        raise ValueError(f"--trials must be at least 1, got {args.trials}")
+    results = [table1.run(args.trials, args.seed, args.resolution, a) for a in args.max_angle]
+    paths = table1.write(results, Path(args.out))
+    print(table1.markdown(results))
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def cmd_serve(args) -> int:
+    import logging
+
+    from pipealign.envs.pipe_align_env import load_env_config
+    from pipealign.envs.render import RenderOptions
+    from pipealign.envs.seed_protocol import SeedServer, SeedSimulator
+
+    logging.basicConfig(level=getattr(logging, args.log_level.upper()),
+                        format="%(asctime)s %(levelname)s %(message)s")
+    cfg = load_env_config(args.config) if args.config else load_env_config()
+    r = cfg.render
+    sim = SeedSimulator(cfg.lens, cfg.pipe_diameter_mm, cfg.laser_distance_mm,
+                        RenderOptions(noise_sigma=r.noise_sigma, laser_power=r.laser_power,
+                                      glare_spots=r.glare_spots, reflection_ring=r.reflection_ring,
+                                      far_object=r.far_object),
+                        frame_time_s=args.frame_time, noise_seed=args.noise_seed,
+                        laser_style=args.laser_style)
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        logging.warning("serving on %s: reachable from other machines", args.host)
+    with SeedServer(sim, args.host, args.port, merge_reads=args.merge_reads,
+                    max_side=args.max_side, record=args.record) as server:
+        logging.info("serving the seed's protocol on %s:%d (Ctrl-C stops)", *server.server_address[:2])
+        try:
+            server.serve_forever()
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+def cmd_replay(args) -> int:
+    from pipealign.envs.seed_protocol import replay
+
+    n = replay(args.record, args.host, args.port, args.client)
+    print(f"replayed {n} commands to {args.host}:{args.port}")
+    return 0
 
 
 def cmd_perf(args) -> int:
@@ -194,6 +287,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ovality", type=float, default=0.0)
     p.add_argument("--camera-rotation", type=_triple, default=(0.0, 0.0, 0.0), metavar="A,B,C",
                    help="camera mounting rotation, R = Rz(C) Ry(B) Rx(A), degrees")
+    p.add_argument("--laser-tilt", type=_pair, default=(0.0, 0.0), metavar="PITCH,ROLL",
+                   help="laser plane pitch and roll, degrees")
+    p.add_argument("--target", action="store_true",
+                   help="image the calibration target (the paper's Fig. 4) instead of the bare pipe")
     p.add_argument("--distractors", action="store_true",
                    help="add glare spots, a reflected ring and a red object beyond the pipe")
     p.add_argument("--seed", type=int, default=0, help="noise seed")
@@ -206,10 +303,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fit-disc", action="store_true",
                    help="without --camera: fit the seed lens to the image's fisheye disc")
     p.add_argument("--laser-distance", type=float, default=666.0, metavar="MM")
+    p.add_argument("--calibration", default=None, metavar="FILE",
+                   help="calibration file (pipealign calibrate): the geometry to assume")
     p.add_argument("--pipe-diameter", type=float, default=None, metavar="MM",
                    help="expected diameter: a measurement more than 10%% off it is invalid")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_measure)
+
+    p = sub.add_parser("calibrate", help="calibrate camera rotation and laser plane from one "
+                       "image of the calibration target")
+    p.add_argument("image")
+    p.add_argument("--camera", help="camera file: JSON/YAML, or OCamCalib calib_results.txt "
+                   "(default: the seed lens scaled to the image)")
+    p.add_argument("--fit-disc", action="store_true",
+                   help="without --camera: fit the seed lens to the image's fisheye disc")
+    p.add_argument("--target-width", type=float, default=700.0, metavar="MM",
+                   help="the box's inner width (default 700)")
+    p.add_argument("--target-length", type=float, default=1000.0, metavar="MM")
+    p.add_argument("--target-band", type=float, default=120.0, metavar="MM",
+                   help="depth of the black band at the entrance (default 120)")
+    p.add_argument("--out", required=True, help="calibration file to write (JSON)")
+    p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("table1", help="reproduce the paper's Table 1: diameter error with and "
+                       "without calibration over random rig rotations")
+    p.add_argument("--out", default="results/calibration", help="output folder")
+    p.add_argument("--trials", type=int, default=40, help="trials per angle range (default 40)")
+    p.add_argument("--max-angle", type=float, nargs="+", default=[5.0, 10.0], metavar="DEG",
+                   help="angle ranges: rotations uniform in +-DEG (default 5 10)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--resolution", type=int, default=1920)
+    p.set_defaults(func=cmd_table1)
 
     p = sub.add_parser("bench", help="run a benchmark config: every controller on every scenario")
     _config_arguments(p, "a YAML config, e.g. configs/paper.yaml")
@@ -240,6 +364,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--metric", default="settling_median_s", help="a summary.csv column")
     p.add_argument("--out", default=None, help="also write the table to this file")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("serve", help="serve this simulator over the seed's Unity TCP protocol")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default loopback only; 0.0.0.0 exposes it)")
+    p.add_argument("--port", type=int, default=55001)
+    p.add_argument("--config", default=None, help="env config (YAML): lens, pipe, laser, render")
+    p.add_argument("--frame-time", type=float, default=1 / 60, metavar="S",
+                   help="how long a move command (ops 6, 7) lasts (default 1/60 s)")
+    p.add_argument("--noise-seed", type=int, default=0, help="sensor noise seed")
+    p.add_argument("--laser-style", choices=("unlit", "physical"), default="unlit",
+                   help="unlit: pure red like Unity's (the seed client's threshold needs it); "
+                   "physical: this project's frames unchanged")
+    p.add_argument("--merge-reads", action="store_true",
+                   help="emulate the original: 28-byte reads every 3 ms, one command per read")
+    p.add_argument("--max-side", type=int, default=4096, help="largest image side served (px)")
+    p.add_argument("--record", default=None, metavar="FILE",
+                   help="append every command to FILE (JSON lines) for pipealign replay")
+    p.add_argument("--log-level", default="info", choices=("debug", "info", "warning"))
+    p.set_defaults(func=cmd_serve)
+
+    p = sub.add_parser("replay", help="send a recorded session (serve --record) to a server")
+    p.add_argument("record")
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=55001)
+    p.add_argument("--client", type=int, default=None, help="only this client's commands")
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("perf", help="benchmark the sensing pipeline's speed, stage by stage")
     p.add_argument("--json", action="store_true")

@@ -1,0 +1,215 @@
+"""The paper's Table 1, reproduced: ``pipealign table1``.
+
+For each trial (seeded, ``SeedSequence([seed, trial])``) the camera's three mounting angles and
+the laser plane's pitch and roll are drawn uniformly in ``[-max_angle_deg, max_angle_deg]``,
+the pipe's centre (and the target's, which the plungers centre in it) uniformly in a disc of
+``max_offset_mm``. The rig then
+
+1. images the calibration target and calibrates from that one snapshot (:mod:`calibration`);
+2. images the 1220 mm pipe (target removed) and measures it twice: with the ideal geometry
+   assumed (uncalibrated: camera straight, laser plane square to the axis at its nominal
+   distance) and with the calibrated one.
+
+Errors are against the scene's truth: the absolute diameter error, the centre error, and the
+recovered angles' errors (the 1-D start's too, to show what the joint refinement adds).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+from pipealign.envs.calibration import CalibrationError, calibrate
+from pipealign.envs.camera import OcamCamera
+from pipealign.envs.circlefit import algebraic_fit
+from pipealign.envs.geometry import LaserPlane, Pipe, Scene, SensorGeometry
+from pipealign.envs.perception import PerceptionOptions, measure, reconstruct
+from pipealign.envs.render import render_frame
+from pipealign.envs.target import CalibrationTarget, render_target
+
+ANGLES = ("camera_pitch", "camera_yaw", "camera_roll", "laser_pitch", "laser_roll")
+
+
+def _angles(g: SensorGeometry) -> np.ndarray:
+    return np.array([*g.camera_rotation_deg, g.laser.pitch_deg, g.laser.roll_deg])
+
+
+def trial(k: int, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 5.0,
+          max_offset_mm: float = 30.0, pipe_diameter_mm: float = 1220.0,
+          laser_distance_mm: float = 666.0) -> dict:
+    """One calibration and measurement; a dict of its truth and errors (``ok`` False + reason
+    when the calibration failed)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, k]))
+    a = rng.uniform(-max_angle_deg, max_angle_deg, 5)
+    r, phi = max_offset_mm * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+    centre = (r * math.cos(phi), r * math.sin(phi))
+    truth = SensorGeometry(LaserPlane(laser_distance_mm, a[3], a[4]), tuple(a[:3]))
+    scene = Scene(pipe=Pipe(pipe_diameter_mm, centre), laser=truth.laser,
+                  camera_rotation_deg=truth.camera_rotation_deg)
+    camera = OcamCamera.seed_default(resolution)
+    row: dict = {"trial": k, **{f"true_{n}_deg": float(v) for n, v in zip(ANGLES, a, strict=True)},
+                 "true_centre_x_mm": centre[0], "true_centre_y_mm": centre[1]}
+    try:
+        cal = calibrate(render_target(camera, scene, CalibrationTarget(), seed=2 * k), camera)
+    except CalibrationError as exc:
+        return {**row, "ok": False, "reason": str(exc)}
+    frame = render_frame(camera, scene, seed=2 * k + 1)
+    nominal = SensorGeometry(LaserPlane(laser_distance_mm))
+    m, _ = measure(frame, camera, nominal, PerceptionOptions(max_residual_fraction=0.1))
+    if not m.valid:
+        return {**row, "ok": False, "reason": f"pipe not measured: {m.reason}"}
+    # The same laser pixels through the calibrated geometry: the only thing calibration changes.
+    _, _, uv = reconstruct(m.ring_rc, camera, cal.geometry)
+    fit = algebraic_fit(uv)
+    true_c = scene.true_centre_mm()
+    err = _angles(cal.geometry) - a
+    err0 = _angles(cal.start) - a
+    return {
+        **row, "ok": True, "reason": "",
+        "uncal_diameter_error_mm": abs(m.diameter_mm - pipe_diameter_mm),
+        "cal_diameter_error_mm": abs(2 * fit.radius - pipe_diameter_mm),
+        "uncal_centre_error_mm": math.dist(m.centre_mm, true_c),
+        "cal_centre_error_mm": math.dist(tuple(fit.centre), true_c),
+        **{f"err_{n}_deg": float(e) for n, e in zip(ANGLES, err, strict=True)},
+        "max_angle_error_deg": float(np.abs(err).max()),
+        "start_max_angle_error_deg": float(np.abs(err0).max()),
+        "laser_distance_error_mm": cal.geometry.laser.distance_mm - laser_distance_mm,
+        "rms_px": cal.rms_px,
+        **{f"std_{n}_deg": cal.std[f"{n}_deg"] for n in ANGLES},
+    }
+
+
+def run(n: int = 40, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 5.0) -> dict:
+    """``n`` trials at one angle range: {"summary": statistics, "rows": one dict per trial}."""
+    rows = [{"max_angle_deg": max_angle_deg, **trial(k, seed, resolution, max_angle_deg)}
+            for k in range(n)]
+    ok = [r for r in rows if r["ok"]]
+
+    def stat(key):
+        v = np.abs([r[key] for r in ok])
+        return {"median": float(np.median(v)), "mean": float(v.mean()),
+                "p95": float(np.percentile(v, 95)), "max": float(v.max())} if len(v) else {}
+
+    summary = {
+        "trials": n, "calibrated": len(ok), "seed": seed, "resolution": resolution,
+        "max_angle_deg": max_angle_deg,
+        "failures": [f"trial {r['trial']}: {r['reason']}" for r in rows if not r["ok"]],
+        **{k: stat(k) for k in ("uncal_diameter_error_mm", "cal_diameter_error_mm",
+                                "uncal_centre_error_mm", "cal_centre_error_mm",
+                                "max_angle_error_deg", "start_max_angle_error_deg",
+                                "laser_distance_error_mm",
+                                *(f"err_{a}_deg" for a in ANGLES))},
+    }
+    return {"summary": summary, "rows": rows}
+
+
+def markdown(results: list[dict]) -> str:
+    lines = ["# Table 1, reproduced: pipe diameter 1220 mm, camera and laser rotated", "",
+             "The paper reports 1.9 mm calibrated and 66.4 mm uncalibrated (one trial, rotations "
+             "not given). Regenerate: `pipealign table1`.", ""]
+    for r in results:
+        lines += _section(r["summary"])
+    return "\n".join(lines) + "\n"
+
+
+def _section(s: dict) -> list[str]:
+    f = lambda d: f"{d['median']:.2f} | {d['p95']:.2f} | {d['max']:.2f}" if d else "- | - | -"  # noqa: E731
+    g = lambda d: f"{d['median']:.3f} | {d['p95']:.3f} | {d['max']:.3f}" if d else "- | - | -"  # noqa: E731
+    lines = [
+        f"## Rotations up to {s['max_angle_deg']:g} degrees",
+        "",
+        f"{s['trials']} trials (seed {s['seed']}, {s['resolution']} px), camera pitch/yaw/roll and "
+        f"laser pitch/roll uniform in +-{s['max_angle_deg']:g} deg, pipe centre within 30 mm; "
+        f"{s['calibrated']} calibrated.",
+        "",
+        "| quantity | median | p95 | max |", "|---|---|---|---|",
+        f"| diameter error, calibrated (mm) | {f(s['cal_diameter_error_mm'])} |",
+        f"| diameter error, uncalibrated (mm) | {f(s['uncal_diameter_error_mm'])} |",
+        f"| centre error, calibrated (mm) | {f(s['cal_centre_error_mm'])} |",
+        f"| centre error, uncalibrated (mm) | {f(s['uncal_centre_error_mm'])} |",
+        f"| largest angle error, joint refinement (deg) | {g(s['max_angle_error_deg'])} |",
+        f"| largest angle error, 1-D start (deg) | {g(s['start_max_angle_error_deg'])} |",
+        *(f"| {a.replace('_', ' ')} error (deg) | {g(s[f'err_{a}_deg'])} |" for a in ANGLES),
+        f"| laser distance error (mm) | {f(s['laser_distance_error_mm'])} |",
+        "",
+    ]
+    if s["failures"]:
+        lines += ["Failed trials:", *(f"- {x}" for x in s["failures"]), ""]
+    return lines
+
+
+def _atomic(path: Path, data: bytes | str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(data.encode() if isinstance(data, str) else data)
+    os.replace(tmp, path)
+
+
+def write(results: list[dict], out: Path) -> list[Path]:
+    """table1.md, table1.csv (every trial), table1.json (the summaries) and fig5.png (trial 0
+    of the first angle range) under ``out``, each written atomically."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [row for r in results for row in r["rows"]]
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    paths = [out / "table1.md", out / "table1.csv", out / "table1.json", out / "fig5.png"]
+    first = results[0]["summary"]
+    _atomic(paths[0], markdown(results))
+    _atomic(paths[1], buf.getvalue())
+    _atomic(paths[2], json.dumps([r["summary"] for r in results], indent=2) + "\n")
+    _atomic(paths[3], figure5(first["resolution"], first["seed"], first["max_angle_deg"]))
+    return paths
+
+
+def figure5(resolution: int, seed: int, max_angle_deg: float) -> bytes:
+    """The paper's Fig. 5 for trial 0: input image, extracted laser points, and the laser points
+    projected into space with the calibrated (blue) and the uncalibrated (magenta) geometry."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0]))
+    a = rng.uniform(-max_angle_deg, max_angle_deg, 5)
+    r, phi = 30.0 * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+    truth = SensorGeometry(LaserPlane(666.0, a[3], a[4]), tuple(a[:3]))
+    scene = Scene(pipe=Pipe(1220.0, (r * math.cos(phi), r * math.sin(phi))), laser=truth.laser,
+                  camera_rotation_deg=truth.camera_rotation_deg)
+    camera = OcamCamera.seed_default(resolution)
+    cal = calibrate(render_target(camera, scene, seed=0), camera)
+    frame = render_frame(camera, scene, seed=1)
+    m, _ = measure(frame, camera, SensorGeometry(), PerceptionOptions(max_residual_fraction=0.1))
+    _, _, uv_cal = reconstruct(m.ring_rc, camera, cal.geometry)
+    fig, ax = plt.subplots(1, 3, figsize=(13, 4.4))
+    ax[0].imshow(frame)
+    ax[0].set_title("input image")
+    ax[1].imshow(np.zeros_like(frame))
+    ax[1].plot(m.ring_rc[:, 1], m.ring_rc[:, 0], "r.", ms=1)
+    ax[1].set_title("extracted laser points")
+    for x in ax[:2]:
+        x.set_axis_off()
+    t = np.linspace(0, 2 * np.pi, 400)
+    tc = scene.true_centre_mm()
+    ax[2].plot(tc[0] + 610 * np.cos(t), tc[1] + 610 * np.sin(t), "k-", lw=0.8, label="true wall")
+    ax[2].plot(uv_cal[:, 0], uv_cal[:, 1], ".", color="tab:blue", ms=2, label="calibrated")
+    ax[2].plot(m.points_mm[:, 0], m.points_mm[:, 1], ".", color="magenta", ms=2,
+               label="uncalibrated")
+    ax[2].plot([0], [0], "k+", ms=10)
+    ax[2].set_aspect("equal")
+    ax[2].set_xlabel("x (mm)")
+    ax[2].set_ylabel("y (mm)")
+    ax[2].legend(loc="upper right", fontsize=8)
+    ax[2].set_title("laser points in space")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    return buf.getvalue()

@@ -1,0 +1,419 @@
+"""The seed's simulator protocol (facts.md, "The seed's simulator protocol"), both ways.
+
+``SeedServer`` serves this project's simulator to clients written for the authors' Unity
+simulator (``pipealign serve``); ``SeedClient`` talks to any server that speaks the protocol
+(the Unity simulator itself, or ``pipealign serve``), for ``PipeAlign-v0``'s ``unity`` backend.
+
+Wire format, as the seed's: a command is little-endian float32 values, the first the opcode;
+each op has a fixed length (``COMMAND_FLOATS``). Replies: op 0 an RGB24 image, W*H*3 bytes,
+**bottom row first** (Unity's raw texture order; a client that flips the rows back gets the
+frame upright, as this project renders it: row 0 at the top, x to the right, y up); op 2
+three float32, the rig's x, y (mm) and rotation (deg). No other op replies.
+
+Choices made against facts.md:
+- Ops 5, 6 and 7 move the camera-and-laser rig, not the pipe: the pipe's centre as the camera
+  sees it is minus the rig's position, so op 5 with (300, 260) puts the measured centre at
+  (-300, -260) mm, and a positive speed on op 7 (op 6) lowers the measured horizontal
+  (vertical) centre. Speeds are m/s; a move lasts one ``frame_time_s`` (1/60 s default).
+- Op 5's rotation is stored and reported by op 2; a round pipe looks the same at any
+  rotation, so it changes no image.
+- The laser is drawn as Unity draws it, unlit saturated red (``laser_style="unlit"``, the
+  default): the seed's client keeps as laser the pixels with max(R, G) - B > 250, which a
+  physically lit red line on a grey wall never reaches. ``laser_style="physical"`` serves this
+  project's frames unchanged (then the ``unity`` backend measures exactly what the in-process
+  env does).
+- Op 3 with mode 1 gives the semantic view: the laser saturated red (255, 0, 0) on black.
+- Framing: commands are split by their op's length, so a read that holds one command and part
+  of the next loses nothing. ``merge_reads=True`` emulates the original instead: at most 28
+  bytes every 3 ms, one command per read, the rest of the read dropped.
+- Safety: a size outside ``1..max_side`` or over ``max_image_bytes``, or a non-finite value,
+  is refused with a logged reason (an image refused closes the connection, since the client
+  would otherwise wait for bytes that never come); bytes that are not an opcode are skipped
+  4 at a time. One connection's bad bytes never stop the server or other clients.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import socket
+import socketserver
+import struct
+import threading
+import time
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .camera import OcamCamera
+from .geometry import LaserPlane, Pipe, Scene
+from .perception import laser_score
+from .render import FrameRenderer, RenderOptions
+
+log = logging.getLogger("pipealign.serve")
+
+PORT = 55001
+READ_BYTES = 28  # the original server's read size
+COMMAND_FLOATS = {0: 3, 1: 7, 2: 1, 3: 2, 4: 2, 5: 4, 6: 2, 7: 2}
+OP_NAMES = {0: "image", 1: "robot", 2: "position", 3: "effect", 4: "laser", 5: "set_position",
+            6: "move_vertical", 7: "move_horizontal"}
+
+
+def pack(op: int, *values: float) -> bytes:
+    """One command on the wire: its op's float32 values, little-endian (missing ones 0)."""
+    n = COMMAND_FLOATS[op]
+    vals = [float(op), *values][:n]
+    return struct.pack(f"<{n}f", *(vals + [0.0] * (n - len(vals))))
+
+
+class ProtocolError(ValueError):
+    """A command that must be refused; the message says why."""
+
+
+class CommandParser:
+    """Splits a byte stream into commands ``(op, values)``.
+
+    ``feed(data)`` returns the complete commands in ``data`` plus what was buffered; an
+    incomplete tail waits for the next read. With ``merge_reads`` only the first command of
+    each read counts and the rest is dropped, as the original server does.
+    """
+
+    def __init__(self, merge_reads: bool = False):
+        self.merge_reads = merge_reads
+        self._buf = b""
+        self.skipped_bytes = 0
+
+    def feed(self, data: bytes) -> list[tuple[int, tuple[float, ...]]]:
+        buf = self._buf + data
+        out: list[tuple[int, tuple[float, ...]]] = []
+        pos = 0
+        while len(buf) - pos >= 4:
+            (code,) = struct.unpack_from("<f", buf, pos)
+            op = int(code) if math.isfinite(code) and code == int(code) else -1
+            if op not in COMMAND_FLOATS:
+                pos += 4  # not an opcode: resynchronise on the next float
+                self.skipped_bytes += 4
+                continue
+            n = 4 * COMMAND_FLOATS[op]
+            if len(buf) - pos < n:
+                break
+            out.append((op, struct.unpack_from(f"<{n // 4 - 1}f", buf, pos + 4)))
+            pos += n
+            if self.merge_reads:
+                pos = len(buf)  # the original drops the rest of the read
+        self._buf = buf[pos:]
+        return out
+
+
+@lru_cache(maxsize=8)
+def frame_camera(lens: str, height: int, width: int) -> OcamCamera:
+    """The camera of an ``height x width`` frame: the configured lens at that size (square),
+    or the seed lens scaled to the shorter side and centred."""
+    from .pipe_align_env import _camera
+
+    if height == width:
+        return _camera(lens, width)
+    base = _camera(lens, min(height, width))
+    return OcamCamera(ss=base.ss, centre=((height - 1) / 2, (width - 1) / 2), affine=base.affine,
+                      width=width, height=height, fov_deg=base.fov_deg)
+
+
+@dataclass
+class RigState:
+    """What the server simulates: the rig's position (mm, x right, y up) and the switches."""
+
+    x_mm: float = 0.0
+    y_mm: float = 0.0
+    rotation_deg: float = 0.0
+    laser_on: bool = True
+    semantic: bool = False
+
+
+class SeedSimulator:
+    """The scene behind the server: one rig, shared by every client (as the Unity scene is)."""
+
+    def __init__(self, lens: str = "seed", pipe_diameter_mm: float = 1220.0,
+                 laser_distance_mm: float = 666.0, render: RenderOptions | None = None,
+                 frame_time_s: float = 1 / 60, noise_seed: int = 0, laser_style: str = "unlit"):
+        if laser_style not in ("unlit", "physical"):
+            raise ValueError(f"laser_style must be 'unlit' or 'physical', got {laser_style!r}")
+        self.laser_style = laser_style
+        self.lens = lens
+        self.pipe_diameter_mm = pipe_diameter_mm
+        self.laser = LaserPlane(laser_distance_mm)
+        self.render_options = render or RenderOptions()
+        self.frame_time_s = frame_time_s
+        self.noise_seed = noise_seed
+        self.state = RigState()
+        self.lock = threading.Lock()
+
+    def apply(self, op: int, v: tuple[float, ...]) -> None:
+        """Ops without a reply (1, 3 to 7)."""
+        if not all(math.isfinite(x) for x in v):
+            raise ProtocolError(f"op {op} ({OP_NAMES[op]}): non-finite value {v}")
+        s = self.state
+        with self.lock:
+            if op == 3:
+                s.semantic = v[0] >= 0.5
+            elif op == 4:
+                s.laser_on = v[0] >= 0.5
+            elif op == 5:
+                s.x_mm, s.y_mm, s.rotation_deg = v
+            elif op == 6:
+                s.y_mm += v[0] * 1000.0 * self.frame_time_s
+            elif op == 7:
+                s.x_mm += v[0] * 1000.0 * self.frame_time_s
+            # op 1 drives a mobile robot: nothing to do for a pipe.
+
+    def position(self) -> bytes:
+        with self.lock:
+            return struct.pack("<3f", self.state.x_mm, self.state.y_mm, self.state.rotation_deg)
+
+    def frame(self, renderer: FrameRenderer, frame_index: int) -> np.ndarray:
+        """The current view as (H, W, 3) uint8, row 0 at the top (black when the rig is
+        outside the pipe)."""
+        cam = renderer.camera
+        with self.lock:
+            s = RigState(**vars(self.state))
+        centre = (-s.x_mm, -s.y_mm)
+        if math.hypot(*centre) >= self.pipe_diameter_mm / 2:
+            return np.zeros((cam.height, cam.width, 3), np.uint8)
+        scene = Scene(pipe=Pipe(self.pipe_diameter_mm, centre), laser=self.laser)
+        options = self.render_options
+        if not s.laser_on:
+            options = replace(options, laser_on=False)
+        seed = np.random.SeedSequence([self.noise_seed, frame_index])
+        img = renderer.render(scene, options, seed)
+        if s.semantic:
+            laser = laser_score(img, 0) > 40.0
+            out = np.zeros_like(img)
+            out[laser, 0] = 255
+            return out
+        if self.laser_style == "unlit":
+            return _unlit_laser(img)
+        return img
+
+
+def _unlit_laser(img: np.ndarray) -> np.ndarray:
+    """The frame with its laser line repainted pure red where it is bright (the line's core),
+    blended at its edges, as a renderer that draws the laser as an unlit mesh would."""
+    r, g, b = cv2.split(img)
+    score = cv2.subtract(cv2.subtract(r, cv2.max(g, b)), cv2.absdiff(g, b))  # laser_score, >= 0
+    found = cv2.findNonZero(cv2.threshold(score, 15, 255, cv2.THRESH_BINARY)[1])
+    out = img.copy()
+    if found is None:
+        return out
+    found = found.reshape(-1, 2)
+    cols, rows = found[:, 0], found[:, 1]  # the line: a few thousand pixels
+    alpha = np.minimum((score[rows, cols].astype(np.float32) - 15.0) / 50.0, 1.0)[:, None]
+    px = out[rows, cols].astype(np.float32)
+    out[rows, cols] = (px * (1.0 - alpha) + np.array([255.0, 0.0, 0.0]) * alpha + 0.5).astype(np.uint8)
+    return out
+
+
+class SeedServer(socketserver.ThreadingTCPServer):
+    """``pipealign serve``: the protocol on a TCP socket, a thread per client.
+
+    Each connection has its own frame counter (from 0) and incremental renderer, so what a
+    client sees does not depend on other clients; the rig they move is shared.
+    """
+
+    daemon_threads = True
+    allow_reuse_address = True
+
+    def __init__(self, simulator: SeedSimulator, host: str = "127.0.0.1", port: int = PORT,
+                 merge_reads: bool = False, max_side: int = 4096,
+                 max_image_bytes: int = 64 * 2**20, record: str | Path | None = None,
+                 idle_timeout_s: float = 300.0):
+        self.simulator = simulator
+        self.merge_reads = merge_reads
+        self.max_side = max_side
+        self.max_image_bytes = max_image_bytes
+        self.idle_timeout_s = idle_timeout_s
+        self._record = open(record, "a", buffering=1) if record else None  # noqa: SIM115
+        self._record_lock = threading.Lock()
+        self._clients = 0
+        super().__init__((host, port), _Handler)
+
+    def server_close(self) -> None:
+        super().server_close()
+        if self._record:
+            self._record.close()
+            self._record = None
+
+    def record(self, client: int, op: int, values) -> None:
+        if self._record:
+            with self._record_lock:
+                self._record.write(json.dumps({"t": round(time.time(), 6), "client": client,
+                                               "op": op, "values": list(values)}) + "\n")
+
+    def start(self) -> threading.Thread:
+        """Serve in a background thread (tests, benchmarks); ``shutdown()`` stops it."""
+        t = threading.Thread(target=self.serve_forever, name="seed-server", daemon=True)
+        t.start()
+        return t
+
+
+class _Handler(socketserver.BaseRequestHandler):
+    def handle(self) -> None:
+        srv: SeedServer = self.server  # type: ignore[assignment]
+        srv._clients += 1
+        client = srv._clients
+        sock: socket.socket = self.request
+        sock.settimeout(srv.idle_timeout_s)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        parser = CommandParser(srv.merge_reads)
+        renderers: dict[tuple[int, int], FrameRenderer] = {}
+        frames = 0
+        log.info("client %d connected from %s:%d", client, *self.client_address[:2])
+        try:
+            while True:
+                data = sock.recv(READ_BYTES if srv.merge_reads else 1 << 16)
+                if not data:
+                    break
+                for op, v in parser.feed(data):
+                    log.debug("client %d: op %d %s %s", client, op, OP_NAMES[op], v)
+                    srv.record(client, op, v)
+                    if op == 0:
+                        h, w = _image_size(v, srv.max_side, srv.max_image_bytes)
+                        r = renderers.get((h, w))
+                        if r is None:
+                            r = renderers[(h, w)] = FrameRenderer(
+                                frame_camera(srv.simulator.lens, h, w))
+                        img = srv.simulator.frame(r, frames)
+                        frames += 1
+                        sock.sendall(np.ascontiguousarray(img[::-1]).data)
+                    elif op == 2:
+                        sock.sendall(srv.simulator.position())
+                    else:
+                        try:
+                            srv.simulator.apply(op, v)
+                        except ProtocolError as exc:
+                            log.warning("client %d: refused: %s", client, exc)
+                if srv.merge_reads:
+                    time.sleep(0.003)
+        except ProtocolError as exc:
+            log.warning("client %d: refused, closing: %s", client, exc)
+        except (ConnectionError, TimeoutError, OSError) as exc:
+            log.info("client %d: connection lost (%s)", client, exc)
+        except Exception:  # a bug must cost one connection, never the server
+            log.exception("client %d: internal error, closing the connection", client)
+        finally:
+            if parser.skipped_bytes:
+                log.warning("client %d: skipped %d bytes that were not commands", client,
+                            parser.skipped_bytes)
+            log.info("client %d disconnected after %d frames", client, frames)
+
+
+def _image_size(v: tuple[float, ...], max_side: int, max_bytes: int) -> tuple[int, int]:
+    h, w = v
+    if not all(math.isfinite(x) and x == int(x) for x in (h, w)):
+        raise ProtocolError(f"image size must be whole numbers, got {h} x {w}")
+    h, w = int(h), int(w)
+    if not (1 <= h <= max_side and 1 <= w <= max_side):
+        raise ProtocolError(f"image size {w} x {h} outside 1..{max_side} px")
+    if h * w * 3 > max_bytes:
+        raise ProtocolError(f"image of {h * w * 3} bytes exceeds the limit of {max_bytes}")
+    return h, w
+
+
+# ------------------------------------------------------------------ the client side
+class SeedClient:
+    """A client of any server speaking the protocol, with timeouts and reconnection.
+
+    ``pause_s`` waits after each command without a reply: the original server merges
+    commands that arrive within 3 ms (``pipealign serve`` does not need it).
+    """
+
+    def __init__(self, host: str = "127.0.0.1", port: int = PORT, timeout_s: float = 10.0,
+                 pause_s: float = 0.0, retries: int = 3):
+        self.host, self.port = host, port
+        self.timeout_s, self.pause_s, self.retries = timeout_s, pause_s, retries
+        self._sock: socket.socket | None = None
+
+    def connect(self) -> None:
+        self.close()
+        last = None
+        for attempt in range(self.retries):
+            try:
+                s = socket.create_connection((self.host, self.port), timeout=self.timeout_s)
+                s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self._sock = s
+                return
+            except OSError as exc:
+                last = exc
+                time.sleep(0.2 * (attempt + 1))
+        raise ConnectionError(f"no simulator listening at {self.host}:{self.port} "
+                              f"({last}); start one with 'pipealign serve' or the seed's "
+                              "Unity simulator") from None
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+    def _call(self, payload: bytes, reply_bytes: int) -> bytes | bytearray:
+        for attempt in range(2):  # one reconnection on a dropped connection
+            if self._sock is None:
+                self.connect()
+            try:
+                self._sock.sendall(payload)
+                return _recv_exactly(self._sock, reply_bytes) if reply_bytes else b""
+            except (ConnectionError, OSError) as exc:
+                self.close()
+                if attempt:
+                    raise ConnectionError(f"simulator at {self.host}:{self.port}: {exc}") from None
+        return b""
+
+    def send(self, op: int, *values: float) -> None:
+        self._call(pack(op, *values), 0)
+        if self.pause_s:
+            time.sleep(self.pause_s)
+
+    def position(self) -> tuple[float, float, float]:
+        return struct.unpack("<3f", self._call(pack(2), 12))
+
+    def image(self, height: int, width: int) -> np.ndarray:
+        """The frame as (H, W, 3) uint8 RGB, row 0 at the top."""
+        data = self._call(pack(0, height, width), height * width * 3)
+        return np.frombuffer(data, np.uint8).reshape(height, width, 3)[::-1]
+
+
+def _recv_exactly(sock: socket.socket, n: int) -> bytearray:
+    buf = bytearray(n)
+    view = memoryview(buf)
+    got = 0
+    while got < n:
+        k = sock.recv_into(view[got:], n - got)
+        if not k:
+            raise ConnectionError(f"connection closed after {got} of {n} reply bytes")
+        got += k
+    return buf
+
+
+def replay(path: str | Path, host: str = "127.0.0.1", port: int = PORT,
+           client: int | None = None) -> int:
+    """Send a recorded session (``pipealign serve --record``) to a server again, in order,
+    reading each reply; returns how many commands were sent."""
+    sent = 0
+    c = SeedClient(host, port)
+    try:
+        for line in Path(path).read_text().splitlines():
+            rec = json.loads(line)
+            if client is not None and rec["client"] != client:
+                continue
+            op, v = int(rec["op"]), rec["values"]
+            if op == 0:
+                c.image(int(v[0]), int(v[1]))
+            elif op == 2:
+                c.position()
+            else:
+                c.send(op, *v)
+            sent += 1
+    finally:
+        c.close()
+    return sent

@@ -1,0 +1,160 @@
+"""The calibration target (the paper's Fig. 4) and its fisheye image.
+
+A square box, open at both ends, sits inside the pipe; plungers at its edges press on the wall,
+so the box's axis *is* the pipe's axis and its centre the pipe's centre. Its four inner sides
+are white with a black band at the entrance; blue markers sit at the inner corners where the
+band ends and at the far end; the laser plane draws a square trace on the four sides.
+
+Target frame: the rig's axes (x right, y down, z forward along the pipe's axis; the box is
+mounted level, so its sides are horizontal and vertical), origin at the centre of the
+entrance opening, ``offset_rig`` from the camera. A point is on a side when
+``|x| = width / 2`` or ``|y| = width / 2`` with ``0 <= z <= length``.
+
+The image goes through the same pipeline as the pipe's: optical blur, sensor noise, black
+outside the lens's field. Edges are anti-aliased analytically (each pixel's coverage from the
+signed distance to the edge over the pixel's footprint) so their sub-pixel position is real.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .camera import OcamCamera
+from .geometry import Scene
+from .render import RenderOptions, _add_noise, _shade_background
+
+
+@dataclass(frozen=True)
+class CalibrationTarget:
+    """Dimensions (mm) and placement of the box. ``entrance_mm``: depth of its entrance opening
+    ahead of the camera along the pipe's axis. Defaults fit a 1220 mm pipe (diagonal 990 mm)."""
+
+    width_mm: float = 700.0
+    length_mm: float = 1000.0
+    band_mm: float = 120.0
+    marker_radius_mm: float = 14.0
+    entrance_mm: float = 250.0
+
+    def __post_init__(self) -> None:
+        for name in ("width_mm", "length_mm", "band_mm", "marker_radius_mm", "entrance_mm"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"target.{name} must be positive, got {v}")
+        if self.band_mm >= self.length_mm:
+            raise ValueError(f"target.band_mm ({self.band_mm}) must be shorter than the box "
+                             f"({self.length_mm} mm)")
+
+    @property
+    def half(self) -> float:
+        return self.width_mm / 2.0
+
+    def markers(self) -> np.ndarray:
+        """(8, 3) marker centres, target frame: the 4 corners where the band ends, then the 4
+        at the far end, each corner in the order (+x +y), (-x +y), (-x -y), (+x -y)."""
+        h = self.half
+        corners = [(h, h), (-h, h), (-h, -h), (h, -h)]
+        return np.array([(x, y, z) for z in (self.band_mm, self.length_mm) for x, y in corners])
+
+
+def offset_rig(scene: Scene, target: CalibrationTarget) -> np.ndarray:
+    """The target frame's origin in the rig frame: on the pipe's axis, at the entrance depth."""
+    x, y_up = scene.pipe.centre_mm
+    return np.array([x, -y_up, target.entrance_mm])
+
+
+def wall_hits(rays: np.ndarray, origin: np.ndarray, half: float):
+    """Where rays (n, 3) from ``origin`` (target frame, inside the box's section) first meet a
+    side plane: (range s, hit points (n, 3), side index 0..3 for +x, -x, +y, -y)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sx = np.where(rays[:, 0] > 0, (half - origin[0]) / rays[:, 0],
+                      (-half - origin[0]) / rays[:, 0])
+        sy = np.where(rays[:, 1] > 0, (half - origin[1]) / rays[:, 1],
+                      (-half - origin[1]) / rays[:, 1])
+    sx = np.where(np.isfinite(sx) & (sx > 0), sx, np.inf)
+    sy = np.where(np.isfinite(sy) & (sy > 0), sy, np.inf)
+    on_x = sx <= sy
+    s = np.where(on_x, sx, sy)
+    side = np.where(on_x, np.where(rays[:, 0] > 0, 0, 1), np.where(rays[:, 1] > 0, 2, 3))
+    return s, origin + s[:, None] * rays, side
+
+
+_SIDE_LEVEL = np.array([182.0, 170.0, 163.0, 188.0])  # +x, -x, +y (floor), -y (roof): lit unevenly
+_BAND_LEVEL = 22.0
+_FRAME_RGB = np.array([96.0, 74.0, 52.0])  # the brown front frame with the plungers
+_MARKER_RGB = np.array([40.0, 70.0, 215.0])
+
+
+def render_target(camera: OcamCamera, scene: Scene, target: CalibrationTarget | None = None,
+                  options: RenderOptions | None = None, seed: int = 0) -> np.ndarray:
+    """Fisheye frame (H, W, 3) uint8 RGB of the target inside ``scene``'s pipe, seen through
+    ``scene``'s true camera mounting, with ``scene``'s laser plane drawing its trace."""
+    target = target or CalibrationTarget()
+    options = options or RenderOptions()
+    h, w = camera.height, camera.width
+    rays = camera.pixel_rays(1).reshape(-1, 3).astype(np.float64) @ scene.geometry.cam_to_rig.T
+    img = np.nan_to_num(_shade_background(scene, rays.astype(np.float32), options.far_object),
+                        nan=0.0).astype(np.float64)
+    t = offset_rig(scene, target)
+    o = -t  # the camera in the target frame
+    hw = target.half
+    ok = np.isfinite(rays[:, 2]) & (rays[:, 2] > 1e-6)
+    s_e = np.where(ok, (t[2]) / np.where(ok, rays[:, 2], 1.0), np.nan)
+    p_e = o + s_e[:, None] * rays  # on the entrance plane, target frame
+    # The pipe's wall before the entrance plane hides the box (wide rays).
+    c, _, _, _ = scene.pipe.frame(scene.laser.distance_mm)
+    r_pipe = min(scene.pipe.semi_axes)
+    front = ok & (np.hypot(p_e[:, 0] + t[0] - c[0], p_e[:, 1] + t[1] - c[1]) < r_pipe)
+    inside = front & (np.abs(p_e[:, 0]) < hw) & (np.abs(p_e[:, 1]) < hw)
+
+    def footprint(field: np.ndarray) -> np.ndarray:
+        """Per-pixel change of a smooth field between neighbouring pixels (for coverage)."""
+        f = field.reshape(h, w)
+        gr, gc = np.gradient(np.where(np.isfinite(f), f, 0.0))
+        return np.maximum(np.hypot(gr, gc).ravel(), 1e-6)
+
+    def coverage(signed: np.ndarray) -> np.ndarray:
+        return np.clip(0.5 + signed / footprint(signed), 0.0, 1.0)
+
+    # Entrance frame: coverage of the opening (inside the square) against the frame around it.
+    open_dist = hw - np.maximum(np.abs(p_e[:, 0]), np.abs(p_e[:, 1]))
+    cover_open = np.where(front, coverage(np.where(front, open_dist, 0.0)), 0.0)
+    s, hit, side = wall_hits(rays, o, hw)
+    z = hit[:, 2]
+    cover_wall = coverage(np.where(inside | front, target.length_mm - z, 0.0))
+    wall = _SIDE_LEVEL[side][:, None] * (1.0 - 0.18 * np.clip(z / target.length_mm, 0, 1))[:, None]
+    wall = np.repeat(wall, 3, axis=1) * np.array([1.0, 0.99, 0.96])
+    band = coverage(z - target.band_mm)[:, None]
+    wall = band * wall + (1 - band) * _BAND_LEVEL
+    # Markers sit at the corners: the nearest is the one on the hit's own corner.
+    dz = np.minimum(np.abs(z - target.band_mm), np.abs(z - target.length_mm))
+    d_marker = np.sqrt((np.abs(hit[:, 0]) - hw) ** 2 + (np.abs(hit[:, 1]) - hw) ** 2 + dz ** 2)
+    m = coverage(target.marker_radius_mm - d_marker)[:, None]
+    wall = m * _MARKER_RGB + (1 - m) * wall
+    laser = np.zeros(len(rays))
+    power = options.laser_power * options.laser_power_scale if options.laser_on else 0.0
+    if power > 0:
+        n, d = scene.laser.normal, float(scene.laser.origin @ scene.laser.normal)
+        delta = (hit + t) @ n - d
+        laser = power * np.exp(-0.5 * (delta / options.sheet_sigma_mm) ** 2)
+        laser = np.where(z > 0, laser, 0.0) * cover_wall
+    beyond = img  # what the far opening shows: the pipe and the hangar behind the box
+    box = cover_wall[:, None] * wall + (1 - cover_wall[:, None]) * beyond
+    opened = cover_open[:, None] * box + (1 - cover_open[:, None]) * _FRAME_RGB
+    img = np.where(front[:, None], opened, img).astype(np.float32)
+    blur = options.blur_sigma_px * min(h, w) / 1920.0
+    if power > 0:
+        layer = laser.reshape(h, w).astype(np.float32)
+        img = img.reshape(h, w, 3)
+        img += layer[:, :, None] * (np.asarray(options.laser_colour, np.float32) * (1 - options.bloom)
+                                    + options.bloom)
+    img = img.reshape(h, w, 3)
+    if blur > 0:
+        img = cv2.GaussianBlur(img, (0, 0), blur)
+    if options.noise_sigma > 0:
+        _add_noise(img, options.noise_sigma, np.random.default_rng(np.random.SeedSequence(seed)))
+    frame = cv2.convertScaleAbs(np.ascontiguousarray(img))
+    return cv2.bitwise_and(frame, frame, mask=camera.field_mask_u8())

@@ -1,0 +1,175 @@
+"""Single-snapshot calibration: recovering known rigs from renders of the target."""
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pipealign.envs.calibration import (
+    CalibrationError,
+    calibrate,
+    extract_features,
+    load_calibration,
+)
+from pipealign.envs.camera import OcamCamera
+from pipealign.envs.geometry import LaserPlane, Pipe, Scene, SensorGeometry
+from pipealign.envs.imageio import save_image
+from pipealign.envs.pipe_align_env import PipeAlignEnv, load_env_config
+from pipealign.envs.render import RenderOptions, render_frame
+from pipealign.envs.scenario import Misalignment, Scenario
+from pipealign.envs.target import CalibrationTarget, render_target
+
+from pipealign.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+RIGS = [  # camera (a, b, c), laser (pitch, roll), pipe centre
+    ((2.0, -3.0, 1.0), (3.0, -2.0), (20.0, -10.0)),
+    ((-4.5, 1.5, -3.0), (-1.0, 4.5), (-15.0, 25.0)),
+]
+
+
+def scene_of(rig, distance=666.0):
+    cam, (lp, lr), centre = rig
+    return Scene(pipe=Pipe(centre_mm=centre), laser=LaserPlane(distance, lp, lr),
+                 camera_rotation_deg=cam)
+
+
+def angle_errors(g: SensorGeometry, scene: Scene) -> np.ndarray:
+    est = [*g.camera_rotation_deg, g.laser.pitch_deg, g.laser.roll_deg]
+    true = [*scene.camera_rotation_deg, scene.laser.pitch_deg, scene.laser.roll_deg]
+    return np.abs(np.subtract(est, true))
+
+
+@pytest.fixture(scope="module")
+def cam640():
+    return OcamCamera.seed_default(640)
+
+
+@pytest.mark.parametrize("rig", RIGS)
+def test_recovers_known_rotations_and_laser_pose(cam640, rig):
+    scene = scene_of(rig, distance=680.0)
+    result = calibrate(render_target(cam640, scene, seed=3), cam640)
+    err = angle_errors(result.geometry, scene)
+    assert err[:3].max() < 0.03, err  # camera angles, deg
+    assert err[3:].max() < 0.08, err  # laser pitch and roll, deg
+    assert abs(result.geometry.laser.distance_mm - 680.0) < 0.5
+    x, y, depth = result.target_offset_mm
+    assert math.dist((x, y), scene.pipe.centre_mm) < 0.5 and abs(depth - 250.0) < 0.3
+    assert result.rms_px < 0.5
+    # Standard deviations from the Jacobian: positive, and of the size of the errors.
+    sd = np.array([result.std[k] for k in ("camera_pitch_deg", "camera_yaw_deg",
+                                           "camera_roll_deg", "laser_pitch_deg", "laser_roll_deg")])
+    assert np.all(sd > 0) and np.all(sd < 0.05)
+    assert np.all(err < 10 * sd + 0.01)
+
+
+def test_joint_refinement_beats_the_one_dimensional_start(cam640):
+    # The authors' method, one 1-D search per parameter in turn, leaves each angle's error in
+    # the next condition; the joint fit of every feature does not.
+    for rig in RIGS:
+        scene = scene_of(rig)
+        result = calibrate(render_target(cam640, scene, seed=5), cam640)
+        joint = angle_errors(result.geometry, scene).max()
+        start = angle_errors(result.start, scene).max()
+        assert joint < start, (joint, start)
+        true_xy = np.array([scene.pipe.centre_mm[0], -scene.pipe.centre_mm[1]])  # rig frame
+        joint_xy = np.linalg.norm(result.parameters[3:5] - true_xy)
+        start_xy = np.linalg.norm(result.start_parameters[3:5] - true_xy)
+        assert joint_xy < 0.5 * start_xy, (joint_xy, start_xy)
+
+
+def test_a_missing_marker_is_tolerated(cam640):
+    scene = scene_of(RIGS[0])
+    image = render_target(cam640, scene, seed=3)
+    full = calibrate(image, cam640)
+    f = extract_features(image, cam640)
+    r, c = np.round(f.marker_rc[0]).astype(int)
+    image[r - 6:r + 7, c - 6:c + 7] = image[r - 6:r + 7, c - 20:c - 7]  # paint it out
+    result = calibrate(image, cam640)
+    assert result.n_features["markers"] == full.n_features["markers"] - 1
+    assert angle_errors(result.geometry, scene).max() < 0.08
+
+
+def test_no_target_no_laser_and_bad_images_fail_with_their_reason(cam640):
+    scene = scene_of(RIGS[0])
+    with pytest.raises(CalibrationError, match="calibration target not found"):
+        calibrate(render_frame(cam640, scene), cam640)
+    dark = render_target(cam640, scene, options=RenderOptions(laser_on=False))
+    with pytest.raises(CalibrationError, match="laser trace not found"):
+        calibrate(dark, cam640)
+    with pytest.raises(CalibrationError, match="does not match the camera"):
+        calibrate(np.zeros((100, 100, 3), np.uint8), cam640)
+    with pytest.raises(CalibrationError, match="target not found"):
+        calibrate(np.zeros((640, 640, 3), np.uint8), cam640)
+
+
+@pytest.mark.parametrize("wrong", [dict(band_mm=60.0), dict(width_mm=500.0)])
+def test_wrong_target_dimensions_are_refused(cam640, wrong):
+    image = render_target(cam640, scene_of(RIGS[0]), seed=1)
+    with pytest.raises(CalibrationError, match="does not fit|consistent|markers"):
+        calibrate(image, cam640, CalibrationTarget(**wrong))
+
+
+def test_calibration_file_round_trip_and_bad_files(cam640, tmp_path):
+    scene = scene_of(RIGS[1])
+    result = calibrate(render_target(cam640, scene, seed=2), cam640)
+    path = tmp_path / "calib.json"
+    result.save(path)
+    g = load_calibration(path)
+    assert g == result.geometry
+    data = json.loads(path.read_text())
+    assert set(data["std"]) >= {"camera_pitch_deg", "laser_distance_mm"}
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"laser": {}}')
+    with pytest.raises(ValueError, match="not a pipealign calibration file"):
+        load_calibration(bad)
+    with pytest.raises(ValueError, match="calibration"):
+        load_env_config({"calibration": str(tmp_path / "missing.json")})
+
+
+def test_cli_calibrate_then_measure(cam640, tmp_path, capsys):
+    scene = scene_of(RIGS[0])
+    save_image(tmp_path / "target.png", render_target(cam640, scene, seed=4))
+    save_image(tmp_path / "pipe.png", render_frame(cam640, scene, seed=4))
+    out = tmp_path / "calib.json"
+    assert main(["calibrate", str(tmp_path / "target.png"), "--out", str(out)]) == 0
+    assert out.is_file()
+    capsys.readouterr()
+    assert main(["measure", str(tmp_path / "pipe.png"), "--calibration", str(out), "--json"]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert math.dist(m["centre_mm"], scene.true_centre_mm()) < 0.6
+    assert abs(m["diameter_mm"] - 1220.0) < 1.0
+    assert main(["calibrate", str(tmp_path / "pipe.png"), "--out", str(out)]) == 2
+    assert "calibration target not found" in capsys.readouterr().err
+
+
+def test_snapshot_calibration_in_the_env_measures_against_the_true_axis():
+    mis = Misalignment(camera_rotation_deg=(2.0, -1.5, 1.0), laser_pitch_deg=3.0,
+                       laser_roll_deg=-2.0)
+    sc = Scenario(id="m", initial_offset_mm=(40.0, -30.0), faults=(mis,))
+    out = {}
+    for mode in (None, "snapshot"):
+        env = PipeAlignEnv(resolution=640, sensing="image", calibration=mode)
+        obs, info = env.reset(options={"scenario": sc})
+        out[mode] = math.dist(obs["centre_mm"], info["true_centre_mm"])
+        if mode == "snapshot":
+            assert env.rig_model().geometry != env.ideal
+            assert angle_errors(env.rig_model().geometry, env._scene(())).max() < 0.08
+    assert out[None] > 10.0 and out["snapshot"] < 0.6, out
+
+
+def test_table1_regenerates_its_committed_first_trial():
+    from pipealign.benchmarks import table1
+
+    path = ROOT / "results" / "calibration" / "table1.csv"
+    rows = list(csv.DictReader(path.open()))
+    first = rows[0]
+    row = table1.trial(0, seed=1, resolution=1920, max_angle_deg=float(first["max_angle_deg"]))
+    for key in ("cal_diameter_error_mm", "uncal_diameter_error_mm", "err_camera_pitch_deg",
+                "err_laser_pitch_deg"):
+        assert float(first[key]) == pytest.approx(row[key], rel=1e-4, abs=1e-6), key
+    summary = json.loads((ROOT / "results" / "calibration" / "table1.json").read_text())[0]
+    assert summary["cal_diameter_error_mm"]["median"] <= 0.5
+    assert summary["uncal_diameter_error_mm"]["median"] > 10 * summary["cal_diameter_error_mm"]["median"]
