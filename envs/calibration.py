@@ -90,7 +90,11 @@ def extract_features(image: np.ndarray, camera: OcamCamera, n_lines: int | None 
     side = min(camera.width, camera.height)
     n_lines = n_lines or max(240, round(side * 0.375))
     step = 0.5
-    radii = np.arange(0.03 * camera.rho_max, 0.97 * camera.rho_max, step, dtype=np.float32)
+    # The target lies ahead (its entrance corners ~63 deg off axis): scan to 85 deg, short of
+    # the field's rim, whose fall to black would pass for the band's edge.
+    rim_px = min(camera.off_axis_radius(min(85.0, math.degrees(camera.half_fov) - 1.0)),
+                 0.97 * camera.rho_max)
+    radii = np.arange(0.03 * camera.rho_max, rim_px, step, dtype=np.float32)
     samples = _polar_samples(image, camera.centre, n_lines, radii[None, :]).astype(np.float32)
     grey = np.maximum(samples[..., 1], samples[..., 2])  # markers are bright, the laser is not
     # Derivative of Gaussian along each line, in DN per pixel. Narrow: an edge between two

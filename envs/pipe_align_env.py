@@ -158,9 +158,9 @@ class EnvConfig(BaseModel):
     def _check(self):
         if isinstance(self.scenario, str) and self.scenario not in ("paper", "random"):
             raise ValueError(f"scenario: must be 'paper', 'random' or a scenario, got {self.scenario!r}")
-        if self.backend == "unity" and self.sensing != "image":
-            raise ValueError(f"sensing: the unity backend measures served frames: it needs "
-                             f"sensing 'image', got {self.sensing!r}")
+        if self.backend == "unity" and self.sensing == "fast":
+            raise ValueError("sensing: the unity backend measures served frames: it needs "
+                             "sensing 'image' (or 'none'), got 'fast'")
         if self.calibration not in (None, "snapshot"):
             try:
                 load_calibration(self.calibration)
@@ -496,7 +496,7 @@ class PipeAlignEnv(gym.Env):
         """The frame of the current true pose, measured (or not, for a dropped frame)."""
         faults = self._faults
         frame_index = self.step_count
-        if self.remote is not None:
+        if self.remote is not None and self.cfg.sensing == "image":
             # The server draws its own scene (the protocol cannot carry the scenario's sensor
             # faults); a dropped frame is still fetched, so the server's frame count stays
             # the step count.

@@ -203,7 +203,8 @@ def cmd_bench(args) -> int:
     from pipealign.config import load_bench_config
     from pipealign.envs.scenario import ScenarioSet
 
-    cfg = load_bench_config(args.config, args.set or [])  # every error before any episode
+    overrides = list(args.set or []) + ([f"run.workers={args.workers}"] if args.workers else [])
+    cfg = load_bench_config(args.config, overrides)  # every error before any episode
     out = Path(args.out or Path("results") / cfg.name)
     workers = args.workers or cfg.run.workers
     results = runner.run(cfg, Path(args.store), workers, progress=not args.no_progress,

@@ -122,6 +122,11 @@ class BenchConfig(_Strict):
                     where = ".".join(map(str, e["loc"]))
                     raise ValueError(f"controllers.{i}.config{'.' + where if where else ''}: "
                                      f"{e['msg'].removeprefix('Value error, ')}") from None
+        unity = self.env.backend == "unity" or any(v.env.get("backend") == "unity"
+                                                   for v in self.variants)
+        if unity and self.run.workers > 1:
+            raise ValueError("run.workers: the unity backend drives one shared simulator "
+                             f"(its rig is the same for every client): use 1, got {self.run.workers}")
         if self.run.baseline is not None and self.run.baseline not in keys:
             raise ValueError(f"run.baseline: {self.run.baseline!r} is not one of {keys}")
         return self

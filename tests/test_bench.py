@@ -28,7 +28,8 @@ def tiny(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("name", ["paper", "quick", "random", "robustness", "geometry"])
+@pytest.mark.parametrize("name", ["paper", "quick", "random", "robustness", "geometry",
+                                  "calibrated_servoing", "ibvs_interaction"])
 def test_shipped_configs_load(name):
     cfg = load_bench_config(CONFIGS / f"{name}.yaml")
     assert cfg.name == name and cfg.controllers

@@ -173,3 +173,36 @@ def test_table1_regenerates_its_committed_first_trial():
     summary = json.loads((ROOT / "results" / "calibration" / "table1.json").read_text())[0]
     assert summary["cal_diameter_error_mm"]["median"] <= 0.5
     assert summary["uncal_diameter_error_mm"]["median"] > 10 * summary["cal_diameter_error_mm"]["median"]
+
+
+def test_cli_calibrates_a_user_image_with_a_calib_results_camera(cam640, tmp_path, capsys):
+    cam_file = tmp_path / "calib_results.txt"
+    cam640.to_calib_results(cam_file)
+    scene = scene_of(RIGS[1])
+    image = render_target(cam640, scene, seed=6)
+    save_image(tmp_path / "target.png", image)
+    save_image(tmp_path / "target.jpg", image)  # lossy, as photos are
+    out = tmp_path / "calib.json"
+    # The file's camera reaches 247 degrees (the polynomial's own limit): the scan must stop
+    # short of the lens's rim.
+    assert main(["calibrate", str(tmp_path / "target.png"), "--camera", str(cam_file),
+                 "--out", str(out)]) == 0
+    assert "laser plane: pitch" in capsys.readouterr().out
+    assert angle_errors(load_calibration(out), scene).max() < 0.05
+    # JPEG's chroma subsampling smears the red trace: still calibrated, less precisely.
+    assert main(["calibrate", str(tmp_path / "target.jpg"), "--camera", str(cam_file),
+                 "--out", str(out)]) == 0
+    assert angle_errors(load_calibration(out), scene).max() < 0.5
+
+
+def test_cli_table1_writes_its_table(tmp_path, capsys):
+    out = tmp_path / "cal"
+    assert main(["table1", "--trials", "1", "--resolution", "640", "--max-angle", "3",
+                 "--out", str(out)]) == 0
+    text = (out / "table1.md").read_text()
+    assert "Rotations up to 3 degrees" in text and "diameter error, calibrated" in text
+    rows = list(csv.DictReader((out / "table1.csv").open()))
+    assert len(rows) == 1 and rows[0]["ok"] == "True"
+    assert float(rows[0]["cal_diameter_error_mm"]) < 1.0
+    assert (out / "fig5.png").stat().st_size > 10_000
+    assert main(["table1", "--trials", "0"]) == 2

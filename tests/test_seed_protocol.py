@@ -322,3 +322,26 @@ def test_unity_backend_says_clearly_when_nothing_listens():
         env.reset()
     with pytest.raises(ValueError, match="sensing"):
         load_env_config({"backend": "unity", "sensing": "fast"})
+
+
+def test_the_benchmark_runner_works_against_a_served_simulator(server, tmp_path):
+    from pipealign.cli import main
+
+    port = server.server_address[1]
+    cfg = tmp_path / "remote.yaml"
+    cfg.write_text(f"""
+name: remote
+env: {{preset: lunette, resolution: 320, horizon_steps: 150, backend: unity,
+       unity: {{port: {port}}}}}
+scenarios: {{kind: random, n: 2, master_seed: 3, radius_mm: 60, step_radius_mm: 30}}
+controllers:
+  - {{name: pid_pbvs}}
+  - {{name: time_optimal_oracle}}
+run: {{workers: 1, bootstrap_samples: 200}}
+""")
+    out = tmp_path / "out"
+    assert main(["bench", str(cfg), "--store", str(tmp_path / "s"), "--out", str(out),
+                 "--no-progress"]) == 0
+    rows = (out / "episodes.csv").read_text().splitlines()
+    assert len(rows) == 1 + 4 and all(",True," in r or ",true," in r.lower() for r in rows[1:])
+    assert main(["bench", str(cfg), "--workers", "2", "--store", str(tmp_path / "s")]) == 2
