@@ -33,6 +33,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import least_squares, minimize_scalar
@@ -101,9 +102,9 @@ def extract_features(image: np.ndarray, camera: OcamCamera, n_lines: int | None 
     # unevenly shaded sides moves by about sigma^2 * (slope difference) / step.
     sigma_px = max(0.75, 1.5 * side / 1920.0)
     grad = gaussian_filter1d(grey, sigma_px / step, axis=1, order=1, mode="nearest") / step
-    edge = int(4 * sigma_px / step)
-    grad[:, :edge] = 0
-    grad[:, -edge:] = 0
+    w = int(round(4 * sigma_px / step))  # the filter's reach, in samples
+    grad[:, :w] = 0
+    grad[:, -w:] = 0
     alpha = np.linspace(0, 2 * np.pi, n_lines, endpoint=False)
 
     def to_rc(idx, pos):
@@ -114,7 +115,6 @@ def extract_features(image: np.ndarray, camera: OcamCamera, n_lines: int | None 
     idx_all = np.arange(n_lines)
     k_band = np.argmin(grad, axis=1)
     # The band's edge: a steep fall from the white side to the black band, both unmistakable.
-    w = int(round(4 * sigma_px / step))
     bright = grey[idx_all, np.clip(k_band - w, 0, len(radii) - 1)]
     dark = grey[idx_all, np.clip(k_band + w, 0, len(radii) - 1)]
     band_ok = (-grad[idx_all, k_band] > 12.0) & (bright > 90.0) & (dark < 60.0)
@@ -129,9 +129,10 @@ def extract_features(image: np.ndarray, camera: OcamCamera, n_lines: int | None 
     first = np.where(rising.any(axis=1), np.argmax(rising, axis=1), 0)
     rim_g = np.where(np.abs(j - first[:, None]) <= w, grad, -np.inf)
     k_rim = np.argmax(rim_g, axis=1)
-    inner = grey[idx_all, np.clip(k_rim - w, 0, len(radii) - 1)]
-    outer = grey[idx_all, np.clip(k_rim + w, 0, len(radii) - 1)]
-    rim_ok = band_ok & (first > 0) & (rim_g[idx_all, k_rim] > 6.0) & (inner < 60.0) & (outer > inner + 25.0)
+    band_side = grey[idx_all, np.clip(k_rim - w, 0, len(radii) - 1)]
+    frame_side = grey[idx_all, np.clip(k_rim + w, 0, len(radii) - 1)]
+    rim_ok = (band_ok & (first > 0) & (rim_g[idx_all, k_rim] > 6.0) & (band_side < 60.0)
+              & (frame_side > band_side + 25.0))
     if band_ok.sum() < 0.4 * n_lines:
         raise CalibrationError(
             f"calibration target not found: the black band's edge shows on only {band_ok.sum()} "
@@ -164,8 +165,6 @@ def _laser_centroid(score: np.ndarray, k: np.ndarray, half: int = 6) -> np.ndarr
 
 def _marker_blobs(image: np.ndarray, camera: OcamCamera) -> np.ndarray:
     """Sub-pixel centroids (row, col) of blue blobs, weighted by their blueness."""
-    import cv2
-
     img = image.astype(np.int16)
     blue = img[..., 2] - np.maximum(img[..., 0], img[..., 1])
     mask = ((blue > 60) & camera.field_mask()).astype(np.uint8)
