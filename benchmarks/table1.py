@@ -104,6 +104,10 @@ def run(n: int = 40, seed: int = 1, resolution: int = 1920, max_angle_deg: float
                                 "max_angle_error_deg", "start_max_angle_error_deg",
                                 "laser_distance_error_mm",
                                 *(f"err_{a}_deg" for a in ANGLES))},
+        # How honest the Jacobian's standard deviations are: the share of trials whose error
+        # lies within two of them (0.95 if they were exact and the errors Gaussian).
+        "within_2sd": {a: float(np.mean([abs(r[f"err_{a}_deg"]) <= 2 * r[f"std_{a}_deg"]
+                                         for r in ok])) if ok else math.nan for a in ANGLES},
     }
     return {"summary": summary, "rows": rows}
 
@@ -136,6 +140,11 @@ def _section(s: dict) -> list[str]:
         f"| largest angle error, 1-D start (deg) | {g(s['start_max_angle_error_deg'])} |",
         *(f"| {a.replace('_', ' ')} error (deg) | {g(s[f'err_{a}_deg'])} |" for a in ANGLES),
         f"| laser distance error (mm) | {f(s['laser_distance_error_mm'])} |",
+        "",
+        "Share of trials whose angle error lies within two of the reported standard deviations: "
+        + ", ".join(f"{a.replace('_', ' ')} {v:.2f}" for a, v in s["within_2sd"].items())
+        + " (the laser's are optimistic: the trace's centroid carries a small bias the "
+        "residuals do not show as noise).",
         "",
     ]
     if s["failures"]:

@@ -117,8 +117,9 @@ class UnityConfig(BaseModel):
     port: int = Field(55001, ge=1, le=65535)
     timeout_s: float = Field(10.0, gt=0)
     frame_time_s: float = Field(1 / 60, gt=0, description="how long one move command lasts")
-    command_pause_s: float = Field(0.0, ge=0, description="wait after each command (the "
-                                   "original server merges commands closer than 3 ms)")
+    command_pause_s: float = Field(0.004, ge=0, description="wait after each command without "
+                                   "a reply: the original server reads every 3 ms and merges "
+                                   "commands closer than that (0 is safe with pipealign serve)")
 
 
 class EnvConfig(BaseModel):

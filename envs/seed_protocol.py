@@ -228,7 +228,7 @@ class SeedServer(socketserver.ThreadingTCPServer):
     def __init__(self, simulator: SeedSimulator, host: str = "127.0.0.1", port: int = PORT,
                  merge_reads: bool = False, max_side: int = 4096,
                  max_image_bytes: int = 64 * 2**20, record: str | Path | None = None,
-                 idle_timeout_s: float = 300.0):
+                 idle_timeout_s: float = 300.0, max_clients: int = 8):
         self.simulator = simulator
         self.merge_reads = merge_reads
         self.max_side = max_side
@@ -236,7 +236,10 @@ class SeedServer(socketserver.ThreadingTCPServer):
         self.idle_timeout_s = idle_timeout_s
         self._record = open(record, "a", buffering=1) if record else None  # noqa: SIM115
         self._record_lock = threading.Lock()
+        self.max_clients = max_clients  # each holds a renderer (~70 MB at 1920 px)
         self._clients = 0
+        self._active = 0
+        self._count_lock = threading.Lock()
         super().__init__((host, port), _Handler)
 
     def server_close(self) -> None:
@@ -261,8 +264,22 @@ class SeedServer(socketserver.ThreadingTCPServer):
 class _Handler(socketserver.BaseRequestHandler):
     def handle(self) -> None:
         srv: SeedServer = self.server  # type: ignore[assignment]
-        srv._clients += 1
-        client = srv._clients
+        with srv._count_lock:
+            srv._clients += 1
+            client = srv._clients
+            full = srv._active >= srv.max_clients
+            if not full:
+                srv._active += 1
+        if full:
+            log.warning("client %d refused: %d clients already connected", client, srv.max_clients)
+            return
+        try:
+            self._serve(srv, client)
+        finally:
+            with srv._count_lock:
+                srv._active -= 1
+
+    def _serve(self, srv: SeedServer, client: int) -> None:
         sock: socket.socket = self.request
         sock.settimeout(srv.idle_timeout_s)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)

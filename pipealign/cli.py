@@ -163,7 +163,8 @@ def cmd_serve(args) -> int:
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         logging.warning("serving on %s: reachable from other machines", args.host)
     with SeedServer(sim, args.host, args.port, merge_reads=args.merge_reads,
-                    max_side=args.max_side, record=args.record) as server:
+                    max_side=args.max_side, record=args.record,
+                    max_clients=args.max_clients) as server:
         logging.info("serving the seed's protocol on %s:%d (Ctrl-C stops)", *server.server_address[:2])
         try:
             server.serve_forever()
@@ -380,6 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--merge-reads", action="store_true",
                    help="emulate the original: 28-byte reads every 3 ms, one command per read")
     p.add_argument("--max-side", type=int, default=4096, help="largest image side served (px)")
+    p.add_argument("--max-clients", type=int, default=8, help="connections served at once")
     p.add_argument("--record", default=None, metavar="FILE",
                    help="append every command to FILE (JSON lines) for pipealign replay")
     p.add_argument("--log-level", default="info", choices=("debug", "info", "warning"))

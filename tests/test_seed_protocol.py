@@ -225,6 +225,26 @@ def test_fuzz_random_bytes_never_kill_the_server(server, data):
     assert len(position(server)) == 3  # still serving
 
 
+def test_clients_beyond_the_limit_are_refused_and_logged(caplog):
+    caplog.set_level(logging.WARNING, logger="pipealign.serve")
+    srv = serve(max_clients=2)
+    try:
+        held = [SeedClient(*srv.server_address[:2]) for _ in range(2)]
+        for c in held:
+            c.position()  # both served
+        with connect(srv) as s:
+            s.sendall(pack(2))
+            assert s.recv(16) == b""  # the third is closed at once
+        assert any("already connected" in r.message for r in caplog.records)
+        held[0].close()
+        time.sleep(0.2)
+        assert len(position(srv)) == 3  # a slot is free again
+        held[1].close()
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
 def test_merge_reads_emulates_the_original(caplog):
     srv = serve(merge_reads=True)
     try:
