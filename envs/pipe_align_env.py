@@ -512,7 +512,6 @@ class PipeAlignEnv(gym.Env):
             self.sensor.reset()
             self._frame = None
             return Measurement(False, "dropped frame")
-        scene = self._scene(faults)
         power = min((f.scale for f in faults if isinstance(f, LaserPowerDrop)), default=1.0)
         if self.cfg.sensing == "none":
             return Measurement(False, "no sensing (a ground-truth controller's episode)")
@@ -521,7 +520,8 @@ class PipeAlignEnv(gym.Env):
             if power * self.cfg.render.laser_power < 40.0:  # too dim for the extraction to see
                 self.sensor.reset()
                 return Measurement(False, "laser ring not found (laser too dim)")
-            return self._fast_sense(scene, _fast_noise_draws(self.scenario.noise_seed, frame_index))
+            return self._fast_sense(faults, _fast_noise_draws(self.scenario.noise_seed, frame_index))
+        scene = self._scene(faults)
         glare = sum(f.spots for f in faults if isinstance(f, Glare))
         options = self._render_options
         if glare or power != 1.0:
@@ -531,17 +531,19 @@ class PipeAlignEnv(gym.Env):
         self._frame = self.renderer.render(scene, options, frame_seed)
         return self.sensor.measure(self._frame)
 
-    def _fast_sense(self, scene: Scene, noise: np.ndarray) -> Measurement:
+    def _fast_sense(self, faults, noise: np.ndarray) -> Measurement:
         """Fast sensing (compiled, ``fast_sensor``): ``project_ring`` then ``measure_ring``
-        without outlier rejection, and the IBVS feature, in one pass. ``noise``: FAST_POINTS
-        standard normals, the radial pixel noise of the frame's points."""
-        k = self._fast_kernel_inputs(scene)
-        x, y = scene.pipe.centre_mm
-        c = np.array([x, -y, scene.laser.distance_mm])  # as Pipe.frame
+        without outlier rejection, and the IBVS feature, in one pass, for the scene
+        ``_scene(faults)`` describes (built only when its shape changes: it costs more than
+        the kernel). ``noise``: FAST_POINTS standard normals, the radial pixel noise."""
+        k = self._fast_kernel_inputs()
+        x, y = self._centre
+        c = np.array([x, -y, self.truth.laser.distance_mm])  # as Pipe.frame
         _, normal, offset, along, axis = k["ring"]
         ring = c + k["ring"][0] + ((offset - c @ normal) / along)[:, None] * axis
         wall = np.concatenate([c, k["wall_axes"]])
-        arcs = np.array([(a, (b - a) % 360.0) for a, b in scene.occluded_arcs_deg], float).reshape(-1, 2)
+        arcs = np.array([(f.arc_deg[0], (f.arc_deg[1] - f.arc_deg[0]) % 360.0)
+                         for f in faults if isinstance(f, Occlusion)], float).reshape(-1, 2)
         rc, out = measure_projected_ring(ring, k["true_cam_to_rig"], wall, arcs, k["lens"],
                                          k["invpol"], self.camera._ss_array, noise,
                                          self._fast_noise * self.scenario.noise_scale,
@@ -553,19 +555,19 @@ class PipeAlignEnv(gym.Env):
         if not math.isfinite(radius):
             return Measurement(False, "no circle fits the laser points", n_points=n)
         laser = self.nominal.laser
-        u, v = laser.basis()
-        c3 = laser.origin + cu * u + cv * v
+        c3 = laser.origin + cu * k["u"] + cv * k["v"]
         return Measurement(
             valid=not (reason := validity_reason(n, arc, rms, radius, self._fast_options)),
             reason=reason, centre_mm=(float(c3[0]), float(-c3[1])), diameter_mm=2 * radius,
             residual_rms_mm=rms, n_points=n, ring_rc=rc,
             features=out[6:9].copy() if out[9] == 1.0 else None)
 
-    def _fast_kernel_inputs(self, scene: Scene) -> dict:
+    def _fast_kernel_inputs(self) -> dict:
         """What fast sensing needs that stays fixed while only the pipe's centre moves (cached)."""
-        key = (scene.pipe.tilt_deg, scene.pipe.ovality, scene.pipe.ovality_angle_deg,
-               scene.pipe.diameter_mm, scene.laser, scene.camera_rotation_deg, self.nominal)
+        key = (self.cfg.pipe_diameter_mm, self.truth, self.nominal)
         if getattr(self, "_fast_key", None) != key:
+            scene = Scene(pipe=Pipe(self.cfg.pipe_diameter_mm), laser=self.truth.laser,
+                          camera_rotation_deg=self.truth.camera_rotation_deg)
             cam, pipe = self.camera, scene.pipe
             c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)
             a, b = pipe.semi_axes
@@ -586,6 +588,7 @@ class PipeAlignEnv(gym.Env):
                                   cam.height, cam.width], float),
                 "invpol": np.asarray(cam.invpol, float),
                 "plane": np.concatenate([laser.origin, laser.normal, u, v]),
+                "u": u, "v": v,
             }
             self._fast_key = key
         return self._fast_inputs
@@ -622,15 +625,15 @@ class PipeAlignEnv(gym.Env):
         centre = self._centre
         return {
             "t_s": self.t, "step": self.step_count, "scenario_id": self.scenario.id,
-            "true_centre_mm": tuple(float(v) for v in centre),
+            "true_centre_mm": tuple(centre.tolist()),
             "true_error_mm": float(np.hypot(*centre)),
-            "disturbance_mm": tuple(float(v) for v in self.scenario.disturbance_mm(self.t)),
-            "lunette_mm": tuple(float(v) for v in self.lunette.output),
+            "disturbance_mm": tuple(self.scenario.disturbance_mm(self.t).tolist()),
+            "lunette_mm": tuple(self.lunette.output.tolist()),
             "measured_centre_mm": tuple(float(v) for v in m.centre_mm),
             "faults": [f.kind for f in self._faults],
             "frame_valid": bool(m.valid), "frame_reason": m.reason, "observation_valid": valid,
-            "applied_command_mm_s": tuple(float(v) for v in applied),
-            "clipped": clipped, "clip_amount_mm_s": tuple(float(v) for v in clip_amount),
+            "applied_command_mm_s": tuple(np.asarray(applied, float).tolist()),
+            "clipped": clipped, "clip_amount_mm_s": tuple(np.asarray(clip_amount, float).tolist()),
             "failure": failure,
         }
 
