@@ -234,13 +234,15 @@ class SeedServer(socketserver.ThreadingTCPServer):
         self.max_side = max_side
         self.max_image_bytes = max_image_bytes
         self.idle_timeout_s = idle_timeout_s
-        self._record = open(record, "a", buffering=1) if record else None  # noqa: SIM115
+        self._record = None
         self._record_lock = threading.Lock()
         self.max_clients = max_clients  # each holds a renderer (~70 MB at 1920 px)
         self._clients = 0
         self._active = 0
         self._count_lock = threading.Lock()
-        super().__init__((host, port), _Handler)
+        super().__init__((host, port), _Handler)  # binds: fails before any file is opened
+        if record:
+            self._record = open(record, "a", buffering=1)  # noqa: SIM115 (closed in server_close)
 
     def server_close(self) -> None:
         super().server_close()

@@ -162,9 +162,13 @@ def cmd_serve(args) -> int:
                         laser_style=args.laser_style)
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         logging.warning("serving on %s: reachable from other machines", args.host)
-    with SeedServer(sim, args.host, args.port, merge_reads=args.merge_reads,
-                    max_side=args.max_side, record=args.record,
-                    max_clients=args.max_clients) as server:
+    try:
+        server = SeedServer(sim, args.host, args.port, merge_reads=args.merge_reads,
+                            max_side=args.max_side, record=args.record,
+                            max_clients=args.max_clients)
+    except OSError as exc:
+        raise ValueError(f"cannot listen on {args.host}:{args.port} ({exc})") from None
+    with server:
         logging.info("serving the seed's protocol on %s:%d (Ctrl-C stops)", *server.server_address[:2])
         try:
             server.serve_forever()

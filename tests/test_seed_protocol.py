@@ -365,3 +365,10 @@ run: {{workers: 1, bootstrap_samples: 200}}
     rows = (out / "episodes.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 and all(",True," in r or ",true," in r.lower() for r in rows[1:])
     assert main(["bench", str(cfg), "--workers", "2", "--store", str(tmp_path / "s")]) == 2
+
+
+def test_serve_on_a_busy_port_is_a_clear_error(server, capsys):
+    from pipealign.cli import main
+
+    assert main(["serve", "--port", str(server.server_address[1])]) == 2
+    assert "cannot listen on 127.0.0.1" in capsys.readouterr().err
