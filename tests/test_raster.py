@@ -120,7 +120,7 @@ def test_fast_sensing_kernel_matches_the_reference_pipeline(faults):
     env.reset(options={"scenario": sc})
     scene = env._scene(env._faults)
     sigma = env._fast_noise
-    got = env._fast_sense(scene, np.random.default_rng(5).standard_normal(FAST_POINTS))
+    got = env._fast_sense(env._faults, np.random.default_rng(5).standard_normal(FAST_POINTS))
     rc, index, rho = project_ring(env.camera, scene, FAST_POINTS, np.random.default_rng(5), sigma)
     want, _ = measure_ring(RingPixels(rc, index, rho), env.camera, env.nominal, env._fast_options,
                            robust=False)
