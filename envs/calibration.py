@@ -271,9 +271,26 @@ def _plane_points(rays_cam: np.ndarray, angles) -> np.ndarray:
     return rays[:, :2] / rays[:, 2:3]
 
 
-def _search(cost, centre: float, half_width: float) -> float:
-    return float(minimize_scalar(cost, bounds=(centre - half_width, centre + half_width),
-                                 method="bounded", options={"xatol": 1e-6}).x)
+def _search_each(values: np.ndarray, conditions, lines_of, centre: float = 0.0,
+                 half_width: float = 15.0) -> np.ndarray:
+    """The authors' way: each listed coordinate in turn by its own bounded 1-D search, driving
+    its condition on the side lines ``lines_of(values)`` to zero."""
+    for i, cond in conditions:
+        def cost(v, i=i, cond=cond):
+            trial = values.copy()
+            trial[i] = v
+            try:
+                return cond(lines_of(trial)) ** 2
+            except CalibrationError:
+                return 1e12
+        values[i] = minimize_scalar(cost, bounds=(centre - half_width, centre + half_width),
+                                    method="bounded", options={"xatol": 1e-6}).x
+    return values
+
+
+def _mean_width(lines) -> float:
+    """Mean distance between opposite side lines."""
+    return 0.5 * ((lines["+x"][1] - lines["-x"][1]) + (lines["+y"][1] - lines["-y"][1]))
 
 
 def initial_estimate(f: Features, target: CalibrationTarget) -> np.ndarray:
@@ -286,57 +303,29 @@ def initial_estimate(f: Features, target: CalibrationTarget) -> np.ndarray:
     have its left and right sides parallel (pitch), then its top and bottom (roll), then be as
     wide as the box (distance).
     """
-    ang = np.zeros(3)
-
-    def sides(a):
-        try:
-            return _side_lines(_plane_points(f.band_edge, a))
-        except CalibrationError:
-            return None
-
-    conditions = [lambda L: L["+x"][0] - L["-x"][0], lambda L: L["+y"][0] - L["-y"][0],
-                  lambda L: (L["+x"][0] + L["-x"][0]) - (L["+y"][0] + L["-y"][0])]
-    for i, cond in enumerate(conditions):
-        def cost(v, i=i, cond=cond):
-            a = ang.copy()
-            a[i] = v
-            lines = sides(a)
-            return 1e6 if lines is None else cond(lines) ** 2
-        ang[i] = _search(cost, 0.0, 15.0)
+    ang = _search_each(np.zeros(3), [
+        (0, lambda L: L["+x"][0] - L["-x"][0]),  # pitch: left and right sides parallel
+        (1, lambda L: L["+y"][0] - L["-y"][0]),  # yaw: top and bottom sides parallel
+        (2, lambda L: (L["+x"][0] + L["-x"][0]) - (L["+y"][0] + L["-y"][0])),  # roll: level
+    ], lambda a: _side_lines(_plane_points(f.band_edge, a)))
     lines = _side_lines(_plane_points(f.band_edge, ang))
-    size = 0.5 * ((lines["+x"][1] - lines["-x"][1]) + (lines["+y"][1] - lines["-y"][1]))
-    depth = target.width_mm / size  # of the band's edge, along the axis
+    depth = target.width_mm / _mean_width(lines)  # of the band's edge, along the axis
     tx = 0.5 * (lines["+x"][1] + lines["-x"][1]) * depth
     ty = 0.5 * (lines["+y"][1] + lines["-y"][1]) * depth
     p = np.array([*ang, tx, ty, depth - target.band_mm, 0.0, 0.0, 666.0])
     rays = f.laser @ (rotation_zyx(*ang) @ OCAM_TO_RIG).T
 
-    def trace(q):
+    def trace(q):  # the trace on the plane (pitch, roll, distance), seen along the axis
         pts = LaserPlane(q[2], q[0], q[1]).intersect(rays)
-        try:
-            return _side_lines(pts[np.isfinite(pts[:, 0]), :2])
-        except CalibrationError:
-            return None
+        return _side_lines(pts[np.isfinite(pts[:, 0]), :2])
 
-    laser_conditions = [(0, lambda L: L["+x"][0] - L["-x"][0]),
-                        (1, lambda L: L["+y"][0] - L["-y"][0])]
-    q = np.array([0.0, 0.0, 666.0])
-    for i, cond in laser_conditions:
-        def cost(v, i=i, cond=cond):
-            qq = q.copy()
-            qq[i] = v
-            lines = trace(qq)
-            return 1e6 if lines is None else cond(lines) ** 2
-        q[i] = _search(cost, 0.0, 15.0)
-
-    def width_error(d):
-        lines = trace(np.array([q[0], q[1], d]))
-        if lines is None:
-            return 1e12
-        return (0.5 * ((lines["+x"][1] - lines["-x"][1]) + (lines["+y"][1] - lines["-y"][1]))
-                - target.width_mm) ** 2
-    q[2] = _search(width_error, 0.5 * (depth + depth - target.band_mm + target.length_mm),
-                   0.5 * (target.length_mm - target.band_mm))
+    q = _search_each(np.array([0.0, 0.0, 666.0]), [
+        (0, lambda L: L["+x"][0] - L["-x"][0]),  # pitch
+        (1, lambda L: L["+y"][0] - L["-y"][0]),  # roll
+    ], trace)
+    near, far = depth, depth - target.band_mm + target.length_mm  # band's edge, far end
+    q[2] = _search_each(q, [(2, lambda L: _mean_width(L) - target.width_mm)], trace,
+                        centre=0.5 * (near + far), half_width=0.5 * (far - near))[2]
     p[6:9] = q
     return p
 
@@ -409,7 +398,8 @@ def calibrate(image: np.ndarray, camera: OcamCamera, target: CalibrationTarget |
     data = [d[np.abs(r[a:b]) <= limit] for d, a, b in zip(data, sizes[:-1], sizes[1:], strict=True)]
     if len(data[0]) < 12 or len(data[2]) < 12:
         raise CalibrationError("too few consistent target features after outlier rejection "
-                               f"(band's edge {len(data[0])}, laser {len(data[2])})")
+                               f"(band's edge {len(data[0])}, laser {len(data[2])}): do the "
+                               "target's dimensions (width, length, band) match the image's?")
     fit = least_squares(residuals, fit.x, args=data, x_scale="jac", method="lm")
     r = fit.fun
     dof = max(len(r) - len(fit.x), 1)
