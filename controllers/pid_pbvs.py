@@ -22,6 +22,7 @@ Ki = 0.1 /s, Kd = 0.1 s, on the seed preset's pure integrator.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Literal
 
 import control as ct
@@ -46,11 +47,36 @@ def loop_delay_s(rig) -> float:
 
 
 def axis_plant(rig) -> ct.TransferFunction:
+    return _axis_plant(rig.lunette.tau_s, loop_delay_s(rig))
+
+
+def _axis_plant(tau: float, delay_s: float) -> ct.TransferFunction:
     s = ct.tf("s")
-    tau = rig.lunette.tau_s
     g = 1 / s if tau == 0 else 1 / (s * (tau * s + 1))
-    num, den = ct.pade(loop_delay_s(rig), 3)
+    num, den = ct.pade(delay_s, 3)
     return g * ct.tf(num, den)
+
+
+@lru_cache(maxsize=32)
+def _design(tau: float, delay_s: float, phase_margin_deg: float) -> tuple:
+    """The gains of :meth:`PIDPBVS.design`, cached: the search costs ~0.1 s, once per rig."""
+    plant = _axis_plant(tau, delay_s)
+    s = ct.tf("s")
+
+    def margins(kp):
+        _, pm, _, wc = ct.margin(kp * plant)
+        ki = kp * wc / 10
+        gm, pm, _, wc = ct.margin((kp + ki / s) * plant)
+        return gm, pm, wc, ki
+
+    lo, hi = 0.01, 200.0
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        _, pm, _, _ = margins(mid)
+        lo, hi = (mid, hi) if pm > phase_margin_deg else (lo, mid)
+    gm, pm, wc, ki = margins(lo)
+    return (("kp", lo), ("ki", ki), ("kd", 0.0), ("phase_margin_deg", float(pm)),
+            ("gain_margin_db", float(20 * math.log10(gm))), ("crossover_rad_s", float(wc)))
 
 
 @register
@@ -61,23 +87,7 @@ class PIDPBVS(Controller):
     @staticmethod
     def design(rig, phase_margin_deg: float = 60.0) -> dict:
         """Kp, Ki, Kd for the phase margin asked, with the resulting margins (python-control)."""
-        plant = axis_plant(rig)
-        s = ct.tf("s")
-
-        def margins(kp):
-            _, pm, _, wc = ct.margin(kp * plant)
-            ki = kp * wc / 10
-            gm, pm, _, wc = ct.margin((kp + ki / s) * plant)
-            return gm, pm, wc, ki
-
-        lo, hi = 0.01, 200.0
-        for _ in range(60):
-            mid = math.sqrt(lo * hi)
-            _, pm, _, _ = margins(mid)
-            lo, hi = (mid, hi) if pm > phase_margin_deg else (lo, mid)
-        gm, pm, wc, ki = margins(lo)
-        return {"kp": lo, "ki": ki, "kd": 0.0, "phase_margin_deg": float(pm),
-                "gain_margin_db": float(20 * math.log10(gm)), "crossover_rad_s": float(wc)}
+        return dict(_design(rig.lunette.tau_s, loop_delay_s(rig), phase_margin_deg))
 
     def _reset(self, scenario_seed: int) -> None:
         cfg = self.config
