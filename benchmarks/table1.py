@@ -159,8 +159,8 @@ def _atomic(path: Path, data: bytes | str) -> None:
 
 
 def write(results: list[dict], out: Path) -> list[Path]:
-    """table1.md, table1.csv (every trial), table1.json (the summaries) and fig5.png (trial 0
-    of the first angle range) under ``out``, each written atomically."""
+    """table1.md, table1.csv (every trial), table1.json (the summaries) and fig5.png (the first
+    calibrated trial) under ``out``, each written atomically; the written paths."""
     out.mkdir(parents=True, exist_ok=True)
     rows = [row for r in results for row in r["rows"]]
     cols = list(dict.fromkeys(k for r in rows for k in r))
@@ -174,27 +174,32 @@ def write(results: list[dict], out: Path) -> list[Path]:
     _atomic(paths[0], markdown(results))
     _atomic(paths[1], buf.getvalue())
     _atomic(paths[2], json.dumps([r["summary"] for r in results], indent=2) + "\n")
-    _atomic(paths[3], figure5(first["resolution"], first["seed"], first["max_angle_deg"]))
+    shown = next((r for r in rows if r["ok"]), None)
+    if shown is None:  # nothing calibrated: no figure to draw
+        paths[3].unlink(missing_ok=True)
+        return paths[:3]
+    _atomic(paths[3], figure5(first["resolution"], first["seed"], shown["max_angle_deg"],
+                              shown["trial"]))
     return paths
 
 
-def figure5(resolution: int, seed: int, max_angle_deg: float) -> bytes:
-    """The paper's Fig. 5 for trial 0: input image, extracted laser points, and the laser points
-    projected into space with the calibrated (blue) and the uncalibrated (magenta) geometry."""
+def figure5(resolution: int, seed: int, max_angle_deg: float, k: int = 0) -> bytes:
+    """The paper's Fig. 5 for trial ``k``: input image, extracted laser points, and the laser
+    points projected into space with the calibrated (blue) and uncalibrated (magenta) geometry."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0]))
+    rng = np.random.default_rng(np.random.SeedSequence([seed, k]))
     a = rng.uniform(-max_angle_deg, max_angle_deg, 5)
     r, phi = 30.0 * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
     truth = SensorGeometry(LaserPlane(666.0, a[3], a[4]), tuple(a[:3]))
     scene = Scene(pipe=Pipe(1220.0, (r * math.cos(phi), r * math.sin(phi))), laser=truth.laser,
                   camera_rotation_deg=truth.camera_rotation_deg)
     camera = OcamCamera.seed_default(resolution)
-    cal = calibrate(render_target(camera, scene, seed=0), camera)
-    frame = render_frame(camera, scene, seed=1)
+    cal = calibrate(render_target(camera, scene, seed=2 * k), camera)
+    frame = render_frame(camera, scene, seed=2 * k + 1)
     m, _ = measure(frame, camera, SensorGeometry(), PerceptionOptions(max_residual_fraction=0.1))
     _, _, uv_cal = reconstruct(m.ring_rc, camera, cal.geometry)
     fig, ax = plt.subplots(1, 3, figsize=(13, 4.4))

@@ -418,14 +418,25 @@ def replay(path: str | Path, host: str = "127.0.0.1", port: int = PORT,
            client: int | None = None) -> int:
     """Send a recorded session (``pipealign serve --record``) to a server again, in order,
     reading each reply; returns how many commands were sent."""
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the recording ({exc})") from None
+    records = []
+    for i, line in enumerate(lines, 1):
+        try:
+            rec = json.loads(line)
+            records.append((int(rec["client"]), int(rec["op"]), [float(x) for x in rec["values"]]))
+        except (ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{path}, line {i}: not a recorded command ({exc})") from None
+        if records[-1][1] not in COMMAND_FLOATS:
+            raise ValueError(f"{path}, line {i}: unknown op {records[-1][1]}")
     sent = 0
     c = SeedClient(host, port)
     try:
-        for line in Path(path).read_text().splitlines():
-            rec = json.loads(line)
-            if client is not None and rec["client"] != client:
+        for who, op, v in records:
+            if client is not None and who != client:
                 continue
-            op, v = int(rec["op"]), rec["values"]
             if op == 0:
                 c.image(int(v[0]), int(v[1]))
             elif op == 2:

@@ -136,6 +136,10 @@ def cmd_table1(args) -> int:
 
     if args.trials < 1:
         raise ValueError(f"--trials must be at least 1, got {args.trials}")
+    bad = [a for a in args.max_angle if not 0 < a <= 15]  # NaN fails too
+    if bad:
+        raise ValueError(f"--max-angle must lie in (0, 15] degrees (the target must stay in "
+                         f"view), got {bad[0]}")
     results = [table1.run(args.trials, args.seed, args.resolution, a) for a in args.max_angle]
     paths = table1.write(results, Path(args.out))
     print(table1.markdown(results))
@@ -175,6 +179,16 @@ def cmd_serve(args) -> int:
         except KeyboardInterrupt:
             pass
     return 0
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port lies in 0..65535, got {port}")
+    return port
 
 
 def cmd_replay(args) -> int:
@@ -374,7 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("serve", help="serve this simulator over the seed's Unity TCP protocol")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind (default loopback only; 0.0.0.0 exposes it)")
-    p.add_argument("--port", type=int, default=55001)
+    p.add_argument("--port", type=_port, default=55001)
     p.add_argument("--config", default=None, help="env config (YAML): lens, pipe, laser, render")
     p.add_argument("--frame-time", type=float, default=1 / 60, metavar="S",
                    help="how long a move command (ops 6, 7) lasts (default 1/60 s)")
@@ -394,7 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("replay", help="send a recorded session (serve --record) to a server")
     p.add_argument("record")
     p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=55001)
+    p.add_argument("--port", type=_port, default=55001)
     p.add_argument("--client", type=int, default=None, help="only this client's commands")
     p.set_defaults(func=cmd_replay)
 

@@ -206,3 +206,5 @@ def test_cli_table1_writes_its_table(tmp_path, capsys):
     assert float(rows[0]["cal_diameter_error_mm"]) < 1.0
     assert (out / "fig5.png").stat().st_size > 10_000
     assert main(["table1", "--trials", "0"]) == 2
+    assert main(["table1", "--max-angle", "nan"]) == 2
+    assert "--max-angle must lie in (0, 15]" in capsys.readouterr().err

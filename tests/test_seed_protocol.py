@@ -372,3 +372,17 @@ def test_serve_on_a_busy_port_is_a_clear_error(server, capsys):
 
     assert main(["serve", "--port", str(server.server_address[1])]) == 2
     assert "cannot listen on 127.0.0.1" in capsys.readouterr().err
+
+
+def test_replay_and_serve_refuse_bad_input_clearly(tmp_path, capsys):
+    from pipealign.cli import main
+
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"client": 1, "op": 2, "values": []}\nnot json\n')
+    assert main(["replay", str(bad)]) == 2
+    assert "line 2: not a recorded command" in capsys.readouterr().err
+    assert main(["replay", str(tmp_path / "missing.jsonl")]) == 2
+    assert "cannot read the recording" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["serve", "--port", "70000"])
+    assert "a port lies in 0..65535" in capsys.readouterr().err
