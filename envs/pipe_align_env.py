@@ -78,7 +78,7 @@ from .scenario import (
     random_scenarios,
 )
 from .seed_protocol import SeedClient
-from .target import render_target
+from .target import CalibrationTarget, render_target
 
 FAST_POINTS = 64
 
@@ -211,9 +211,10 @@ def _snapshot_calibration(lens: str, resolution: int, truth: SensorGeometry, pip
     camera = _camera(lens, resolution)
     scene = Scene(pipe=Pipe(pipe_diameter_mm), laser=truth.laser,
                   camera_rotation_deg=truth.camera_rotation_deg)
-    image = render_target(camera, scene, options=RenderOptions(noise_sigma=noise_sigma), seed=0)
+    target = CalibrationTarget.for_pipe(pipe_diameter_mm)
+    image = render_target(camera, scene, target, RenderOptions(noise_sigma=noise_sigma), seed=0)
     try:
-        return calibrate(image, camera).geometry
+        return calibrate(image, camera, target).geometry
     except CalibrationError as exc:
         raise ValueError(f"snapshot calibration failed: {exc}") from None
 
@@ -451,7 +452,7 @@ class PipeAlignEnv(gym.Env):
         faults = self.scenario.active_faults(self.t)
         stalled = tuple(any(isinstance(f, ActuatorStall) and f.axis == i for f in faults)
                         for i in range(2))
-        before = self.lunette.output.copy()
+        before = self.lunette.output.copy() if self.remote is not None else None
         applied = self.lunette.step(cmd, self.dt, stalled)
         self.prev_command = cmd
         self.step_count += 1

@@ -48,6 +48,14 @@ class CalibrationTarget:
             raise ValueError(f"target.band_mm ({self.band_mm}) must be shorter than the box "
                              f"({self.length_mm} mm)")
 
+    @classmethod
+    def for_pipe(cls, diameter_mm: float) -> CalibrationTarget:
+        """The default target scaled to a pipe of another diameter (1220 mm: the default)."""
+        k = diameter_mm / 1220.0
+        d = cls()
+        return cls(d.width_mm * k, d.length_mm * k, d.band_mm * k, d.marker_radius_mm * k,
+                   d.entrance_mm * k)
+
     @property
     def half(self) -> float:
         return self.width_mm / 2.0

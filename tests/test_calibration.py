@@ -208,3 +208,13 @@ def test_cli_table1_writes_its_table(tmp_path, capsys):
     assert main(["table1", "--trials", "0"]) == 2
     assert main(["table1", "--max-angle", "nan"]) == 2
     assert "--max-angle must lie in (0, 15]" in capsys.readouterr().err
+
+
+def test_snapshot_calibration_scales_the_target_to_the_pipe():
+    mis = Misalignment(camera_rotation_deg=(1.5, -2.0, 0.5), laser_pitch_deg=-2.0)
+    sc = Scenario(id="m", initial_offset_mm=(20.0, 10.0), faults=(mis,))
+    env = PipeAlignEnv(resolution=640, sensing="fast", calibration="snapshot",
+                       pipe_diameter_mm=600.0, laser_distance_mm=400.0)
+    obs, info = env.reset(options={"scenario": sc})
+    assert angle_errors(env.rig_model().geometry, env._scene(())).max() < 0.1
+    assert math.dist(obs["centre_mm"], info["true_centre_mm"]) < 0.5
