@@ -6,9 +6,11 @@ simulator (``pipealign serve``); ``SeedClient`` talks to any server that speaks 
 
 Wire format, as the seed's: a command is little-endian float32 values, the first the opcode;
 each op has a fixed length (``COMMAND_FLOATS``). Replies: op 0 an RGB24 image, W*H*3 bytes,
-**bottom row first** (Unity's raw texture order; a client that flips the rows back gets the
-frame upright, as this project renders it: row 0 at the top, x to the right, y up); op 2
-three float32, the rig's x, y (mm) and rotation (deg). No other op replies.
+**bottom row first** (Unity's raw texture order). A client that flips the rows back gets the
+frame upright, as this project renders it (row 0 at the top, x to the right, y up); so does
+the seed's MATLAB client, which reshapes the buffer column-major to (3, W, H) and rotates the
+(W, H) result by 90 degrees counter-clockwise. Op 2 replies three float32, the rig's x, y
+(mm) and rotation (deg). No other op replies.
 
 Choices made against facts.md:
 - Ops 5, 6 and 7 move the camera-and-laser rig, not the pipe: the pipe's centre as the camera
