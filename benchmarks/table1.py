@@ -20,10 +20,10 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
+from pipealign.benchmarks.report import _atomic
 from pipealign.envs.calibration import CalibrationError, calibrate
 from pipealign.envs.camera import OcamCamera
 from pipealign.envs.circlefit import algebraic_fit
@@ -39,18 +39,26 @@ def _angles(g: SensorGeometry) -> np.ndarray:
     return np.array([*g.camera_rotation_deg, g.laser.pitch_deg, g.laser.roll_deg])
 
 
+def trial_scene(k: int, seed: int, max_angle_deg: float, max_offset_mm: float = 30.0,
+                pipe_diameter_mm: float = 1220.0, laser_distance_mm: float = 666.0):
+    """Trial ``k``'s true rig, drawn from ``SeedSequence([seed, k])``: (the five angles, scene)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, k]))
+    a = rng.uniform(-max_angle_deg, max_angle_deg, 5)
+    r, phi = max_offset_mm * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+    scene = Scene(pipe=Pipe(pipe_diameter_mm, (r * math.cos(phi), r * math.sin(phi))),
+                  laser=LaserPlane(laser_distance_mm, a[3], a[4]),
+                  camera_rotation_deg=tuple(a[:3]))
+    return a, scene
+
+
 def trial(k: int, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 5.0,
           max_offset_mm: float = 30.0, pipe_diameter_mm: float = 1220.0,
           laser_distance_mm: float = 666.0) -> dict:
     """One calibration and measurement; a dict of its truth and errors (``ok`` False + reason
     when the calibration failed)."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, k]))
-    a = rng.uniform(-max_angle_deg, max_angle_deg, 5)
-    r, phi = max_offset_mm * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
-    centre = (r * math.cos(phi), r * math.sin(phi))
-    truth = SensorGeometry(LaserPlane(laser_distance_mm, a[3], a[4]), tuple(a[:3]))
-    scene = Scene(pipe=Pipe(pipe_diameter_mm, centre), laser=truth.laser,
-                  camera_rotation_deg=truth.camera_rotation_deg)
+    a, scene = trial_scene(k, seed, max_angle_deg, max_offset_mm, pipe_diameter_mm,
+                           laser_distance_mm)
+    centre = scene.pipe.centre_mm
     camera = OcamCamera.seed_default(resolution)
     row: dict = {"trial": k, **{f"true_{n}_deg": float(v) for n, v in zip(ANGLES, a, strict=True)},
                  "true_centre_x_mm": centre[0], "true_centre_y_mm": centre[1]}
@@ -152,12 +160,6 @@ def _section(s: dict) -> list[str]:
     return lines
 
 
-def _atomic(path: Path, data: bytes | str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data.encode() if isinstance(data, str) else data)
-    os.replace(tmp, path)
-
-
 def write(results: list[dict], out: Path) -> list[Path]:
     """table1.md, table1.csv (every trial), table1.json (the summaries) and fig5.png (the first
     calibrated trial) under ``out``, each written atomically; the written paths."""
@@ -191,12 +193,7 @@ def figure5(resolution: int, seed: int, max_angle_deg: float, k: int = 0) -> byt
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rng = np.random.default_rng(np.random.SeedSequence([seed, k]))
-    a = rng.uniform(-max_angle_deg, max_angle_deg, 5)
-    r, phi = 30.0 * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
-    truth = SensorGeometry(LaserPlane(666.0, a[3], a[4]), tuple(a[:3]))
-    scene = Scene(pipe=Pipe(1220.0, (r * math.cos(phi), r * math.sin(phi))), laser=truth.laser,
-                  camera_rotation_deg=truth.camera_rotation_deg)
+    _, scene = trial_scene(k, seed, max_angle_deg)
     camera = OcamCamera.seed_default(resolution)
     cal = calibrate(render_target(camera, scene, seed=2 * k), camera)
     frame = render_frame(camera, scene, seed=2 * k + 1)

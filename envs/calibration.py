@@ -38,7 +38,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import least_squares, minimize_scalar
 
-from .camera import OcamCamera
+from .camera import OcamCamera, _atomic_write
 from .geometry import OCAM_TO_RIG, LaserPlane, SensorGeometry, rotation_zyx
 from .perception import _polar_samples, laser_score
 from .target import CalibrationTarget, wall_hits
@@ -360,10 +360,7 @@ class CalibrationResult:
 
     def save(self, path: str | Path) -> None:
         """Write the calibration file (JSON) atomically."""
-        path = Path(path)
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        tmp.replace(path)
+        _atomic_write(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
 
 
 def _geometry(p: np.ndarray) -> SensorGeometry:

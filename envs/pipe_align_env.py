@@ -498,21 +498,19 @@ class PipeAlignEnv(gym.Env):
         """The frame of the current true pose, measured (or not, for a dropped frame)."""
         faults = self._faults
         frame_index = self.step_count
-        if self.remote is not None and self.cfg.sensing == "image":
-            # The server draws its own scene (the protocol cannot carry the scenario's sensor
-            # faults); a dropped frame is still fetched, so the server's frame count stays
-            # the step count.
-            frame = self.remote.image(self.camera.height, self.camera.width)
-            if any(isinstance(f, DroppedFrames) and f.dropped(frame_index, self.t) for f in faults):
-                self.sensor.reset()
-                self._frame = None
-                return Measurement(False, "dropped frame")
-            self._frame = frame
-            return self.sensor.measure(frame)
-        if any(isinstance(f, DroppedFrames) and f.dropped(frame_index, self.t) for f in faults):
+        dropped = any(isinstance(f, DroppedFrames) and f.dropped(frame_index, self.t)
+                      for f in faults)
+        remote = self.remote is not None and self.cfg.sensing == "image"
+        # The server draws its own scene (the protocol cannot carry the scenario's sensor
+        # faults); a dropped frame is still fetched, so its frame count stays the step count.
+        frame = self.remote.image(self.camera.height, self.camera.width) if remote else None
+        if dropped:
             self.sensor.reset()
             self._frame = None
             return Measurement(False, "dropped frame")
+        if remote:
+            self._frame = frame
+            return self.sensor.measure(frame)
         power = min((f.scale for f in faults if isinstance(f, LaserPowerDrop)), default=1.0)
         if self.cfg.sensing == "none":
             return Measurement(False, "no sensing (a ground-truth controller's episode)")
