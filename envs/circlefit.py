@@ -161,13 +161,6 @@ def _gauss_newton(x, y, w, cx, cy, r, iterations):
     return cx, cy, r
 
 
-def _median(x: np.ndarray) -> float:
-    """Median by partition: np.median's overhead is most of its cost on a few hundred points."""
-    n = len(x)
-    part = np.partition(x, (n - 1) // 2 if n % 2 else [n // 2 - 1, n // 2])
-    return float(part[(n - 1) // 2]) if n % 2 else float(0.5 * (part[n // 2 - 1] + part[n // 2]))
-
-
 def robust_fit(points: np.ndarray, min_points: int = 5, noise_floor: float = 0.05,
                ransac_tolerance: float = 5.0,
                prior: tuple[np.ndarray, float] | None = None) -> CircleFit | None:
@@ -176,45 +169,78 @@ def robust_fit(points: np.ndarray, min_points: int = 5, noise_floor: float = 0.0
     1. Start: ``prior`` (centre, radius) when tracking; otherwise hypotheses from triples spaced a
        third of the way round the point list (deterministic, no random stream needed), keeping
        the one with most points within ``ransac_tolerance``, and Taubin on its consensus set.
-    2. Geometric refinement with Tukey biweights, the scale from the median absolute deviation
-       (not below ``noise_floor``).
-    3. Inliers are points within 3.5 scales; a final unweighted geometric fit on them.
+    2. and 3.: :func:`refine_robust` (one round of two Gauss-Newton steps from a prior, three
+       of three from a RANSAC start).
 
     Returns None when fewer than ``min_points`` points remain.
     """
     pts = np.asarray(points, float)
     finite = np.all(np.isfinite(pts), axis=1)
     p = pts[finite]
-    n = len(p)
     need = max(min_points, 3)
-    if n < need:
+    if len(p) < need:
         return None
     if prior is None:
         start = _ransac_start(p, ransac_tolerance, need)
         if start is None:
             return None
-        c, r = start
+        (cx, cy), r = start
     else:
-        c, r = np.asarray(prior[0], float), float(prior[1])
-    scale = noise_floor
-    for _ in range(1 if prior is not None else 3):
-        resid = np.hypot(p[:, 0] - c[0], p[:, 1] - c[1]) - r
-        scale = max(1.4826 * _median(np.abs(resid - _median(resid))), noise_floor)
-        u = resid / (4.685 * scale)
-        w = np.where(np.abs(u) < 1, (1 - u * u) ** 2, 0.0)
-        if (w > 0).sum() < 3:
-            break
-        c, r = geometric(p, c, r, w, iterations=2 if prior is not None else 3)
-    resid = np.hypot(p[:, 0] - c[0], p[:, 1] - c[1]) - r
-    inliers = np.abs(resid) < 3.5 * scale
-    if inliers.sum() < need:
+        (cx, cy), r = prior
+    rounds = 1 if prior is not None else 3
+    out, inliers = refine_robust(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
+                                 float(cx), float(cy), float(r), rounds, 2 if rounds == 1 else 3,
+                                 noise_floor, need)
+    if not out[4]:
         return None
-    c, r = geometric(p[inliers], c, r, iterations=2 if prior is not None else 3)
-    resid = np.hypot(p[inliers, 0] - c[0], p[inliers, 1] - c[1]) - r
     mask = np.zeros(len(pts), bool)
     mask[np.nonzero(finite)[0][inliers]] = True
-    return CircleFit(centre=c, radius=float(r), residual_rms=float(np.sqrt(np.mean(resid**2))),
+    return CircleFit(centre=out[:2].copy(), radius=float(out[2]), residual_rms=float(out[3]),
                      inliers=mask)
+
+
+@njit(cache=True)
+def refine_robust(x, y, cx, cy, r, rounds, iterations, noise_floor, need):
+    """The robust refinement of a circle from a start (compiled: the tracker calls it too).
+
+    ``rounds`` times: residuals, a scale from their median absolute deviation (not below
+    ``noise_floor``), Tukey biweights, ``iterations`` weighted Gauss-Newton steps. Inliers are
+    the points within 3.5 scales; a final unweighted fit on them.
+
+    Returns ``([cx, cy, r, rms, ok], inliers)``; ok is 0 with fewer than ``need`` inliers.
+    """
+    n = x.shape[0]
+    resid = np.empty(n)
+    w = np.empty(n)
+    scale = noise_floor
+    for _ in range(rounds):
+        for i in range(n):
+            resid[i] = math.sqrt((x[i] - cx) ** 2 + (y[i] - cy) ** 2) - r
+        mid = np.median(resid)
+        scale = max(1.4826 * np.median(np.abs(resid - mid)), noise_floor)
+        kept = 0
+        for i in range(n):
+            u = resid[i] / (4.685 * scale)
+            w[i] = (1.0 - u * u) ** 2 if abs(u) < 1.0 else 0.0
+            kept += w[i] > 0.0
+        if kept < 3:
+            break
+        cx, cy, r = _gauss_newton(x, y, w, cx, cy, r, iterations)
+    inliers = np.empty(n, np.bool_)
+    for i in range(n):
+        inliers[i] = abs(math.sqrt((x[i] - cx) ** 2 + (y[i] - cy) ** 2) - r) < 3.5 * scale
+    out = np.zeros(5)
+    k = inliers.sum()
+    if k < need:
+        return out, inliers
+    xi, yi = x[inliers], y[inliers]
+    cx, cy, r = _gauss_newton(xi, yi, np.ones(k), cx, cy, r, iterations)
+    total = 0.0
+    for i in range(k):
+        d = math.sqrt((xi[i] - cx) ** 2 + (yi[i] - cy) ** 2) - r
+        total += d * d
+    out[0], out[1], out[2], out[3], out[4] = cx, cy, r, math.sqrt(total / k), 1.0
+    return out, inliers
 
 
 def algebraic_fit(points: np.ndarray) -> CircleFit | None:

@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from .circlefit import taubin_uv
+from .radial_scan import harmonics
 
 
 @njit(cache=True)
@@ -116,17 +117,5 @@ def measure_projected_ring(ring, true_cam_to_rig, wall, arcs, lens, invpol, ss, 
     out[1], out[2], out[3], out[4] = cu, cv, r, math.sqrt(ss_res / m)
     out[5] = 360.0 - math.degrees(gap)
     # IBVS feature: least squares theta = theta0 + a cos(phi) + b sin(phi).
-    g = np.zeros((3, 3))
-    h = np.zeros(3)
-    for i in range(m):
-        f = (math.cos(phi[i]), math.sin(phi[i]), 1.0)
-        for p in range(3):
-            h[p] += f[p] * theta[i]
-            for q in range(3):
-                g[p, q] += f[p] * f[q]
-    if abs(np.linalg.det(g)) >= 1e-9 * m**3:
-        sol = np.linalg.solve(g, h)
-        out[6], out[7], out[8], out[9] = sol[0], sol[1], sol[2], 1.0
-    else:
-        out[9] = 0.0
+    out[6], out[7], out[8], out[9] = harmonics(theta[:m], phi[:m])
     return rc[:m].copy(), out

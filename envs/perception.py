@@ -27,7 +27,8 @@ import numpy as np
 from .camera import OcamCamera
 from .circlefit import algebraic_fit, robust_fit
 from .geometry import SensorGeometry
-from .radial_scan import scan_band
+from .lens_kernels import cam2world_vector
+from .radial_scan import scan_band, track_ring
 
 
 @dataclass(frozen=True)
@@ -206,18 +207,27 @@ def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptio
         if coef is None:
             return RingPixels(np.zeros((0, 2)), np.zeros(0, int), np.zeros(0))
         band = _fourier_basis(_azimuths(n_az), (len(coef) - 1) // 2) @ coef
-    step = 0.5 if scale < 0.75 else 1.0  # finer sampling where the line is only ~1 px wide
-    half_band = math.ceil(6 * scale) + 4
-    offsets = np.arange(-half_band, half_band + step, step, dtype=np.float32)
+    offsets, step, half_window = _scan_setup(camera, options)
     sin, cos = _sin_cos(n_az)
     pos = scan_band(image, np.asarray(centre, float), sin, cos, np.asarray(band, float),
-                    offsets.astype(float), options.laser_channel, float(options.min_contrast),
-                    max(3, round(5 * scale / step)), 3)
+                    offsets, options.laser_channel, float(options.min_contrast), half_window, 3)
     rho = band + offsets[0] + pos * step
     index = np.flatnonzero(np.isfinite(rho))
     rho = rho[index]
     rc = np.column_stack([centre[0] - rho * sin[index], centre[1] + rho * cos[index]])
     return RingPixels(rc, index, rho)
+
+
+@lru_cache(maxsize=16)
+def _scan_setup(camera: OcamCamera, options: PerceptionOptions) -> tuple[np.ndarray, float, int]:
+    """The tracking band's sample offsets (px along the radius), their step, the centroid's
+    half-window (samples)."""
+    scale = min(camera.width, camera.height) / 1920.0
+    step = 0.5 if scale < 0.75 else 1.0  # finer sampling where the line is only ~1 px wide
+    half_band = math.ceil(6 * scale) + 4
+    offsets = np.arange(-half_band, half_band + step, step, dtype=np.float32).astype(float)
+    offsets.flags.writeable = False
+    return offsets, step, max(3, round(5 * scale / step))
 
 
 def reconstruct(rc: np.ndarray, camera: OcamCamera, geometry: SensorGeometry):
@@ -238,6 +248,7 @@ class Track:
     band: np.ndarray  # expected image radius on each fine azimuth
     centre_uv: np.ndarray
     radius: float
+    n_points: int = 0  # the ring's points (inliers) in that frame
 
 
 def _check_image(image, camera: OcamCamera) -> str:
@@ -269,8 +280,57 @@ def measure(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry | No
     problem = _check_image(image, camera)
     if problem:
         return Measurement(False, problem), None
-    ring = extract_ring(image, camera, options, track.band if track else None)
-    return measure_ring(ring, camera, geometry, options, track)
+    if track is not None:
+        return _measure_tracked(image, camera, geometry, options, track)
+    return measure_ring(extract_ring(image, camera, options), camera, geometry, options)
+
+
+#: Tracking holds while it finds the laser on at least this fraction of the lines it found it
+#: on in the last frame. Below it the ring has jumped (a disturbance step): the band then only
+#: meets the new ring where the two cross, and a fit to those crossings would be a valid-looking
+#: wrong circle, so the frame is searched afresh.
+TRACK_KEEP = 0.5
+
+
+@lru_cache(maxsize=16)
+def _lens_and_plane(camera: OcamCamera, laser) -> tuple[np.ndarray, np.ndarray]:
+    u, v = laser.basis()
+    return cam2world_vector(camera), np.concatenate([laser.origin, laser.normal, u, v])
+
+
+def _measure_tracked(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry,
+                     options: PerceptionOptions, track: Track) -> tuple[Measurement, Track | None]:
+    """A tracking frame in one compiled call (``radial_scan.track_ring``): the same steps as
+    ``extract_ring`` with a band and ``measure_ring`` from the track's circle."""
+    offsets, step, half_window = _scan_setup(camera, options)
+    sin, cos = _sin_cos(len(track.band))
+    c2w, plane = _lens_and_plane(camera, geometry.laser)
+    need = max(options.min_points, 3)
+    summary, rc, uv, theta, phi, band = track_ring(
+        image, np.asarray(camera.centre, float), sin, cos, track.band, offsets, step,
+        options.laser_channel, float(options.min_contrast), half_window, c2w, camera._ss_array,
+        geometry.cam_to_rig, plane, np.array([track.centre_uv[0], track.centre_uv[1], track.radius]),
+        max(options.min_points, math.ceil(TRACK_KEEP * track.n_points)), 0.05, need)
+    status, found, n_inliers = int(summary[0]), int(summary[1]), int(summary[2])
+    if status == 1:
+        return Measurement(False, f"laser ring not found ({found} laser points)"
+                           if found < options.min_points else
+                           f"ring left the tracking band ({found} of {track.n_points} points)",
+                           n_points=found), None
+    if status == 2:
+        return Measurement(False, "no circle fits the laser points", n_points=found), None
+    cu, cv, radius, rms, arc = (float(x) for x in summary[3:8])
+    u, v = plane[6:9], plane[9:12]
+    c3 = plane[:3] + cu * u + cv * v
+    reason = validity_reason(n_inliers, arc, rms, radius, options)
+    m = Measurement(
+        valid=not reason, reason=reason, centre_mm=(float(c3[0]), float(-c3[1])),
+        diameter_mm=2 * radius, residual_rms_mm=rms, n_points=n_inliers, ring_rc=rc,
+        points_mm=uv, theta=theta, phi=phi,
+        features=summary[8:11].copy() if summary[11] == 1.0 else None)
+    if not m.valid:
+        return m, None
+    return m, Track(band, np.array([cu, cv]), radius, n_inliers)
 
 
 def measure_ring(ring: RingPixels, camera: OcamCamera, geometry: SensorGeometry,
@@ -313,7 +373,7 @@ def measure_ring(ring: RingPixels, camera: OcamCamera, geometry: SensorGeometry,
     # interpolated round the ring, and a full search picks up whatever tracking then misses.
     alpha = _azimuths(fine_azimuths(camera, options))
     band = np.interp(alpha, alpha[ring.index[inl]], ring.rho[inl], period=2 * np.pi)
-    return m, Track(band, fit.centre, fit.radius)
+    return m, Track(band, fit.centre, fit.radius, m.n_points)
 
 
 def validity_reason(n_inliers: int, arc_deg: float, residual_rms: float, radius: float,

@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .lens_kernels import world2cam_point
+
 #: At most this many polygon crossings per image row (an annulus has 4).
 MAX_CROSSINGS = 16
 
@@ -307,3 +309,92 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
                     v += noise_gain * noise[(at + ch) & mask]
                 v = abs(v) + 0.5  # as cv2.convertScaleAbs: |x|, rounded, saturated
                 frame[r, c, ch] = 255 if v >= 255.0 else np.uint8(v)
+
+
+#: The band holds the line out to this many sheet sigmas (0.2 % of its peak, under 1 DN).
+BAND_SIGMAS = 3.5
+
+
+@njit(cache=True)
+def paint_ring(frame, clean, base, last_spans, centre_xy, ring, scene_vec, cam_to_rig, w2c,
+               invpol, lens, ss, proj, params, arcs, colour, noise, noise_key, noise_gain,
+               supersample):
+    """One frame's laser band, start to end: put ``last_spans`` back to ``base``, project the
+    ring of a pipe centred at ``centre_xy`` (mm, x right, y up), find its band and paint it
+    (:func:`paint_spans`). Returns the band's spans (empty when under 3 ring points are seen).
+
+    ring: (n, 4) the ring's shape about the section's centre (rig frame, 3) and its component
+    along the sheet's normal. scene_vec: the pipe's axis (3), the sheet's normal (3), the
+    section's axes e1 / a and e2 / b (3 + 3), the azimuth axes x and y-up (3 + 3), then the
+    section's depth, the sheet's offset d, axis . normal, sheet sigma (mm), the optical blur (px).
+    cam_to_rig: the camera's true mounting. w2c, invpol: the lens as
+    :func:`lens_kernels.world2cam_point` takes it; lens, ss, proj,
+    params, arcs: as :func:`paint_spans` (params' entries 0, 1, 2, 4, 8 and 9 are filled here,
+    they depend on the centre and the line's width). colour: DN per channel at the sheet's
+    peak for the unblurred sheet; the blur spreads it.
+    """
+    restore_spans(frame, base, last_spans)
+    n = ring.shape[0]
+    axis, normal = scene_vec[0:3], scene_vec[3:6]
+    depth, d, along, sheet, blur = scene_vec[18], scene_vec[19], scene_vec[20], scene_vec[21], scene_vec[22]
+    cx, cy, cz = centre_xy[0], -centre_xy[1], depth
+    c_n = cx * normal[0] + cy * normal[1] + cz * normal[2]
+    shift = BAND_SIGMAS * sheet
+    rc = np.empty((n, 2))
+    spread = np.empty(n)
+    m, widest = 0, 0.0
+    for i in range(n):
+        s = (d - (c_n + ring[i, 3])) / along
+        px = cx + ring[i, 0] + s * axis[0]
+        py = cy + ring[i, 1] + s * axis[1]
+        pz = cz + ring[i, 2] + s * axis[2]
+        row0, col0, far, seen = 0.0, 0.0, 0.0, True
+        for k in range(3):  # the ring, and pushed BAND_SIGMAS sheet sigmas back and ahead
+            o = (0.0, -shift, shift)[k]
+            qx, qy, qz = px + o * axis[0], py + o * axis[1], pz + o * axis[2]
+            # rig -> camera is the transpose of cam_to_rig
+            x = qx * cam_to_rig[0, 0] + qy * cam_to_rig[1, 0] + qz * cam_to_rig[2, 0]
+            y = qx * cam_to_rig[0, 1] + qy * cam_to_rig[1, 1] + qz * cam_to_rig[2, 1]
+            z = qx * cam_to_rig[0, 2] + qy * cam_to_rig[1, 2] + qz * cam_to_rig[2, 2]
+            row, col = world2cam_point(x, y, z, w2c, invpol)
+            seen = seen and row == row  # out of the field (NaN): the point is dropped
+            if k == 0:
+                row0, col0 = row, col
+            elif seen:
+                far = max(far, math.sqrt((row - row0) ** 2 + (col - col0) ** 2))
+        if seen:
+            rc[m, 0], rc[m, 1], spread[m] = row0, col0, far
+            widest = max(widest, far)
+            m += 1
+    if m < 3:
+        return np.zeros((0, 3), np.int32)
+    # The optical blur is folded into the sheet's width at the ring's image scale.
+    px_per_mm = max(widest / shift, 1e-6)
+    sigma = math.sqrt(sheet * sheet + (blur / px_per_mm) ** 2)
+    half_width = np.empty(m)
+    for i in range(m):
+        half_width[i] = spread[i] * (sigma / sheet) + 0.5  # + half a pixel centre
+    spans = band_spans(rc[:m], half_width, lens[:2], frame.shape[0], frame.shape[1])
+    # Point samples of a line narrower than ~1 px alias (sub-pixel bias): supersample those.
+    sub = supersample if supersample > 0 else (2 if widest / BAND_SIGMAS < 1.0 else 1)
+    paint_spans(frame, clean, spans, lens, ss, sub, proj,
+                sheet_params(params, scene_vec, centre_xy, sigma), arcs, colour * (sheet / sigma),
+                noise, noise_key, noise_gain)
+    return spans
+
+
+@njit(cache=True)
+def sheet_params(params, scene_vec, centre_xy, sigma):
+    """A copy of ``params`` (see :func:`laser_irradiance`) with the entries that depend on the
+    pipe's centre (q0, q_c, the azimuth origin) and the line's width ``sigma`` (mm) filled in;
+    ``scene_vec`` as :func:`paint_ring` takes it."""
+    cx, cy, cz = centre_xy[0], -centre_xy[1], scene_vec[18]
+    e1a, e2b, ex, ey = scene_vec[6:9], scene_vec[9:12], scene_vec[12:15], scene_vec[15:18]
+    q0x = -(e1a[0] * cx + e1a[1] * cy + e1a[2] * cz)
+    q0y = -(e2b[0] * cx + e2b[1] * cy + e2b[2] * cz)
+    p = params.copy()
+    p[0], p[1], p[2] = q0x, q0y, q0x * q0x + q0y * q0y - 1.0
+    p[4] = 0.5 / (sigma * sigma)
+    p[8] = cx * ex[0] + cy * ex[1] + cz * ex[2]
+    p[9] = cx * ey[0] + cy * ey[1] + cz * ey[2]
+    return p

@@ -19,8 +19,9 @@ import cv2
 import numpy as np
 
 from . import raster
-from .camera import RHO_TOLERANCE_PX, OcamCamera
+from .camera import OcamCamera
 from .geometry import Scene, rot_x, rot_y
+from .lens_kernels import cam2world_vector, world2cam_vector
 
 
 @dataclass(frozen=True)
@@ -115,8 +116,7 @@ def _ring_spread_px(camera: OcamCamera, scene: Scene, shift_mm: float) -> float:
     return float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
 
 
-#: The band holds the line out to this many sheet sigmas (0.2 % of its peak, under 1 DN).
-BAND_SIGMAS = 3.5
+BAND_SIGMAS = raster.BAND_SIGMAS
 
 
 def _line_half_width(spread_px: float, blur: float) -> int:
@@ -266,29 +266,6 @@ def _draw_laser(camera, scene, options, img, power, blur) -> None:
 _NO_SPANS = np.zeros((0, 3), np.int32)
 
 
-def _laser_kernel_geometry(scene: Scene, options: RenderOptions, sigma_mm: float):
-    """The scene as ``raster.paint_spans`` takes it: the (3, 6) projection of camera rays and
-    the parameter vector (see there); the same quantities as :func:`_laser_light` uses."""
-    pipe = scene.pipe
-    c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)
-    a, b = pipe.semi_axes
-    normal, d = scene.laser.normal, float(scene.laser.origin @ scene.laser.normal)
-    r_tilt = rot_y(pipe.tilt_deg[1]) @ rot_x(pipe.tilt_deg[0])
-    ex, ey_up = r_tilt[:, 0], -r_tilt[:, 1]  # azimuth axes, as Scene.wall_coordinates
-    proj = scene.geometry.cam_to_rig.T @ np.column_stack([e1 / a, e2 / b, normal, axis, ex, ey_up])
-    q0 = np.array([-(e1 @ c) / a, -(e2 @ c) / b])
-    params = np.array([q0[0], q0[1], float(q0 @ q0) - 1.0, d, 0.5 / sigma_mm**2, pipe.far_end_mm,
-                       options.reflection_ring, options.reflection_offset_mm, c @ ex, c @ ey_up])
-    return np.ascontiguousarray(proj), params
-
-
-def _lens_vector(cam: OcamCamera) -> np.ndarray:
-    """The lens as ``raster.paint_spans`` takes it (the same rule as ``cam2world``)."""
-    ai = cam._affine_inverse_t
-    return np.array([cam.centre[0], cam.centre[1], ai[0, 0], ai[0, 1], ai[1, 0], ai[1, 1],
-                     cam.rho_max + RHO_TOLERANCE_PX])
-
-
 _band_bank: list[np.ndarray] = []
 
 
@@ -298,6 +275,38 @@ def _band_noise_bank() -> np.ndarray:
         _band_bank.append(np.random.default_rng(0xBA5D).standard_normal(
             raster.NOISE_BANK_SIZE).astype(np.float32))
     return _band_bank[0]
+
+
+def kernel_inputs(cam: OcamCamera, scene: Scene, options: RenderOptions) -> dict:
+    """What ``raster.paint_ring`` takes that stays fixed while only the pipe's centre moves."""
+    pipe, laser = scene.pipe, scene.laser
+    n = max(360, cam.width // 3)  # chords stay within 0.01 px of the ring
+    _, axis, e1, e2 = pipe.frame(laser.distance_mm)
+    a, b = pipe.semi_axes
+    t = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    shape = a * np.cos(t)[:, None] * e1 + b * np.sin(t)[:, None] * e2  # as Scene.ring
+    r_tilt = rot_y(pipe.tilt_deg[1]) @ rot_x(pipe.tilt_deg[0])
+    ex, ey_up = r_tilt[:, 0], -r_tilt[:, 1]  # azimuth axes, as Scene.wall_coordinates
+    normal = laser.normal
+    d = float(laser.origin @ normal)
+    along = float(axis @ normal)
+    if abs(along) < 1e-9:
+        raise ValueError("the laser plane is parallel to the pipe's axis: no ring")
+    blur = options.blur_sigma_px * min(cam.height, cam.width) / 1920.0
+    cam_to_rig = np.ascontiguousarray(scene.geometry.cam_to_rig)
+    proj = cam_to_rig.T @ np.column_stack([e1 / a, e2 / b, normal, axis, ex, ey_up])
+    params = np.array([0.0, 0.0, 0.0, d, 0.0, pipe.far_end_mm, options.reflection_ring,
+                       options.reflection_offset_mm, 0.0, 0.0])
+    return {
+        "ring": np.ascontiguousarray(np.column_stack([shape, shape @ normal])),
+        "scene": np.concatenate([axis, normal, e1 / a, e2 / b, ex, ey_up,
+                                 [laser.distance_mm, d, along, options.sheet_sigma_mm, blur]]),
+        "cam_to_rig": cam_to_rig, "w2c": world2cam_vector(cam),
+        "invpol": np.asarray(cam.invpol, float), "lens": cam2world_vector(cam),
+        "proj": np.ascontiguousarray(proj), "params": params,
+        "arcs": np.array([(s, (e - s) % 360.0) for s, e in scene.occluded_arcs_deg],
+                         float).reshape(-1, 2),
+    }
 
 
 class FrameRenderer:
@@ -328,50 +337,40 @@ class FrameRenderer:
     def render(self, scene: Scene, options: RenderOptions, seed) -> np.ndarray:
         cam = self.camera
         seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        noise_rng, distractor_rng = (np.random.default_rng(s) for s in seq.spawn(2))
-        key = (replace(scene, pipe=replace(scene.pipe, centre_mm=(0.0, 0.0))),
-               replace(options, laser_power_scale=1.0, laser_on=True))
-        centre = np.asarray(scene.pipe.centre_mm, float)
+        key = self._look(scene, options)
+        centre = scene.pipe.centre_mm
         if (self._clean is None or key != self._key
-                or np.hypot(*(centre - self._centre)) > self.refresh_mm):
+                or math.hypot(centre[0] - self._centre[0], centre[1] - self._centre[1])
+                > self.refresh_mm):
+            if key != self._key:
+                self._inputs = kernel_inputs(cam, scene, options)
+            noise_rng, distractor_rng = (np.random.default_rng(s) for s in seq.spawn(2))
             self._redraw(scene, options, noise_rng, distractor_rng)
             self._key, self._centre = key, centre
-        blur = options.blur_sigma_px * min(cam.height, cam.width) / 1920.0
         power = options.laser_power * options.laser_power_scale if options.laser_on else 0.0
-        raster.restore_spans(self._frame, self._base, self._spans)
-        self._spans = _NO_SPANS
-        if power > 0:
-            self._spans = self._paint_laser(scene, options, power, blur, noise_rng)
+        if power <= 0:
+            raster.restore_spans(self._frame, self._base, self._spans)
+            self._spans = _NO_SPANS
+            return self._frame
+        # The band's noise starts at a random offset of its bank (the frame's own stream; the
+        # redraw's streams are spawned from the same seed only when a redraw happens).
+        noise_key = int(seq.generate_state(1)[0]) & (raster.NOISE_BANK_SIZE - 1)
+        k = self._inputs
+        self._spans = raster.paint_ring(
+            self._frame, self._clean, self._base, self._spans, np.asarray(centre, float),
+            k["ring"], k["scene"], k["cam_to_rig"], k["w2c"], k["invpol"], k["lens"],
+            cam._ss_array, k["proj"], k["params"], k["arcs"], _laser_colour(options, power),
+            _band_noise_bank(), noise_key, options.noise_sigma, options.supersample or 0)
         return self._frame
 
-    def _paint_laser(self, scene: Scene, options: RenderOptions, power: float, blur: float,
-                     rng: np.random.Generator) -> np.ndarray:
-        """Paint this frame's laser band with fresh noise (the compiled kernel); its spans."""
-        cam = self.camera
-        n = max(360, cam.width // 3)  # chords stay within 0.01 px of the ring
-        _, axis, _, _ = scene.pipe.frame(scene.laser.distance_mm)
-        ring = scene.ring(n)
-        shift = BAND_SIGMAS * options.sheet_sigma_mm * axis
-        rc = cam.world2cam(np.concatenate([ring, ring - shift, ring + shift])
-                           @ scene.geometry.cam_to_rig).reshape(3, n, 2)
-        spread = np.maximum(np.linalg.norm(rc[1] - rc[0], axis=1), np.linalg.norm(rc[2] - rc[0], axis=1))
-        ok = np.isfinite(rc[0, :, 0]) & np.isfinite(spread)
-        if ok.sum() < 3:
-            return _NO_SPANS
-        # The optical blur is folded into the sheet's width at the ring's image scale.
-        px_per_mm = max(float(spread[ok].max()) / (BAND_SIGMAS * options.sheet_sigma_mm), 1e-6)
-        sigma = math.hypot(options.sheet_sigma_mm, blur / px_per_mm)
-        half_width = spread[ok] * (sigma / options.sheet_sigma_mm) + 0.5  # + half a pixel centre
-        spans = raster.band_spans(np.ascontiguousarray(rc[0, ok]), half_width,
-                                      np.asarray(cam.centre, float), cam.height, cam.width)
-        k = _supersampling(options, float(spread[ok].max()))
-        proj, params = _laser_kernel_geometry(scene, options, sigma)
-        arcs = np.array([(s, (e - s) % 360.0) for s, e in scene.occluded_arcs_deg], float).reshape(-1, 2)
-        colour = _laser_colour(options, power).astype(float) * (options.sheet_sigma_mm / sigma)
-        key = int(rng.integers(0, raster.NOISE_BANK_SIZE))
-        raster.paint_spans(self._frame, self._clean, spans, _lens_vector(cam), cam._ss_array, k,
-                               proj, params, arcs, colour, _band_noise_bank(), key, options.noise_sigma)
-        return spans
+    @staticmethod
+    def _look(scene: Scene, options: RenderOptions) -> tuple:
+        """Everything about the frame but the pipe's centre, the laser's power and the seed."""
+        p = scene.pipe
+        return (p.diameter_mm, p.tilt_deg, p.ovality, p.ovality_angle_deg, p.far_end_mm,
+                p.near_end_mm, scene.laser, scene.camera_rotation_deg, scene.occluded_arcs_deg,
+                options if options.laser_power_scale == 1.0 and options.laser_on
+                else replace(options, laser_power_scale=1.0, laser_on=True))
 
     def _redraw(self, scene, options, noise_rng, distractor_rng) -> None:
         """The background at full size, in uint8 from the start: the redraw is the costly part."""

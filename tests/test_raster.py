@@ -8,13 +8,7 @@ from pipealign.envs import raster
 from pipealign.envs.geometry import LaserPlane, Pipe, Scene
 from pipealign.envs.perception import PerceptionOptions, _line_peaks, _polar_samples, laser_score
 from pipealign.envs.radial_scan import scan_band
-from pipealign.envs.render import (
-    FrameRenderer,
-    RenderOptions,
-    _laser_kernel_geometry,
-    _laser_light,
-    _lens_vector,
-)
+from pipealign.envs.render import FrameRenderer, RenderOptions, _laser_light, kernel_inputs
 
 SCENES = [
     Scene(pipe=Pipe(centre_mm=(-120.0, 80.0))),
@@ -24,15 +18,22 @@ SCENES = [
 ]
 
 
+def _sheet(camera, scene, options, sigma):
+    """proj, params and lens of ``raster.laser_irradiance`` for ``scene`` and a sheet ``sigma``."""
+    k = kernel_inputs(camera, scene, options)
+    centre = np.asarray(scene.pipe.centre_mm, float)
+    return k["proj"], raster.sheet_params(k["params"], k["scene"], centre, sigma), k["lens"]
+
+
 @pytest.mark.parametrize("scene", SCENES)
 def test_kernel_irradiance_matches_the_reference(camera640, scene):
     opts = RenderOptions(reflection_ring=0.3)
     rng = np.random.default_rng(1)
     rc = np.column_stack([rng.uniform(0, 640, 5000), rng.uniform(0, 640, 5000)])
     sigma = 3.1
-    proj, params = _laser_kernel_geometry(scene, opts, sigma)
+    proj, params, lens = _sheet(camera640, scene, opts, sigma)
     arcs = np.array([(s, (e - s) % 360.0) for s, e in scene.occluded_arcs_deg], float).reshape(-1, 2)
-    got = raster.laser_irradiance(rc[:, 0].copy(), rc[:, 1].copy(), _lens_vector(camera640),
+    got = raster.laser_irradiance(rc[:, 0].copy(), rc[:, 1].copy(), lens,
                                   camera640._ss_array, proj, params, arcs)
     rays = camera640.cam2world(rc)
     inside = np.isfinite(rays[:, 0])
@@ -59,8 +60,8 @@ def test_band_holds_all_the_light(camera640, scene):
 def test_field_edge_is_black_in_the_band(camera640):
     frame = np.full((640, 640, 3), 7, np.uint8)
     spans = np.array([[40, 0, 640]], np.int32)  # a row across the whole image
-    proj, params = _laser_kernel_geometry(SCENES[0], RenderOptions(), 3.0)
-    raster.paint_spans(frame, np.full_like(frame, 50), spans, _lens_vector(camera640),
+    proj, params, lens = _sheet(camera640, SCENES[0], RenderOptions(), 3.0)
+    raster.paint_spans(frame, np.full_like(frame, 50), spans, lens,
                        camera640._ss_array, 1, proj, params, np.zeros((0, 2)), np.ones(3),
                        np.zeros(16, np.float32), 0, 0.0)
     outside = ~camera640.field_mask()[40]
@@ -130,3 +131,70 @@ def test_fast_sensing_kernel_matches_the_reference_pipeline(faults):
     assert got.residual_rms_mm == pytest.approx(want.residual_rms_mm, abs=1e-9)
     assert np.allclose(got.features, ring_harmonics(want.theta, want.phi), atol=1e-12)
     assert np.allclose(np.sort(got.ring_rc, axis=0), np.sort(want.ring_rc, axis=0), atol=1e-9)
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_tracking_kernel_matches_the_reference_pipeline(camera640, scene):
+    """``track_ring`` (one compiled call) measures as extract_ring + measure_ring with a track."""
+    from pipealign.envs.geometry import SensorGeometry
+    from pipealign.envs.perception import (
+        _measure_tracked,
+        extract_ring,
+        measure,
+        measure_ring,
+        ring_harmonics,
+    )
+
+    geometry, opts = SensorGeometry(scene.laser, scene.camera_rotation_deg), PerceptionOptions()
+    renderer = FrameRenderer(camera640)
+    first = renderer.render(scene, RenderOptions(), seed=1).copy()
+    _, track = measure(first, camera640, geometry, opts)
+    moved = Scene(pipe=Pipe(scene.pipe.diameter_mm, (scene.pipe.centre_mm[0] + 1.5,
+                                                     scene.pipe.centre_mm[1] - 1.0),
+                            scene.pipe.tilt_deg, scene.pipe.ovality),
+                  laser=scene.laser, camera_rotation_deg=scene.camera_rotation_deg,
+                  occluded_arcs_deg=scene.occluded_arcs_deg)
+    frame = renderer.render(moved, RenderOptions(), seed=2)
+    got, got_track = _measure_tracked(frame, camera640, geometry, opts, track)
+    want, want_track = measure_ring(extract_ring(frame, camera640, opts, track.band), camera640,
+                                    geometry, opts, track)
+    assert got.valid and want.valid and got.n_points == want.n_points
+    assert np.allclose(got.centre_mm, want.centre_mm, atol=1e-9)
+    assert got.diameter_mm == pytest.approx(want.diameter_mm, abs=1e-9)
+    assert got.residual_rms_mm == pytest.approx(want.residual_rms_mm, abs=1e-9)
+    assert np.allclose(got.ring_rc, want.ring_rc, atol=1e-9)
+    assert np.allclose(got.features, ring_harmonics(want.theta, want.phi), atol=1e-12)
+    assert np.allclose(got_track.band, want_track.band, atol=1e-9)
+    assert got_track.n_points == want_track.n_points == got.n_points
+    assert np.hypot(*(np.asarray(got.centre_mm) - moved.true_centre_mm())) < 1.0  # tilt, ovality
+
+
+def test_tracking_does_not_fit_the_crossings_of_a_jumped_ring(seed_camera):
+    """After a disturbance step the old band meets the new ring only where the two cross; the
+    tracker must give up on that frame (and the sensor search afresh), not fit the crossings."""
+    from pipealign.envs.perception import RingSensor, measure
+
+    sensor = RingSensor(seed_camera)
+    renderer = FrameRenderer(seed_camera)
+    for seed in range(4):
+        sensor.reset()
+        sensor.measure(renderer.render(Scene(pipe=Pipe(centre_mm=(0.003, -0.01))),
+                                       RenderOptions(), seed).copy())
+        jumped = Scene(pipe=Pipe(centre_mm=(199.99, -150.01)))
+        frame = renderer.render(jumped, RenderOptions(), seed + 100)
+        tracked, _ = measure(frame, seed_camera, sensor.geometry, sensor.options, sensor._track)
+        assert not tracked.valid
+        m = sensor.measure(frame)  # falls back to the full search
+        assert m.valid and np.hypot(m.centre_mm[0] - 199.99, m.centre_mm[1] + 150.01) < 0.5
+
+
+def test_periodic_interpolation_matches_numpy():
+    from pipealign.envs.radial_scan import _periodic_interp
+
+    rng = np.random.default_rng(4)
+    for n, k in ((240, 200), (720, 30), (64, 3)):
+        alpha = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        idx = np.sort(rng.choice(n, k, replace=False))
+        y = rng.normal(300.0, 5.0, k)
+        want = np.interp(alpha, alpha[idx], y, period=2 * np.pi)
+        assert np.allclose(_periodic_interp(n, alpha[idx], y), want, atol=1e-9)
