@@ -144,16 +144,20 @@ def min_settling_steps(offset_mm, lunette, dt: float, max_steps: int, band: floa
         plan = solve(0)
         if plan is not None:
             return 0, plan
-    hi = max_steps
+    lo, hi = 0, max_steps
     if mode == "relaxed":  # the playable plan is feasible here too and far cheaper to find
         hi, _ = min_settling_steps(offset_mm, lunette, dt, max_steps, band, "exact", lunette0)
         if hi is None:
             hi = max_steps
+    else:  # galloping from below: N is usually far under max_steps, and short LPs are cheap
+        n = 16
+        while n < max_steps and solve(n) is None:
+            lo, n = n, 2 * n
+        hi = min(n, max_steps)
     best = solve(hi)
     if best is None:
         return None, None
-    lo = 0
-    if hi > 16 and solve(hi - 16) is None:  # the bound is usually a few steps under the plan
+    if mode == "relaxed" and hi > 16 and solve(hi - 16) is None:  # a few steps under the plan
         lo = hi - 16
     while hi - lo > 1:
         mid = (lo + hi) // 2

@@ -12,8 +12,9 @@ paints it in one compiled pass, so a 1920 px frame costs well under a millisecon
 2. Every band pixel gets the background it had at the last redraw, plus the laser's irradiance
    (the same formula as ``render._laser_light``: wall hit along the pixel's rays, Gaussian in
    the hit's distance to the sheet, reflected ring, far opening, occluded arcs), plus fresh
-   noise from a window of the noise bank; then it is rounded and saturated to uint8.
-3. The previous frame's spans are first put back to the redraw's pixels.
+   noise read from a random offset of a noise bank; then it is rounded and saturated to uint8.
+3. The previous frame's band is first put back to the redraw's pixels, from a copy of them
+   taken before it was painted (so the redraw's frame need not be kept whole).
 
 Numbers stay float64 inside the loop; no fast-math, so results are reproducible bit for bit.
 """
@@ -162,27 +163,46 @@ def shade_background(rays, frame_vectors, semi_axes, q0, far, near, far_object):
 
 
 @njit(cache=True)
-def compose_base(clean, noise, dr, dc, sign, field_rgb, base, frame):
+def compose_frame(clean, noise, dr, dc, sign, field_cols, frame):
     """A redraw's frame: ``clean`` plus ``sign`` times the (dr, dc) window of the integer noise
-    field, saturated to uint8 and cleared where ``field_rgb`` (H, W, 3 uint8, 255 inside the
-    field, 0 outside) is 0; written to ``base`` and ``frame``."""
+    field, saturated to uint8, inside the lens's field (row r's columns ``field_cols[r, 0]`` to
+    ``field_cols[r, 1] - 1``: the field is convex), 0 outside; written to ``frame``."""
     h, w = clean.shape[0], clean.shape[1]
-    for r in range(h):  # branch-free inner loop over the row's bytes, so that it vectorises
-        src, out, out2 = clean[r].ravel(), base[r].ravel(), frame[r].ravel()
-        nz, f = noise[r + dr, dc:dc + w].ravel(), field_rgb[r].ravel()
+    for r in range(h):  # one loop over the whole row, with a select, so that it vectorises
+        src, out, nz = clean[r].ravel(), frame[r].ravel(), noise[r + dr, dc:dc + w].ravel()
+        j0, j1 = 3 * field_cols[r, 0], 3 * field_cols[r, 1]
         for j in range(3 * w):
-            v = min(max(np.int32(src[j]) + sign * np.int32(nz[j]), 0), 255) & np.int32(f[j])
-            out[j] = out2[j] = v
+            v = min(max(np.int32(src[j]) + sign * np.int32(nz[j]), 0), 255)
+            out[j] = v if (j >= j0) & (j < j1) else 0
 
 
 @njit(cache=True)
-def restore_spans(frame, base, spans):
-    """Put the pixels of ``spans`` back to ``base``'s values."""
+def save_spans(frame, spans):
+    """The pixels of ``spans``, in span order (n x 3 uint8): what :func:`restore_spans` puts back."""
+    n = 0
+    for i in range(spans.shape[0]):
+        n += spans[i, 2] - spans[i, 1]
+    saved = np.empty((n, 3), np.uint8)
+    m = 0
     for i in range(spans.shape[0]):
         r = spans[i, 0]
         for c in range(spans[i, 1], spans[i, 2]):
             for ch in range(3):
-                frame[r, c, ch] = base[r, c, ch]
+                saved[m, ch] = frame[r, c, ch]
+            m += 1
+    return saved
+
+
+@njit(cache=True)
+def restore_spans(frame, saved, spans):
+    """Put the pixels of ``spans`` back to the values :func:`save_spans` took."""
+    m = 0
+    for i in range(spans.shape[0]):
+        r = spans[i, 0]
+        for c in range(spans[i, 1], spans[i, 2]):
+            for ch in range(3):
+                frame[r, c, ch] = saved[m, ch]
+            m += 1
 
 
 #: Size of the Gaussian bank the band's noise is read from (4 MiB of float32): each frame reads
@@ -283,14 +303,14 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
     Each pixel's irradiance is the mean of ``laser_irradiance`` over ``sub`` points spread
     across it along the image radius (a box filter against aliasing); see there for ``lens``,
     ``ss``, ``proj``, ``params`` and ``arcs``. colour: DN per channel at full irradiance. Noise:
-    ``noise_gain`` times ``noise[(noise_key + 3 * pixel + channel) mod size]`` (size a power of 2).
+    ``noise_gain`` times ``noise[(noise_key + 3 * p + channel) mod size]`` for the band's p-th
+    pixel (size a power of 2).
     Pixels beyond the lens's field are black, as in the full frame.
     """
     rows, cols = _sample_points(spans, sub, lens[:2])
     light = laser_irradiance(rows, cols, lens, ss, proj, params, arcs)
-    width = frame.shape[1]
     mask = noise.shape[0] - 1  # the bank's size is a power of two
-    m = 0
+    m, p = 0, 0
     for i in range(spans.shape[0]):
         r = spans[i, 0]
         for c in range(spans[i, 1], spans[i, 2]):
@@ -302,7 +322,8 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
                 frame[r, c, 0] = frame[r, c, 1] = frame[r, c, 2] = 0
                 continue
             total /= sub
-            at = noise_key + 3 * (r * width + c)
+            at = noise_key + 3 * p  # the bank read in order: the band's pixels, one by one
+            p += 1
             for ch in range(3):
                 v = clean[r, c, ch] + total * colour[ch]
                 if noise_gain != 0.0:
@@ -316,12 +337,13 @@ BAND_SIGMAS = 3.5
 
 
 @njit(cache=True)
-def paint_ring(frame, clean, base, last_spans, centre_xy, ring, scene_vec, cam_to_rig, w2c,
-               invpol, lens, ss, proj, params, arcs, colour, noise, noise_key, noise_gain,
+def paint_ring(frame, clean, last_spans, last_saved, centre_xy, ring, scene_vec, cam_to_rig,
+               w2c, invpol, lens, ss, proj, params, arcs, colour, noise, noise_key, noise_gain,
                supersample):
-    """One frame's laser band, start to end: put ``last_spans`` back to ``base``, project the
-    ring of a pipe centred at ``centre_xy`` (mm, x right, y up), find its band and paint it
-    (:func:`paint_spans`). Returns the band's spans (empty when under 3 ring points are seen).
+    """One frame's laser band, start to end: put the last band back (``last_spans``,
+    ``last_saved``: :func:`restore_spans`), project the ring of a pipe centred at ``centre_xy``
+    (mm, x right, y up), find its band, save its pixels and paint it (:func:`paint_spans`).
+    Returns the band's spans and saved pixels (empty when under 3 ring points are seen).
 
     ring: (n, 4) the ring's shape about the section's centre (rig frame, 3) and its component
     along the sheet's normal. scene_vec: the pipe's axis (3), the sheet's normal (3), the
@@ -333,7 +355,7 @@ def paint_ring(frame, clean, base, last_spans, centre_xy, ring, scene_vec, cam_t
     they depend on the centre and the line's width). colour: DN per channel at the sheet's
     peak for the unblurred sheet; the blur spreads it.
     """
-    restore_spans(frame, base, last_spans)
+    restore_spans(frame, last_saved, last_spans)
     n = ring.shape[0]
     axis, normal = scene_vec[0:3], scene_vec[3:6]
     depth, d, along, sheet, blur = scene_vec[18], scene_vec[19], scene_vec[20], scene_vec[21], scene_vec[22]
@@ -367,7 +389,7 @@ def paint_ring(frame, clean, base, last_spans, centre_xy, ring, scene_vec, cam_t
             widest = max(widest, far)
             m += 1
     if m < 3:
-        return np.zeros((0, 3), np.int32)
+        return np.zeros((0, 3), np.int32), np.zeros((0, 3), np.uint8)
     # The optical blur is folded into the sheet's width at the ring's image scale.
     px_per_mm = max(widest / shift, 1e-6)
     sigma = math.sqrt(sheet * sheet + (blur / px_per_mm) ** 2)
@@ -377,10 +399,11 @@ def paint_ring(frame, clean, base, last_spans, centre_xy, ring, scene_vec, cam_t
     spans = band_spans(rc[:m], half_width, lens[:2], frame.shape[0], frame.shape[1])
     # Point samples of a line narrower than ~1 px alias (sub-pixel bias): supersample those.
     sub = supersample if supersample > 0 else (2 if widest / BAND_SIGMAS < 1.0 else 1)
+    saved = save_spans(frame, spans)
     paint_spans(frame, clean, spans, lens, ss, sub, proj,
                 sheet_params(params, scene_vec, centre_xy, sigma), arcs, colour * (sheet / sigma),
                 noise, noise_key, noise_gain)
-    return spans
+    return spans, saved
 
 
 @njit(cache=True)

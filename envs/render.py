@@ -264,6 +264,7 @@ def _draw_laser(camera, scene, options, img, power, blur) -> None:
 
 
 _NO_SPANS = np.zeros((0, 3), np.int32)
+_NO_PIXELS = np.zeros((0, 3), np.uint8)
 
 
 _band_bank: list[np.ndarray] = []
@@ -320,7 +321,8 @@ class FrameRenderer:
     The optical blur of the line is folded into the sheet's width (at the ring's image scale)
     instead of filtering the image.
 
-    ``render`` returns the renderer's own buffer: it is overwritten by the next call.
+    ``render`` returns the renderer's own buffer: it is overwritten by the next call (copy it
+    to keep it; do not draw on it, or the drawing outlives the frame).
     """
 
     def __init__(self, camera: OcamCamera, refresh_mm: float = 20.0):
@@ -329,9 +331,9 @@ class FrameRenderer:
         self._key = None
         self._centre = np.zeros(2)
         self._clean: np.ndarray | None = None  # background radiance, float, no noise
-        self._base: np.ndarray | None = None  # the redraw's frame: background with noise
         self._frame: np.ndarray | None = None
         self._spans = _NO_SPANS  # the last frame's laser band, as row spans
+        self._saved = _NO_PIXELS  # its pixels as the redraw left them
         self.redraws = 0
 
     def render(self, scene: Scene, options: RenderOptions, seed) -> np.ndarray:
@@ -349,15 +351,15 @@ class FrameRenderer:
             self._key, self._centre = key, centre
         power = options.laser_power * options.laser_power_scale if options.laser_on else 0.0
         if power <= 0:
-            raster.restore_spans(self._frame, self._base, self._spans)
-            self._spans = _NO_SPANS
+            raster.restore_spans(self._frame, self._saved, self._spans)
+            self._spans, self._saved = _NO_SPANS, _NO_PIXELS
             return self._frame
         # The band's noise starts at a random offset of its bank (the frame's own stream; the
         # redraw's streams are spawned from the same seed only when a redraw happens).
         noise_key = int(seq.generate_state(1)[0]) & (raster.NOISE_BANK_SIZE - 1)
         k = self._inputs
-        self._spans = raster.paint_ring(
-            self._frame, self._clean, self._base, self._spans, np.asarray(centre, float),
+        self._spans, self._saved = raster.paint_ring(
+            self._frame, self._clean, self._spans, self._saved, np.asarray(centre, float),
             k["ring"], k["scene"], k["cam_to_rig"], k["w2c"], k["invpol"], k["lens"],
             cam._ss_array, k["proj"], k["params"], k["arcs"], _laser_colour(options, power),
             _band_noise_bank(), noise_key, options.noise_sigma, options.supersample or 0)
@@ -384,22 +386,29 @@ class FrameRenderer:
         if options.glare_spots:
             _draw_glare(cam, clean, options.glare_spots, distractor_rng)
         self._clean = clean
-        if self._base is None:  # reused: fresh 11 MB buffers would cost their page faults
-            self._base, self._frame = np.empty_like(clean), np.empty_like(clean)
+        if self._frame is None:  # reused: a fresh 11 MB buffer would cost its page faults
+            self._frame = np.empty_like(clean)
         noise, dr, dc, sign = _noise_window_int(h, w, options.noise_sigma, noise_rng)
-        raster.compose_base(clean, noise, dr, dc, sign, _field_rgb(cam), self._base, self._frame)
-        self._spans = _NO_SPANS
+        raster.compose_frame(clean, noise, dr, dc, sign, _field_columns(cam), self._frame)
+        self._spans, self._saved = _NO_SPANS, _NO_PIXELS
         self.redraws += 1
 
 
 _noise_banks_int: dict[tuple[int, int, float], np.ndarray] = {}
 
 
-def _field_rgb(cam: OcamCamera) -> np.ndarray:
-    """(H, W, 3) uint8: 255 inside the lens's field, 0 outside (cached on the camera)."""
-    if "field_rgb" not in cam._cache:
-        cam._cache["field_rgb"] = np.repeat(cam.field_mask_u8()[..., None], 3, axis=2)
-    return cam._cache["field_rgb"]
+def _field_columns(cam: OcamCamera) -> np.ndarray:
+    """(H, 2) int: each row's first and one-past-last column inside the lens's field (cached on
+    the camera; the field is convex, so each row's part of it is one run)."""
+    if "field_columns" not in cam._cache:
+        mask = cam.field_mask()
+        any_ = mask.any(axis=1)
+        first = np.where(any_, mask.argmax(axis=1), 0)
+        last = np.where(any_, mask.shape[1] - mask[:, ::-1].argmax(axis=1), 0)
+        if not np.array_equal(mask.sum(axis=1), last - first):
+            raise ValueError("the lens's field is not convex row by row")
+        cam._cache["field_columns"] = np.column_stack([first, last]).astype(np.int64)
+    return cam._cache["field_columns"]
 
 
 def _noise_window_int(h: int, w: int, sigma: float, rng: np.random.Generator):
