@@ -110,11 +110,12 @@ class Lunette:
     def step(self, command_mm_s, dt: float, stalled=(False, False)) -> np.ndarray:
         """Apply a speed command (mm/s, 2 axes) for ``dt`` s; returns the applied (clipped) command."""
         cfg = self.config
-        cmd = np.asarray(command_mm_s, float)
-        if cfg.speed_limit_mm_s is not None:
-            cmd = np.clip(cmd, -cfg.speed_limit_mm_s, cfg.speed_limit_mm_s)
-        cmd = np.where(np.abs(cmd) < cfg.deadband_mm_s, 0.0, cmd)
-        self._queue.append(cmd)
+        cmd = [float(c) for c in command_mm_s]  # plain floats: this runs every step
+        lim = cfg.speed_limit_mm_s
+        for i in range(2):
+            c = cmd[i] if lim is None else min(max(cmd[i], -lim), lim)
+            cmd[i] = 0.0 if abs(c) < cfg.deadband_mm_s else c
+        self._queue.append(np.array(cmd))
         applied = self._queue.popleft()
         noise = (self.rng.standard_normal(2) * cfg.speed_noise_mm_s
                  if cfg.speed_noise_mm_s > 0 else np.zeros(2))

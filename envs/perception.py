@@ -293,24 +293,25 @@ TRACK_KEEP = 0.5
 
 
 @lru_cache(maxsize=16)
-def _lens_and_plane(camera: OcamCamera, laser) -> tuple[np.ndarray, np.ndarray]:
+def _tracking_inputs(camera: OcamCamera, options: PerceptionOptions, laser, n_az: int) -> tuple:
+    """What ``track_ring`` takes that stays fixed from frame to frame (cached)."""
     u, v = laser.basis()
-    return cam2world_vector(camera), np.concatenate([laser.origin, laser.normal, u, v])
+    return (np.asarray(camera.centre, float), *_sin_cos(n_az), *_scan_setup(camera, options),
+            cam2world_vector(camera), np.concatenate([laser.origin, laser.normal, u, v]))
 
 
 def _measure_tracked(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry,
                      options: PerceptionOptions, track: Track) -> tuple[Measurement, Track | None]:
     """A tracking frame in one compiled call (``radial_scan.track_ring``): the same steps as
     ``extract_ring`` with a band and ``measure_ring`` from the track's circle."""
-    offsets, step, half_window = _scan_setup(camera, options)
-    sin, cos = _sin_cos(len(track.band))
-    c2w, plane = _lens_and_plane(camera, geometry.laser)
-    need = max(options.min_points, 3)
+    centre, sin, cos, offsets, step, half_window, c2w, plane = _tracking_inputs(
+        camera, options, geometry.laser, len(track.band))
     summary, rc, uv, theta, phi, band = track_ring(
-        image, np.asarray(camera.centre, float), sin, cos, track.band, offsets, step,
-        options.laser_channel, float(options.min_contrast), half_window, c2w, camera._ss_array,
-        geometry.cam_to_rig, plane, np.array([track.centre_uv[0], track.centre_uv[1], track.radius]),
-        max(options.min_points, math.ceil(TRACK_KEEP * track.n_points)), 0.05, need)
+        image, centre, sin, cos, track.band, offsets, step, options.laser_channel,
+        float(options.min_contrast), half_window, c2w, camera._ss_array, geometry.cam_to_rig,
+        plane, np.array([track.centre_uv[0], track.centre_uv[1], track.radius]),
+        max(options.min_points, math.ceil(TRACK_KEEP * track.n_points)), 0.05,
+        max(options.min_points, 3))
     status, found, n_inliers = int(summary[0]), int(summary[1]), int(summary[2])
     if status == 1:
         return Measurement(False, f"laser ring not found ({found} laser points)"
@@ -319,9 +320,8 @@ def _measure_tracked(image: np.ndarray, camera: OcamCamera, geometry: SensorGeom
                            n_points=found), None
     if status == 2:
         return Measurement(False, "no circle fits the laser points", n_points=found), None
-    cu, cv, radius, rms, arc = (float(x) for x in summary[3:8])
-    u, v = plane[6:9], plane[9:12]
-    c3 = plane[:3] + cu * u + cv * v
+    cu, cv, radius, rms, arc = summary[3:8].tolist()
+    c3 = plane[:3] + cu * plane[6:9] + cv * plane[9:12]  # origin + cu u + cv v
     reason = validity_reason(n_inliers, arc, rms, radius, options)
     m = Measurement(
         valid=not reason, reason=reason, centre_mm=(float(c3[0]), float(-c3[1])),

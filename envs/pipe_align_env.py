@@ -410,11 +410,12 @@ class PipeAlignEnv(gym.Env):
     def _snapshot(self) -> None:
         """The truth at the current time, computed once per step for every use in it."""
         self._faults = self.scenario.active_faults(self.t)
+        self._disturbance = self.scenario.disturbance_mm(self.t)
         if self.remote is not None:  # the server's rig, as it reports it (op 2)
             x, y, _ = self.remote.position()
             self._centre = -np.array([x, y], float)
         else:
-            self._centre = self.true_centre_mm()
+            self._centre = self.lunette.output + self._disturbance
 
     # ------------------------------------------------------------------ unity backend
     # The server's rig is minus the pipe's centre (seed_protocol); our lunette model decides
@@ -446,12 +447,12 @@ class PipeAlignEnv(gym.Env):
         if self.scenario is None:
             raise RuntimeError("call reset() before step()")
         a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (2,) or not np.all(np.isfinite(a)):
+        if a.shape != (2,) or not (math.isfinite(a[0]) and math.isfinite(a[1])):
             raise ValueError(f"action must be 2 finite speeds (mm/s), got {action!r}")
         cmd = np.clip(a, -self.u_max, self.u_max)
-        faults = self.scenario.active_faults(self.t)
-        stalled = tuple(any(isinstance(f, ActuatorStall) and f.axis == i for f in faults)
-                        for i in range(2))
+        faults = self._faults  # those active over this step: set at its start (_snapshot)
+        stalled = (False, False) if not faults else tuple(
+            any(isinstance(f, ActuatorStall) and f.axis == i for f in faults) for i in range(2))
         before = self.lunette.output.copy() if self.remote is not None else None
         applied = self.lunette.step(cmd, self.dt, stalled)
         self.prev_command = cmd
@@ -484,7 +485,8 @@ class PipeAlignEnv(gym.Env):
                   - (0.0 if valid else r.invalid_penalty))
         terminated = bool(failure)
         truncated = self.step_count >= self.horizon and not terminated
-        info = self._info(m, valid, applied, bool(np.any(cmd != a)), a - cmd, failure)
+        clipped = bool(cmd[0] != a[0] or cmd[1] != a[1])
+        info = self._info(m, valid, applied, clipped, a - cmd, failure)
         return obs, float(reward), terminated, truncated, info
 
     # ------------------------------------------------------------------ sensing
@@ -626,7 +628,7 @@ class PipeAlignEnv(gym.Env):
             "t_s": self.t, "step": self.step_count, "scenario_id": self.scenario.id,
             "true_centre_mm": tuple(centre.tolist()),
             "true_error_mm": float(np.hypot(*centre)),
-            "disturbance_mm": tuple(self.scenario.disturbance_mm(self.t).tolist()),
+            "disturbance_mm": tuple(self._disturbance.tolist()),
             "lunette_mm": tuple(self.lunette.output.tolist()),
             "measured_centre_mm": tuple(float(v) for v in m.centre_mm),
             "faults": [f.kind for f in self._faults],
