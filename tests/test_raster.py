@@ -198,3 +198,29 @@ def test_periodic_interpolation_matches_numpy():
         y = rng.normal(300.0, 5.0, k)
         want = np.interp(alpha, alpha[idx], y, period=2 * np.pi)
         assert np.allclose(_periodic_interp(n, alpha[idx], y), want, atol=1e-9)
+
+
+def test_compose_frame_matches_numpy(camera640):
+    from pipealign.envs.render import _field_columns, _noise_window_int
+
+    rng = np.random.default_rng(2)
+    clean = rng.integers(0, 256, (640, 640, 3)).astype(np.uint8)
+    noise, dr, dc, sign = _noise_window_int(640, 640, 9.0, np.random.default_rng(3))
+    frame = np.empty_like(clean)
+    raster.compose_frame(clean, noise, dr, dc, sign, _field_columns(camera640), frame)
+    want = np.clip(clean.astype(int) + sign * noise[dr:dr + 640, dc:dc + 640].astype(int), 0, 255)
+    want[~camera640.field_mask()] = 0
+    assert np.array_equal(frame, want.astype(np.uint8))
+
+
+def test_a_band_is_put_back_exactly(camera640):
+    """After a frame's band is painted and the next frame paints none (laser off), the frame
+    is the redraw's frame again, pixel for pixel."""
+    renderer = FrameRenderer(camera640)
+    scene = Scene(pipe=Pipe(centre_mm=(5.0, -3.0)))
+    renderer.render(scene, RenderOptions(laser_on=False), seed=0)
+    bare = renderer._frame.copy()
+    lit = renderer.render(scene, RenderOptions(), seed=1).copy()
+    assert np.any(lit != bare)
+    again = renderer.render(scene, RenderOptions(laser_on=False), seed=2)
+    assert np.array_equal(again, bare)
