@@ -112,11 +112,12 @@ def band_spans(ring_rc, half_width, centre_rc, height, width):
 
 
 @njit(cache=True)
-def shade_background(rays, frame_vectors, semi_axes, q0, far, near, far_object):
-    """Diffuse radiance (float32 RGB, DN) along rig-frame rays (n, 3): the pipe's wall lit by a
-    headlamp at the camera, light spilling in from the far opening and a floor lit from above;
-    the hangar (bright, warm, striped, with an optional red object) beyond the far opening,
-    darkness behind the near one, and 0 for NaN rays (outside the lens's field).
+def shade_background(rays, rotation, frame_vectors, semi_axes, q0, far, near, far_object):
+    """Diffuse radiance (float32 RGB, DN) along rays (n, 3, any dtype) turned into the rig frame
+    by ``rotation``: the pipe's wall lit by a headlamp at the camera, light spilling in from the
+    far opening and a floor lit from above; the hangar (bright, warm, striped, with an optional
+    red object) beyond the far opening, darkness behind the near one, and 0 for NaN rays
+    (outside the lens's field) and wherever the shading is undefined.
 
     frame_vectors: rows e1, e2 (the section's axes) and the pipe's axis; q0 the camera's centre
     in the section's (e1 / a, e2 / b) coordinates.
@@ -127,9 +128,12 @@ def shade_background(rays, frame_vectors, semi_axes, q0, far, near, far_object):
     a, b = semi_axes[0], semi_axes[1]
     qc = q0[0] * q0[0] + q0[1] * q0[1] - 1.0
     for i in range(n):
-        x, y, z = rays[i, 0], rays[i, 1], rays[i, 2]
-        if not (x == x and y == y and z == z):
+        rx, ry, rz = float(rays[i, 0]), float(rays[i, 1]), float(rays[i, 2])
+        if not (rx == rx and ry == ry and rz == rz):
             continue
+        x = rotation[0, 0] * rx + rotation[0, 1] * ry + rotation[0, 2] * rz
+        y = rotation[1, 0] * rx + rotation[1, 1] * ry + rotation[1, 2] * rz
+        z = rotation[2, 0] * rx + rotation[2, 1] * ry + rotation[2, 2] * rz
         q1x = (x * e1[0] + y * e1[1] + z * e1[2]) / a
         q1y = (x * e2[0] + y * e2[1] + z * e2[2]) / b
         qa = q1x * q1x + q1y * q1y
@@ -153,12 +157,13 @@ def shade_background(rays, frame_vectors, semi_axes, q0, far, near, far_object):
         ny = qx / a * e1[1] + qy / b * e2[1]
         nz = qx / a * e1[2] + qy / b * e2[2]
         norm = math.sqrt(nx * nx + ny * ny + nz * nz)
-        dist = s * math.sqrt(x * x + y * y + z * z)
-        cos_i = abs(nx * x + ny * y + nz * z) / (norm * math.sqrt(x * x + y * y + z * z))
-        level = (30.0 + 120.0 * cos_i * min(700.0 / max(dist, 1.0), 1.5)
-                 + 70.0 * math.exp(-max(far - axial, 0.0) / 600.0)
+        length = math.sqrt(x * x + y * y + z * z)
+        cos_i = abs(nx * x + ny * y + nz * z) / (norm * length)
+        level = (30.0 + 120.0 * cos_i * min(700.0 / max(s * length, 1.0), 1.5)
+                 + 70.0 * _exp_neg(max(far - axial, 0.0) / 600.0, EXP_TABLE)
                  + 25.0 * min(max(-ny / norm, 0.0), 1.0))
-        out[i, 0], out[i, 1], out[i, 2] = level * 0.92, level * 0.95, level
+        if level == level:
+            out[i, 0], out[i, 1], out[i, 2] = level * 0.92, level * 0.95, level
     return out
 
 

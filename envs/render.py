@@ -65,17 +65,20 @@ class RenderOptions:
             raise ValueError(f"render.supersample must be >= 1, got {self.supersample}")
 
 
-def _shade_background(scene: Scene, rays_rig: np.ndarray, far_object: bool) -> np.ndarray:
-    """Diffuse radiance (float32 RGB, DN) of the pipe interior and what lies beyond its ends,
-    along rig-frame rays of any shape (..., 3): see ``raster.shade_background``."""
+def _shade_background(scene: Scene, rays: np.ndarray, far_object: bool,
+                      rotation: np.ndarray | None = None) -> np.ndarray:
+    """Diffuse radiance (float32 RGB, DN; 0 outside the field) of the pipe interior and what
+    lies beyond its ends, along rays of any shape (..., 3), rig-frame or turned into it by
+    ``rotation`` (e.g. the camera's ``cam_to_rig``): see ``raster.shade_background``."""
     pipe = scene.pipe
     c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)
     a, b = pipe.semi_axes
     q0 = np.array([-(e1 @ c) / a, -(e2 @ c) / b])
-    flat = np.ascontiguousarray(rays_rig.reshape(-1, 3), dtype=np.float64)
-    out = raster.shade_background(flat, np.stack([e1, e2, axis]), np.array([a, b], float), q0,
+    out = raster.shade_background(np.ascontiguousarray(rays.reshape(-1, 3)),
+                                  np.eye(3) if rotation is None else np.ascontiguousarray(rotation),
+                                  np.stack([e1, e2, axis]), np.array([a, b], float), q0,
                                   float(pipe.far_end_mm), float(pipe.near_end_mm), bool(far_object))
-    return out.reshape(rays_rig.shape)
+    return out.reshape(rays.shape)
 
 
 def _band_mask(camera: OcamCamera, scene: Scene, half_width: int) -> tuple[np.ndarray, tuple]:
@@ -134,12 +137,9 @@ def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None
     seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     noise_rng, distractor_rng = (np.random.default_rng(s) for s in seq.spawn(2))
     h, w = camera.height, camera.width
-    cam_to_rig = scene.geometry.cam_to_rig.astype(np.float32)
-
     step = max(1, min(h, w) // 320)  # the diffuse background is smooth: shade it coarsely
-    rays = camera.pixel_rays(step) @ cam_to_rig.T
-    bg = _shade_background(scene, rays, options.far_object)
-    bg = np.nan_to_num(bg, nan=0.0)
+    bg = _shade_background(scene, camera.pixel_rays(step), options.far_object,
+                           scene.geometry.cam_to_rig)
     img = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
     img = np.ascontiguousarray(img, dtype=np.float32)
 
@@ -379,9 +379,8 @@ class FrameRenderer:
         cam = self.camera
         h, w = cam.height, cam.width
         step = max(1, min(h, w) // 320)
-        rays = cam.pixel_rays(step) @ scene.geometry.cam_to_rig.astype(np.float32).T
-        bg = cv2.convertScaleAbs(np.nan_to_num(_shade_background(scene, rays, options.far_object),
-                                               nan=0.0))
+        bg = cv2.convertScaleAbs(_shade_background(scene, cam.pixel_rays(step), options.far_object,
+                                                   scene.geometry.cam_to_rig))
         clean = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
         if options.glare_spots:
             _draw_glare(cam, clean, options.glare_spots, distractor_rng)
