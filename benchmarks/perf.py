@@ -47,6 +47,7 @@ def sensing_benchmark(resolution: int, frames: int = 12, repeats: int = 300,
     geometry, options = SensorGeometry(), PerceptionOptions()
     path = [(-120.0 + 2.0 * i, -80.0 + 1.5 * i) for i in range(frames)]
     scenes = [Scene(pipe=Pipe(centre_mm=p)) for p in path]
+    render_frame(camera, scenes[0])  # the first frame builds the camera's caches and noise bank
     render_times = _time(lambda s, k: render_frame(camera, s, seed=k),
                          [(s, k) for k, s in enumerate(scenes)], render_repeats)
     images = [render_frame(camera, s, seed=k) for k, s in enumerate(scenes)]
@@ -79,21 +80,27 @@ def sensing_benchmark(resolution: int, frames: int = 12, repeats: int = 300,
     }
 
 
-def env_benchmark(resolution: int, sensing: str, steps: int) -> dict:
-    """``PipeAlign-v0`` steps per second under a proportional controller (paper scenario)."""
+def env_benchmark(resolution: int, sensing: str, episodes: int = 1) -> dict:
+    """``PipeAlign-v0`` steps per second under a proportional controller, over whole episodes
+    of the paper's scenario (reset excluded): ``steps_per_s`` is the episode's mean rate, the
+    background's redraws included (the pipe travels 640 mm: about 30 redraws), and
+    ``median_steps_per_s`` that of a typical frame."""
     from pipealign.envs.pipe_align_env import PipeAlignEnv
 
     env = PipeAlignEnv(resolution=resolution, sensing=sensing)
     obs, _ = env.reset(seed=0)
     obs, *_ = env.step(-3.0 * obs["centre_mm"])  # warm caches
     times = []
-    for _ in range(steps):
-        t0 = time.perf_counter()
-        obs, _, term, trunc, _ = env.step(-3.0 * obs["centre_mm"])
-        times.append(time.perf_counter() - t0)
-        if term or trunc:
-            obs, _ = env.reset(seed=0)
-    return {**_stats(times), "steps_per_s": round(1.0 / float(np.median(times)), 1)}
+    for _ in range(episodes):
+        obs, _ = env.reset(seed=0)
+        done = False
+        while not done:
+            t0 = time.perf_counter()
+            obs, _, term, trunc, _ = env.step(-3.0 * obs["centre_mm"])
+            times.append(time.perf_counter() - t0)
+            done = term or trunc
+    return {**_stats(times), "steps_per_s": round(len(times) / float(np.sum(times)), 1),
+            "median_steps_per_s": round(1.0 / float(np.median(times)), 1)}
 
 
 def mpc_benchmark(episodes: int = 2) -> dict:
@@ -139,7 +146,7 @@ def serve_benchmark(size: int = 1920, frames: int = 60) -> dict:
     return {**_stats(times), "frames_per_s": round(len(times) / float(np.sum(times)), 1)}
 
 
-def run(resolutions=(1920, 640), repeats: int = 300, env_steps: int = 200) -> dict:
+def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1) -> dict:
     """All figures of ``pipealign perf``, keyed by resolution ("1920x1920", ...)."""
     from threadpoolctl import threadpool_limits
 
@@ -147,8 +154,8 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_steps: int = 200) -> di
     threadpool_limits(1)
     out = {f"{r}x{r}": sensing_benchmark(r, repeats=repeats) for r in resolutions}
     for r in resolutions:
-        out[f"{r}x{r}"]["env_step_image"] = env_benchmark(r, "image", max(env_steps // 5, 10))
-        out[f"{r}x{r}"]["env_step_fast"] = env_benchmark(r, "fast", env_steps * 5)
+        out[f"{r}x{r}"]["env_step_image"] = env_benchmark(r, "image", env_episodes)
+        out[f"{r}x{r}"]["env_step_fast"] = env_benchmark(r, "fast", 5 * env_episodes)
     out["controllers"] = {"mpc_step": mpc_benchmark()}
     out["serve"] = {"op0_1920": serve_benchmark(1920)}
     return out
@@ -163,7 +170,7 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
 def format_table(results: dict) -> str:
     sensing = {k: v for k, v in results.items() if k not in ("controllers", "serve")}
     lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in sensing)
-             + "   (env steps/s)"]
+             + "   [env steps/s: episode mean, median frame]"]
     stages = next(iter(sensing.values())).keys()
     for stage in stages:
         row = f"{stage:<22}"
@@ -171,7 +178,7 @@ def format_table(results: dict) -> str:
             s = res[stage]
             row += f"{s['median_ms']:>18.3f} / {s['p90_ms']:<9.3f}"
             if "steps_per_s" in s:
-                row += f"[{s['steps_per_s']:.0f}/s] "
+                row += f"[{s['steps_per_s']:.0f}/s, {s['median_steps_per_s']:.0f}/s] "
         targets = [f"{res} {TARGETS[(res, stage)]}" for res in sensing if (res, stage) in TARGETS]
         if targets:
             row += "  target: " + ", ".join(targets)

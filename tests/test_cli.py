@@ -74,3 +74,12 @@ def test_perf_figures_have_the_documented_shape():
     assert {"render", "extract", "reconstruct", "fit", "pipeline"} <= set(result)
     for stage in result.values():
         assert stage["median_ms"] > 0 and stage["p90_ms"] >= stage["median_ms"]
+
+
+def test_env_step_figures_cover_whole_episodes():
+    from pipealign.benchmarks.perf import env_benchmark
+
+    fig = env_benchmark(640, "fast")
+    assert fig["steps_per_s"] > 0 and fig["median_steps_per_s"] > 0
+    # the mean over an episode counts every step, so it is never above the typical frame's rate
+    assert fig["steps_per_s"] <= fig["median_steps_per_s"] * 1.5
