@@ -338,8 +338,10 @@ def measure_ring(ring: RingPixels, camera: OcamCamera, geometry: SensorGeometry,
                  ) -> tuple[Measurement, Track | None]:
     """Ring pixels -> rays -> points on the laser plane -> circle -> measurement and next track.
 
-    ``robust=False`` fits Taubin's circle to all points (no outliers to reject: the
-    environment's fast sensing model) and returns no track.
+    With ``track`` the robust fit starts from the last frame's circle: what :func:`measure`
+    does in one compiled call when tracking (``radial_scan.track_ring``); this is its readable
+    reference, and the tests hold the two together. ``robust=False`` fits Taubin's circle to all
+    points (no outliers to reject: the environment's fast sensing model) and returns no track.
     """
     if len(ring.rc) < options.min_points:
         return Measurement(False, f"laser ring not found ({len(ring.rc)} laser points)"), None

@@ -13,7 +13,7 @@ Images are ``(H, W, 3)`` uint8 **RGB**, row 0 at the top, black outside the lens
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import cv2
 import numpy as np
@@ -376,10 +376,11 @@ class FrameRenderer:
 
     @staticmethod
     def _look(scene: Scene, options: RenderOptions) -> tuple:
-        """Everything about the frame but the pipe's centre, the laser's power and the seed."""
+        """Everything about the frame but the pipe's centre, the laser's power and the seed
+        (every field, so that a field added to Scene or Pipe is never left out)."""
         p = scene.pipe
-        return (p.diameter_mm, p.tilt_deg, p.ovality, p.ovality_angle_deg, p.far_end_mm,
-                p.near_end_mm, scene.laser, scene.camera_rotation_deg, scene.occluded_arcs_deg,
+        return (tuple(getattr(p, f.name) for f in fields(p) if f.name != "centre_mm"),
+                tuple(getattr(scene, f.name) for f in fields(scene) if f.name != "pipe"),
                 options if options.laser_power_scale == 1.0 and options.laser_on
                 else replace(options, laser_power_scale=1.0, laser_on=True))
 
