@@ -24,6 +24,7 @@ bound is the reference for the benchmark's settling-time ratios.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
@@ -169,6 +170,16 @@ def min_settling_steps(offset_mm, lunette, dt: float, max_steps: int, band: floa
     return hi, best
 
 
+@lru_cache(maxsize=64)
+def _exact_plan(offset_mm: tuple, lunette, dt: float, steps: int, band: float, lunette0_mm: tuple):
+    """The playable plan (read-only), cached: every scenario of a set that starts from the same
+    state (the paper's 21 runs) asks for the same first plan."""
+    _, plan = min_settling_steps(offset_mm, lunette, dt, steps, band, "exact", lunette0_mm)
+    if plan is not None:
+        plan.flags.writeable = False
+    return plan
+
+
 class OracleConfig(ControllerConfig):
     band_mm: float = Field(1.0, gt=0)
     plan_band_fraction: float = Field(0.5, gt=0, le=1, description=(
@@ -198,8 +209,8 @@ class TimeOptimalOracle(Controller):
             rig = self.rig
             left = max(rig.horizon_steps - int(info["step"]), 1)
             band = self.config.band_mm * self.config.plan_band_fraction
-            n, plan = min_settling_steps(info["true_centre_mm"], rig.lunette, rig.dt_s, left,
-                                         band, "exact", info["lunette_mm"])
+            plan = _exact_plan(tuple(info["true_centre_mm"]), rig.lunette, rig.dt_s, left, band,
+                               tuple(info["lunette_mm"]))
             self.plan = plan if plan is not None else np.zeros((left, 2))
             self.k, self.last_disturbance = 0, dist
         # The plan holds the commands *applied* at each step: send them a delay ahead.
