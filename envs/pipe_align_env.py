@@ -449,7 +449,8 @@ class PipeAlignEnv(gym.Env):
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != (2,) or not (math.isfinite(a[0]) and math.isfinite(a[1])):
             raise ValueError(f"action must be 2 finite speeds (mm/s), got {action!r}")
-        cmd = np.clip(a, -self.u_max, self.u_max)
+        u = self.u_max
+        cmd = np.array([min(max(a[0], -u), u), min(max(a[1], -u), u)])  # np.clip, without its cost
         faults = self._faults  # those active over this step: set at its start (_snapshot)
         stalled = (False, False) if not faults else tuple(
             any(isinstance(f, ActuatorStall) and f.axis == i for f in faults) for i in range(2))

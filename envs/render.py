@@ -20,7 +20,7 @@ import numpy as np
 
 from . import raster
 from .camera import OcamCamera
-from .geometry import Scene, rot_x, rot_y
+from .geometry import Pipe, Scene, rot_x, rot_y
 from .lens_kernels import cam2world_vector, world2cam_vector
 
 
@@ -319,6 +319,10 @@ def kernel_inputs(cam: OcamCamera, scene: Scene, options: RenderOptions) -> dict
     }
 
 
+_PIPE_LOOK = tuple(f.name for f in fields(Pipe) if f.name != "centre_mm")
+_SCENE_LOOK = tuple(f.name for f in fields(Scene) if f.name != "pipe")
+
+
 class FrameRenderer:
     """Renders a camera's frame sequence incrementally: the environment's renderer.
 
@@ -379,8 +383,8 @@ class FrameRenderer:
         """Everything about the frame but the pipe's centre, the laser's power and the seed
         (every field, so that a field added to Scene or Pipe is never left out)."""
         p = scene.pipe
-        return (tuple(getattr(p, f.name) for f in fields(p) if f.name != "centre_mm"),
-                tuple(getattr(scene, f.name) for f in fields(scene) if f.name != "pipe"),
+        return (tuple(getattr(p, name) for name in _PIPE_LOOK),
+                tuple(getattr(scene, name) for name in _SCENE_LOOK),
                 options if options.laser_power_scale == 1.0 and options.laser_on
                 else replace(options, laser_power_scale=1.0, laser_on=True))
 
