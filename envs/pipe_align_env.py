@@ -446,8 +446,11 @@ class PipeAlignEnv(gym.Env):
     def step(self, action):
         if self.scenario is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (2,) or not (math.isfinite(a[0]) and math.isfinite(a[1])):
+        try:
+            a = np.asarray(action, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            a = None
+        if a is None or a.shape != (2,) or not (math.isfinite(a[0]) and math.isfinite(a[1])):
             raise ValueError(f"action must be 2 finite speeds (mm/s), got {action!r}")
         u = self.u_max
         cmd = np.array([min(max(a[0], -u), u), min(max(a[1], -u), u)])  # np.clip, without its cost

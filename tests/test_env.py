@@ -190,8 +190,9 @@ def test_actions_are_clipped_and_checked():
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([500.0, -20.0]))
     assert info["clipped"] and info["clip_amount_mm_s"] == (400.0, 0.0)
-    with pytest.raises(ValueError, match="finite"):
-        env.step(np.array([np.nan, 0.0]))
+    for bad in (np.array([np.nan, 0.0]), [np.inf, 1.0], [1.0, 2.0, 3.0], "fast", None):
+        with pytest.raises(ValueError, match="2 finite speeds"):
+            env.step(bad)
 
 
 def test_ring_lost_terminates():
