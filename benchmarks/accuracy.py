@@ -10,10 +10,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pipealign.envs.camera import OcamCamera
-from pipealign.envs.geometry import Pipe, Scene
-from pipealign.envs.perception import measure
-from pipealign.envs.render import render_frame
+from pipealign.envs.sensing.camera import OcamCamera
+from pipealign.envs.sensing.perception import measure
+from pipealign.envs.world.render import render_frame
+from pipealign.envs.world.scene import Pipe, Scene
 
 #: Targets of issue #2 (centre error RMS, diameter error RMS), mm.
 TARGETS = {1920: (0.2, 0.3), 640: (0.5, 0.8)}

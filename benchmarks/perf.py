@@ -12,17 +12,18 @@ import time
 
 import cv2
 import numpy as np
-from pipealign.envs.camera import OcamCamera
-from pipealign.envs.circlefit import robust_fit
-from pipealign.envs.geometry import Pipe, Scene, SensorGeometry
-from pipealign.envs.perception import (
+from pipealign.envs.sensing.camera import OcamCamera
+from pipealign.envs.sensing.circlefit import robust_fit
+from pipealign.envs.sensing.geometry import SensorGeometry
+from pipealign.envs.sensing.perception import (
     PerceptionOptions,
     RingSensor,
     extract_ring,
     measure,
     reconstruct,
 )
-from pipealign.envs.render import render_frame
+from pipealign.envs.world.render import render_frame
+from pipealign.envs.world.scene import Pipe, Scene
 
 
 def _stats(samples_s: list[float]) -> dict:
@@ -113,7 +114,7 @@ def mpc_benchmark(episodes: int = 2) -> dict:
     per_step = []
     for ep in range(episodes):
         obs, _ = env.reset(seed=ep)
-        ctl.reset(ep)
+        ctl.reset()
         for _ in range(env.horizon):
             obs, *_ = env.step(ctl.act(obs))
         per_step += ctl.compute_times_s

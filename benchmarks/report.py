@@ -24,8 +24,8 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
-
-from pipealign.config import BenchConfig
+from pipealign.benchmarks.config import BenchConfig
+from pipealign.envs.files import atomic_write
 
 from . import metrics as M
 from .stats import paired_comparison, summarise
@@ -176,12 +176,6 @@ def markdown_table(summary: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _atomic(path: Path, data: bytes | str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data.encode() if isinstance(data, str) else data)
-    os.replace(tmp, path)
-
-
 def _csv(rows: list[dict], columns: list[str]) -> str:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
@@ -222,13 +216,13 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     keys = sorted(results)
     rows = [episode_row(k, results[k], bounds, cfg) for k in keys]
     summary = summary_rows(rows, cfg)
-    _atomic(out / "episodes.csv", _csv(rows, COLUMNS))
-    _atomic(out / "summary.csv", _csv(summary, list(dict.fromkeys(k for r in summary for k in r))))
+    atomic_write(out / "episodes.csv", _csv(rows, COLUMNS))
+    atomic_write(out / "summary.csv", _csv(summary, list(dict.fromkeys(k for r in summary for k in r))))
     title = f"# {cfg.name}: benchmark summary\n\n"
     note = (f"Settling: time to stay within +-{cfg.metrics.band_mm:g} mm; 'x bound' is the ratio to "
             "the time-optimal bound (controllers/oracle.py). Medians with 95 % bootstrap "
             f"intervals ({cfg.run.bootstrap_samples} resamples, seeded).\n\n")
-    _atomic(out / "summary.md", title + note + markdown_table(summary) + "\n")
+    atomic_write(out / "summary.md", title + note + markdown_table(summary) + "\n")
     several = len({k[0] for k in keys}) > 1
     first = min(k[2] for k in keys) if cfg.run.trajectories == "first" else None
     arrays = {}
@@ -244,8 +238,8 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
                 a.astype(np.float32) if a.dtype == np.float64 and name != "t_s" else a)
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    _atomic(out / "trajectories.npz", buf.getvalue())
-    _atomic(out / "run.json", json.dumps(run_record(cfg, scenario_hash, argv), indent=1) + "\n")
+    atomic_write(out / "trajectories.npz", buf.getvalue())
+    atomic_write(out / "run.json", json.dumps(run_record(cfg, scenario_hash, argv), indent=1) + "\n")
     from .plots import plot_all
     plot_all(out, cfg, results, rows, summary)
     return rows, summary

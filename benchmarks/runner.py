@@ -10,20 +10,22 @@ skips them. An exception inside an episode is stored as a failed episode with it
 
 from __future__ import annotations
 
+import io
 import json
 import math
-import os
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from pipealign.envs.scenario import Scenario, paper_scenario, random_scenarios
+from pipealign.controllers import ControllerConfig, controller_class, make_controller
+from pipealign.envs.config import EnvConfig
+from pipealign.envs.files import atomic_write
+from pipealign.envs.world.scenario import Scenario, paper_scenario, random_scenarios
 from tqdm import tqdm
 
-from pipealign.config import BenchConfig, ControllerSpec, Variant
+from .config import BenchConfig, ControllerSpec, Variant
 
 
 @dataclass(frozen=True)
@@ -31,9 +33,9 @@ class Task:
     variant: str
     controller: ControllerSpec
     scenario: Scenario
-    env: dict  # the resolved env config (JSON-able)
-    training_seed: int = 0
-    controller_config: dict | None = None  # the spec's config, with the training seed set
+    env: EnvConfig  # the variant's env, validated
+    training_seed: int
+    controller_config: ControllerConfig  # the controller's own Config, the training seed set
 
     @property
     def key(self) -> tuple[str, str, str, int]:
@@ -69,23 +71,32 @@ def variants(cfg: BenchConfig) -> list[Variant]:
 def tasks(cfg: BenchConfig) -> list[Task]:
     out = []
     for var in variants(cfg):
-        env = {**cfg.env.model_dump(mode="json"), **var.env}
+        env = cfg.variant_env(var)
         for sc in scenarios(cfg):
             if var.faults:
                 sc = Scenario.model_validate({**sc.model_dump(mode="json"),
                                               "faults": [*sc.model_dump(mode="json")["faults"],
                                                          *var.faults]})
             for ctl in cfg.controllers:
-                for seed, config in ctl.seeded_configs():
+                for seed, config in ctl.typed_configs():
                     out.append(Task(var.label, ctl, sc, env, seed, config))
     return out
 
 
-@lru_cache(maxsize=4)
-def _env(env_json: str):
+_ENVS: dict = {}
+
+
+def _env(cfg: EnvConfig):
+    """A worker's env for ``cfg`` (kept: building one costs more than a short episode), keyed
+    by the typed config's canonical JSON."""
     from pipealign.envs.pipe_align_env import PipeAlignEnv
 
-    return PipeAlignEnv(config=json.loads(env_json))
+    key = cfg.model_dump_json()
+    if key not in _ENVS:
+        if len(_ENVS) >= 4:
+            _ENVS.pop(next(iter(_ENVS))).close()
+        _ENVS[key] = PipeAlignEnv(config=cfg)
+    return _ENVS[key]
 
 
 def _init_worker() -> None:
@@ -101,25 +112,19 @@ def _init_worker() -> None:
 def run_episode(task: Task) -> dict:
     """One episode: the whole trajectory as arrays, or a failure with its traceback."""
     try:
-        from pipealign.controllers.base import REGISTRY, _import_all, make_controller
-
-        _import_all()
-        env_cfg = task.env
-        if REGISTRY[task.controller.name].uses_ground_truth:  # an oracle never reads a frame
-            env_cfg = {**env_cfg, "sensing": "none"}
-        env = _env(json.dumps(env_cfg, sort_keys=True))
-        config = task.controller.config if task.controller_config is None else task.controller_config
+        oracle = controller_class(task.controller.name).uses_ground_truth
+        # An oracle never reads a frame.
+        env = _env(task.env.model_copy(update={"sensing": "none"}) if oracle else task.env)
         obs, info = env.reset(seed=0, options={"scenario": task.scenario})
         # After reset: a snapshot calibration sets the geometry the controller may know.
-        ctl = make_controller(task.controller.name, env.rig_model(), config)
-        ctl.reset(task.scenario.plant_seed)
-        if config.get("desired") == "taught":
+        ctl = make_controller(task.controller.name, env.rig_model(), task.controller_config)
+        if ctl.wants_teaching:
             ctl.teach(env.aligned_observation())
         rec = {k: [] for k in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s",
                                "valid", "lunette_mm")}
         failure = ""
         while True:
-            u = ctl.act(obs, info)
+            u = ctl.act(obs, info) if oracle else ctl.act(obs)  # the truth only to oracles
             obs, _, term, trunc, info = env.step(u)
             rec["t_s"].append(info["t_s"])
             rec["true_centre_mm"].append(info["true_centre_mm"])
@@ -135,7 +140,7 @@ def run_episode(task: Task) -> dict:
         arrays["segments_s"] = np.asarray(task.scenario.segment_starts_s(env.horizon * env.dt))
         arrays["horizon_s"] = np.asarray(env.horizon * env.dt)
         return {"ok": True, "arrays": arrays, "failure": failure,
-                "flags": [f for f in getattr(ctl, "flags", []) if f]}
+                "flags": [f for f in ctl.flags() if f]}
     except Exception:  # noqa: BLE001 - one bad episode must not stop the others
         return {"ok": False, "traceback": traceback.format_exc()}
 
@@ -148,14 +153,12 @@ def _path(out: Path, cfg_hash: str, key: tuple[str, str, str, int]) -> Path:
 def _store(path: Path, result: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     if result["ok"]:
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(tmp, **result["arrays"], failure=np.asarray(result["failure"]),
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **result["arrays"], failure=np.asarray(result["failure"]),
                             flags=np.asarray(json.dumps(result["flags"])))
-        os.replace(tmp, path.with_suffix(".npz"))
+        atomic_write(path.with_suffix(".npz"), buf.getvalue())
     else:
-        tmp = path.with_name(path.name + ".tmp.json")
-        tmp.write_text(json.dumps({"traceback": result["traceback"]}))
-        os.replace(tmp, path.with_suffix(".failed.json"))
+        atomic_write(path.with_suffix(".failed.json"), json.dumps({"traceback": result["traceback"]}))
 
 
 def load_episode(path: Path) -> dict:
@@ -244,11 +247,9 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
 
 def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], list[float]]:
     """The time-optimal bound (s) of every segment, per (variant, scenario id)."""
-    from pipealign.envs.pipe_align_env import load_env_config
-
     jobs = {}
     for var in variants(cfg):
-        env_cfg = load_env_config({**cfg.env.model_dump(mode="json"), **var.env})
+        env_cfg = cfg.variant_env(var)
         lunette, dt, steps, _ = env_cfg.plant()
         for sc in scenarios(cfg):
             starts = sc.segment_starts_s(dt * steps)

@@ -23,14 +23,16 @@ import math
 from pathlib import Path
 
 import numpy as np
-from pipealign.benchmarks.report import _atomic
-from pipealign.envs.calibration import CalibrationError, calibrate
-from pipealign.envs.camera import OcamCamera
-from pipealign.envs.circlefit import algebraic_fit
-from pipealign.envs.geometry import LaserPlane, Pipe, Scene, SensorGeometry
-from pipealign.envs.perception import PerceptionOptions, measure, reconstruct
-from pipealign.envs.render import render_frame
-from pipealign.envs.target import CalibrationTarget, render_target
+from pipealign.envs.files import atomic_write
+from pipealign.envs.sensing.calibration import CalibrationError, calibrate
+from pipealign.envs.sensing.camera import OcamCamera
+from pipealign.envs.sensing.circlefit import algebraic_fit
+from pipealign.envs.sensing.geometry import LaserPlane, SensorGeometry
+from pipealign.envs.sensing.perception import PerceptionOptions, measure, reconstruct
+from pipealign.envs.sensing.target_model import CalibrationTarget
+from pipealign.envs.world.render import render_frame
+from pipealign.envs.world.scene import Pipe, Scene
+from pipealign.envs.world.target import render_target
 
 ANGLES = ("camera_pitch", "camera_yaw", "camera_roll", "laser_pitch", "laser_roll")
 
@@ -173,14 +175,14 @@ def write(results: list[dict], out: Path) -> list[Path]:
         w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
     paths = [out / "table1.md", out / "table1.csv", out / "table1.json", out / "fig5.png"]
     first = results[0]["summary"]
-    _atomic(paths[0], markdown(results))
-    _atomic(paths[1], buf.getvalue())
-    _atomic(paths[2], json.dumps([r["summary"] for r in results], indent=2) + "\n")
+    atomic_write(paths[0], markdown(results))
+    atomic_write(paths[1], buf.getvalue())
+    atomic_write(paths[2], json.dumps([r["summary"] for r in results], indent=2) + "\n")
     shown = next((r for r in rows if r["ok"]), None)
     if shown is None:  # nothing calibrated: no figure to draw
         paths[3].unlink(missing_ok=True)
         return paths[:3]
-    _atomic(paths[3], figure5(first["resolution"], first["seed"], shown["max_angle_deg"],
+    atomic_write(paths[3], figure5(first["resolution"], first["seed"], shown["max_angle_deg"],
                               shown["trial"]))
     return paths
 

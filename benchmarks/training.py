@@ -24,10 +24,9 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from pipealign.benchmarks.config import TrainConfig
 from pipealign.controllers.ppo import PolicyInterface
-from pipealign.envs.scenario import Randomisation, Scenario, randomised_scenario
-
-from pipealign.config import TrainConfig
+from pipealign.envs.world.scenario import Randomisation, Scenario, randomised_scenario
 
 
 class ScenarioStream(gym.Wrapper):
@@ -89,12 +88,13 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     """Train one seed into ``out`` (or continue from the checkpoint ``resume``); the run record."""
     import torch
     from pipealign.controllers.ppo_policy import SymmetricPolicy
+    from pipealign.envs.files import atomic_write
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from .report import _atomic, provenance
+    from .report import provenance
 
     if resume is not None and not Path(resume).is_file():  # before any environment is built
         raise ValueError(f"--resume: {resume} not found")
@@ -127,7 +127,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
                      eval_freq=max(cfg.train.eval_freq // n, 1), log_path=str(out / "eval"),
                      deterministic=True, verbose=0),
     ])
-    _atomic(out / "config.json", json.dumps(cfg.model_dump(mode="json"), indent=1) + "\n")
+    atomic_write(out / "config.json", json.dumps(cfg.model_dump(mode="json"), indent=1) + "\n")
     t0 = time.perf_counter()
     start_steps = model.num_timesteps
     model.learn(cfg.train.total_timesteps - start_steps if resume else cfg.train.total_timesteps,
@@ -142,7 +142,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
               "resumed_from": str(resume) if resume else None, "wall_time_s": round(wall, 1),
               "env_steps": int(steps), "steps_per_s": round(steps / wall, 1),
               "total_timesteps": int(model.num_timesteps), **provenance(argv or [])}
-    _atomic(out / "run.json", json.dumps(record, indent=1) + "\n")
+    atomic_write(out / "run.json", json.dumps(record, indent=1) + "\n")
     plot_training_curve(out)
     return record
 

@@ -1,1 +1,9 @@
-"""Controllers (PID-PBVS, IBVS, MPC, PPO) behind one interface. They see observations only."""
+"""Controllers behind one protocol (``base``): PID-PBVS, IBVS, MPC, PPO and the time-optimal
+oracle. Importing the package registers each; ``base.make_controller`` builds one by name.
+Controllers know the rig's model (``pipealign.envs.rig``) and the sensing library, never the
+world or the env."""
+
+from . import ibvs, mpc, oracle, pid_pbvs, ppo  # noqa: F401 - each module registers its class
+from .base import REGISTRY, Controller, ControllerConfig, controller_class, make_controller
+
+__all__ = ["REGISTRY", "Controller", "ControllerConfig", "controller_class", "make_controller"]

@@ -2,10 +2,18 @@
 
 A controller is built from its config section and the rig's model (:class:`RigModel`: the
 lunette's nominal parameters, the camera model, the assumed sensor geometry; never the truth),
-``reset(scenario_seed)`` clears every internal state, and ``act(observation)`` returns the two
-speed commands (mm/s). ``act`` times the control law and keeps the figures in
-``compute_times_s``. Controllers that need ground truth are oracles: their names end in
-``_oracle``, they set ``uses_ground_truth`` and receive ``info`` as well.
+``reset()`` clears every internal state (it is given nothing: no seed, no scenario), and
+``act(observation)`` returns the two speed commands (mm/s). ``act`` times the control law and
+keeps the figures in ``compute_times_s``. Controllers that need ground truth are oracles: their
+names end in ``_oracle``, they set ``uses_ground_truth`` and receive ``info`` as well; handing
+``info`` to any other controller is refused.
+
+Hooks the runner uses instead of reading a controller's config: ``wants_teaching`` (call
+``teach(aligned_observation)`` before the episode) and ``flags()`` (notes on the episode, e.g.
+an MPC step that fell back to its backup law).
+
+The registry is filled by ``pipealign.controllers``' ``__init__``, which imports each
+controller module; ``make_controller`` builds one by name.
 """
 
 from __future__ import annotations
@@ -15,7 +23,7 @@ from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
-from pipealign.envs.pipe_align_env import RigModel
+from pipealign.envs.rig import RigModel
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 REGISTRY: dict[str, type[Controller]] = {}
@@ -36,21 +44,33 @@ class Controller(ABC):
         self.rig = rig
         self.config = config if isinstance(config, self.Config) else self.Config(**(config or {}))
         self.compute_times_s: list[float] = []
-        self.reset(0)
+        self.reset()
 
-    def reset(self, scenario_seed: int = 0) -> None:
+    def reset(self) -> None:
         self.compute_times_s = []
-        self._reset(scenario_seed)
+        self._reset()
 
     def act(self, observation: dict, info: dict | None = None) -> np.ndarray:
+        if info is not None and not self.uses_ground_truth:
+            raise ValueError(f"{self.name}: reads observations only; info (ground truth) is for "
+                             "controllers that declare uses_ground_truth (oracles)")
         t0 = time.perf_counter()
         u = self._act(observation, info) if self.uses_ground_truth else self._act(observation)
         self.compute_times_s.append(time.perf_counter() - t0)
         u = np.asarray(u, float)
         return np.where(np.isfinite(u), u, 0.0)  # never a non-finite command
 
+    @property
+    def wants_teaching(self) -> bool:
+        """Whether ``teach(aligned_observation)`` must be called before the episode."""
+        return False
+
+    def flags(self) -> list[str]:
+        """Notes on the episode so far (empty for most controllers)."""
+        return []
+
     @abstractmethod
-    def _reset(self, scenario_seed: int) -> None: ...
+    def _reset(self) -> None: ...
 
     @abstractmethod
     def _act(self, observation: dict, *info: Any) -> np.ndarray: ...
@@ -61,22 +81,29 @@ def register(cls: type[Controller]) -> type[Controller]:
     return cls
 
 
-def make_controller(name: str, rig: RigModel, config: dict | None = None) -> Controller:
-    """A registered controller by name; errors name the controller or the bad field."""
-    _import_all()
+def controller_class(name: str) -> type[Controller]:
+    """The registered controller class of ``name``; ValueError listing the known ones."""
     if name not in REGISTRY:
         raise ValueError(f"controller: unknown {name!r}; choose one of {', '.join(sorted(REGISTRY))}")
-    cls = REGISTRY[name]
+    return REGISTRY[name]
+
+
+def controller_config(name: str, config: ControllerConfig | dict | None = None) -> ControllerConfig:
+    """``config`` validated as controller ``name``'s ``Config``; errors name the field."""
+    cls = controller_class(name)
+    if isinstance(config, cls.Config):
+        return config
     try:
-        cfg = cls.Config(**(config or {}))
+        return cls.Config(**(config or {}))
     except ValidationError as exc:
         lines = [f"{name}.{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors()]
         raise ValueError("invalid controller config:\n  " + "\n  ".join(lines)) from None
-    return cls(rig, cfg)
 
 
-def _import_all() -> None:
-    from pipealign.controllers import ibvs, mpc, oracle, pid_pbvs, ppo  # noqa: F401
+def make_controller(name: str, rig: RigModel, config: ControllerConfig | dict | None = None
+                    ) -> Controller:
+    """A registered controller by name; errors name the controller or the bad field."""
+    return controller_class(name)(rig, controller_config(name, config))
 
 
 def saturate(u: np.ndarray, limit: float) -> np.ndarray:

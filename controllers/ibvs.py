@@ -32,8 +32,8 @@ from collections import deque
 from typing import Literal
 
 import numpy as np
-from pipealign.envs.geometry import Pipe, Scene
-from pipealign.envs.perception import ring_harmonics
+from pipealign.envs.sensing.geometry import SensorGeometry, round_pipe_ring
+from pipealign.envs.sensing.perception import ring_harmonics
 from pydantic import Field
 
 from .base import Controller, ControllerConfig, InvalidHold, register, saturate
@@ -43,9 +43,8 @@ def model_features(rig, offset_mm=(0.0, 0.0), roll_deg: float | None = None, n: 
     """``(a, b, theta0)`` of the ring a pipe at ``offset_mm`` would show, through the model."""
     g = rig.geometry
     rot = g.camera_rotation_deg if roll_deg is None else (*g.camera_rotation_deg[:2], roll_deg)
-    scene = Scene(pipe=Pipe(rig.pipe_diameter_mm, tuple(offset_mm)), laser=g.laser,
-                  camera_rotation_deg=rot)
-    rays_cam = scene.ring(n) @ scene.geometry.cam_to_rig
+    ring = round_pipe_ring(rig.pipe_diameter_mm, tuple(offset_mm), g.laser, n)
+    rays_cam = ring @ SensorGeometry(g.laser, rot).cam_to_rig
     rays_cam /= np.linalg.norm(rays_cam, axis=1, keepdims=True)
     theta = np.arccos(np.clip(-rays_cam[:, 2], -1, 1))
     phi = np.arctan2(-rays_cam[:, 0], rays_cam[:, 1])
@@ -90,7 +89,7 @@ class IBVS(Controller):
     name = "ibvs"
     Config = IBVSConfig
 
-    def _reset(self, scenario_seed: int) -> None:
+    def _reset(self) -> None:
         cfg = self.config
         if not hasattr(self, "L0"):
             start = cfg.broyden_start if cfg.interaction == "broyden" else cfg.interaction
@@ -107,6 +106,10 @@ class IBVS(Controller):
         self._commands: deque = deque([np.zeros(2)] * (delay + 1), maxlen=delay + 1)
         self._last_s: np.ndarray | None = None
         self._moved = np.zeros(2)
+
+    @property
+    def wants_teaching(self) -> bool:
+        return self.config.desired == "taught"
 
     def teach(self, aligned_observation: dict) -> None:
         """Record ``s*`` from an observation taken at the aligned pose (teach by showing)."""

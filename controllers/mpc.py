@@ -18,7 +18,7 @@ Each step solves, per axis, the condensed QP over ``horizon`` commands
 
 with OSQP, warm-started from the last solution. If OSQP fails or reaches ``max_iterations``
 (or an optional ``time_limit_s``, which makes runs timing-dependent), the command falls back
-to a saturated proportional law on the estimate and the step is flagged (``flags``).
+to a saturated proportional law on the estimate and the step is flagged (``flags()``).
 ``model_mismatch`` scales the model's time constant, to study robustness.
 """
 
@@ -76,7 +76,7 @@ class MPC(Controller):
     name = "mpc"
     Config = MPCConfig
 
-    def _reset(self, scenario_seed: int) -> None:
+    def _reset(self) -> None:
         if not hasattr(self, "A"):
             self._build()
         self._setup_solvers()  # fresh solvers: nothing of the last episode may steer this one
@@ -87,8 +87,11 @@ class MPC(Controller):
         self.initialised = False
         self.u_prev = np.zeros(2)
         self.invalid_for = 0
-        self.flags: list[str] = []
+        self._flags: list[str] = []
         self.solve_times_s: list[float] = []
+
+    def flags(self) -> list[str]:
+        return list(self._flags)
 
     def _build(self) -> None:
         cfg, rig = self.config, self.rig
@@ -181,7 +184,7 @@ class MPC(Controller):
         self._estimate(y if valid else None)
         self.invalid_for = 0 if valid else self.invalid_for + 1
         if not self.initialised or self.invalid_for > self.config.max_invalid_steps:
-            self.flags.append("no estimate")
+            self._flags.append("no estimate")
             self.u_prev = self.u_prev * 0.7
             return self.u_prev
         cfg = self.config
@@ -204,6 +207,6 @@ class MPC(Controller):
                 flag = f"fallback ({res.info.status})"
                 u[axis] = -6.0 * float(x0[self.iP] + self.d[axis])
         u = saturate(u, self.rig.speed_limit)
-        self.flags.append(flag)
+        self._flags.append(flag)
         self.u_prev = u
         return u

@@ -195,7 +195,7 @@ class TimeOptimalOracle(Controller):
     Config = OracleConfig
     uses_ground_truth = True
 
-    def _reset(self, scenario_seed: int) -> None:
+    def _reset(self) -> None:
         self.plan: np.ndarray | None = None
         self.k = 0
         self.last_disturbance: tuple | None = None

@@ -89,7 +89,7 @@ class PIDPBVS(Controller):
         """Kp, Ki, Kd for the phase margin asked, with the resulting margins (python-control)."""
         return dict(_design(rig.lunette.tau_s, loop_delay_s(rig), phase_margin_deg))
 
-    def _reset(self, scenario_seed: int) -> None:
+    def _reset(self) -> None:
         cfg = self.config
         if not hasattr(self, "gains"):
             if cfg.gains == "design":

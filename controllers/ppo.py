@@ -24,51 +24,16 @@ import pickle
 from functools import lru_cache
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from pydantic import Field, model_validator
 
 from .base import Controller, ControllerConfig, register
+from .ppo_features import N_FEATURES, PolicyInterface, command_of_action, policy_features
 
-N_FEATURES = 8
-COARSE_MM, FINE_MM, AGE_STEPS = 100.0, 2.0, 20.0
-#: The point reflection through the camera's axis, on the features: offset and command flip.
-MIRROR = (-1.0,) * 6 + (1.0, 1.0)
+__all__ = ["PPOConfig", "PPOController", "PolicyInterface", "check_model_dir", "command_of_action",
+           "load_policy", "policy_features"]
+
 _REPO = Path(__file__).resolve().parents[1]
-
-
-def policy_features(observation: dict, speed_limit: float) -> np.ndarray:
-    """The policy's input (float32, N_FEATURES) from a ``PipeAlign-v0`` observation."""
-    e = np.asarray(observation["centre_mm"], np.float64)
-    u = np.asarray(observation["previous_command"], np.float64) / speed_limit
-    valid = float(observation["valid"][0])
-    age = min(float(observation["age_steps"][0]), AGE_STEPS) / AGE_STEPS
-    return np.array([*(e / COARSE_MM), *np.tanh(e / FINE_MM), *u, valid, age], np.float32)
-
-
-def command_of_action(action: np.ndarray, speed_limit: float) -> np.ndarray:
-    """Speed command (mm/s) of a policy action in [-1, 1]^2: signed square, times the limit."""
-    a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
-    return a * np.abs(a) * speed_limit
-
-
-class PolicyInterface(gym.Wrapper):
-    """``PipeAlign-v0`` as the policy meets it: features in, a fraction of the speed limit out."""
-
-    def __init__(self, env: gym.Env, speed_limit: float):
-        super().__init__(env)
-        self.speed_limit = float(speed_limit)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (N_FEATURES,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        return policy_features(obs, self.speed_limit), info
-
-    def step(self, action):
-        obs, reward, term, trunc, info = self.env.step(command_of_action(action, self.speed_limit))
-        return policy_features(obs, self.speed_limit), reward, term, trunc, info
 
 
 def resolve_model_dir(path: str) -> Path:
@@ -130,7 +95,7 @@ class PPOController(Controller):
     name = "ppo"
     Config = PPOConfig
 
-    def _reset(self, scenario_seed: int) -> None:
+    def _reset(self) -> None:
         if not hasattr(self, "model"):
             import torch
 

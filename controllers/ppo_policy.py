@@ -3,7 +3,7 @@
 The rig is symmetric under the point reflection through the camera's axis: a pipe off by ``e``
 moving at ``u`` is the mirror image of one off by ``-e`` moving at ``-u``. The actor is built to
 respect that: its mean action is ``W (h(f) - h(M f))`` with ``M`` flipping the signs of the
-offset and command features (``controllers.ppo.MIRROR``) and no output bias, so it is an odd
+offset and command features (``controllers.ppo_features.MIRROR``) and no output bias, so it is an odd
 function of them and exactly zero at the goal at rest. A plain MLP learns an almost odd function
 with a small bias, and a bias is a steady-state error: the policy comes to rest where its output
 crosses zero, tenths of a millimetre off the axis. The critic is a plain MLP.
@@ -18,7 +18,7 @@ import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-from .ppo import MIRROR
+from .ppo_features import MIRROR
 
 
 def _mlp(n_in: int, arch: list[int], activation) -> nn.Sequential:

@@ -28,7 +28,7 @@ def _triple(text: str) -> tuple[float, float, float]:
 
 
 def _lens(name: str, resolution: int):
-    from pipealign.envs.camera import OcamCamera
+    from pipealign.envs.sensing.camera import OcamCamera
 
     if name == "seed":
         return OcamCamera.seed_default(resolution)
@@ -39,9 +39,10 @@ def _lens(name: str, resolution: int):
 
 
 def cmd_render(args) -> int:
-    from pipealign.envs.geometry import LaserPlane, Pipe, Scene
-    from pipealign.envs.imageio import save_image
-    from pipealign.envs.render import RenderOptions, render_frame
+    from pipealign.envs.sensing.geometry import LaserPlane
+    from pipealign.envs.sensing.imageio import save_image
+    from pipealign.envs.world.render import RenderOptions, render_frame
+    from pipealign.envs.world.scene import Pipe, Scene
 
     camera = _lens(args.lens, args.resolution)
     scene = Scene(pipe=Pipe(diameter_mm=args.pipe_diameter, centre_mm=args.offset,
@@ -49,7 +50,7 @@ def cmd_render(args) -> int:
                   laser=LaserPlane(args.laser_distance, *args.laser_tilt),
                   camera_rotation_deg=args.camera_rotation)
     if args.target:
-        from pipealign.envs.target import render_target
+        from pipealign.envs.world.target import render_target
 
         save_image(args.out, render_target(camera, scene, seed=args.seed))
         print(f"wrote {args.out} ({camera.width}x{camera.height}, calibration target)")
@@ -66,8 +67,8 @@ def cmd_render(args) -> int:
 def _image_camera(args, image):
     """The camera of a user's image: --camera FILE, the seed lens fitted to its disc
     (--fit-disc), or the seed lens scaled to the image and centred on it."""
-    from pipealign.envs.camera import OcamCamera
-    from pipealign.envs.perception import find_fisheye_disc
+    from pipealign.envs.sensing.camera import OcamCamera
+    from pipealign.envs.sensing.perception import find_fisheye_disc
 
     h, w = image.shape[:2]
     if args.camera:
@@ -83,10 +84,10 @@ def _image_camera(args, image):
 
 
 def cmd_measure(args) -> int:
-    from pipealign.envs.calibration import load_calibration
-    from pipealign.envs.geometry import LaserPlane, SensorGeometry
-    from pipealign.envs.imageio import load_image
-    from pipealign.envs.perception import PerceptionOptions, measure
+    from pipealign.envs.sensing.calibration import load_calibration
+    from pipealign.envs.sensing.geometry import LaserPlane, SensorGeometry
+    from pipealign.envs.sensing.imageio import load_image
+    from pipealign.envs.sensing.perception import PerceptionOptions, measure
 
     image = load_image(args.image)
     camera = _image_camera(args, image)
@@ -105,9 +106,9 @@ def cmd_measure(args) -> int:
 
 
 def cmd_calibrate(args) -> int:
-    from pipealign.envs.calibration import calibrate
-    from pipealign.envs.imageio import load_image
-    from pipealign.envs.target import CalibrationTarget
+    from pipealign.envs.sensing.calibration import calibrate
+    from pipealign.envs.sensing.imageio import load_image
+    from pipealign.envs.sensing.target_model import CalibrationTarget
 
     image = load_image(args.image)
     camera = _image_camera(args, image)
@@ -150,9 +151,9 @@ def cmd_table1(args) -> int:
 def cmd_serve(args) -> int:
     import logging
 
-    from pipealign.envs.pipe_align_env import load_env_config
-    from pipealign.envs.render import RenderOptions
+    from pipealign.envs.config import load_env_config
     from pipealign.envs.seed_protocol import SeedServer, SeedSimulator
+    from pipealign.envs.world.render import RenderOptions
 
     logging.basicConfig(level=getattr(logging, args.log_level.upper()),
                         format="%(asctime)s %(levelname)s %(message)s")
@@ -219,8 +220,8 @@ def cmd_bench(args) -> int:
     from pathlib import Path
 
     from pipealign.benchmarks import report, runner
-    from pipealign.config import load_bench_config
-    from pipealign.envs.scenario import ScenarioSet
+    from pipealign.benchmarks.config import load_bench_config
+    from pipealign.envs.world.scenario import ScenarioSet
 
     overrides = list(args.set or []) + ([f"run.workers={args.workers}"] if args.workers else [])
     cfg = load_bench_config(args.config, overrides)  # every error before any episode
@@ -241,7 +242,7 @@ def cmd_bench(args) -> int:
 def cmd_train(args) -> int:
     from pathlib import Path
 
-    from pipealign.config import load_train_config
+    from pipealign.benchmarks.config import load_train_config
 
     overrides = list(args.set or [])
     if args.n_envs is not None:

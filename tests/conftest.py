@@ -1,9 +1,7 @@
 from pathlib import Path
 
 import pytest
-from pipealign.envs.camera import OcamCamera
-
-SEED_DIR = Path(__file__).resolve().parents[2] / "shared" / "seed"
+from pipealign.envs.sensing.camera import OcamCamera
 
 
 @pytest.fixture(scope="session")
@@ -18,7 +16,7 @@ def camera640() -> OcamCamera:
 
 @pytest.fixture(scope="session")
 def seed_figures() -> Path:
-    path = SEED_DIR / "figures"
-    if not path.is_dir():
-        pytest.skip("the seed's figures (../shared/seed/figures) are not beside this checkout")
+    """The seed's Unity snapshots that the tests use, shipped in tests/data (see docs/seed.md)."""
+    path = Path(__file__).parent / "data"
+    assert path.is_dir(), f"{path} is missing: the seed's snapshots should ship with the tests"
     return path

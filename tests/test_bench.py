@@ -4,9 +4,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pipealign.benchmarks import runner
+from pipealign.benchmarks.config import apply_set, load_bench_config
 
 from pipealign.cli import main
-from pipealign.config import apply_set, load_bench_config
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

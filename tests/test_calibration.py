@@ -7,19 +7,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pipealign.envs.calibration import (
+from pipealign.envs.config import load_env_config
+from pipealign.envs.pipe_align_env import PipeAlignEnv
+from pipealign.envs.sensing.calibration import (
     CalibrationError,
     calibrate,
     extract_features,
     load_calibration,
 )
-from pipealign.envs.camera import OcamCamera
-from pipealign.envs.geometry import LaserPlane, Pipe, Scene, SensorGeometry
-from pipealign.envs.imageio import save_image
-from pipealign.envs.pipe_align_env import PipeAlignEnv, load_env_config
-from pipealign.envs.render import RenderOptions, render_frame
-from pipealign.envs.scenario import Misalignment, Scenario
-from pipealign.envs.target import CalibrationTarget, render_target
+from pipealign.envs.sensing.camera import OcamCamera
+from pipealign.envs.sensing.geometry import LaserPlane, SensorGeometry
+from pipealign.envs.sensing.imageio import save_image
+from pipealign.envs.sensing.target_model import CalibrationTarget
+from pipealign.envs.world.render import RenderOptions, render_frame
+from pipealign.envs.world.scenario import Misalignment, Scenario
+from pipealign.envs.world.scene import Pipe, Scene
+from pipealign.envs.world.target import render_target
 
 from pipealign.cli import main
 
@@ -156,7 +159,7 @@ def test_snapshot_calibration_in_the_env_measures_against_the_true_axis():
         out[mode] = math.dist(obs["centre_mm"], info["true_centre_mm"])
         if mode == "snapshot":
             assert env.rig_model().geometry != env.ideal
-            assert angle_errors(env.rig_model().geometry, env._scene(())).max() < 0.08
+            assert angle_errors(env.rig_model().geometry, env.world.truth).max() < 0.08
     assert out[None] > 10.0 and out["snapshot"] < 0.6, out
 
 
@@ -216,5 +219,5 @@ def test_snapshot_calibration_scales_the_target_to_the_pipe():
     env = PipeAlignEnv(resolution=640, sensing="fast", calibration="snapshot",
                        pipe_diameter_mm=600.0, laser_distance_mm=400.0)
     obs, info = env.reset(options={"scenario": sc})
-    assert angle_errors(env.rig_model().geometry, env._scene(())).max() < 0.1
+    assert angle_errors(env.rig_model().geometry, env.world.truth).max() < 0.1
     assert math.dist(obs["centre_mm"], info["true_centre_mm"]) < 0.5

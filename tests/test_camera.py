@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from pipealign.envs.camera import OcamCamera
+from pipealign.envs.sensing.camera import OcamCamera
 
 LENSES = {
     "seed": lambda: OcamCamera.seed_default(),

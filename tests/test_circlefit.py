@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from pipealign.envs.circlefit import geometric, kasa, robust_fit, taubin
+from pipealign.envs.sensing.circlefit import geometric, kasa, robust_fit, taubin
 
 
 def circle_points(n, centre=(12.0, -7.0), r=610.0, arc=(0, 2 * np.pi), noise=0.0, seed=0):

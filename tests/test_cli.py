@@ -4,7 +4,7 @@ import sys
 
 import pytest
 from pipealign.benchmarks.perf import sensing_benchmark
-from pipealign.envs.camera import OcamCamera
+from pipealign.envs.sensing.camera import OcamCamera
 
 from pipealign.cli import main
 
@@ -36,7 +36,7 @@ def test_measure_with_a_camera_file(tmp_path, capsys):
 
 def test_measure_reports_an_invalid_frame(tmp_path, capsys):
     import numpy as np
-    from pipealign.envs.imageio import save_image
+    from pipealign.envs.sensing.imageio import save_image
     save_image(tmp_path / "black.png", np.zeros((640, 640, 3), np.uint8))
     assert main(["measure", str(tmp_path / "black.png"), "--json"]) == 1
     out = json.loads(capsys.readouterr().out)

@@ -7,11 +7,12 @@ from pipealign.controllers.base import REGISTRY, make_controller
 from pipealign.controllers.ibvs import analytic_interaction, model_features, numeric_interaction
 from pipealign.controllers.oracle import min_settling_steps
 from pipealign.controllers.pid_pbvs import PIDPBVS
-from pipealign.envs.geometry import LaserPlane, Pipe, Scene
-from pipealign.envs.perception import measure, ring_harmonics
 from pipealign.envs.pipe_align_env import PipeAlignEnv
-from pipealign.envs.render import render_frame
-from pipealign.envs.scenario import Misalignment, Scenario, paper_scenario, random_scenarios
+from pipealign.envs.sensing.geometry import LaserPlane
+from pipealign.envs.sensing.perception import measure, ring_harmonics
+from pipealign.envs.world.render import render_frame
+from pipealign.envs.world.scenario import Misalignment, Scenario, paper_scenario, random_scenarios
+from pipealign.envs.world.scene import Pipe, Scene
 
 FAST = dict(resolution=640, sensing="fast")
 CLASSICAL = [("pid_pbvs", {}), ("ibvs", {"interaction": "analytic"}),
@@ -23,10 +24,10 @@ def episode(name, config=None, scenario=None, env=None, **env_kw):
     env = env or PipeAlignEnv(**{**FAST, **env_kw})
     ctl = make_controller(name, env.rig_model(), config)
     obs, info = env.reset(seed=0, options={"scenario": scenario} if scenario else None)
-    ctl.reset(0)
+    ctl.reset()
     t, err, xy, cmds = [], [], [], []
     while True:
-        u = ctl.act(obs, info)
+        u = ctl.act(obs, info) if ctl.uses_ground_truth else ctl.act(obs)
         cmds.append(u)
         obs, _, term, trunc, info = env.step(u)
         t.append(info["t_s"])
@@ -70,10 +71,10 @@ def test_reset_gives_an_identical_second_episode(name, config):
     runs = []
     for _ in range(2):
         obs, info = env.reset(seed=0)
-        ctl.reset(0)
+        ctl.reset()
         cmds = []
         for _ in range(60):
-            u = ctl.act(obs, info)
+            u = ctl.act(obs, info) if ctl.uses_ground_truth else ctl.act(obs)
             cmds.append(u)
             obs, _, _, _, info = env.step(u)
         runs.append(np.array(cmds))
@@ -205,11 +206,11 @@ def test_mpc_falls_back_safely_and_flags_it():
         u = ctl.act(obs)
         obs, *_ = env.step(u)
         assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= 100.0)
-    assert any(f.startswith("fallback") for f in ctl.flags)
+    assert any(f.startswith("fallback") for f in ctl.flags())
 
 
 def test_mpc_is_offset_free_under_a_ramp_disturbance():
-    from pipealign.envs.scenario import Ramp
+    from pipealign.envs.world.scenario import Ramp
     sc = Scenario(id="ramp", initial_offset_mm=(20, 10),
                   disturbances=(Ramp(t_s=2.0, duration_s=8.0, delta_mm=(30.0, -20.0)),))
     t, err, *_ = episode("mpc", None, sc)

@@ -7,8 +7,9 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
-from pipealign.envs.pipe_align_env import PipeAlignEnv, load_env_config
-from pipealign.envs.scenario import (
+from pipealign.envs.config import load_env_config
+from pipealign.envs.pipe_align_env import PipeAlignEnv
+from pipealign.envs.world.scenario import (
     ActuatorStall,
     DroppedFrames,
     ExtraLatency,

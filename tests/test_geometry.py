@@ -2,7 +2,8 @@ import math
 
 import numpy as np
 import pytest
-from pipealign.envs.geometry import LaserPlane, Pipe, Scene, SensorGeometry, rotation_zyx
+from pipealign.envs.sensing.geometry import LaserPlane, SensorGeometry, rotation_zyx
+from pipealign.envs.world.scene import Pipe, Scene
 
 
 @pytest.mark.parametrize("pipe, laser", [

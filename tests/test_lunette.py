@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from pipealign.envs.lunette import PRESETS, Lunette, LunetteConfig, _lag_step
+from pipealign.envs.world.lunette import PRESETS, Lunette, LunetteConfig, _lag_step
 
 
 def run(cfg: LunetteConfig, commands, dt):

@@ -2,16 +2,12 @@ import math
 
 import numpy as np
 import pytest
-from pipealign.envs.camera import OcamCamera
-from pipealign.envs.geometry import LaserPlane, Pipe, Scene
-from pipealign.envs.imageio import load_image
-from pipealign.envs.perception import (
-    PerceptionOptions,
-    RingSensor,
-    find_fisheye_disc,
-    measure,
-)
-from pipealign.envs.render import RenderOptions, render_frame
+from pipealign.envs.sensing.camera import OcamCamera
+from pipealign.envs.sensing.geometry import LaserPlane
+from pipealign.envs.sensing.imageio import load_image
+from pipealign.envs.sensing.perception import PerceptionOptions, RingSensor, find_fisheye_disc, measure
+from pipealign.envs.world.render import RenderOptions, render_frame
+from pipealign.envs.world.scene import Pipe, Scene
 
 
 def measured(camera, scene, options=None, render=None, seed=0):

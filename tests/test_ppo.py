@@ -6,13 +6,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pipealign.benchmarks.config import TrainConfig, load_bench_config, load_train_config
 from pipealign.benchmarks.training import ScenarioStream, evaluation_env, train, training_envs
 from pipealign.controllers.base import make_controller
 from pipealign.controllers.ppo import PPOController, check_model_dir, policy_features
 from pipealign.envs.pipe_align_env import PipeAlignEnv
-from pipealign.envs.scenario import Randomisation, randomised_scenario
-
-from pipealign.config import TrainConfig, load_bench_config, load_train_config
+from pipealign.envs.world.scenario import Randomisation, randomised_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "results" / "models" / "ppo"

@@ -4,11 +4,12 @@ import math
 
 import numpy as np
 import pytest
-from pipealign.envs import raster
-from pipealign.envs.geometry import LaserPlane, Pipe, Scene
-from pipealign.envs.perception import PerceptionOptions, _line_peaks, _polar_samples, laser_score
-from pipealign.envs.radial_scan import scan_band
-from pipealign.envs.render import FrameRenderer, RenderOptions, _laser_light, kernel_inputs
+from pipealign.envs.sensing.geometry import LaserPlane
+from pipealign.envs.sensing.perception import PerceptionOptions, _line_peaks, laser_score, polar_samples
+from pipealign.envs.sensing.radial_scan import scan_band
+from pipealign.envs.world import raster
+from pipealign.envs.world.render import FrameRenderer, RenderOptions, _laser_light, kernel_inputs
+from pipealign.envs.world.scene import Pipe, Scene
 
 SCENES = [
     Scene(pipe=Pipe(centre_mm=(-120.0, 80.0))),
@@ -34,7 +35,7 @@ def test_kernel_irradiance_matches_the_reference(camera640, scene):
     proj, params, lens = _sheet(camera640, scene, opts, sigma)
     arcs = np.array([(s, (e - s) % 360.0) for s, e in scene.occluded_arcs_deg], float).reshape(-1, 2)
     got = raster.laser_irradiance(rc[:, 0].copy(), rc[:, 1].copy(), lens,
-                                  camera640._ss_array, proj, params, arcs)
+                                  camera640.ss_array, proj, params, arcs)
     rays = camera640.cam2world(rc)
     inside = np.isfinite(rays[:, 0])
     want = _laser_light(scene, opts, rays[inside][:, None, :].astype(np.float32), sigma)
@@ -62,7 +63,7 @@ def test_field_edge_is_black_in_the_band(camera640):
     spans = np.array([[40, 0, 640]], np.int32)  # a row across the whole image
     proj, params, lens = _sheet(camera640, SCENES[0], RenderOptions(), 3.0)
     raster.paint_spans(frame, np.full_like(frame, 50), spans, lens,
-                       camera640._ss_array, 1, proj, params, np.zeros((0, 2)), np.ones(3),
+                       camera640.ss_array, 1, proj, params, np.zeros((0, 2)), np.ones(3),
                        np.zeros(16, np.float32), 0, 0.0)
     outside = ~camera640.field_mask()[40]
     assert outside.any() and np.all(frame[40][outside] == 0)
@@ -85,7 +86,7 @@ def test_band_spans_cover_an_annulus():
 
 
 def test_scan_band_matches_the_numpy_scan(camera640):
-    from pipealign.envs.perception import _sin_cos
+    from pipealign.envs.sensing.perception import _sin_cos
     renderer = FrameRenderer(camera640)
     frame = renderer.render(Scene(pipe=Pipe(centre_mm=(-30.0, 20.0))), RenderOptions(), seed=3)
     opts = PerceptionOptions()
@@ -98,7 +99,7 @@ def test_scan_band_matches_the_numpy_scan(camera640):
     got = scan_band(frame, np.asarray(camera640.centre, float), sin, cos, band, offsets, 0,
                     float(opts.min_contrast), 6, 3)
     radii = band[:, None] + offsets[None, :]
-    score = laser_score(_polar_samples(frame, camera640.centre, n, radii), 0)
+    score = laser_score(polar_samples(frame, camera640.centre, n, radii), 0)
     want, _ = _line_peaks(score, opts.min_contrast, 6, ends=3)
     both = np.isfinite(got) & np.isfinite(want)
     assert both.mean() > 0.9
@@ -111,19 +112,21 @@ def test_scan_band_matches_the_numpy_scan(camera640):
                                     ({"kind": "misalignment", "camera_rotation_deg": [0.8, -0.5, 1.0],
                                       "laser_pitch_deg": 1.5},)])
 def test_fast_sensing_kernel_matches_the_reference_pipeline(faults):
-    from pipealign.envs.perception import RingPixels, measure_ring, ring_harmonics
-    from pipealign.envs.pipe_align_env import FAST_POINTS, PipeAlignEnv
-    from pipealign.envs.render import project_ring
-    from pipealign.envs.scenario import Scenario
+    from pipealign.envs.pipe_align_env import PipeAlignEnv
+    from pipealign.envs.sensing.perception import RingPixels, measure_ring, ring_harmonics
+    from pipealign.envs.world.fast_sensor import FAST_POINTS
+    from pipealign.envs.world.render import project_ring
+    from pipealign.envs.world.scenario import Scenario
 
     env = PipeAlignEnv(resolution=640, sensing="fast")
     sc = Scenario.model_validate({"id": "k", "initial_offset_mm": [-140.0, 95.0], "faults": list(faults)})
     env.reset(options={"scenario": sc})
-    scene = env._scene(env._faults)
-    sigma = env._fast_noise
-    got = env._fast_sense(env._faults, np.random.default_rng(5).standard_normal(FAST_POINTS))
-    rc, index, rho = project_ring(env.camera, scene, FAST_POINTS, np.random.default_rng(5), sigma)
-    want, _ = measure_ring(RingPixels(rc, index, rho), env.camera, env.nominal, env._fast_options,
+    scene = env.state.scene()
+    sensing = env.sensing
+    got = sensing.project_and_fit(env.state, np.random.default_rng(5).standard_normal(FAST_POINTS))
+    rc, index, rho = project_ring(env.camera, scene, FAST_POINTS, np.random.default_rng(5),
+                                  sensing.noise_px)
+    want, _ = measure_ring(RingPixels(rc, index, rho), env.camera, env.nominal, sensing.options_fit,
                            robust=False)
     assert got.valid == want.valid and got.n_points == want.n_points
     assert np.allclose(got.centre_mm, want.centre_mm, atol=1e-9)
@@ -136,8 +139,8 @@ def test_fast_sensing_kernel_matches_the_reference_pipeline(faults):
 @pytest.mark.parametrize("scene", SCENES)
 def test_tracking_kernel_matches_the_reference_pipeline(camera640, scene):
     """``track_ring`` (one compiled call) measures as extract_ring + measure_ring with a track."""
-    from pipealign.envs.geometry import SensorGeometry
-    from pipealign.envs.perception import (
+    from pipealign.envs.sensing.geometry import SensorGeometry
+    from pipealign.envs.sensing.perception import (
         _measure_tracked,
         extract_ring,
         measure,
@@ -172,7 +175,7 @@ def test_tracking_kernel_matches_the_reference_pipeline(camera640, scene):
 def test_tracking_does_not_fit_the_crossings_of_a_jumped_ring(seed_camera):
     """After a disturbance step the old band meets the new ring only where the two cross; the
     tracker must give up on that frame (and the sensor search afresh), not fit the crossings."""
-    from pipealign.envs.perception import RingSensor, measure
+    from pipealign.envs.sensing.perception import RingSensor, measure
 
     sensor = RingSensor(seed_camera)
     renderer = FrameRenderer(seed_camera)
@@ -189,7 +192,7 @@ def test_tracking_does_not_fit_the_crossings_of_a_jumped_ring(seed_camera):
 
 
 def test_periodic_interpolation_matches_numpy():
-    from pipealign.envs.radial_scan import _periodic_interp
+    from pipealign.envs.sensing.radial_scan import _periodic_interp
 
     rng = np.random.default_rng(4)
     for n, k in ((240, 200), (720, 30), (64, 3)):
@@ -201,13 +204,13 @@ def test_periodic_interpolation_matches_numpy():
 
 
 def test_compose_frame_matches_numpy(camera640):
-    from pipealign.envs.render import _field_columns, _noise_window_int
+    from pipealign.envs.world.render import _noise_window_int
 
     rng = np.random.default_rng(2)
     clean = rng.integers(0, 256, (640, 640, 3)).astype(np.uint8)
     noise, dr, dc, sign = _noise_window_int(640, 640, 9.0, np.random.default_rng(3))
     frame = np.empty_like(clean)
-    raster.compose_frame(clean, noise, dr, dc, sign, _field_columns(camera640), frame)
+    raster.compose_frame(clean, noise, dr, dc, sign, camera640.field_columns(), frame)
     want = np.clip(clean.astype(int) + sign * noise[dr:dr + 640, dc:dc + 640].astype(int), 0, 255)
     want[~camera640.field_mask()] = 0
     assert np.array_equal(frame, want.astype(np.uint8))

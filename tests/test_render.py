@@ -1,9 +1,9 @@
 import math
 
 import numpy as np
-from pipealign.envs.geometry import Pipe, Scene
-from pipealign.envs.perception import laser_score, measure
-from pipealign.envs.render import FrameRenderer, RenderOptions, project_ring, render_frame
+from pipealign.envs.sensing.perception import laser_score, measure
+from pipealign.envs.world.render import FrameRenderer, RenderOptions, project_ring, render_frame
+from pipealign.envs.world.scene import Pipe, Scene
 
 
 def test_incremental_frames_measure_like_full_frames(camera640):

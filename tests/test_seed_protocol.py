@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from pipealign.envs.pipe_align_env import PipeAlignEnv, load_env_config
+from pipealign.envs.config import load_env_config
+from pipealign.envs.pipe_align_env import PipeAlignEnv
 from pipealign.envs.seed_protocol import (
     CommandParser,
     SeedClient,
@@ -147,14 +148,14 @@ def test_position_units_axes_and_the_semantic_view(server):
 def test_served_frames_are_the_projects_frames_bottom_row_first():
     srv = serve(laser_style="physical")
     try:
-        from pipealign.envs.geometry import Pipe, Scene
-        from pipealign.envs.pipe_align_env import _camera
-        from pipealign.envs.render import FrameRenderer, RenderOptions
+        from pipealign.envs.sensing.camera import camera_for_lens
+        from pipealign.envs.world.render import FrameRenderer, RenderOptions
+        from pipealign.envs.world.scene import Pipe, Scene
 
         with connect(srv) as s:
             s.sendall(pack(5, 40, -30, 0) + pack(0, 320, 320))
             raw = np.frombuffer(recv_exactly(s, 320 * 320 * 3), np.uint8).reshape(320, 320, 3)
-        expect = FrameRenderer(_camera("seed", 320)).render(
+        expect = FrameRenderer(camera_for_lens("seed", 320)).render(
             Scene(pipe=Pipe(centre_mm=(-40.0, 30.0))), RenderOptions(),
             np.random.SeedSequence([0, 0]))
         np.testing.assert_array_equal(raw[::-1], expect)

@@ -23,6 +23,8 @@ from typing import Annotated, ClassVar, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from ..files import atomic_write
+
 Pair = tuple[float, float]
 
 
@@ -241,9 +243,7 @@ class ScenarioSet(_Frozen):
         path = Path(path)
         doc = self.model_dump(mode="json")
         doc["content_hash"] = self.content_hash
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
-        tmp.replace(path)
+        atomic_write(path, json.dumps(doc, indent=1, sort_keys=True) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> ScenarioSet:

@@ -7,6 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..files import atomic_write
+
 
 def load_image(path: str | Path) -> np.ndarray:
     """Read an image file as (H, W, 3) uint8 RGB. Raises ValueError naming the file."""
@@ -26,6 +28,4 @@ def save_image(path: str | Path, rgb: np.ndarray) -> None:
     ok, buf = cv2.imencode(path.suffix or ".png", np.ascontiguousarray(rgb[:, :, ::-1]))
     if not ok:
         raise ValueError(f"{path}: cannot encode an image with suffix {path.suffix!r}")
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(buf.tobytes())
-    tmp.replace(path)
+    atomic_write(path, buf.tobytes())

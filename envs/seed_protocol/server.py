@@ -1,4 +1,4 @@
-"""The seed's simulator protocol (facts.md, "The seed's simulator protocol"), both ways.
+"""The seed's simulator protocol (``docs/seed.md``), both ways.
 
 ``SeedServer`` serves this project's simulator to clients written for the authors' Unity
 simulator (``pipealign serve``); ``SeedClient`` talks to any server that speaks the protocol
@@ -12,7 +12,7 @@ the seed's MATLAB client, which reshapes the buffer column-major to (3, W, H) an
 (W, H) result by 90 degrees counter-clockwise. Op 2 replies three float32, the rig's x, y
 (mm) and rotation (deg). No other op replies.
 
-Choices made against facts.md:
+Choices made against the seed's documentation:
 - Ops 5, 6 and 7 move the camera-and-laser rig, not the pipe: the pipe's centre as the camera
   sees it is minus the rig's position, so op 5 with (300, 260) puts the measured centre at
   (-300, -260) mm, and a positive speed on op 7 (op 6) lowers the measured horizontal
@@ -51,75 +51,23 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .camera import OcamCamera
-from .geometry import LaserPlane, Pipe, Scene
-from .perception import laser_score
-from .render import FrameRenderer, RenderOptions
+from ..sensing.camera import OcamCamera, camera_for_lens
+from ..sensing.geometry import LaserPlane
+from ..sensing.perception import laser_score
+from ..world.render import FrameRenderer, RenderOptions
+from ..world.scene import Pipe, Scene
+from .wire import OP_NAMES, PORT, READ_BYTES, CommandParser, ProtocolError, image_size
 
 log = logging.getLogger("pipealign.serve")
-
-PORT = 55001
-READ_BYTES = 28  # the original server's read size
-COMMAND_FLOATS = {0: 3, 1: 7, 2: 1, 3: 2, 4: 2, 5: 4, 6: 2, 7: 2}
-OP_NAMES = {0: "image", 1: "robot", 2: "position", 3: "effect", 4: "laser", 5: "set_position",
-            6: "move_vertical", 7: "move_horizontal"}
-
-
-def pack(op: int, *values: float) -> bytes:
-    """One command on the wire: its op's float32 values, little-endian (missing ones 0)."""
-    n = COMMAND_FLOATS[op]
-    vals = [float(op), *values][:n]
-    return struct.pack(f"<{n}f", *(vals + [0.0] * (n - len(vals))))
-
-
-class ProtocolError(ValueError):
-    """A command that must be refused; the message says why."""
-
-
-class CommandParser:
-    """Splits a byte stream into commands ``(op, values)``.
-
-    ``feed(data)`` returns the complete commands in ``data`` plus what was buffered; an
-    incomplete tail waits for the next read. With ``merge_reads`` only the first command of
-    each read counts and the rest is dropped, as the original server does.
-    """
-
-    def __init__(self, merge_reads: bool = False):
-        self.merge_reads = merge_reads
-        self._buf = b""
-        self.skipped_bytes = 0
-
-    def feed(self, data: bytes) -> list[tuple[int, tuple[float, ...]]]:
-        buf = self._buf + data
-        out: list[tuple[int, tuple[float, ...]]] = []
-        pos = 0
-        while len(buf) - pos >= 4:
-            (code,) = struct.unpack_from("<f", buf, pos)
-            op = int(code) if math.isfinite(code) and code == int(code) else -1
-            if op not in COMMAND_FLOATS:
-                pos += 4  # not an opcode: resynchronise on the next float
-                self.skipped_bytes += 4
-                continue
-            n = 4 * COMMAND_FLOATS[op]
-            if len(buf) - pos < n:
-                break
-            out.append((op, struct.unpack_from(f"<{n // 4 - 1}f", buf, pos + 4)))
-            pos += n
-            if self.merge_reads:
-                pos = len(buf)  # the original drops the rest of the read
-        self._buf = buf[pos:]
-        return out
 
 
 @lru_cache(maxsize=8)
 def frame_camera(lens: str, height: int, width: int) -> OcamCamera:
     """The camera of an ``height x width`` frame: the configured lens at that size (square),
     or the seed lens scaled to the shorter side and centred."""
-    from .pipe_align_env import _camera
-
     if height == width:
-        return _camera(lens, width)
-    base = _camera(lens, min(height, width))
+        return camera_for_lens(lens, width)
+    base = camera_for_lens(lens, min(height, width))
     return OcamCamera(ss=base.ss, centre=((height - 1) / 2, (width - 1) / 2), affine=base.affine,
                       width=width, height=height, fov_deg=base.fov_deg)
 
@@ -300,7 +248,7 @@ class _Handler(socketserver.BaseRequestHandler):
                     log.debug("client %d: op %d %s %s", client, op, OP_NAMES[op], v)
                     srv.record(client, op, v)
                     if op == 0:
-                        h, w = _image_size(v, srv.max_side, srv.max_image_bytes)
+                        h, w = image_size(v, srv.max_side, srv.max_image_bytes)
                         r = renderers.get((h, w))
                         if r is None:
                             r = renderers[(h, w)] = FrameRenderer(
@@ -328,124 +276,3 @@ class _Handler(socketserver.BaseRequestHandler):
                 log.warning("client %d: skipped %d bytes that were not commands", client,
                             parser.skipped_bytes)
             log.info("client %d disconnected after %d frames", client, frames)
-
-
-def _image_size(v: tuple[float, ...], max_side: int, max_bytes: int) -> tuple[int, int]:
-    h, w = v
-    if not all(math.isfinite(x) and x == int(x) for x in (h, w)):
-        raise ProtocolError(f"image size must be whole numbers, got {h} x {w}")
-    h, w = int(h), int(w)
-    if not (1 <= h <= max_side and 1 <= w <= max_side):
-        raise ProtocolError(f"image size {w} x {h} outside 1..{max_side} px")
-    if h * w * 3 > max_bytes:
-        raise ProtocolError(f"image of {h * w * 3} bytes exceeds the limit of {max_bytes}")
-    return h, w
-
-
-# ------------------------------------------------------------------ the client side
-class SeedClient:
-    """A client of any server speaking the protocol, with timeouts and reconnection.
-
-    ``pause_s`` waits after each command without a reply: the original server merges
-    commands that arrive within 3 ms (``pipealign serve`` does not need it).
-    """
-
-    def __init__(self, host: str = "127.0.0.1", port: int = PORT, timeout_s: float = 10.0,
-                 pause_s: float = 0.0, retries: int = 3):
-        self.host, self.port = host, port
-        self.timeout_s, self.pause_s, self.retries = timeout_s, pause_s, retries
-        self._sock: socket.socket | None = None
-
-    def connect(self) -> None:
-        self.close()
-        last = None
-        for attempt in range(self.retries):
-            try:
-                s = socket.create_connection((self.host, self.port), timeout=self.timeout_s)
-                s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                self._sock = s
-                return
-            except OSError as exc:
-                last = exc
-                time.sleep(0.2 * (attempt + 1))
-        raise ConnectionError(f"no simulator listening at {self.host}:{self.port} "
-                              f"({last}); start one with 'pipealign serve' or the seed's "
-                              "Unity simulator") from None
-
-    def close(self) -> None:
-        if self._sock is not None:
-            self._sock.close()
-            self._sock = None
-
-    def _call(self, payload: bytes, reply_bytes: int) -> bytes | bytearray:
-        for attempt in range(2):  # one reconnection on a dropped connection
-            if self._sock is None:
-                self.connect()
-            try:
-                self._sock.sendall(payload)
-                return _recv_exactly(self._sock, reply_bytes) if reply_bytes else b""
-            except (ConnectionError, OSError) as exc:
-                self.close()
-                if attempt:
-                    raise ConnectionError(f"simulator at {self.host}:{self.port}: {exc}") from None
-        return b""
-
-    def send(self, op: int, *values: float) -> None:
-        self._call(pack(op, *values), 0)
-        if self.pause_s:
-            time.sleep(self.pause_s)
-
-    def position(self) -> tuple[float, float, float]:
-        return struct.unpack("<3f", self._call(pack(2), 12))
-
-    def image(self, height: int, width: int) -> np.ndarray:
-        """The frame as (H, W, 3) uint8 RGB, row 0 at the top."""
-        data = self._call(pack(0, height, width), height * width * 3)
-        return np.frombuffer(data, np.uint8).reshape(height, width, 3)[::-1]
-
-
-def _recv_exactly(sock: socket.socket, n: int) -> bytearray:
-    buf = bytearray(n)
-    view = memoryview(buf)
-    got = 0
-    while got < n:
-        k = sock.recv_into(view[got:], n - got)
-        if not k:
-            raise ConnectionError(f"connection closed after {got} of {n} reply bytes")
-        got += k
-    return buf
-
-
-def replay(path: str | Path, host: str = "127.0.0.1", port: int = PORT,
-           client: int | None = None) -> int:
-    """Send a recorded session (``pipealign serve --record``) to a server again, in order,
-    reading each reply; returns how many commands were sent."""
-    try:
-        lines = Path(path).read_text().splitlines()
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read the recording ({exc})") from None
-    records = []
-    for i, line in enumerate(lines, 1):
-        try:
-            rec = json.loads(line)
-            records.append((int(rec["client"]), int(rec["op"]), [float(x) for x in rec["values"]]))
-        except (ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f"{path}, line {i}: not a recorded command ({exc})") from None
-        if records[-1][1] not in COMMAND_FLOATS:
-            raise ValueError(f"{path}, line {i}: unknown op {records[-1][1]}")
-    sent = 0
-    c = SeedClient(host, port)
-    try:
-        for who, op, v in records:
-            if client is not None and who != client:
-                continue
-            if op == 0:
-                c.image(int(v[0]), int(v[1]))
-            elif op == 2:
-                c.position()
-            else:
-                c.send(op, *v)
-            sent += 1
-    finally:
-        c.close()
-    return sent

@@ -14,8 +14,14 @@ import math
 import numpy as np
 from numba import njit
 
-from .circlefit import taubin_uv
-from .radial_scan import harmonics
+from ..sensing.camera import RHO_TOLERANCE_PX, OcamCamera
+from ..sensing.circlefit import taubin_uv
+from ..sensing.geometry import SensorGeometry, rot_x, rot_y
+from ..sensing.radial_scan import harmonics
+from .scene import Pipe, Scene
+
+#: How many ring points fast sensing projects.
+FAST_POINTS = 64
 
 
 @njit(cache=True)
@@ -119,3 +125,36 @@ def measure_projected_ring(ring, true_cam_to_rig, wall, arcs, lens, invpol, ss, 
     # IBVS feature: least squares theta = theta0 + a cos(phi) + b sin(phi).
     out[6], out[7], out[8], out[9] = harmonics(theta[:m], phi[:m])
     return rc[:m].copy(), out
+
+
+def kernel_inputs(camera: OcamCamera, pipe_diameter_mm: float, truth: SensorGeometry,
+                  assumed: SensorGeometry) -> dict:
+    """What :func:`measure_projected_ring` needs that stays fixed while only the pipe's centre
+    moves: the ring's shape about the centre (as ``Scene.ring`` builds it), the lens, the true
+    and the assumed rig, the assumed laser plane."""
+    scene = Scene(pipe=Pipe(pipe_diameter_mm), laser=truth.laser,
+                  camera_rotation_deg=truth.camera_rotation_deg)
+    pipe = scene.pipe
+    c, axis, e1, e2 = pipe.frame(scene.laser.distance_mm)
+    a, b = pipe.semi_axes
+    t = np.linspace(0.0, 2 * math.pi, FAST_POINTS, endpoint=False)
+    shape = a * np.cos(t)[:, None] * e1 + b * np.sin(t)[:, None] * e2  # as Scene.ring
+    normal = scene.laser.normal
+    offset = float(scene.laser.origin @ normal) - shape @ normal
+    r_tilt = rot_y(pipe.tilt_deg[1]) @ rot_x(pipe.tilt_deg[0])
+    ai, laser = camera.affine_inverse_t, assumed.laser
+    u, v = laser.basis()
+    return {
+        "ring": (shape, normal, offset, float(axis @ normal), axis),
+        "wall_axes": np.concatenate([r_tilt[:, 0], -r_tilt[:, 1]]),
+        "true_cam_to_rig": np.ascontiguousarray(scene.geometry.cam_to_rig),
+        "assumed_cam_to_rig": np.ascontiguousarray(assumed.cam_to_rig),
+        "lens": np.array([*camera.centre, *camera.affine, ai[0, 0], ai[0, 1], ai[1, 0], ai[1, 1],
+                          camera.half_fov, camera.rho_max + RHO_TOLERANCE_PX,
+                          camera.height, camera.width], float),
+        "invpol": np.asarray(camera.invpol, float),
+        "ss": camera.ss_array,
+        "plane": np.concatenate([laser.origin, laser.normal, u, v]),
+        "u": u, "v": v,
+    }
+

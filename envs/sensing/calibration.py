@@ -38,10 +38,11 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import least_squares, minimize_scalar
 
-from .camera import OcamCamera, _atomic_write
+from ..files import atomic_write
+from .camera import OcamCamera
 from .geometry import OCAM_TO_RIG, LaserPlane, SensorGeometry, rotation_zyx
-from .perception import _polar_samples, laser_score
-from .target import CalibrationTarget, wall_hits
+from .perception import laser_score, polar_samples
+from .target_model import CalibrationTarget, wall_hits
 
 PARAMETERS = ("camera_pitch_deg", "camera_yaw_deg", "camera_roll_deg", "target_x_mm",
               "target_y_mm", "target_depth_mm", "laser_pitch_deg", "laser_roll_deg",
@@ -96,7 +97,7 @@ def extract_features(image: np.ndarray, camera: OcamCamera, n_lines: int | None 
     rim_px = min(camera.off_axis_radius(min(85.0, math.degrees(camera.half_fov) - 1.0)),
                  0.97 * camera.rho_max)
     radii = np.arange(0.03 * camera.rho_max, rim_px, step, dtype=np.float32)
-    samples = _polar_samples(image, camera.centre, n_lines, radii[None, :]).astype(np.float32)
+    samples = polar_samples(image, camera.centre, n_lines, radii[None, :]).astype(np.float32)
     grey = np.maximum(samples[..., 1], samples[..., 2])  # markers are bright, the laser is not
     # Derivative of Gaussian along each line, in DN per pixel. Narrow: an edge between two
     # unevenly shaded sides moves by about sigma^2 * (slope difference) / step.
@@ -360,7 +361,7 @@ class CalibrationResult:
 
     def save(self, path: str | Path) -> None:
         """Write the calibration file (JSON) atomically."""
-        _atomic_write(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
+        atomic_write(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
 
 
 def _geometry(p: np.ndarray) -> SensorGeometry:

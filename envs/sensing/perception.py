@@ -88,7 +88,7 @@ def laser_score(samples: np.ndarray, channel: int) -> np.ndarray:
     return s[..., channel] - np.maximum(o1, o2) - np.abs(o1 - o2)
 
 
-def _polar_samples(image: np.ndarray, centre: tuple[float, float], n_azimuths: int,
+def polar_samples(image: np.ndarray, centre: tuple[float, float], n_azimuths: int,
                    radii: np.ndarray) -> np.ndarray:
     """Bilinear samples at ``centre + r * (-sin a, cos a)`` (row, col) for each of ``n_azimuths``
     azimuths a (rows) and radius r (columns, 1-D or per azimuth 2-D). Out-of-image samples are 0."""
@@ -201,7 +201,7 @@ def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptio
     if band is None:
         n_c = options.coarse_azimuths
         radii = np.arange(0.04 * camera.rho_max, camera.rho_max, 1.0, dtype=np.float32)
-        score = laser_score(_polar_samples(image, centre, n_c, radii[None, :]), options.laser_channel)
+        score = laser_score(polar_samples(image, centre, n_c, radii[None, :]), options.laser_channel)
         pos, _ = _line_peaks(score, options.min_contrast, max(2, round(4 * scale)))
         coef = _fourier_fit(_azimuths(n_c), radii[0] + pos)
         if coef is None:
@@ -308,7 +308,7 @@ def _measure_tracked(image: np.ndarray, camera: OcamCamera, geometry: SensorGeom
         camera, options, geometry.laser, len(track.band))
     summary, rc, uv, theta, phi, band = track_ring(
         image, centre, sin, cos, track.band, offsets, step, options.laser_channel,
-        float(options.min_contrast), half_window, c2w, camera._ss_array, geometry.cam_to_rig,
+        float(options.min_contrast), half_window, c2w, camera.ss_array, geometry.cam_to_rig,
         plane, np.array([track.centre_uv[0], track.centre_uv[1], track.radius]),
         max(options.min_points, math.ceil(TRACK_KEEP * track.n_points)), 0.05,
         max(options.min_points, 3))

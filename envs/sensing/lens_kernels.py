@@ -21,11 +21,11 @@ from .camera import RHO_TOLERANCE_PX, OcamCamera
 
 def world2cam_vector(cam: OcamCamera) -> np.ndarray:
     c, d, e = cam.affine
-    return np.array([cam.centre[0], cam.centre[1], c, d, e, cam.half_fov + cam._edge_tolerance])
+    return np.array([cam.centre[0], cam.centre[1], c, d, e, cam.half_fov + cam.edge_tolerance])
 
 
 def cam2world_vector(cam: OcamCamera) -> np.ndarray:
-    ai = cam._affine_inverse_t
+    ai = cam.affine_inverse_t
     return np.array([cam.centre[0], cam.centre[1], ai[0, 0], ai[0, 1], ai[1, 0], ai[1, 1],
                      cam.rho_max + RHO_TOLERANCE_PX])
 

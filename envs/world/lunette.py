@@ -9,7 +9,7 @@ Integration is exact for a command held over the control period: the lag is solv
 form, split where the acceleration limit starts or stops binding, so results do not depend on
 the control period beyond the hold itself. Backlash is applied at the end of each period.
 
-Presets
+Presets (their parameters live in ``envs/rig.py``, the rig's description)
 -------
 ``lunette`` (default), a realistic rig:
     speed limit 100 mm/s (large lunettes move a pipe of several tonnes slowly, typically
@@ -20,7 +20,7 @@ Presets
     episodes last 12 s (600 steps): the paper's 390 mm start takes at least 3.1 s at the speed
     limit, and a controller 1.5 times slower than PID-PBVS (3.7 s) still settles before the
     mid-episode disturbance at 6 s, with 2 s of steady state left.
-``seed``, the seed's experiment (facts.md): a pure integrator (no lag, no limits, no noise),
+``seed``, the seed's experiment (``docs/seed.md``): a pure integrator (no lag, no limits, no noise),
     ``dt = 0.01 s``, 100 steps, the command applied one sample late, no measurement latency.
 """
 
@@ -30,38 +30,10 @@ import math
 from collections import deque
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from ..rig import PRESETS, LunetteConfig
 
-class LunetteConfig(BaseModel):
-    """Parameters of both axes (mm, s). ``None`` for a limit means no limit."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    tau_s: float = Field(0.05, ge=0.0, description="speed-loop time constant; 0 = ideal")
-    speed_limit_mm_s: float | None = Field(100.0, gt=0.0)
-    accel_limit_mm_s2: float | None = Field(500.0, gt=0.0)
-    travel_limit_mm: float | None = Field(450.0, gt=0.0)
-    deadband_mm_s: float = Field(0.0, ge=0.0, description="commands smaller than this are 0")
-    backlash_mm: float = Field(0.0, ge=0.0, description="play between motor and pipe")
-    speed_noise_mm_s: float = Field(0.2, ge=0.0, description="std of the speed, per period")
-    command_delay_steps: int = Field(0, ge=0, le=50)
-
-    @model_validator(mode="after")
-    def _lag_needs_no_accel_limit_alone(self):
-        if self.tau_s == 0 and self.accel_limit_mm_s2 is not None:
-            raise ValueError("accel_limit_mm_s2 needs tau_s > 0 (an ideal speed loop jumps)")
-        return self
-
-
-PRESETS: dict[str, dict] = {
-    "lunette": {"lunette": {}, "dt_s": 0.02, "horizon_steps": 600, "measurement_delay_steps": 1},
-    "seed": {
-        "lunette": {"tau_s": 0.0, "speed_limit_mm_s": None, "accel_limit_mm_s2": None,
-                    "travel_limit_mm": None, "speed_noise_mm_s": 0.0, "command_delay_steps": 1},
-        "dt_s": 0.01, "horizon_steps": 100, "measurement_delay_steps": 0,
-    },
-}
+__all__ = ["PRESETS", "Lunette", "LunetteConfig"]
 
 
 def _lag_step(v0: float, target: float, tau: float, amax: float | None, t: float

@@ -1,4 +1,4 @@
-"""The calibration target (the paper's Fig. 4) and its fisheye image.
+"""The calibration target's fisheye image (the paper's Fig. 4), and a snapshot calibration on it.
 
 A square box, open at both ends, sits inside the pipe; plungers at its edges press on the wall,
 so the box's axis *is* the pipe's axis and its centre the pipe's centre. Its four inner sides
@@ -17,77 +17,23 @@ signed distance to the edge over the pixel's footprint) so their sub-pixel posit
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
 
-from .camera import OcamCamera
-from .geometry import Scene
-from .render import RenderOptions, _add_noise, _shade_background
-
-
-@dataclass(frozen=True)
-class CalibrationTarget:
-    """Dimensions (mm) and placement of the box. ``entrance_mm``: depth of its entrance opening
-    ahead of the camera along the pipe's axis. Defaults fit a 1220 mm pipe (diagonal 990 mm)."""
-
-    width_mm: float = 700.0
-    length_mm: float = 1000.0
-    band_mm: float = 120.0
-    marker_radius_mm: float = 14.0
-    entrance_mm: float = 250.0
-
-    def __post_init__(self) -> None:
-        for name in ("width_mm", "length_mm", "band_mm", "marker_radius_mm", "entrance_mm"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"target.{name} must be positive, got {v}")
-        if self.band_mm >= self.length_mm:
-            raise ValueError(f"target.band_mm ({self.band_mm}) must be shorter than the box "
-                             f"({self.length_mm} mm)")
-
-    @classmethod
-    def for_pipe(cls, diameter_mm: float) -> CalibrationTarget:
-        """The default target scaled to a pipe of another diameter (1220 mm: the default)."""
-        k = diameter_mm / 1220.0
-        d = cls()
-        return cls(d.width_mm * k, d.length_mm * k, d.band_mm * k, d.marker_radius_mm * k,
-                   d.entrance_mm * k)
-
-    @property
-    def half(self) -> float:
-        return self.width_mm / 2.0
-
-    def markers(self) -> np.ndarray:
-        """(8, 3) marker centres, target frame: the 4 corners where the band ends, then the 4
-        at the far end, each corner in the order (+x +y), (-x +y), (-x -y), (+x -y)."""
-        h = self.half
-        corners = [(h, h), (-h, h), (-h, -h), (h, -h)]
-        return np.array([(x, y, z) for z in (self.band_mm, self.length_mm) for x, y in corners])
+from ..sensing.calibration import CalibrationError, calibrate
+from ..sensing.camera import OcamCamera
+from ..sensing.geometry import SensorGeometry
+from ..sensing.target_model import CalibrationTarget, wall_hits
+from .render import RenderOptions, add_noise, shade_background
+from .scene import Pipe, Scene
 
 
 def offset_rig(scene: Scene, target: CalibrationTarget) -> np.ndarray:
     """The target frame's origin in the rig frame: on the pipe's axis, at the entrance depth."""
     x, y_up = scene.pipe.centre_mm
     return np.array([x, -y_up, target.entrance_mm])
-
-
-def wall_hits(rays: np.ndarray, origin: np.ndarray, half: float):
-    """Where rays (n, 3) from ``origin`` (target frame, inside the box's section) first meet a
-    side plane: (range s, hit points (n, 3), side index 0..3 for +x, -x, +y, -y)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sx = np.where(rays[:, 0] > 0, (half - origin[0]) / rays[:, 0],
-                      (-half - origin[0]) / rays[:, 0])
-        sy = np.where(rays[:, 1] > 0, (half - origin[1]) / rays[:, 1],
-                      (-half - origin[1]) / rays[:, 1])
-    sx = np.where(np.isfinite(sx) & (sx > 0), sx, np.inf)
-    sy = np.where(np.isfinite(sy) & (sy > 0), sy, np.inf)
-    on_x = sx <= sy
-    s = np.where(on_x, sx, sy)
-    side = np.where(on_x, np.where(rays[:, 0] > 0, 0, 1), np.where(rays[:, 1] > 0, 2, 3))
-    return s, origin + s[:, None] * rays, side
 
 
 _SIDE_LEVEL = np.array([182.0, 170.0, 163.0, 188.0])  # +x, -x, +y (floor), -y (roof): lit unevenly
@@ -104,7 +50,7 @@ def render_target(camera: OcamCamera, scene: Scene, target: CalibrationTarget | 
     options = options or RenderOptions()
     h, w = camera.height, camera.width
     rays = camera.pixel_rays(1).reshape(-1, 3).astype(np.float64) @ scene.geometry.cam_to_rig.T
-    img = np.nan_to_num(_shade_background(scene, rays.astype(np.float32), options.far_object),
+    img = np.nan_to_num(shade_background(scene, rays.astype(np.float32), options.far_object),
                         nan=0.0).astype(np.float64)
     t = offset_rig(scene, target)
     o = -t  # the camera in the target frame
@@ -163,6 +109,23 @@ def render_target(camera: OcamCamera, scene: Scene, target: CalibrationTarget | 
     if blur > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur)
     if options.noise_sigma > 0:
-        _add_noise(img, options.noise_sigma, np.random.default_rng(np.random.SeedSequence(seed)))
+        add_noise(img, options.noise_sigma, np.random.default_rng(np.random.SeedSequence(seed)))
     frame = cv2.convertScaleAbs(np.ascontiguousarray(img))
     return cv2.bitwise_and(frame, frame, mask=camera.field_mask_u8())
+
+
+@lru_cache(maxsize=32)
+def snapshot_calibration(camera: OcamCamera, truth: SensorGeometry, pipe_diameter_mm: float,
+                         noise_sigma: float) -> SensorGeometry:
+    """Calibrate on one image of the target, centred in the pipe, taken through the true rig
+    (the same for every episode with that rig, hence cached). Raises ValueError when the
+    calibration fails (the episode is then recorded as failed)."""
+    scene = Scene(pipe=Pipe(pipe_diameter_mm), laser=truth.laser,
+                  camera_rotation_deg=truth.camera_rotation_deg)
+    target = CalibrationTarget.for_pipe(pipe_diameter_mm)
+    image = render_target(camera, scene, target, RenderOptions(noise_sigma=noise_sigma), seed=0)
+    try:
+        return calibrate(image, camera, target).geometry
+    except CalibrationError as exc:
+        raise ValueError(f"snapshot calibration failed: {exc}") from None
+

@@ -23,13 +23,16 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-#: The seed simulator's 1920 x 1920 lens (facts.md), OCamCalib's MATLAB values.
+from ..files import atomic_write
+from .camera_files import calib_results_text, read_calib_results
+
+#: The seed simulator's 1920 x 1920 lens (``docs/seed.md``), OCamCalib's MATLAB values.
 SEED_SS = (
     -613.5313575065034,
     0.0,
@@ -236,18 +239,18 @@ class OcamCamera:
                          f"{INVPOL_TOLERANCE_PX} px (last error {err:.3g} px)")
 
     @cached_property
-    def _affine_inverse_t(self) -> np.ndarray:
+    def affine_inverse_t(self) -> np.ndarray:
         c, d, e = self.affine
         return np.linalg.inv(np.array([[c, d], [e, 1.0]])).T
 
     @cached_property
-    def _edge_tolerance(self) -> float:
+    def edge_tolerance(self) -> float:
         """Angle that the RHO_TOLERANCE_PX margin beyond the field's edge spans (same rule both ways)."""
         edge = self.off_axis_angle_of_rho(self.rho_max + RHO_TOLERANCE_PX)
         return float(edge - self.half_fov) + _ANGLE_TOL
 
     @cached_property
-    def _ss_array(self) -> np.ndarray:
+    def ss_array(self) -> np.ndarray:
         return np.asarray(self.ss)
 
     def cam2world(self, rc: np.ndarray) -> np.ndarray:
@@ -256,9 +259,9 @@ class OcamCamera:
         if rc.ndim != 2 or rc.shape[1] != 2:
             raise ValueError(f"cam2world expects an (N, 2) array of (row, col), got shape {rc.shape}")
         d = rc - np.asarray(self.centre)
-        xy = d @ self._affine_inverse_t
+        xy = d @ self.affine_inverse_t
         rho = np.hypot(xy[:, 0], xy[:, 1])
-        z = _polyval(self._ss_array, rho)
+        z = _polyval(self.ss_array, rho)
         rays = np.column_stack([xy, z])
         rays /= np.linalg.norm(rays, axis=1, keepdims=True)
         rays[rho > self.rho_max + RHO_TOLERANCE_PX] = np.nan
@@ -276,7 +279,7 @@ class OcamCamera:
         x, y, z = rays[:, 0], rays[:, 1], rays[:, 2]
         norm = np.hypot(x, y)
         theta = np.arctan2(z, norm)
-        out_of_field = (theta + math.pi / 2 > self.half_fov + self._edge_tolerance) | ~np.isfinite(theta)
+        out_of_field = (theta + math.pi / 2 > self.half_fov + self.edge_tolerance) | ~np.isfinite(theta)
         out_of_field |= (norm == 0) & (z >= 0)
         if method == "invpol":
             rho = _polyval(np.asarray(self.invpol), theta)
@@ -338,7 +341,7 @@ class OcamCamera:
         if "field_mask" not in self._cache:
             rr, cc = np.meshgrid(np.arange(self.height) - self.centre[0],
                                  np.arange(self.width) - self.centre[1], indexing="ij")
-            ai = self._affine_inverse_t  # same rule as cam2world: rho beyond the edge is out
+            ai = self.affine_inverse_t  # same rule as cam2world: rho beyond the edge is out
             x = rr * ai[0, 0] + cc * ai[1, 0]
             y = rr * ai[0, 1] + cc * ai[1, 1]
             self._cache["field_mask"] = np.hypot(x, y) <= self.rho_max + RHO_TOLERANCE_PX
@@ -349,6 +352,19 @@ class OcamCamera:
         if "field_mask_u8" not in self._cache:
             self._cache["field_mask_u8"] = self.field_mask().astype(np.uint8) * 255
         return self._cache["field_mask_u8"]
+
+    def field_columns(self) -> np.ndarray:
+        """(H, 2) int64: each row's first and one-past-last column inside the field (cached;
+        the field is convex, so each row's part of it is one run)."""
+        if "field_columns" not in self._cache:
+            mask = self.field_mask()
+            any_ = mask.any(axis=1)
+            first = np.where(any_, mask.argmax(axis=1), 0)
+            last = np.where(any_, mask.shape[1] - mask[:, ::-1].argmax(axis=1), 0)
+            if not np.array_equal(mask.sum(axis=1), last - first):
+                raise ValueError("the lens's field is not convex row by row")
+            self._cache["field_columns"] = np.column_stack([first, last]).astype(np.int64)
+        return self._cache["field_columns"]
 
     def subpixel_rays(self, k: int) -> np.ndarray:
         """(H, W, k*k, 3) float32 unit rays through a k x k grid inside each pixel (cached)."""
@@ -387,29 +403,7 @@ class OcamCamera:
         inside the image's corners.
         """
         path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ValueError(f"{path}: cannot read calibration file ({exc})") from exc
-        rows = [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        names = ["ss (direct polynomial)", "invpol (inverse polynomial)", "centre (row col)",
-                 "affine (c d e)", "image size (height width)"]
-        if len(rows) < 5:
-            raise ValueError(f"{path}: malformed calib_results.txt: expected 5 data lines "
-                             f"({', '.join(names)}), found {len(rows)}")
-        try:
-            vals = [[float(t) for t in r.split()] for r in rows[:5]]
-        except ValueError as exc:
-            raise ValueError(f"{path}: malformed calib_results.txt: non-numeric value ({exc})") from exc
-        ss_line, inv_line, centre, affine, size = vals
-        for name, line, want in [(names[0], ss_line, None), (names[1], inv_line, None),
-                                 (names[2], centre, 2), (names[3], affine, 3), (names[4], size, 2)]:
-            if want is None:
-                if not line or int(line[0]) != len(line) - 1 or line[0] < 1:
-                    raise ValueError(f"{path}: malformed {name} line: its first number must count "
-                                     f"the coefficients that follow, got {line}")
-            elif len(line) < want:
-                raise ValueError(f"{path}: malformed {name} line: expected {want} numbers, got {line}")
+        ss_line, _, centre, affine, size = read_calib_results(path)
         height, width = int(size[0]), int(size[1])
         ss = tuple(ss_line[1:])
         if fov_deg is None:
@@ -419,23 +413,9 @@ class OcamCamera:
 
     def to_calib_results(self, path: str | Path) -> None:
         """Write OCamCalib's C export format (readable by the toolbox's ``get_ocam_model``)."""
-        def fmt(values):
-            return " ".join(f"{v:.17g}" for v in values)
-        text = (
-            "#polynomial coefficients for the DIRECT mapping function (ocam_model.ss in MATLAB). "
-            "These are used by cam2world\n\n"
-            f"{len(self.ss)} {fmt(self.ss)} \n\n"
-            "#polynomial coefficients for the inverse mapping function (ocam_model.invpol in MATLAB). "
-            "These are used by world2cam\n\n"
-            f"{len(self.invpol)} {fmt(self.invpol)} \n\n"
-            '#center: "row" and "column", starting from 0 (C convention)\n\n'
-            f"{self.centre[0]:.17g} {self.centre[1]:.17g}\n\n"
-            '#affine parameters "c", "d", "e"\n\n'
-            f"{fmt(self.affine)}\n\n"
-            '#image size: "height" and "width"\n\n'
-            f"{self.height} {self.width}\n"
-        )
-        _atomic_write(Path(path), text)
+        text = calib_results_text(self.ss, self.invpol, self.centre, self.affine, self.height,
+                                  self.width)
+        atomic_write(Path(path), text)
 
     def to_dict(self) -> dict:
         return {"model": "ocam", "ss": list(self.ss), "centre_rc": list(self.centre),
@@ -470,7 +450,7 @@ class OcamCamera:
             text = yaml.safe_dump(self.to_dict(), sort_keys=False)
         else:
             text = json.dumps(self.to_dict(), indent=2) + "\n"
-        _atomic_write(path, text)
+        atomic_write(path, text)
 
     @classmethod
     def load(cls, path: str | Path) -> OcamCamera:
@@ -496,7 +476,10 @@ def _largest_field(ss, centre, width, height) -> float:
     return float(np.degrees(2 * ang[last]) * (1 - 1e-9))
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+@lru_cache(maxsize=8)
+def camera_for_lens(lens: str, resolution: int) -> OcamCamera:
+    """The camera of a named lens (``seed`` or ``equidistant-DEG``) on a square sensor: one
+    object per lens and size, so its cached pixel grids serve every user."""
+    if lens == "seed":
+        return OcamCamera.seed_default(resolution)
+    return OcamCamera.equidistant(float(lens.split("-", 1)[1]), resolution)

@@ -18,10 +18,11 @@ from dataclasses import dataclass, fields, replace
 import cv2
 import numpy as np
 
+from ..sensing.camera import OcamCamera
+from ..sensing.geometry import rot_x, rot_y
+from ..sensing.lens_kernels import cam2world_vector, world2cam_vector
 from . import raster
-from .camera import OcamCamera
-from .geometry import Pipe, Scene, rot_x, rot_y
-from .lens_kernels import cam2world_vector, world2cam_vector
+from .scene import Pipe, Scene
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,7 @@ class RenderOptions:
             raise ValueError(f"render.supersample must be >= 1, got {self.supersample}")
 
 
-def _shade_background(scene: Scene, rays: np.ndarray, far_object: bool,
+def shade_background(scene: Scene, rays: np.ndarray, far_object: bool,
                       rotation: np.ndarray | None = None) -> np.ndarray:
     """Diffuse radiance (float32 RGB, DN; 0 outside the field) of the pipe interior and what
     lies beyond its ends, along rays of any shape (..., 3), rig-frame or turned into it by
@@ -147,7 +148,7 @@ def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None
     noise_rng, distractor_rng = (np.random.default_rng(s) for s in seq.spawn(2))
     h, w = camera.height, camera.width
     step = shading_cell_px(h, w)
-    bg = _shade_background(scene, camera.pixel_rays(step), options.far_object,
+    bg = shade_background(scene, camera.pixel_rays(step), options.far_object,
                            scene.geometry.cam_to_rig)
     img = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
     img = np.ascontiguousarray(img, dtype=np.float32)
@@ -159,7 +160,7 @@ def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None
     if options.glare_spots:
         _draw_glare(camera, img, options.glare_spots, distractor_rng)
     if options.noise_sigma > 0:
-        _add_noise(img, options.noise_sigma, noise_rng)
+        add_noise(img, options.noise_sigma, noise_rng)
     # Round and saturate to uint8 (7x faster than clip + astype); the walls are never near 0 DN,
     # so folding negative values (abs) touches only the black surround, masked next.
     frame = cv2.convertScaleAbs(img)
@@ -182,7 +183,7 @@ def _noise_bank(h: int, w: int) -> np.ndarray:
     return bank
 
 
-def _add_noise(img: np.ndarray, sigma: float, rng: np.random.Generator) -> None:
+def add_noise(img: np.ndarray, sigma: float, rng: np.random.Generator) -> None:
     """Add ``sigma`` times a standard-normal field, a random window of the bank, maybe negated."""
     h, w = img.shape[:2]
     bank = _noise_bank(h, w)
@@ -374,7 +375,7 @@ class FrameRenderer:
         self._spans, self._saved = raster.paint_ring(
             self._frame, self._clean, self._spans, self._saved, np.asarray(centre, float),
             k["ring"], k["scene"], k["cam_to_rig"], k["w2c"], k["invpol"], k["lens"],
-            cam._ss_array, k["proj"], k["params"], k["arcs"], _laser_colour(options, power),
+            cam.ss_array, k["proj"], k["params"], k["arcs"], _laser_colour(options, power),
             _band_noise_bank(), noise_key, options.noise_sigma, options.supersample or 0)
         return self._frame
 
@@ -393,7 +394,7 @@ class FrameRenderer:
         cam = self.camera
         h, w = cam.height, cam.width
         step = shading_cell_px(h, w)
-        bg = cv2.convertScaleAbs(_shade_background(scene, cam.pixel_rays(step), options.far_object,
+        bg = cv2.convertScaleAbs(shade_background(scene, cam.pixel_rays(step), options.far_object,
                                                    scene.geometry.cam_to_rig))
         clean = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
         if options.glare_spots:
@@ -402,26 +403,12 @@ class FrameRenderer:
         if self._frame is None:  # reused: a fresh 11 MB buffer would cost its page faults
             self._frame = np.empty_like(clean)
         noise, dr, dc, sign = _noise_window_int(h, w, options.noise_sigma, noise_rng)
-        raster.compose_frame(clean, noise, dr, dc, sign, _field_columns(cam), self._frame)
+        raster.compose_frame(clean, noise, dr, dc, sign, cam.field_columns(), self._frame)
         self._spans, self._saved = _NO_SPANS, _NO_PIXELS
         self.redraws += 1
 
 
 _noise_banks_int: dict[tuple[int, int, float], np.ndarray] = {}
-
-
-def _field_columns(cam: OcamCamera) -> np.ndarray:
-    """(H, 2) int: each row's first and one-past-last column inside the lens's field (cached on
-    the camera; the field is convex, so each row's part of it is one run)."""
-    if "field_columns" not in cam._cache:
-        mask = cam.field_mask()
-        any_ = mask.any(axis=1)
-        first = np.where(any_, mask.argmax(axis=1), 0)
-        last = np.where(any_, mask.shape[1] - mask[:, ::-1].argmax(axis=1), 0)
-        if not np.array_equal(mask.sum(axis=1), last - first):
-            raise ValueError("the lens's field is not convex row by row")
-        cam._cache["field_columns"] = np.column_stack([first, last]).astype(np.int64)
-    return cam._cache["field_columns"]
 
 
 def _noise_window_int(h: int, w: int, sigma: float, rng: np.random.Generator):

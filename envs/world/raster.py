@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .lens_kernels import world2cam_point
+from ..sensing.lens_kernels import world2cam_point
 
 #: At most this many polygon crossings per image row (an annulus has 4).
 MAX_CROSSINGS = 16

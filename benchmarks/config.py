@@ -14,10 +14,10 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
-
-from pipealign.envs.pipe_align_env import EnvConfig
-from pipealign.envs.scenario import Randomisation
+from pipealign.controllers import REGISTRY, ControllerConfig
+from pipealign.envs.config import EnvConfig
+from pipealign.envs.world.scenario import Randomisation
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
 
 class _Strict(BaseModel):
@@ -47,12 +47,17 @@ class ControllerSpec(_Strict):
     label: str | None = None
     config: dict = {}
     training_seeds: list[int] = []
+    _typed: list[tuple[int, ControllerConfig]] = PrivateAttr(default_factory=list)
 
     def seeded_configs(self) -> list[tuple[int, dict]]:
         """(training seed, controller config) pairs; seed 0 alone for an untrained controller."""
         if not self.training_seeds:
             return [(0, self.config)]
         return [(s, {**self.config, "training_seed": s}) for s in self.training_seeds]
+
+    def typed_configs(self) -> list[tuple[int, ControllerConfig]]:
+        """(training seed, the controller's own ``Config``), validated once with the bench config."""
+        return self._typed
 
     @property
     def key(self) -> str:
@@ -86,6 +91,8 @@ class RunSpec(_Strict):
 
 
 class BenchConfig(_Strict):
+    """A benchmark: the env, the scenarios every controller faces, the controllers, variants."""
+
     name: str
     env: EnvConfig = EnvConfig()
     scenarios: ScenarioSpec = ScenarioSpec()
@@ -93,12 +100,10 @@ class BenchConfig(_Strict):
     variants: list[Variant] = []
     metrics: MetricsSpec = MetricsSpec()
     run: RunSpec = RunSpec()
+    _variant_envs: dict[str, EnvConfig] = PrivateAttr(default_factory=dict)
 
     @model_validator(mode="after")
     def _check(self):
-        from pipealign.controllers.base import REGISTRY, _import_all
-
-        _import_all()
         keys = [c.key for c in self.controllers]
         if not keys:
             raise ValueError("controllers: at least one")
@@ -114,14 +119,21 @@ class BenchConfig(_Strict):
                                  "controller (it has no training_seed)")
             if len(set(c.training_seeds)) != len(c.training_seeds):
                 raise ValueError(f"controllers.{i}.training_seeds: repeated seeds {c.training_seeds}")
-            for _, config in c.seeded_configs():
+            typed = []
+            for seed, config in c.seeded_configs():
                 try:
-                    cls.Config(**config)
+                    typed.append((seed, cls.Config(**config)))
                 except ValidationError as exc:
-                    e = exc.errors()[0]
-                    where = ".".join(map(str, e["loc"]))
-                    raise ValueError(f"controllers.{i}.config{'.' + where if where else ''}: "
-                                     f"{e['msg'].removeprefix('Value error, ')}") from None
+                    raise ValueError(_first_error(f"controllers.{i}.config", exc)) from None
+            c._typed = typed
+        if len({v.label for v in self.variants}) != len(self.variants):
+            raise ValueError(f"variants: labels must be unique, got {[v.label for v in self.variants]}")
+        base = self.env.model_dump(mode="json")
+        for i, v in enumerate(self.variants):
+            try:
+                self._variant_envs[v.label] = EnvConfig.model_validate({**base, **v.env})
+            except ValidationError as exc:
+                raise ValueError(_first_error(f"variants.{i}.env", exc)) from None
         unity = self.env.backend == "unity" or any(v.env.get("backend") == "unity"
                                                    for v in self.variants)
         if unity and self.run.workers > 1:
@@ -130,6 +142,10 @@ class BenchConfig(_Strict):
         if self.run.baseline is not None and self.run.baseline not in keys:
             raise ValueError(f"run.baseline: {self.run.baseline!r} is not one of {keys}")
         return self
+
+    def variant_env(self, variant: Variant) -> EnvConfig:
+        """The env a variant runs: the bench's env with the variant's overrides, validated."""
+        return self._variant_envs.get(variant.label, self.env) if self.variants else self.env
 
     @property
     def config_hash(self) -> str:
@@ -189,6 +205,12 @@ class TrainConfig(_Strict):
     split: SplitSpec = SplitSpec()
     ppo: PPOHyperparameters = PPOHyperparameters()
     train: TrainRunSpec = TrainRunSpec()
+
+
+def _first_error(where: str, exc: ValidationError) -> str:
+    e = exc.errors()[0]
+    loc = ".".join(map(str, e["loc"]))
+    return f"{where}{'.' + loc if loc else ''}: {e['msg'].removeprefix('Value error, ')}"
 
 
 def _merge(base: dict, top: dict) -> dict:

@@ -1,0 +1,151 @@
+"""``PipeAlign-v0``'s configuration: one pydantic schema, validated once, errors naming the field."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .rig import PRESETS, LunetteConfig
+from .sensing.calibration import load_calibration
+from .sensing.camera import OcamCamera, camera_for_lens
+from .world.scenario import Scenario
+
+
+class RewardConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    error_scale_mm: float = Field(100.0, gt=0)
+    effort_weight: float = Field(0.01, ge=0)
+    bonus_band_mm: float = Field(1.0, gt=0)
+    bonus: float = Field(0.1, ge=0)
+    invalid_penalty: float = Field(1.0, ge=0)
+    log_weight: float = Field(0.0, ge=0, description="precision term: log(1 + |e| / bonus band)")
+
+    def reward(self, error_mm: float, command_sq: float, u_max: float, valid: bool) -> float:
+        """The env's reward (its docstring has the formula); ``command_sq``: ``|u|^2``."""
+        e = min(error_mm, 500.0)
+        return (-e / self.error_scale_mm
+                - self.log_weight * math.log1p(e / self.bonus_band_mm)
+                - self.effort_weight * command_sq / u_max**2
+                + (self.bonus if valid and error_mm < self.bonus_band_mm else 0.0)
+                - (0.0 if valid else self.invalid_penalty))
+
+
+class RenderConfig(BaseModel):
+    """The frame's look (see :class:`RenderOptions`)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    noise_sigma: float = Field(2.5, ge=0)
+    laser_power: float = Field(320.0, gt=0)
+    glare_spots: int = Field(0, ge=0, le=50)
+    reflection_ring: float = Field(0.0, ge=0, le=1)
+    far_object: bool = False
+
+
+class UnityConfig(BaseModel):
+    """Where the ``unity`` backend finds a simulator speaking the seed's protocol."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    host: str = "127.0.0.1"
+    port: int = Field(55001, ge=1, le=65535)
+    timeout_s: float = Field(10.0, gt=0)
+    frame_time_s: float = Field(1 / 60, gt=0, description="how long one move command lasts")
+    command_pause_s: float = Field(0.004, ge=0, description="wait after each command without "
+                                   "a reply: the original server reads every 3 ms and merges "
+                                   "commands closer than that (0 is safe with pipealign serve)")
+
+
+class EnvConfig(BaseModel):
+    """Everything ``PipeAlign-v0`` needs; validated once, errors name the field."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
+
+    preset: Literal["lunette", "seed"] = "lunette"
+    resolution: int = Field(1920, ge=64, le=4096, description="image side, px")
+    lens: str = Field("seed", description="seed | equidistant-180 | equidistant-210 | ...")
+    sensing: Literal["image", "fast", "none"] = "image"
+    pipe_diameter_mm: float = Field(1220.0, gt=0)
+    laser_distance_mm: float = Field(666.0, gt=0, description="laser plane ahead of the camera")
+    scenario: str | Scenario = "paper"
+    random_radius_mm: float = Field(300.0, gt=0)
+    lunette: LunetteConfig | None = None
+    dt_s: float | None = Field(None, gt=0)
+    horizon_steps: int | None = Field(None, ge=1)
+    measurement_delay_steps: int | None = Field(None, ge=0, le=25)
+    max_lost_steps: int = Field(25, ge=1)
+    wall_margin_mm: float = Field(20.0, ge=0)
+    render: RenderConfig = RenderConfig()
+    reward: RewardConfig = RewardConfig()
+    image_observation: bool = False
+    image_size: int = Field(64, ge=16, le=512)
+    fast_pixel_noise_px: float | None = Field(None, ge=0)
+    backend: Literal["sim", "unity"] = Field(
+        "sim", description="sim: this project's simulator in-process; unity: a live server "
+        "speaking the seed's protocol (the authors' Unity simulator or pipealign serve)")
+    unity: UnityConfig = UnityConfig()
+    calibration: str | None = Field(
+        None, description="the geometry the sensor assumes: None (ideal: camera straight, laser "
+        "square to the axis), 'snapshot' (calibrate on the target before each episode, through "
+        "the scenario's true rig) or the path of a calibration file (pipealign calibrate)")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if isinstance(self.scenario, str) and self.scenario not in ("paper", "random"):
+            raise ValueError(f"scenario: must be 'paper', 'random' or a scenario, got {self.scenario!r}")
+        if self.backend == "unity" and self.sensing == "fast":
+            raise ValueError("sensing: the unity backend measures served frames: it needs "
+                             "sensing 'image' (or 'none'), got 'fast'")
+        if self.calibration not in (None, "snapshot"):
+            try:
+                load_calibration(self.calibration)
+            except ValueError as exc:
+                raise ValueError(f"calibration: {exc}") from None
+        if not re.fullmatch(r"seed|equidistant-\d+(\.\d+)?", self.lens):
+            raise ValueError(f"lens: must be 'seed' or 'equidistant-DEG', got {self.lens!r}")
+        half = self.camera().half_fov
+        ring_angle = math.atan2(self.pipe_diameter_mm / 2, self.laser_distance_mm)
+        if ring_angle > half - math.radians(2):
+            raise ValueError(
+                f"laser_distance_mm: a {self.pipe_diameter_mm:g} mm pipe with the laser plane "
+                f"{self.laser_distance_mm:g} mm ahead puts the ring {math.degrees(ring_angle):.1f} deg "
+                f"off axis, outside the lens's field (half-angle {math.degrees(half):.1f} deg)")
+        return self
+
+    def camera(self) -> OcamCamera:
+        return camera_for_lens(self.lens, self.resolution)
+
+    def plant(self) -> tuple[LunetteConfig, float, int, int]:
+        """(lunette, dt, horizon steps, measurement delay), the preset's unless overridden."""
+        p = PRESETS[self.preset]
+        lunette = self.lunette or LunetteConfig(**p["lunette"])
+        return (lunette, self.dt_s or p["dt_s"], self.horizon_steps or p["horizon_steps"],
+                p["measurement_delay_steps"] if self.measurement_delay_steps is None
+                else self.measurement_delay_steps)
+
+
+def load_env_config(config: str | Path | dict | EnvConfig | None = None, **overrides) -> EnvConfig:
+    """An :class:`EnvConfig` from a YAML/JSON path, a dict, or a config, with keyword overrides.
+
+    Raises ValueError naming each bad field.
+    """
+    if isinstance(config, EnvConfig):
+        if not overrides:
+            return config
+        data = config.model_dump()
+    elif isinstance(config, (str, Path)):
+        try:
+            data = yaml.safe_load(Path(config).read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise ValueError(f"{config}: cannot read env config ({exc})") from exc
+    else:
+        data = dict(config or {})
+    data.update(overrides)
+    try:
+        return EnvConfig.model_validate(data)
+    except ValidationError as exc:
+        lines = [f"{'.'.join(str(p) for p in e['loc']) or 'config'}: {e['msg']}" for e in exc.errors()]
+        raise ValueError("invalid env config:\n  " + "\n  ".join(lines)) from None

@@ -1,0 +1,15 @@
+"""Writing files atomically: a temporary name beside the target, then a rename, so a reader
+(or an interrupted run) never sees half a file. The one writer every layer uses."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def atomic_write(path: str | Path, data: bytes | str) -> None:
+    """Write ``data`` (text as UTF-8) to ``path`` through ``.<name>.tmp`` and a rename."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(data.encode() if isinstance(data, str) else data)
+    os.replace(tmp, path)
