@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from pipealign.envs.sensing.camera import OcamCamera
 from pipealign.envs.sensing.perception import measure
 from pipealign.envs.world.render import render_frame

@@ -14,10 +14,11 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
+
 from pipealign.controllers import REGISTRY, ControllerConfig
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.world.scenario import Randomisation
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
 
 class _Strict(BaseModel):

@@ -12,6 +12,7 @@ import time
 
 import cv2
 import numpy as np
+
 from pipealign.envs.sensing.camera import OcamCamera
 from pipealign.envs.sensing.circlefit import robust_fit
 from pipealign.envs.sensing.geometry import SensorGeometry

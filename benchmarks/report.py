@@ -24,6 +24,7 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
+
 from pipealign.benchmarks.config import BenchConfig
 from pipealign.envs.files import atomic_write
 

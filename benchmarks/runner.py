@@ -19,11 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
+
 from pipealign.controllers import ControllerConfig, controller_class, make_controller
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.files import atomic_write
 from pipealign.envs.world.scenario import Scenario, paper_scenario, random_scenarios
-from tqdm import tqdm
 
 from .config import BenchConfig, ControllerSpec, Variant
 

@@ -23,6 +23,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+
 from pipealign.envs.files import atomic_write
 from pipealign.envs.sensing.calibration import CalibrationError, calibrate
 from pipealign.envs.sensing.camera import OcamCamera

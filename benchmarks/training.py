@@ -24,6 +24,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+
 from pipealign.benchmarks.config import TrainConfig
 from pipealign.controllers.ppo import PolicyInterface
 from pipealign.envs.world.scenario import Randomisation, Scenario, randomised_scenario
@@ -55,8 +56,9 @@ class ScenarioStream(gym.Wrapper):
 def _env_factory(cfg: TrainConfig, master_seed: int, first: int, stride: int,
                  cycle: int | None = None):
     def make():
-        from pipealign.envs.pipe_align_env import PipeAlignEnv
         from stable_baselines3.common.monitor import Monitor
+
+        from pipealign.envs.pipe_align_env import PipeAlignEnv
 
         env = PipeAlignEnv(config=cfg.env)
         stream = ScenarioStream(env, cfg.randomisation, master_seed, first, stride, cycle)
@@ -87,12 +89,13 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
           progress: bool = True, argv: list[str] | None = None) -> dict:
     """Train one seed into ``out`` (or continue from the checkpoint ``resume``); the run record."""
     import torch
-    from pipealign.controllers.ppo_policy import SymmetricPolicy
-    from pipealign.envs.files import atomic_write
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
+
+    from pipealign.controllers.ppo_policy import SymmetricPolicy
+    from pipealign.envs.files import atomic_write
 
     from .report import provenance
 

@@ -23,8 +23,9 @@ from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
-from pipealign.envs.rig import RigModel
 from pydantic import BaseModel, ConfigDict, ValidationError
+
+from pipealign.envs.rig import RigModel
 
 REGISTRY: dict[str, type[Controller]] = {}
 

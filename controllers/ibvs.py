@@ -32,9 +32,10 @@ from collections import deque
 from typing import Literal
 
 import numpy as np
+from pydantic import Field
+
 from pipealign.envs.sensing.geometry import SensorGeometry, round_pipe_ring
 from pipealign.envs.sensing.perception import ring_harmonics
-from pydantic import Field
 
 from .base import Controller, ControllerConfig, InvalidHold, register, saturate
 

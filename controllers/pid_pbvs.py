@@ -15,7 +15,7 @@ for a phase margin of 60 degrees with the integral corner a decade below the cro
 preset (tau 50 ms, T 30 ms) this gives Kp = 5.55 /s, Ki = 2.97 /s^2, crossover 5.38 rad/s,
 phase margin 60.0 deg, gain margin 16.0 dB; ``PIDPBVS.design`` returns the figures.
 
-``gains: seed`` is the seed's loop (facts.md): Kp = 100 / 10000 m/s per mm = 10 mm/s per mm,
+``gains: seed`` is the seed's loop (docs/seed.md): Kp = 100 / 10000 m/s per mm = 10 mm/s per mm,
 Ki = 0.1 /s, Kd = 0.1 s, on the seed preset's pure integrator.
 """
 

@@ -21,12 +21,14 @@ Start: the scenario's initial offset (``reset(options={"scenario": ...})``, else
 End: truncation at the fixed horizon; termination only on failure: the travel limit hit, the
     camera reaching the pipe's wall, or the ring lost for more than ``max_lost_steps``.
 
-Sensing ``image`` renders each frame (incrementally, :class:`FrameRenderer`) and runs the full
-perception pipeline on it; ``fast``
-projects the ring's points instead of rasterising (same pixel noise level, no image), for RL
-training: clearly a model of the sensor, not the sensor. ``none`` measures nothing (every
-observation invalid, never a "ring lost" failure): the benchmark runs ground-truth controllers
-(oracles) so, since they never read a measurement.
+The env is glue: a :class:`~pipealign.envs.world.world.World` holds the truth and steps it, a
+sensing strategy (``envs/sensors.py``, chosen once here) measures each step's truth, and this
+class keeps the latency history, the held observation, the reward and the episode's end.
+Sensing ``image`` renders each frame (incrementally) and runs the full perception pipeline on
+it; ``fast`` projects the ring's points instead of rasterising (same pixel noise level, no
+image), for RL training: clearly a model of the sensor, not the sensor. ``none`` measures
+nothing (every observation invalid, never a "ring lost" failure): the benchmark runs
+ground-truth controllers (oracles) so, since they never read a measurement.
 
 The geometry the sensor assumes is the ideal one, a calibration file (``calibration: FILE``,
 ``pipealign calibrate``) or a calibration on the target through each episode's true rig
@@ -34,7 +36,6 @@ The geometry the sensor assumes is the ideal one, a calibration file (``calibrat
 motion to, a server speaking the seed's protocol (``seed_protocol``), e.g. the authors' Unity
 simulator or ``pipealign serve``.
 """
-
 
 from __future__ import annotations
 

@@ -1,6 +1,7 @@
 from pathlib import Path
 
 import pytest
+
 from pipealign.envs.sensing.camera import OcamCamera
 
 

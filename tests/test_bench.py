@@ -3,9 +3,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from pipealign.benchmarks import runner
 from pipealign.benchmarks.config import apply_set, load_bench_config
-
 from pipealign.cli import main
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -203,3 +203,29 @@ def test_trajectories_first_keeps_one_scenario_and_the_same_hash(tiny, tmp_path)
     with np.load(tmp_path / "o" / "trajectories.npz") as z:
         assert {n.split("/")[1] for n in z.files} == {"random-0000"}
     assert len((tmp_path / "o" / "episodes.csv").read_text().splitlines()) == 1 + 4
+
+
+QUICK = Path(__file__).resolve().parents[1] / "results" / "quick"
+
+
+@pytest.mark.skipif(not (QUICK / "episodes.csv").is_file(), reason="results/quick not generated")
+def test_the_quick_bench_regenerates_its_committed_cells(tmp_path):
+    """``pipealign bench configs/quick.yaml`` from an empty store: the committed episodes.csv,
+    cell for cell (compute times aside)."""
+    out = tmp_path / "o"
+    assert main(["bench", str(CONFIGS / "quick.yaml"), "--store", str(tmp_path / "s"),
+                 "--out", str(out), "--no-progress"]) == 0
+    assert _strip_timing((out / "episodes.csv").read_text()) == _strip_timing(
+        (QUICK / "episodes.csv").read_text())
+
+
+@pytest.mark.slow
+def test_the_paper_bench_regenerates_every_committed_cell(tmp_path):
+    """``pipealign bench configs/paper.yaml`` from an empty store (147 episodes at 1920 px,
+    about 2 minutes on 2 cores): the committed episodes.csv, cell for cell (compute times
+    aside)."""
+    out = tmp_path / "o"
+    assert main(["bench", str(CONFIGS / "paper.yaml"), "--store", str(tmp_path / "s"),
+                 "--out", str(out), "--no-progress"]) == 0
+    assert _strip_timing((out / "episodes.csv").read_text()) == _strip_timing(
+        (PAPER / "episodes.csv").read_text())

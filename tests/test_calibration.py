@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from pipealign.cli import main
 from pipealign.envs.config import load_env_config
 from pipealign.envs.pipe_align_env import PipeAlignEnv
 from pipealign.envs.sensing.calibration import (
@@ -23,8 +25,6 @@ from pipealign.envs.world.render import RenderOptions, render_frame
 from pipealign.envs.world.scenario import Misalignment, Scenario
 from pipealign.envs.world.scene import Pipe, Scene
 from pipealign.envs.world.target import render_target
-
-from pipealign.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 RIGS = [  # camera (a, b, c), laser (pitch, roll), pipe centre

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from pipealign.envs.sensing.camera import OcamCamera
 
 LENSES = {
@@ -22,7 +23,7 @@ def field_pixels(cam: OcamCamera, n: int = 20000, seed: int = 0) -> np.ndarray:
     return rc[np.isfinite(cam.cam2world(rc)[:, 0])]
 
 
-def test_seed_checks_from_facts(seed_camera):
+def test_seed_checks_from_the_seed_docs(seed_camera):
     cam = seed_camera
     centre = cam.cam2world(np.array([cam.centre]))
     np.testing.assert_allclose(centre[0], [0, 0, -1], atol=1e-12)

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+
 from pipealign.envs.sensing.circlefit import geometric, kasa, robust_fit, taubin
 
 

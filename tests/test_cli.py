@@ -3,10 +3,10 @@ import subprocess
 import sys
 
 import pytest
-from pipealign.benchmarks.perf import sensing_benchmark
-from pipealign.envs.sensing.camera import OcamCamera
 
+from pipealign.benchmarks.perf import sensing_benchmark
 from pipealign.cli import main
+from pipealign.envs.sensing.camera import OcamCamera
 
 
 def test_render_then_measure_round_trip(tmp_path, capsys):
@@ -36,6 +36,7 @@ def test_measure_with_a_camera_file(tmp_path, capsys):
 
 def test_measure_reports_an_invalid_frame(tmp_path, capsys):
     import numpy as np
+
     from pipealign.envs.sensing.imageio import save_image
     save_image(tmp_path / "black.png", np.zeros((640, 640, 3), np.uint8))
     assert main(["measure", str(tmp_path / "black.png"), "--json"]) == 1

@@ -7,6 +7,8 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+
+import pipealign  # noqa: F401  (registers PipeAlign-v0)
 from pipealign.envs.config import load_env_config
 from pipealign.envs.pipe_align_env import PipeAlignEnv
 from pipealign.envs.world.scenario import (
@@ -20,8 +22,6 @@ from pipealign.envs.world.scenario import (
     Scenario,
     paper_scenario,
 )
-
-import pipealign  # noqa: F401  (registers PipeAlign-v0)
 
 FAST = dict(resolution=640, sensing="fast")
 IMAGE = dict(resolution=640, sensing="image")

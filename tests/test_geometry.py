@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+
 from pipealign.envs.sensing.geometry import LaserPlane, SensorGeometry, rotation_zyx
 from pipealign.envs.world.scene import Pipe, Scene
 

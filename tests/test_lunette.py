@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+
 from pipealign.envs.world.lunette import PRESETS, Lunette, LunetteConfig, _lag_step
 
 

@@ -3,6 +3,7 @@ import math
 import control as ct
 import numpy as np
 import pytest
+
 from pipealign.benchmarks import metrics as M
 from pipealign.benchmarks.stats import bootstrap_ci, iqm, paired_comparison
 

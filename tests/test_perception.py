@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+
 from pipealign.envs.sensing.camera import OcamCamera
 from pipealign.envs.sensing.geometry import LaserPlane
 from pipealign.envs.sensing.imageio import load_image

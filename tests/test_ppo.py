@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from pipealign.benchmarks.config import TrainConfig, load_bench_config, load_train_config
 from pipealign.benchmarks.training import ScenarioStream, evaluation_env, train, training_envs
 from pipealign.controllers.base import make_controller

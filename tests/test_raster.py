@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from pipealign.envs.sensing.geometry import LaserPlane
 from pipealign.envs.sensing.perception import PerceptionOptions, _line_peaks, laser_score, polar_samples
 from pipealign.envs.sensing.radial_scan import scan_band

@@ -2,6 +2,7 @@ import json
 
 import numpy as np
 import pytest
+
 from pipealign.envs.world.scenario import (
     DroppedFrames,
     Misalignment,

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from pipealign.envs.config import load_env_config
 from pipealign.envs.pipe_align_env import PipeAlignEnv
 from pipealign.envs.seed_protocol import (
@@ -82,8 +83,8 @@ def test_parser_resynchronises_on_bytes_that_are_not_opcodes():
 
 
 # ------------------------------------------------------------------ the server
-def test_a_client_written_from_facts_md_aligns_the_pipe(server):
-    """The seed's MATLAB loop, written from facts.md alone: op 5 to the paper's start, then per
+def test_a_client_written_from_the_seed_docs_aligns_the_pipe(server):
+    """The seed's MATLAB loop, written from docs/seed.md alone: op 5 to the paper's start, then per
     iteration an image (bottom row first), the laser as max(R, G) - B > 250, OCamCalib
     back-projection onto the plane 666 mm ahead, a Kasa circle, PID with the seed's gains,
     speeds in m/s on ops 7 and 6."""
