@@ -51,7 +51,9 @@ def test_no_private_name_is_used_across_modules():
     for path, tree in trees.items():
         rel = path.relative_to(ROOT)
         for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("pipealign")):
+            ours = isinstance(node, ast.ImportFrom) and (
+                node.level or (node.module or "").startswith("pipealign"))
+            if ours:
                 bad += [f"{rel}:{node.lineno} imports {a.name}" for a in node.names if _private(a.name)]
             elif (isinstance(node, ast.Attribute) and _private(node.attr)
                   and node.attr in everywhere and node.attr not in defined[path]):
