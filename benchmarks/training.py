@@ -97,10 +97,11 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     from pipealign.controllers.ppo_policy import SymmetricPolicy
     from pipealign.envs.files import atomic_write
 
-    from .report import provenance
+    from .provenance import provenance
 
     if resume is not None and not Path(resume).is_file():  # before any environment is built
         raise ValueError(f"--resume: {resume} not found")
+    origin = provenance(argv or [])  # before this run writes anything
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
@@ -144,7 +145,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     record = {"seed": seed, "algorithm": cfg.algorithm, "split": cfg.split.model_dump(),
               "resumed_from": str(resume) if resume else None, "wall_time_s": round(wall, 1),
               "env_steps": int(steps), "steps_per_s": round(steps / wall, 1),
-              "total_timesteps": int(model.num_timesteps), **provenance(argv or [])}
+              "total_timesteps": int(model.num_timesteps), **origin}
     atomic_write(out / "run.json", json.dumps(record, indent=1) + "\n")
     plot_training_curve(out)
     return record
