@@ -74,8 +74,14 @@ class Variant(_Strict):
 
 
 class MetricsSpec(_Strict):
+    """How episodes are scored (``benchmarks/episodes.py``): the settling band; how long the
+    error must then stay in it (``dwell_s``: otherwise censored); the steady-state window at a
+    segment's end; the transient left out of the tracking metrics after each segment's start."""
+
     band_mm: float = Field(1.0, gt=0)
+    dwell_s: float = Field(1.0, ge=0)
     steady_window_s: float = Field(1.0, gt=0)
+    transient_s: float = Field(4.0, ge=0)
 
 
 class RunSpec(_Strict):

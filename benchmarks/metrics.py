@@ -3,6 +3,10 @@
 A trajectory is sampled at ``t`` (s, after each control step) with the true centre ``xy``
 (mm, N x 2) and its error ``e = |xy|`` (mm); a *segment* is ``[t0, t1)``: from the start of the
 episode or a disturbance's onset to the next onset or the end.
+
+Censoring: a settling time is NaN when the segment never settled (within its band for good and
+for the dwell). NaN here means *censored*, not missing: summaries count it as ``+inf``
+(``stats.py``), never drop it.
 """
 
 from __future__ import annotations
@@ -19,21 +23,24 @@ def _segment(t, values, t0, t1):
 
 
 def settling_time(t: np.ndarray, error: np.ndarray, t0: float, t1: float,
-                  band: float = 1.0) -> float:
+                  band: float = 1.0, dwell_s: float = 0.0) -> float:
     """Time from ``t0`` until the error enters the band for good within ``[t0, t1)``.
 
     The earliest sample time ``t_k >= t0`` after which every sample up to ``t1`` (excluded)
     has ``error <= band``, minus ``t0``; 0 if the segment starts inside the band and stays.
-    NaN (censored: not settled) if the last sample of the segment is outside the band or the
-    segment has no samples.
+    Settled only if it then stays in the band for at least ``dwell_s``: ``t1 - t_k >= dwell_s``
+    (an error back in the band just before the segment ends has not shown it stays there).
+    NaN (censored: not settled) otherwise, when the last sample of the segment is outside the
+    band, or when the segment has no samples.
     """
     tt, ee = _segment(t, error, t0, t1)
     if tt.size == 0 or not (ee[-1] <= band):
         return math.nan
     outside = np.nonzero(~(ee <= band))[0]
-    if outside.size == 0:
-        return float(tt[0] - t0)
-    return float(tt[outside[-1] + 1] - t0)
+    k = 0 if outside.size == 0 else outside[-1] + 1
+    if t1 - tt[k] < dwell_s - 1e-9:
+        return math.nan
+    return float(tt[k] - t0)
 
 
 def settling_time_2pct(t, error, t0, t1) -> float:
@@ -43,6 +50,39 @@ def settling_time_2pct(t, error, t0, t1) -> float:
     if tt.size == 0:
         return math.nan
     return settling_time(t, error, t0, t1, band=0.02 * ee[0])
+
+
+def tracking(t, error, windows, band: float) -> tuple[float, float, float]:
+    """(RMS, max, share of samples within ``band``) of the true error over ``windows``, a list
+    of ``(start, end)``: for a continuing disturbance (vibration, ramp, random walk) the part of
+    each segment after its transient. NaN when the windows hold no sample."""
+    t, e = np.asarray(t, float), np.asarray(error, float)
+    m = np.zeros(t.shape, bool)
+    for a, b in windows:
+        m |= (t >= a) & (t < b)
+    if not m.any():
+        return math.nan, math.nan, math.nan
+    x = e[m]
+    return float(np.sqrt(np.mean(x * x))), float(x.max()), float(np.mean(x <= band))
+
+
+def saturation_share(commands, speed_limit: float | None) -> float:
+    """Share of steps with either axis's command at the speed limit (NaN without a limit): how
+    much of an episode the task is decided by the limit rather than by the controller."""
+    if speed_limit is None:
+        return math.nan
+    u = np.abs(np.asarray(commands, float))
+    if u.size == 0:
+        return math.nan
+    return float(np.mean(np.max(u, axis=1) >= speed_limit * (1 - 1e-9)))
+
+
+def travel_margin_mm(lunette_xy, travel_limit: float | None) -> float:
+    """Smallest distance to the lunette's travel limit over the episode, mm (NaN without one)."""
+    q = np.abs(np.asarray(lunette_xy, float))
+    if travel_limit is None or q.size == 0:
+        return math.nan
+    return float(travel_limit - q.max())
 
 
 def rise_time(t, error, t0, t1) -> float:

@@ -41,19 +41,56 @@ def fig7(path: Path, title: str, arrays: dict) -> None:
 
 
 def sweep(path: Path, summary: list[dict]) -> None:
-    """Each controller's median settling time across the variants, with its 95 % interval."""
+    """Each controller's IQM normalized score across the variants, with its 95 % interval
+    (censored episodes score 0, so the curve never hides a variant where a controller fails)."""
     variants = list(dict.fromkeys(r["variant"] for r in summary))
     fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(variants)), 3.8))
     x = np.arange(len(variants))
     for controller in dict.fromkeys(r["controller"] for r in summary):
         rows = {r["variant"]: r for r in summary if r["controller"] == controller}
-        med = np.array([rows[v]["settling_median_s"] if v in rows else np.nan for v in variants])
-        lo = np.array([rows[v]["settling_median_ci"][0] if v in rows else np.nan for v in variants])
-        hi = np.array([rows[v]["settling_median_ci"][1] if v in rows else np.nan for v in variants])
-        ax.plot(x, med, marker="o", lw=1.2, label=controller)
+        est = np.array([rows[v]["score_iqm"] if v in rows else np.nan for v in variants])
+        lo = np.array([rows[v]["score_ci"][0] if v in rows else np.nan for v in variants])
+        hi = np.array([rows[v]["score_ci"][1] if v in rows else np.nan for v in variants])
+        ax.plot(x, est, marker="o", lw=1.2, label=controller)
         ax.fill_between(x, lo, hi, alpha=0.2)
     ax.set_xticks(x, variants, rotation=30, ha="right", fontsize=7)
-    ax.set(ylabel="settling time, median (s)", title="robustness sweep (95 % bootstrap bands)")
+    ax.set(ylabel="score IQM (bound / settling, 0 censored)", ylim=(-0.02, 1.02),
+           title="robustness sweep (95 % hierarchical bootstrap bands)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def settled_share(path: Path, rows: list[dict]) -> None:
+    """Kaplan-Meier-style: the share of a controller's episodes settled by each time after the
+    segment's start (censored episodes never are), per segment."""
+    segments = [("settling_time_s", "first segment")]
+    if any(np.isfinite(r["oracle_recovery_s"]) for r in rows):  # a second segment exists
+        segments.append(("recovery_time_s", "after the disturbance"))
+    fig, axes = plt.subplots(1, len(segments), figsize=(5.5 * len(segments), 3.6), squeeze=False)
+    for ax, (col, title) in zip(axes[0], segments, strict=True):
+        horizon = max([r[col] for r in rows if np.isfinite(r[col])], default=1.0) * 1.1 + 0.1
+        t = np.linspace(0.0, horizon, 400)
+        for c in dict.fromkeys(r["controller"] for r in rows):
+            v = np.array([r[col] for r in rows if r["controller"] == c], float)
+            v = np.where(np.isnan(v), np.inf, v)
+            ax.step(t, [(v <= x).mean() for x in t], where="post", lw=1.2, label=f"{c} (n={v.size})")
+        ax.set(xlabel="time from the segment's start (s)", ylabel="share settled", ylim=(-0.02, 1.02),
+               title=f"settled share, {title}")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def profiles(path: Path, rows: list[dict]) -> None:
+    """Performance profiles (rliable): the share of episodes whose normalized score exceeds tau."""
+    from .aggregate import TAUS, performance_profile, score_grids
+
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    for c in dict.fromkeys(r["controller"] for r in rows):
+        ax.plot(TAUS, performance_profile(score_grids(rows, c)), lw=1.3, label=c)
+    ax.set(xlabel="tau (normalized score: bound / settling time)", ylabel="share of episodes > tau",
+           ylim=(-0.02, 1.02), title="performance profiles")
     ax.legend(fontsize=7)
     fig.tight_layout()
     _save(fig, path)
@@ -84,14 +121,20 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     _save(fig, out / "overlay.png")
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
-    for i, (col, label) in enumerate((("settling_time_s", "settling time (s)"),
+    # Every episode: a censored one scores 0; a failed one has no steady state and is counted.
+    for i, (col, label) in enumerate((("score", "normalized score (every episode)"),
                                       ("steady_state_error_mm", "steady-state error (mm)"))):
         data = [[r[col] for r in rows if r["controller"] == c and np.isfinite(r[col])]
                 for c in controllers]
         ax[i].boxplot([d if d else [np.nan] for d in data], tick_labels=controllers)
-        ax[i].set(ylabel=label)
+        missing = {c: sum(1 for r in rows if r["controller"] == c and not np.isfinite(r[col]))
+                   for c in controllers}
+        ax[i].set(ylabel=label, title=("" if not any(missing.values()) else "without a value: "
+                                       + ", ".join(f"{c} {n}" for c, n in missing.items() if n)))
         ax[i].tick_params(axis="x", rotation=30, labelsize=7)
     fig.tight_layout()
     _save(fig, out / "boxplots.png")
+    settled_share(out / "settled.png", rows)
+    profiles(out / "profiles.png", rows)
     if len({r["variant"] for r in summary}) > 1:
         sweep(out / "sweep.png", summary)

@@ -1,13 +1,15 @@
-"""Turning stored episodes into tables, plots and a run record (``pipealign bench`` outputs).
+"""Turning stored episodes into tables, plots, a report and a run record (``pipealign bench``).
 
 Files (all written atomically) in the output folder:
-``episodes.csv`` one row per variant x controller x scenario x training seed, every metric;
-``summary.csv`` / ``summary.md`` per variant and controller: settle rate, median and IQM with
-95 % bootstrap intervals, the ratio to the time-optimal bound, paired comparisons with the
-baseline; ``trajectories.npz`` ``<controller>/<scenario>/<training_seed>/<name>`` arrays (the
-variant prefixes the controller when there are several; with ``run.trajectories: first`` only
-the first scenario's); ``run.json`` the resolved config,
-scenario hash, git commit, versions, command line, machine; PNG plots.
+``episodes.csv`` one row per variant x controller x scenario x training seed, every metric
+(``episodes.py``); ``summary.csv`` / ``summary.md`` per variant and controller, censoring-aware
+with hierarchical intervals and Holm-corrected paired comparisons (``summary.py``);
+``aggregate.csv`` per controller across the variants: the IQM normalized score and the
+probability of improvement over the baseline (``aggregate.py``); ``trajectories.npz``
+``<controller>/<scenario>/<training_seed>/<name>`` arrays (the variant prefixes the controller
+when there are several; with ``run.trajectories: first`` only the first scenario's);
+``run.json`` the resolved config, scenario hash and provenance (``provenance.py``); PNG plots;
+``report.html``, everything above in one self-contained page (``html_report.py``).
 """
 
 from __future__ import annotations
@@ -15,215 +17,82 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
-import os
-import platform
-import subprocess
-import sys
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
-from pipealign.benchmarks.config import BenchConfig
 from pipealign.envs.files import atomic_write
 
-from . import metrics as M
-from .stats import paired_comparison, summarise
+from .aggregate import aggregate_rows
+from .config import BenchConfig
+from .episodes import COLUMNS, episode_row
+from .provenance import provenance
+from .summary import REPLICATES_NOTE, fmt, markdown_table, replicates_of_one_scenario, summary_rows
 
-COLUMNS = ["variant", "controller", "scenario", "training_seed", "success", "failed",
-           "failure", "settling_time_s", "recovery_time_s", "settling_time_2pct_s",
-           "rise_time_s", "overshoot_mm", "steady_state_error_mm", "steady_state_max_mm",
-           "recovery_steady_state_error_mm", "measurement_bias_mm", "iae_mm_s", "itae_mm_s2",
-           "rmse_mm", "control_effort", "actuator_travel_mm", "invalid_frames",
-           "compute_ms_median", "compute_ms_p99", "oracle_settling_s", "oracle_ratio",
-           "oracle_recovery_s", "recovery_oracle_ratio", "solver_flags"]
+AGGREGATE_COLUMNS = ["controller", "variants", "episodes", "score_iqm", "score_ci_low",
+                     "score_ci_high", "poi_vs_baseline", "poi_ci_low", "poi_ci_high"]
 
 
-def episode_row(key, result, bounds, cfg: BenchConfig) -> dict:
-    variant, controller, scenario, training_seed = key
-    row = dict.fromkeys(COLUMNS, math.nan)
-    row.update(variant=variant, controller=controller, scenario=scenario,
-               training_seed=training_seed, failed=not result["ok"], failure="", solver_flags=0)
-    if not result["ok"]:
-        row.update(success=False, failure=result["traceback"].strip().splitlines()[-1])
-        return row
-    a = result["arrays"]
-    t, xy = a["t_s"], a["true_centre_mm"]
-    e = np.linalg.norm(xy, axis=1)
-    band, window = cfg.metrics.band_mm, cfg.metrics.steady_window_s
-    starts = list(a["segments_s"])
-    end = float(a["horizon_s"]) + 1e-9
-    ends = [*starts[1:], end]
-    settle = [M.settling_time(t, e, s0, s1, band) for s0, s1 in zip(starts, ends, strict=True)]
-    dt = float(t[1] - t[0]) if len(t) > 1 else float(t[0])
-    ss_mean, ss_max = M.steady_state(t, e, starts[0], ends[0], window)
-    oracle = bounds.get((variant, scenario), [math.nan] * len(starts))
-    row.update(
-        failure=result["failure"],
-        settling_time_s=settle[0],
-        recovery_time_s=settle[1] if len(settle) > 1 else math.nan,
-        settling_time_2pct_s=M.settling_time_2pct(t, e, starts[0], ends[0]),
-        rise_time_s=M.rise_time(t, e, starts[0], ends[0]),
-        overshoot_mm=M.overshoot_mm(t, xy, starts[0], ends[0]),
-        steady_state_error_mm=ss_mean, steady_state_max_mm=ss_max,
-        recovery_steady_state_error_mm=(M.steady_state(t, e, starts[1], ends[1], window)[0]
-                                        if len(starts) > 1 else math.nan),
-        measurement_bias_mm=M.measurement_bias_mm(t, a["measured_centre_mm"], xy, a["valid"],
-                                                  starts[0], ends[0], window),
-        iae_mm_s=M.iae(t, e, 0.0, end, dt), itae_mm_s2=M.itae(t, e, 0.0, end, dt),
-        rmse_mm=M.rmse(t, e, 0.0, end), control_effort=M.control_effort(a["command_mm_s"], dt),
-        actuator_travel_mm=M.actuator_travel_mm(a["lunette_mm"]),
-        invalid_frames=int((~a["valid"].astype(bool)).sum()),
-        compute_ms_median=float(np.median(a["compute_s"]) * 1e3),
-        compute_ms_p99=float(np.percentile(a["compute_s"], 99) * 1e3),
-        oracle_settling_s=oracle[0],
-        oracle_recovery_s=oracle[1] if len(oracle) > 1 else math.nan,
-        solver_flags=len(result.get("flags", [])),
-    )
-    row["oracle_ratio"] = _ratio(row["settling_time_s"], row["oracle_settling_s"])
-    row["recovery_oracle_ratio"] = _ratio(row["recovery_time_s"], row["oracle_recovery_s"])
-    row["success"] = bool(not result["failure"] and all(np.isfinite(settle)))
-    return row
-
-
-def _ratio(a, b) -> float:
-    return a / b if np.isfinite(a) and np.isfinite(b) and b > 0 else math.nan
-
-
-def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
-    samples, seed = cfg.run.bootstrap_samples, cfg.run.seed
-    baseline = cfg.run.baseline
-    out = []
-    for variant in dict.fromkeys(r["variant"] for r in rows):
-        vr = [r for r in rows if r["variant"] == variant]
-        base = {r["scenario"]: r for r in vr if r["controller"] == baseline}
-        for k, controller in enumerate(dict.fromkeys(r["controller"] for r in vr)):
-            cr = [r for r in vr if r["controller"] == controller]
-            col = {c: np.array([r[c] for r in cr], float) for c in
-                   ("settling_time_s", "recovery_time_s", "steady_state_error_mm",
-                    "oracle_ratio", "recovery_oracle_ratio", "overshoot_mm", "compute_ms_median")}
-            s = summarise(col["settling_time_s"], samples, seed + 17 * k)
-            r = summarise(col["recovery_time_s"], samples, seed + 17 * k + 5)
-            row = {
-                "variant": variant, "controller": controller, "episodes": len(cr),
-                "success_rate": float(np.mean([x["success"] for x in cr])),
-                "failed": int(sum(x["failed"] for x in cr)),
-                "settling_median_s": s["median"], "settling_median_ci": s["median_ci"],
-                "settling_iqm_s": s["iqm"], "settling_iqm_ci": s["iqm_ci"],
-                "recovery_median_s": r["median"], "recovery_median_ci": r["median_ci"],
-                "steady_state_median_mm": _nanmedian(col["steady_state_error_mm"]),
-                "overshoot_median_mm": _nanmedian(col["overshoot_mm"]),
-                "oracle_ratio_median": _nanmedian(col["oracle_ratio"]),
-                "recovery_oracle_ratio_median": _nanmedian(col["recovery_oracle_ratio"]),
-                "compute_ms_median": _nanmedian(col["compute_ms_median"]),
-            }
-            row.update(_across_seeds(cr))
-            if baseline and controller != baseline and base:
-                paired = [(x["settling_time_s"], base[x["scenario"]]["settling_time_s"])
-                          for x in cr if x["scenario"] in base]
-                cmp = paired_comparison([p[0] for p in paired], [p[1] for p in paired],
-                                        samples, seed + 17 * k + 9)
-                row.update(vs_baseline_settling_diff_s=cmp["median_difference"],
-                           vs_baseline_diff_ci=cmp["median_difference_ci"],
-                           vs_baseline_wilcoxon_p=cmp["wilcoxon_p"])
-            out.append(row)
-    return out
-
-
-def _across_seeds(rows: list[dict]) -> dict:
-    """A trained controller's spread across its training seeds: the standard deviation
-    (ddof 1) of the per-seed settle rate and median settling time; NaN with one seed."""
-    seeds = sorted({r["training_seed"] for r in rows})
-    out = {"training_seeds": len(seeds), "success_rate_seed_sd": math.nan,
-           "settling_median_seed_sd_s": math.nan}
-    if len(seeds) > 1:
-        per = [[r for r in rows if r["training_seed"] == s] for s in seeds]
-        out["success_rate_seed_sd"] = float(np.std([np.mean([r["success"] for r in p]) for p in per],
-                                                   ddof=1))
-        out["settling_median_seed_sd_s"] = float(np.std(
-            [_nanmedian([r["settling_time_s"] for r in p]) for p in per], ddof=1))
-    return out
-
-
-def _nanmedian(x) -> float:
-    x = np.asarray(x, float)
-    return float(np.median(x[np.isfinite(x)])) if np.isfinite(x).any() else math.nan
-
-
-def _fmt(v, digits=3) -> str:
-    if isinstance(v, tuple):
-        return f"[{_fmt(v[0], digits)}, {_fmt(v[1], digits)}]"
-    if isinstance(v, float):
-        return "nan" if not math.isfinite(v) else f"{v:.{digits}f}"
-    return str(v)
-
-
-def markdown_table(summary: list[dict]) -> str:
-    cols = [("controller", "controller"), ("success_rate", "settled"),
-            ("settling_median_s", "settling s (median)"), ("settling_median_ci", "95 % CI"),
-            ("settling_iqm_s", "IQM"), ("oracle_ratio_median", "x bound"),
-            ("recovery_median_s", "recovery s"), ("recovery_oracle_ratio_median", "x bound"),
-            ("steady_state_median_mm", "steady error mm"), ("overshoot_median_mm", "overshoot mm"),
-            ("settling_median_seed_sd_s", "seed sd s"), ("compute_ms_median", "compute ms")]
-    lines = []
-    for variant in dict.fromkeys(r["variant"] for r in summary):
-        if len({r["variant"] for r in summary}) > 1:
-            lines.append(f"\n### {variant}\n")
-        lines.append("| " + " | ".join(h for _, h in cols) + " |")
-        lines.append("|" + "---|" * len(cols))
-        for r in (x for x in summary if x["variant"] == variant):
-            lines.append("| " + " | ".join(_fmt(r.get(k, "")) for k, _ in cols) + " |")
-    return "\n".join(lines)
-
-
-def _csv(rows: list[dict], columns: list[str]) -> str:
+def csv_text(rows: list[dict], columns: list[str]) -> str:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: _fmt(v, 6) if isinstance(v, float | tuple) else v for k, v in r.items()})
+        w.writerow({k: fmt(v, 6) if isinstance(v, float | tuple) else v for k, v in r.items()})
     return buf.getvalue()
 
 
-def provenance(argv: list[str]) -> dict:
-    """Where a result came from: git commit, command line, package versions, machine."""
-    def version(pkg):
-        try:
-            return metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            return None
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent, timeout=5).stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        commit = None
-    return {"git_commit": commit, "command_line": argv,
-            "versions": {p: version(p) for p in ("pipealign", "numpy", "scipy", "opencv-python-headless",
-                                                 "numba", "gymnasium", "osqp", "control", "torch",
-                                                 "stable-baselines3")},
-            "python": sys.version.split()[0], "machine": platform.platform(),
-            "cpus": os.cpu_count()}
-
-
-def run_record(cfg: BenchConfig, scenario_hash: str, argv: list[str]) -> dict:
+def run_record(cfg: BenchConfig, scenario_hash: str, origin: dict) -> dict:
     return {"config": cfg.model_dump(mode="json"), "config_hash": cfg.config_hash,
-            "scenario_hash": scenario_hash, **provenance(argv)}
+            "scenario_hash": scenario_hash, **origin}
+
+
+def lunette_limits(cfg: BenchConfig) -> dict:
+    """``{variant: (speed limit, travel limit)}`` of each variant's lunette (None: no limit)."""
+    from .runner import variants
+
+    out = {}
+    for v in variants(cfg):
+        lunette = cfg.variant_env(v).plant()[0]
+        out[v.label] = (lunette.speed_limit_mm_s, lunette.travel_limit_mm)
+    return out
+
+
+def summary_note(cfg: BenchConfig) -> str:
+    m = cfg.metrics
+    note = (f"Settling: time until the true error stays within +-{m.band_mm:g} mm to the "
+            f"segment's end, for at least {m.dwell_s:g} s; otherwise censored. Censored episodes "
+            "count as never settling (+inf): a median over more than half of them reads 'not "
+            "settled'. 'settled' is the share of episodes that settled every segment without a "
+            "failure. 'x bound' is the ratio to the time-optimal bound (controllers/oracle.py); "
+            "'score' is bound / settling time (0 when censored), its IQM. Intervals: 95 % "
+            f"hierarchical bootstrap ({cfg.run.bootstrap_samples} resamples, seeded) over "
+            "scenarios, then training seeds within a scenario. 'vs baseline': median of the "
+            "per-scenario differences in settling time (each scenario's value the mean over "
+            "training seeds), 'pairs' scenarios, Wilcoxon signed-rank p, Holm-corrected across "
+            "this table.")
+    if replicates_of_one_scenario(cfg):
+        note += " " + REPLICATES_NOTE
+    return note + "\n\n"
 
 
 def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scenario_hash: str,
-                  argv: list[str]) -> tuple[list[dict], list[dict]]:
+                  argv: list[str], origin: dict | None = None) -> tuple[list[dict], list[dict]]:
+    """Every output of a run; ``origin``: its :func:`provenance`, taken when it started (now
+    when not given)."""
+    origin = provenance(argv) if origin is None else origin
     out.mkdir(parents=True, exist_ok=True)
     keys = sorted(results)
-    rows = [episode_row(k, results[k], bounds, cfg) for k in keys]
+    limits = lunette_limits(cfg)
+    rows = [episode_row(k, results[k], bounds, cfg, limits) for k in keys]
     summary = summary_rows(rows, cfg)
-    atomic_write(out / "episodes.csv", _csv(rows, COLUMNS))
-    atomic_write(out / "summary.csv", _csv(summary, list(dict.fromkeys(k for r in summary for k in r))))
-    title = f"# {cfg.name}: benchmark summary\n\n"
-    note = (f"Settling: time to stay within +-{cfg.metrics.band_mm:g} mm; 'x bound' is the ratio to "
-            "the time-optimal bound (controllers/oracle.py). Medians with 95 % bootstrap "
-            f"intervals ({cfg.run.bootstrap_samples} resamples, seeded).\n\n")
-    atomic_write(out / "summary.md", title + note + markdown_table(summary) + "\n")
+    aggregate = aggregate_rows(rows, cfg.run.baseline, cfg.run.bootstrap_samples, cfg.run.seed + 101)
+    atomic_write(out / "episodes.csv", csv_text(rows, COLUMNS))
+    atomic_write(out / "summary.csv", csv_text(summary, list(dict.fromkeys(k for r in summary for k in r))))
+    atomic_write(out / "aggregate.csv", csv_text(aggregate, AGGREGATE_COLUMNS))
+    replicates = replicates_of_one_scenario(cfg)
+    atomic_write(out / "summary.md", f"# {cfg.name}: benchmark summary\n\n" + summary_note(cfg)
+                 + markdown_table(summary, replicates) + "\n")
     several = len({k[0] for k in keys}) > 1
     first = min(k[2] for k in keys) if cfg.run.trajectories == "first" else None
     arrays = {}
@@ -240,7 +109,11 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     atomic_write(out / "trajectories.npz", buf.getvalue())
-    atomic_write(out / "run.json", json.dumps(run_record(cfg, scenario_hash, argv), indent=1) + "\n")
+    record = run_record(cfg, scenario_hash, origin)
+    atomic_write(out / "run.json", json.dumps(record, indent=1) + "\n")
+    from .html_report import write_report
     from .plots import plot_all
+
     plot_all(out, cfg, results, rows, summary)
+    write_report(out, cfg, summary, aggregate, record, summary_note(cfg))
     return rows, summary

@@ -15,6 +15,7 @@ import json
 import math
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -216,6 +217,8 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     out = Path(out)
     workers = workers or cfg.run.workers
+    for stale in (out / "episodes" / cfg.config_hash).rglob(".*.tmp"):
+        stale.unlink()  # a write that a killed run never finished (its episode is rerun)
     all_tasks = tasks(cfg)
     todo = [t for t in all_tasks if not _done(_path(out, cfg.config_hash, t.key))]
     bar = tqdm(total=len(all_tasks), initial=len(all_tasks) - len(todo), disable=not progress,
@@ -239,8 +242,12 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
         else:
             with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
                 futures = {pool.submit(run_episode, t): t for t in todo}
-                for fut in as_completed(futures):
-                    done(futures[fut], fut.result())
+                try:
+                    for fut in as_completed(futures):
+                        done(futures[fut], fut.result())
+                except BrokenProcessPool:
+                    raise RuntimeError("a benchmark worker died (killed, or out of memory); "
+                                       "the finished episodes are stored: rerun to resume") from None
     finally:
         bar.close()
     return {t.key: load_episode(_path(out, cfg.config_hash, t.key)) for t in all_tasks}

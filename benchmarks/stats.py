@@ -1,5 +1,16 @@
-"""Statistics for benchmark tables: robust centres with seeded bootstrap intervals, and paired
-comparisons on the same scenarios. Pure functions of arrays (NaN entries are dropped)."""
+"""Statistics for benchmark tables: pure functions of arrays, censoring-aware and hierarchical.
+
+Censored values are ``+inf`` (a settling time that never came), never dropped: a median over a
+set with more than half censored is ``inf`` ("not settled"), and so is an IQM with more than a
+quarter. Quantiles are taken without interpolation (``inverted_cdf``), so ``inf`` stays ``inf``.
+
+Data are grouped ``(stratum, scenario, training seed)``: a benchmark's scenarios are the
+independent units, a trained controller's seeds are replicates *within* a scenario, and strata
+(variants, tasks) are fixed. The bootstrap resamples scenarios within each stratum, then seeds
+within each resampled scenario (:func:`hierarchical_bootstrap`). Paired comparisons take one
+value per scenario (the mean over a controller's seeds), so there are as many pairs as
+scenarios. Seeded: the same inputs give the same intervals.
+"""
 
 from __future__ import annotations
 
@@ -9,54 +20,123 @@ import numpy as np
 from scipy import stats
 
 
-def iqm(x) -> float:
-    """Interquartile mean: the mean of the middle 50 % (scipy's trimmed mean, 25 % each side)."""
+def censored(x) -> np.ndarray:
+    """Floats with NaN (censored) as ``+inf``."""
     x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(stats.trim_mean(x, 0.25)) if x.size else math.nan
+    return np.where(np.isnan(x), np.inf, x)
 
 
-def _iqm_along(x, axis=-1):
-    """The interquartile mean along an axis (for the vectorised bootstrap; finite input)."""
-    return stats.trim_mean(x, 0.25, axis=axis)
+def iqm(x, axis=-1):
+    """Interquartile mean: the mean of the middle 50 % (25 % trimmed each side); ``inf`` when
+    more than a quarter of the values are."""
+    x = np.sort(np.asarray(x, float), axis=axis)
+    n = x.shape[axis]
+    if n == 0:
+        return math.nan
+    lo = int(n * 0.25)
+    mid = np.take(x, range(lo, n - lo), axis=axis)
+    with np.errstate(invalid="ignore"):
+        out = np.mean(mid, axis=axis)
+    return float(out) if np.ndim(out) == 0 else out
 
 
-def bootstrap_ci(x, statistic, samples: int, seed: int, level: float = 0.95):
-    """Percentile bootstrap interval of ``statistic`` (seeded: the same inputs give the same
-    interval); ``(nan, nan)`` under two finite values. ``np.median`` and :func:`iqm` are
-    evaluated on all resamples at once (the same resamples as one at a time)."""
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    if x.size < 2 or np.all(x == x[0]):
-        v = statistic(x) if x.size else math.nan
-        return float(v), float(v)
-    along = {np.median: np.median, iqm: _iqm_along}.get(statistic)
-    res = stats.bootstrap((x,), along or statistic, n_resamples=samples, confidence_level=level,
-                          method="percentile", random_state=np.random.default_rng(seed),
-                          vectorized=along is not None)
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+def median(x, axis=-1):
+    out = np.median(np.asarray(x, float), axis=axis)
+    return float(out) if np.ndim(out) == 0 else out
 
 
-def summarise(x, samples: int, seed: int) -> dict:
-    x = np.asarray(x, float)
-    fin = x[np.isfinite(x)]
-    med_lo, med_hi = bootstrap_ci(fin, np.median, samples, seed)
-    iqm_lo, iqm_hi = bootstrap_ci(fin, iqm, samples, seed + 1)
-    return {"n": int(x.size), "n_finite": int(fin.size),
-            "median": float(np.median(fin)) if fin.size else math.nan,
-            "median_ci": (med_lo, med_hi), "iqm": iqm(fin), "iqm_ci": (iqm_lo, iqm_hi)}
+def settled_share(x, axis=-1):
+    """Share of finite (settled) values."""
+    out = np.mean(np.isfinite(np.asarray(x, float)), axis=axis)
+    return float(out) if np.ndim(out) == 0 else out
 
 
-def paired_comparison(a, b, samples: int, seed: int) -> dict:
-    """``a - b`` on the same scenarios: median difference with a paired bootstrap interval and
-    the Wilcoxon signed-rank test's p-value (pairs with a NaN are dropped)."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    ok = np.isfinite(a) & np.isfinite(b)
-    d = a[ok] - b[ok]
-    out = {"pairs": int(ok.sum()), "median_difference": float(np.median(d)) if d.size else math.nan}
-    out["median_difference_ci"] = bootstrap_ci(d, np.median, samples, seed)
-    if d.size >= 2 and np.any(d != 0):
-        out["wilcoxon_p"] = float(stats.wilcoxon(d).pvalue)
+STATISTICS = {"median": median, "iqm": iqm, "settled_share": settled_share, "mean": np.mean}
+
+
+def grid(values, scenarios, seeds) -> np.ndarray:
+    """(scenarios, seeds) array of ``values`` (one per episode) indexed by its scenario and seed
+    labels; every scenario must have every seed (NaN fills a missing episode: censored)."""
+    sc = list(dict.fromkeys(scenarios))
+    sd = sorted(set(seeds))
+    out = np.full((len(sc), len(sd)), np.nan)
+    for v, a, b in zip(values, scenarios, seeds, strict=True):
+        out[sc.index(a), sd.index(b)] = v
+    return out
+
+
+def hierarchical_bootstrap(strata: list[np.ndarray], statistic, samples: int, seed: int,
+                           level: float = 0.95) -> tuple[float, float, float]:
+    """(estimate, low, high) of ``statistic`` over every episode of ``strata`` (each a
+    (scenarios, seeds) array): per resample, scenarios are drawn with replacement within each
+    stratum and, for each drawn scenario, seeds with replacement; the statistic is taken over
+    the pooled episodes. A single scenario gives the within-scenario spread only (seeds, or
+    nothing to resample)."""
+    rng = np.random.default_rng(seed)
+    flat = np.concatenate([g.ravel() for g in strata])
+    est = statistic(flat)
+    draws = []
+    for g in strata:
+        n_sc, n_sd = g.shape
+        sc = rng.integers(0, n_sc, (samples, n_sc)) if n_sc > 1 else np.zeros((samples, 1), int)
+        sd = rng.integers(0, n_sd, (samples, n_sc, n_sd))
+        draws.append(g[sc[:, :, None], sd].reshape(samples, -1))
+    pooled = np.concatenate(draws, axis=1)
+    values = np.asarray(statistic(pooled, axis=1), float)
+    a = (1 - level) / 2
+    lo, hi = np.quantile(values, [a, 1 - a], method="inverted_cdf")
+    return float(est), float(lo), float(hi)
+
+
+def holm(pvalues) -> np.ndarray:
+    """Holm-Bonferroni adjusted p-values (NaN entries are left out and stay NaN)."""
+    p = np.asarray(pvalues, float)
+    out = np.full(p.shape, np.nan)
+    ok = np.nonzero(np.isfinite(p))[0]
+    if ok.size == 0:
+        return out
+    order = ok[np.argsort(p[ok], kind="stable")]
+    m = order.size
+    running = 0.0
+    for i, j in enumerate(order):
+        running = max(running, min(1.0, (m - i) * p[j]))
+        out[j] = running
+    return out
+
+
+def _finite_stand_in(d: np.ndarray) -> np.ndarray:
+    """``d`` with +-inf replaced by +-(a value beyond every finite |d|): the signed-rank test
+    uses only ranks and signs, which this keeps."""
+    fin = np.abs(d[np.isfinite(d)])
+    big = 2.0 * (fin.max() if fin.size else 1.0) + 1.0
+    return np.where(np.isposinf(d), big, np.where(np.isneginf(d), -big, d))
+
+
+def paired_differences(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a - b`` per scenario, with censored (``inf``) values: both censored is a tie (0), one
+    censored is ``+-inf``."""
+    a, b = censored(a), censored(b)
+    with np.errstate(invalid="ignore"):
+        d = a - b
+    return np.where(np.isinf(a) & np.isinf(b), 0.0, d)
+
+
+def paired_comparison(a_grid: np.ndarray, b_grid: np.ndarray, samples: int, seed: int,
+                      test: bool = True) -> dict:
+    """Controller A against B on the same scenarios (rows of the (scenarios, seeds) grids):
+    each scenario's value is the mean over its seeds (``inf`` if any seed never settled); the
+    median of the per-scenario differences with a bootstrap interval over scenarios; the
+    Wilcoxon signed-rank p-value (``test=False``, or fewer than two non-tied pairs: NaN)."""
+    a = np.mean(censored(a_grid), axis=1)
+    b = np.mean(censored(b_grid), axis=1)
+    d = paired_differences(a, b)
+    out = {"pairs": int(d.size), "median_difference": median(d) if d.size else math.nan}
+    if d.size > 1:
+        _, lo, hi = hierarchical_bootstrap([d[:, None]], median, samples, seed)
     else:
-        out["wilcoxon_p"] = math.nan
+        lo = hi = out["median_difference"]
+    out["median_difference_ci"] = (lo, hi)
+    nz = d[d != 0]
+    out["wilcoxon_p"] = (float(stats.wilcoxon(_finite_stand_in(nz)).pvalue)
+                         if test and nz.size >= 2 else math.nan)
     return out

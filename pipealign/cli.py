@@ -221,21 +221,39 @@ def cmd_bench(args) -> int:
 
     from pipealign.benchmarks import report, runner
     from pipealign.benchmarks.config import load_bench_config
+    from pipealign.benchmarks.html_report import write_index
+    from pipealign.benchmarks.provenance import provenance
+    from pipealign.benchmarks.summary import markdown_table, replicates_of_one_scenario
     from pipealign.envs.world.scenario import ScenarioSet
 
     overrides = list(args.set or []) + ([f"run.workers={args.workers}"] if args.workers else [])
     cfg = load_bench_config(args.config, overrides)  # every error before any episode
     out = Path(args.out or Path("results") / cfg.name)
     workers = args.workers or cfg.run.workers
+    origin = provenance(["pipealign", *sys.argv[1:]])  # before any output is written
     results = runner.run(cfg, Path(args.store), workers, progress=not args.no_progress,
                          backend=args.backend, address=args.address)
     bounds = runner.oracle_bounds(cfg, workers)
     sset = ScenarioSet(name=cfg.name, scenarios=tuple(runner.scenarios(cfg)))
     _, summary = report.write_outputs(out, cfg, results, bounds, sset.content_hash,
-                                      ["pipealign", *sys.argv[1:]])
-    print(report.markdown_table(summary))
+                                      origin["command_line"], origin)
+    print(markdown_table(summary, replicates_of_one_scenario(cfg)))
     failed = sum(not r["ok"] for r in results.values())
-    print(f"\nwrote {out}/ ({len(results)} episodes, {failed} failed)")
+    index = write_index(out.parent)
+    print(f"\nwrote {out}/ ({len(results)} episodes, {failed} failed; report.html)"
+          + (f", {index}" if index else ""))
+    return 0
+
+
+def cmd_index(args) -> int:
+    from pathlib import Path
+
+    from pipealign.benchmarks.html_report import write_index
+
+    index = write_index(Path(args.results))
+    if index is None:
+        raise ValueError(f"{args.results}: no results folder with an aggregate.csv in it")
+    print(f"wrote {index}")
     return 0
 
 
@@ -385,6 +403,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--metric", default="settling_median_s", help="a summary.csv column")
     p.add_argument("--out", default=None, help="also write the table to this file")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("index", help="results/index.html: controllers ranked across every results folder")
+    p.add_argument("results", nargs="?", default="results", help="the folder of results folders")
+    p.set_defaults(func=cmd_index)
 
     p = sub.add_parser("serve", help="serve this simulator over the seed's Unity TCP protocol")
     p.add_argument("--host", default="127.0.0.1",

@@ -57,7 +57,8 @@ def test_set_overrides_are_yaml_scalars_never_code(tiny):
     ("env.pipe_diameter_mm=-3", "env.pipe_diameter_mm"),
     ("env.resolution=big", "env.resolution"),
     ("run.baseline=nobody", "run.baseline"),
-    ("metrics.bandwidth=2", "metrics.bandwidth: unknown key; allowed: band_mm, steady_window_s"),
+    ("metrics.bandwidth=2",
+     "metrics.bandwidth: unknown key; allowed: band_mm, dwell_s, steady_window_s, transient_s"),
     ("env.sensing=eyes", "env.sensing: Input should be 'image', 'fast' or 'none'"),
 ])
 def test_bad_configs_name_the_field(tiny, override, message):

@@ -364,8 +364,11 @@ run: {{workers: 1, bootstrap_samples: 200}}
     out = tmp_path / "out"
     assert main(["bench", str(cfg), "--store", str(tmp_path / "s"), "--out", str(out),
                  "--no-progress"]) == 0
-    rows = (out / "episodes.csv").read_text().splitlines()
-    assert len(rows) == 1 + 4 and all(",True," in r or ",true," in r.lower() for r in rows[1:])
+    import csv
+
+    with open(out / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4 and all(r["failed"] == "False" and r["failure"] == "" for r in rows)
     assert main(["bench", str(cfg), "--workers", "2", "--store", str(tmp_path / "s")]) == 2
 
 

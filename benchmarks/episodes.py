@@ -1,0 +1,91 @@
+"""One row of metrics per stored episode (``episodes.csv``), computed from its trajectory.
+
+Definitions are in ``metrics.py``. Settling needs the dwell (``metrics.dwell_s``); a NaN
+settling time is censored (never settled), never missing. ``success``: every segment settled
+so and no failure termination. Tracking metrics cover each segment after its first
+``metrics.transient_s``: for continuing disturbances (vibration, ramp, random walk) they are
+the score; for a step they are the steady state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import metrics as M
+from .aggregate import episode_score
+from .config import BenchConfig
+
+COLUMNS = ["variant", "controller", "scenario", "training_seed", "success", "failed",
+           "failure", "settling_time_s", "recovery_time_s", "settling_time_2pct_s",
+           "rise_time_s", "overshoot_mm", "steady_state_error_mm", "steady_state_max_mm",
+           "recovery_steady_state_error_mm", "measurement_bias_mm", "iae_mm_s", "itae_mm_s2",
+           "rmse_mm", "tracking_rms_mm", "tracking_max_mm", "time_in_band_share",
+           "control_effort", "saturation_share", "actuator_travel_mm", "travel_margin_mm",
+           "invalid_frames", "compute_ms_median", "compute_ms_p99", "oracle_settling_s",
+           "oracle_ratio", "oracle_recovery_s", "recovery_oracle_ratio", "score",
+           "solver_flags"]
+
+
+def episode_row(key, result, bounds, cfg: BenchConfig, limits: dict) -> dict:
+    """``limits``: ``{variant: (speed limit, travel limit)}`` of the variant's lunette."""
+    variant, controller, scenario, training_seed = key
+    row = dict.fromkeys(COLUMNS, math.nan)
+    row.update(variant=variant, controller=controller, scenario=scenario,
+               training_seed=training_seed, failed=not result["ok"], failure="", solver_flags=0)
+    oracle = bounds.get((variant, scenario), [math.nan, math.nan])
+    row.update(oracle_settling_s=oracle[0], oracle_recovery_s=oracle[1] if len(oracle) > 1 else math.nan)
+    if not result["ok"]:
+        row.update(success=False, failure=result["traceback"].strip().splitlines()[-1], score=0.0)
+        return row
+    a = result["arrays"]
+    t, xy = a["t_s"], a["true_centre_mm"]
+    e = np.linalg.norm(xy, axis=1)
+    m = cfg.metrics
+    band, window = m.band_mm, m.steady_window_s
+    starts = list(a["segments_s"])
+    end = float(a["horizon_s"]) + 1e-9
+    ends = [*starts[1:], end]
+    settle = [M.settling_time(t, e, s0, s1, band, m.dwell_s) for s0, s1 in zip(starts, ends, strict=True)]
+    dt = float(t[1] - t[0]) if len(t) > 1 else float(t[0])
+    ss_mean, ss_max = M.steady_state(t, e, starts[0], ends[0], window)
+    track = M.tracking(t, e, [(s0 + m.transient_s, s1) for s0, s1 in zip(starts, ends, strict=True)],
+                       band)
+    speed_limit, travel_limit = limits[variant]
+    row.update(
+        failure=result["failure"],
+        settling_time_s=settle[0],
+        recovery_time_s=settle[1] if len(settle) > 1 else math.nan,
+        settling_time_2pct_s=M.settling_time_2pct(t, e, starts[0], ends[0]),
+        rise_time_s=M.rise_time(t, e, starts[0], ends[0]),
+        overshoot_mm=M.overshoot_mm(t, xy, starts[0], ends[0]),
+        steady_state_error_mm=ss_mean, steady_state_max_mm=ss_max,
+        recovery_steady_state_error_mm=(M.steady_state(t, e, starts[1], ends[1], window)[0]
+                                        if len(starts) > 1 else math.nan),
+        measurement_bias_mm=M.measurement_bias_mm(t, a["measured_centre_mm"], xy, a["valid"],
+                                                  starts[0], ends[0], window),
+        iae_mm_s=M.iae(t, e, 0.0, end, dt), itae_mm_s2=M.itae(t, e, 0.0, end, dt),
+        rmse_mm=M.rmse(t, e, 0.0, end),
+        tracking_rms_mm=track[0], tracking_max_mm=track[1], time_in_band_share=track[2],
+        control_effort=M.control_effort(a["command_mm_s"], dt),
+        saturation_share=M.saturation_share(a["command_mm_s"], speed_limit),
+        actuator_travel_mm=M.actuator_travel_mm(a["lunette_mm"]),
+        travel_margin_mm=M.travel_margin_mm(a["lunette_mm"], travel_limit),
+        invalid_frames=int((~a["valid"].astype(bool)).sum()),
+        compute_ms_median=float(np.median(a["compute_s"]) * 1e3),
+        compute_ms_p99=float(np.percentile(a["compute_s"], 99) * 1e3),
+        solver_flags=len(result.get("flags", [])),
+    )
+    row["oracle_ratio"] = _ratio(row["settling_time_s"], row["oracle_settling_s"])
+    row["recovery_oracle_ratio"] = _ratio(row["recovery_time_s"], row["oracle_recovery_s"])
+    row["success"] = bool(not result["failure"] and all(np.isfinite(settle)))
+    row["score"] = episode_score(row)
+    return row
+
+
+def _ratio(a, b) -> float:
+    """Settling over the bound; ``inf`` when censored (NaN without a bound)."""
+    if not (math.isfinite(b) and b > 0):
+        return math.nan
+    return a / b if math.isfinite(a) else math.inf

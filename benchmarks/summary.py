@@ -1,0 +1,157 @@
+"""Per (variant, controller) summaries of ``episodes.csv`` rows, and the markdown table.
+
+Every statistic counts every episode: a censored settling time is ``+inf`` and a failed
+(crashed) episode is censored too, so a median over a set more than half censored reads "not
+settled" and its interval may reach ``inf``. Each row shows the settled share with its own
+interval. Intervals come from the hierarchical bootstrap (scenarios, then training seeds within
+a scenario; ``stats.py``); paired comparisons with the baseline take one value per scenario, so
+``vs_baseline_pairs`` is the number of scenarios, and their p-values are Holm-corrected across
+the table. When the scenarios are noise replicates of one scenario (``scenarios.kind: paper``)
+the intervals are that scenario's spread and no p-value is given: they say nothing about other
+scenarios.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import BenchConfig
+from .stats import censored, grid, hierarchical_bootstrap, holm, iqm, median, paired_comparison
+
+REPLICATES_NOTE = ("The scenarios are noise replicates of one scenario: each interval is the "
+                   "within-scenario spread (a bootstrap over replicates), not uncertainty over "
+                   "scenarios, and no p-value is given.")
+
+
+def replicates_of_one_scenario(cfg: BenchConfig) -> bool:
+    return cfg.scenarios.kind == "paper"
+
+
+def _grid(rows: list[dict], column: str) -> np.ndarray:
+    return grid([r[column] for r in rows], [r["scenario"] for r in rows],
+                [r["training_seed"] for r in rows])
+
+
+def _interval(rows, column, statistic, samples, seed, as_censored=True):
+    g = _grid(rows, column)
+    return hierarchical_bootstrap([censored(g) if as_censored else g], statistic, samples, seed)
+
+
+def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
+    samples, seed = cfg.run.bootstrap_samples, cfg.run.seed
+    baseline, replicates = cfg.run.baseline, replicates_of_one_scenario(cfg)
+    out = []
+    for variant in dict.fromkeys(r["variant"] for r in rows):
+        vr = [r for r in rows if r["variant"] == variant]
+        base = [r for r in vr if r["controller"] == baseline]
+        for k, controller in enumerate(dict.fromkeys(r["controller"] for r in vr)):
+            cr = [r for r in vr if r["controller"] == controller]
+            s0 = seed + 17 * k
+            for r in cr:
+                r["_success"] = float(r["success"])
+            share = _interval(cr, "_success", np.mean, samples, s0 + 1, as_censored=False)
+            settle = _interval(cr, "settling_time_s", median, samples, s0 + 2)
+            settle_iqm = _interval(cr, "settling_time_s", iqm, samples, s0 + 3)
+            recovery = _interval(cr, "recovery_time_s", median, samples, s0 + 4)
+            score = _interval(cr, "score", iqm, samples, s0 + 5, as_censored=False)
+            row = {
+                "variant": variant, "controller": controller, "episodes": len(cr),
+                "scenarios": len({r["scenario"] for r in cr}),
+                "failed": int(sum(x["failed"] for x in cr)),
+                "success_rate": share[0], "success_rate_ci": share[1:],
+                "settling_median_s": settle[0], "settling_median_ci": settle[1:],
+                "settling_iqm_s": settle_iqm[0], "settling_iqm_ci": settle_iqm[1:],
+                "recovery_median_s": recovery[0], "recovery_median_ci": recovery[1:],
+                "score_iqm": score[0], "score_ci": score[1:],
+                "oracle_ratio_median": _median(cr, "oracle_ratio"),
+                "recovery_oracle_ratio_median": _median(cr, "recovery_oracle_ratio"),
+                "steady_state_median_mm": _median(cr, "steady_state_error_mm"),
+                "overshoot_median_mm": _median(cr, "overshoot_mm"),
+                "tracking_rms_median_mm": _median(cr, "tracking_rms_mm"),
+                "saturation_share_median": _median(cr, "saturation_share"),
+                "travel_margin_min_mm": float(np.min(censored([r["travel_margin_mm"] for r in cr]))),
+                "compute_ms_median": _median(cr, "compute_ms_median"),
+            }
+            for r in cr:
+                del r["_success"]
+            row.update(_across_seeds(cr))
+            if baseline and controller != baseline and base:
+                cmp = paired_comparison(_grid(cr, "settling_time_s"), _grid(base, "settling_time_s"),
+                                        samples, s0 + 9, test=not replicates)
+                row.update(vs_baseline_pairs=cmp["pairs"],
+                           vs_baseline_settling_diff_s=cmp["median_difference"],
+                           vs_baseline_diff_ci=cmp["median_difference_ci"],
+                           vs_baseline_wilcoxon_p=cmp["wilcoxon_p"])
+            out.append(row)
+    adjusted = holm([r.get("vs_baseline_wilcoxon_p", math.nan) for r in out])
+    for r, p in zip(out, adjusted, strict=True):
+        if "vs_baseline_wilcoxon_p" in r:
+            r["vs_baseline_p_holm"] = float(p)
+    return out
+
+
+def _median(rows, column) -> float:
+    """Median with NaN (censored or undefined) counted as ``+inf``."""
+    return median(censored([r[column] for r in rows]))
+
+
+def _across_seeds(rows: list[dict]) -> dict:
+    """A trained controller's spread across its training seeds: the standard deviation
+    (ddof 1) of the per-seed settle rate and median settling time (censored counted); NaN with
+    one seed or when a seed's median is not settled."""
+    seeds = sorted({r["training_seed"] for r in rows})
+    out = {"training_seeds": len(seeds), "success_rate_seed_sd": math.nan,
+           "settling_median_seed_sd_s": math.nan}
+    if len(seeds) > 1:
+        per = [[r for r in rows if r["training_seed"] == s] for s in seeds]
+        out["success_rate_seed_sd"] = float(np.std([np.mean([r["success"] for r in p]) for p in per],
+                                                   ddof=1))
+        medians = [_median(p, "settling_time_s") for p in per]
+        if all(math.isfinite(m) for m in medians):
+            out["settling_median_seed_sd_s"] = float(np.std(medians, ddof=1))
+    return out
+
+
+def fmt(v, digits=3) -> str:
+    if isinstance(v, tuple):
+        return f"[{fmt(v[0], digits)}, {fmt(v[1], digits)}]"
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return "nan" if not math.isfinite(v) else f"{v:.{digits}f}"
+    return str(v)
+
+
+def cell(key: str, v) -> str:
+    """A table cell: a censored settling statistic reads "not settled"."""
+    if key in ("settling_median_s", "settling_iqm_s", "recovery_median_s") and v == math.inf:
+        return "not settled"
+    return fmt(v)
+
+
+def table_columns(replicates: bool) -> list[tuple[str, str]]:
+    spread = "within-scenario spread" if replicates else "95 % CI"
+    return [("controller", "controller"), ("success_rate", "settled"),
+            ("success_rate_ci", spread), ("settling_median_s", "settling s (median)"),
+            ("settling_median_ci", spread), ("settling_iqm_s", "IQM"),
+            ("oracle_ratio_median", "x bound"), ("recovery_median_s", "recovery s"),
+            ("steady_state_median_mm", "steady error mm"), ("score_iqm", "score IQM"),
+            ("score_ci", spread), ("vs_baseline_settling_diff_s", "vs baseline s"),
+            ("vs_baseline_pairs", "pairs"), ("vs_baseline_p_holm", "p (Holm)"),
+            ("settling_median_seed_sd_s", "seed sd s"), ("compute_ms_median", "compute ms")]
+
+
+def markdown_table(summary: list[dict], replicates: bool = False) -> str:
+    cols = table_columns(replicates)
+    lines = []
+    several = len({r["variant"] for r in summary}) > 1
+    for variant in dict.fromkeys(r["variant"] for r in summary):
+        if several:
+            lines.append(f"\n### {variant}\n")
+        lines.append("| " + " | ".join(h for _, h in cols) + " |")
+        lines.append("|" + "---|" * len(cols))
+        for r in (x for x in summary if x["variant"] == variant):
+            lines.append("| " + " | ".join(cell(k, r.get(k, "")) for k, _ in cols) + " |")
+    return "\n".join(lines)

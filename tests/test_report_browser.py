@@ -1,0 +1,82 @@
+"""The HTML reports in a real browser: headless Chromium (Debian's ``chromium``) loads each page,
+the page's own script marks how many images loaded, the DOM must hold every controller's row,
+and a screenshot must not be blank. ``.ci/run`` installs Chromium and sets
+``PIPEALIGN_REQUIRE_BROWSER=1``, so in CI a missing browser fails instead of skipping."""
+
+import csv
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from pipealign.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+if CHROMIUM is None and os.environ.get("PIPEALIGN_REQUIRE_BROWSER"):
+    raise RuntimeError("PIPEALIGN_REQUIRE_BROWSER is set but no chromium is on PATH")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium (apt-get install chromium)")
+
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+         "--virtual-time-budget=5000"]
+
+
+def dom(page: Path) -> str:
+    out = subprocess.run([CHROMIUM, *FLAGS, "--dump-dom", page.as_uri()], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout
+
+
+def screenshot(page: Path, path: Path) -> np.ndarray:
+    subprocess.run([CHROMIUM, *FLAGS, "--window-size=1200,1400", f"--screenshot={path}",
+                    page.as_uri()], capture_output=True, timeout=120, check=True)
+    image = cv2.imread(str(path))
+    assert image is not None, f"no screenshot of {page}"
+    return image
+
+
+def check_page(page: Path, controllers: list[str], tmp_path: Path) -> None:
+    html = dom(page)
+    body = re.search(r"<body([^>]*)>", html).group(1)
+    images = int(re.search(r'data-images="(\d+)"', body).group(1))
+    loaded = int(re.search(r'data-images-loaded="(\d+)"', body).group(1))
+    assert images == loaded, f"{page}: {images - loaded} of {images} images did not load"
+    for c in controllers:
+        assert f'data-controller="{c}"' in html, f"{page}: no row for {c}"
+    shot = screenshot(page, tmp_path / f"{page.parent.name}_{page.stem}.png")
+    assert shot.std() > 10, f"{page}: the screenshot is blank"
+
+
+def test_a_fresh_report_renders_with_every_row_and_image(tmp_path):
+    out = tmp_path / "results" / "quick"
+    assert main(["bench", str(ROOT / "configs" / "quick.yaml"), "--store", str(tmp_path / "s"),
+                 "--out", str(out), "--no-progress"]) == 0
+    with open(out / "summary.csv") as f:
+        controllers = sorted({r["controller"] for r in csv.DictReader(f)})
+    check_page(out / "report.html", controllers, tmp_path)
+    assert 'data-images="0"' not in dom(out / "report.html")
+    check_page(out.parent / "index.html", controllers, tmp_path)
+
+
+SHIPPED = sorted(p.parent for p in (ROOT / "results").glob("*/summary.csv"))
+
+
+@pytest.mark.parametrize("folder", SHIPPED, ids=[p.name for p in SHIPPED])
+def test_every_shipped_report_renders(folder, tmp_path):
+    with open(folder / "summary.csv") as f:
+        controllers = sorted({r["controller"] for r in csv.DictReader(f)})
+    check_page(folder / "report.html", controllers, tmp_path)
+
+
+def test_the_shipped_index_links_every_report(tmp_path):
+    index = ROOT / "results" / "index.html"
+    html = dom(index)
+    for folder in SHIPPED:
+        assert f'href="{folder.name}/report.html"' in html
+    check_page(index, [], tmp_path)
