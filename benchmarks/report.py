@@ -27,7 +27,14 @@ from .aggregate import aggregate_rows
 from .config import BenchConfig
 from .episodes import COLUMNS, episode_row
 from .provenance import provenance
-from .summary import REPLICATES_NOTE, fmt, markdown_table, replicates_of_one_scenario, summary_rows
+from .summary import (
+    REPLICATES_NOTE,
+    fmt,
+    fmt_p,
+    markdown_table,
+    replicates_of_one_scenario,
+    summary_rows,
+)
 
 AGGREGATE_COLUMNS = ["controller", "variants", "episodes", "score_iqm", "score_ci_low",
                      "score_ci_high", "poi_vs_baseline", "poi_ci_low", "poi_ci_high"]
@@ -38,7 +45,8 @@ def csv_text(rows: list[dict], columns: list[str]) -> str:
     w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: fmt(v, 6) if isinstance(v, float | tuple) else v for k, v in r.items()})
+        w.writerow({k: fmt_p(v) if k.endswith(("_p", "_p_holm")) else
+                    fmt(v, 6) if isinstance(v, float | tuple) else v for k, v in r.items()})
     return buf.getvalue()
 
 

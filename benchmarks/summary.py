@@ -124,11 +124,16 @@ def fmt(v, digits=3) -> str:
     return str(v)
 
 
+def fmt_p(v) -> str:
+    """A p-value with its magnitude (3 significant digits)."""
+    return f"{v:.3g}" if isinstance(v, float) and math.isfinite(v) else fmt(v)
+
+
 def cell(key: str, v) -> str:
     """A table cell: a censored settling statistic reads "not settled"."""
     if key in ("settling_median_s", "settling_iqm_s", "recovery_median_s") and v == math.inf:
         return "not settled"
-    return fmt(v)
+    return fmt_p(v) if key.endswith(("_p", "_p_holm")) else fmt(v)
 
 
 def table_columns(replicates: bool) -> list[tuple[str, str]]:
