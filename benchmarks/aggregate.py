@@ -5,16 +5,19 @@ profiles.
 
 Written here rather than imported: rliable 1.2 pins ``arch < 8``, which fails to import with
 pandas 3, and its bootstrap treats runs as independent, while ours are scenarios x training
-seeds (``stats.hierarchical_bootstrap``). The definitions are rliable's:
+seeds (``stats.hierarchical_bootstrap``). The definitions follow rliable's, adapted to paired
+scenarios:
 
 * normalized score of a segment: the time-optimal bound over the settling time (1 at the
   physical limit, capped there; 0 when censored); an episode's score is the mean over its segments, 0 for a
   failed episode;
 * IQM: the mean of the middle 50 % of all episodes' scores (pooled over variants), the interval
   from resampling scenarios (and seeds within them) inside each variant;
-* probability of improvement ``P(X > Y)``: for each variant, the chance that a random scenario's
-  score of X beats Y's on the same scenario (ties count half), averaged over variants; each
-  scenario's score the mean over training seeds; interval by the same stratified bootstrap;
+* probability of improvement ``P(X > Y)``, a *paired* variant of rliable's (which compares every
+  run of X with every run of Y, a Mann-Whitney statistic): for each variant, the chance that a
+  random scenario's score of X beats Y's on the same scenario (ties count half), averaged over
+  variants; each scenario's score the mean over training seeds (scores are finite: 0 when
+  censored); interval by the same stratified bootstrap;
 * performance profile: the share of episodes with score above ``tau``, for ``tau`` in [0, 1].
 """
 
@@ -61,7 +64,10 @@ def score_grids(rows: list[dict], controller: str) -> list[np.ndarray]:
 
 
 def _poi(x: np.ndarray, y: np.ndarray) -> float:
-    """P(X > Y) + P(X = Y) / 2 over paired scenarios (1-D arrays of per-scenario scores)."""
+    """P(X > Y) + P(X = Y) / 2 over paired scenarios (1-D arrays of per-scenario scores); NaN
+    when a score is undefined."""
+    if np.isnan(x).any() or np.isnan(y).any():
+        return math.nan
     return float(np.mean((x > y) + 0.5 * (x == y)))
 
 
@@ -72,6 +78,8 @@ def probability_of_improvement(a: list[np.ndarray], b: list[np.ndarray], samples
     pa = [np.mean(g, axis=1) for g in a]
     pb = [np.mean(g, axis=1) for g in b]
     est = float(np.mean([_poi(x, y) for x, y in zip(pa, pb, strict=True)]))
+    if math.isnan(est):
+        return math.nan, math.nan, math.nan
     rng = np.random.default_rng(seed)
     draws = np.zeros(samples)
     for x, y in zip(pa, pb, strict=True):
@@ -83,8 +91,10 @@ def probability_of_improvement(a: list[np.ndarray], b: list[np.ndarray], samples
 
 
 def performance_profile(grids: list[np.ndarray], taus: np.ndarray = TAUS) -> np.ndarray:
-    """Share of all episodes with a score above each ``tau``."""
+    """Share of all episodes with a score above each ``tau`` (NaN where a score is undefined)."""
     scores = np.concatenate([g.ravel() for g in grids])
+    if np.isnan(scores).any():
+        return np.full(len(taus), np.nan)
     return np.array([np.mean(scores > t) for t in taus])
 
 

@@ -1,10 +1,11 @@
 """One row of metrics per stored episode (``episodes.csv``), computed from its trajectory.
 
 Definitions are in ``metrics.py``. Settling needs the dwell (``metrics.dwell_s``); a NaN
-settling time is censored (never settled), never missing. ``success``: every segment settled
-so and no failure termination. Tracking metrics cover each segment after its first
-``metrics.transient_s``: for continuing disturbances (vibration, ramp, random walk) they are
-the score; for a step they are the steady state.
+settling time is censored (never settled), never missing; an episode that terminated on a
+failure (travel limit, wall, ring lost) is censored in every segment, and a crashed one too.
+``success``: every segment settled so and no failure termination. Tracking metrics cover each
+segment after its first ``metrics.transient_s``: for continuing disturbances (vibration, ramp,
+random walk) they are the score; for a step they are the steady state.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ def episode_row(key, result, bounds, cfg: BenchConfig, limits: dict) -> dict:
     end = float(a["horizon_s"]) + 1e-9
     ends = [*starts[1:], end]
     settle = [M.settling_time(t, e, s0, s1, band, m.dwell_s) for s0, s1 in zip(starts, ends, strict=True)]
+    if result["failure"]:  # terminated early: no segment was seen to its end
+        settle = [math.nan] * len(settle)
     dt = float(t[1] - t[0]) if len(t) > 1 else float(t[0])
     ss_mean, ss_max = M.steady_state(t, e, starts[0], ends[0], window)
     track = M.tracking(t, e, [(s0 + m.transient_s, s1) for s0, s1 in zip(starts, ends, strict=True)],

@@ -15,7 +15,9 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 from jinja2 import Environment, select_autoescape
+from scipy import stats
 
 from pipealign.envs.files import atomic_write
 
@@ -80,9 +82,11 @@ _INDEX = _ENV.from_string("""<!DOCTYPE html>
 <body data-report="index">
 <h1>pipealign: controllers across the shipped benchmarks</h1>
 <p class="note">Each cell: the IQM of the normalized score (time-optimal bound / settling time,
-0 when censored) with its 95 % interval, and the controller's rank in that benchmark (1 best;
-oracles, which read the ground truth, are shown but not ranked). Rows are ordered by the mean
-rank over the benchmarks a controller ran in.</p>
+0 when censored) with its 95 % interval, and the controller's rank among the N ranked in that
+benchmark ("#r/N", 1 best, ties sharing their mean rank; oracles, which read the ground truth,
+are shown but not ranked). The benchmarks field different controllers, so a mean rank compares
+like with like only over the same benchmarks: rows are ordered by how many benchmarks a
+controller ran in, then by its mean rank over them.</p>
 <table class="ranking"><tr><th>controller</th><th>mean rank</th>
 {% for name in names %}<th><a href="{{ name }}/report.html">{{ name }}</a></th>{% endfor %}</tr>
 {% for c in controllers %}<tr data-controller="{{ c.name }}"><td>{{ c.name }}</td><td>{{ c.mean_rank }}</td>
@@ -136,11 +140,13 @@ def write_index(results: Path) -> Path | None:
         with open(f / "aggregate.csv") as fh:
             table[f.name] = {r["controller"]: r for r in csv.DictReader(fh)}
     names = list(table)
-    ranks: dict[str, dict[str, int]] = {}
-    for name, rows in table.items():
-        ranked = sorted((c for c in rows if not c.endswith("_oracle")),
-                        key=lambda c: -float(rows[c]["score_iqm"]))
-        ranks[name] = {c: i + 1 for i, c in enumerate(ranked)}
+    ranks: dict[str, dict[str, float]] = {}
+    for name, rows in table.items():  # oracles read the truth: shown, not ranked
+        ranked = [c for c in rows if not c.endswith("_oracle")]
+        score = np.array([float(rows[c]["score_iqm"]) for c in ranked])
+        # Ties share their mean rank; an undefined score ranks last.
+        r = stats.rankdata(np.where(np.isnan(score), -np.inf, -score), method="average")
+        ranks[name] = {c: float(x) for c, x in zip(ranked, r, strict=True)}
     controllers = []
     for c in dict.fromkeys(c for rows in table.values() for c in rows):
         cells, mine = [], []
@@ -150,12 +156,15 @@ def write_index(results: Path) -> Path | None:
                 cells.append("")
                 continue
             rank = ranks[name].get(c)
-            mine += [rank] if rank else []
+            field = len(ranks[name])
+            if rank is not None:
+                mine.append(rank)
             cells.append(f"{float(r['score_iqm']):.3f} [{float(r['score_ci_low']):.3f}, "
-                         f"{float(r['score_ci_high']):.3f}]" + (f" #{rank}" if rank else " (oracle)"))
+                         f"{float(r['score_ci_high']):.3f}]"
+                         + (f" #{rank:g}/{field}" if rank is not None else " (oracle)"))
         mean = sum(mine) / len(mine) if mine else math.inf
-        controllers.append({"name": c, "mean_rank": f"{mean:.2f}" if mine else "-", "cells": cells,
-                            "_key": mean})
+        controllers.append({"name": c, "mean_rank": f"{mean:.2f} (over {len(mine)})" if mine else "-",
+                            "cells": cells, "_key": (-len(mine), mean)})
     controllers.sort(key=lambda c: c["_key"])
     path = results / "index.html"
     atomic_write(path, _INDEX.render(names=names, controllers=controllers, style=_STYLE,

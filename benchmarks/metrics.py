@@ -27,7 +27,8 @@ def settling_time(t: np.ndarray, error: np.ndarray, t0: float, t1: float,
     """Time from ``t0`` until the error enters the band for good within ``[t0, t1)``.
 
     The earliest sample time ``t_k >= t0`` after which every sample up to ``t1`` (excluded)
-    has ``error <= band``, minus ``t0``; 0 if the segment starts inside the band and stays.
+    has ``error <= band``, minus ``t0`` (the first sample's time after ``t0`` if the segment
+    starts inside the band and stays: samples are taken after each control step).
     Settled only if it then stays in the band for at least ``dwell_s``: ``t1 - t_k >= dwell_s``
     (an error back in the band just before the segment ends has not shown it stays there).
     NaN (censored: not settled) otherwise, when the last sample of the segment is outside the

@@ -41,8 +41,11 @@ def git_state() -> dict:
     status = _git("status", "--porcelain", "--untracked-files=all")
     if commit is None or status is None:
         return {"git_commit": commit, "git_dirty": None, "git_dirty_paths": []}
-    paths = [line[3:].split(" -> ")[-1].strip('"') for line in status.splitlines() if line.strip()]
-    dirty = [p for p in paths if counts_as_dirty(p)]
+    paths = []  # both sides of a rename or copy: code moved into results/ is still a change
+    for line in status.splitlines():
+        if line.strip():
+            paths += [p.strip('"') for p in line[3:].split(" -> ")]
+    dirty = list(dict.fromkeys(p for p in paths if counts_as_dirty(p)))
     return {"git_commit": commit, "git_dirty": bool(dirty), "git_dirty_paths": dirty[:20]}
 
 

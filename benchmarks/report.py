@@ -76,7 +76,7 @@ def summary_note(cfg: BenchConfig) -> str:
             "'score' is bound / settling time (0 when censored), its IQM. Intervals: 95 % "
             f"hierarchical bootstrap ({cfg.run.bootstrap_samples} resamples, seeded) over "
             "scenarios, then training seeds within a scenario. 'vs baseline': median of the "
-            "per-scenario differences in settling time (each scenario's value the mean over "
+            "per-scenario differences in settling time (each scenario's value the median over "
             "training seeds), 'pairs' scenarios, Wilcoxon signed-rank p, Holm-corrected across "
             "this table.")
     if replicates_of_one_scenario(cfg):

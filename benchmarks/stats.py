@@ -2,14 +2,16 @@
 
 Censored values are ``+inf`` (a settling time that never came), never dropped: a median over a
 set with more than half censored is ``inf`` ("not settled"), and so is an IQM with more than a
-quarter. Quantiles are taken without interpolation (``inverted_cdf``), so ``inf`` stays ``inf``.
+quarter. Medians and quantiles are taken without interpolation (``inverted_cdf``: the lower
+median, as Kaplan-Meier reads it), so ``inf`` stays ``inf`` and +-inf never average to NaN.
 
 Data are grouped ``(stratum, scenario, training seed)``: a benchmark's scenarios are the
 independent units, a trained controller's seeds are replicates *within* a scenario, and strata
 (variants, tasks) are fixed. The bootstrap resamples scenarios within each stratum, then seeds
 within each resampled scenario (:func:`hierarchical_bootstrap`). Paired comparisons take one
-value per scenario (the mean over a controller's seeds), so there are as many pairs as
-scenarios. Seeded: the same inputs give the same intervals.
+value per scenario (the median over a controller's seeds), so there are as many pairs as
+scenarios. Seeded: the same inputs give the same intervals. NaN means *undefined* (no value
+can exist), not censored: statistics of undefined values are NaN, never silently dropped.
 """
 
 from __future__ import annotations
@@ -28,20 +30,29 @@ def censored(x) -> np.ndarray:
 
 def iqm(x, axis=-1):
     """Interquartile mean: the mean of the middle 50 % (25 % trimmed each side); ``inf`` when
-    more than a quarter of the values are."""
-    x = np.sort(np.asarray(x, float), axis=axis)
+    more than a quarter of the values are. NaN (undefined, not censored) gives NaN."""
+    x = np.asarray(x, float)
+    undefined = np.isnan(x).any(axis=axis)
+    x = np.sort(x, axis=axis)
     n = x.shape[axis]
     if n == 0:
         return math.nan
     lo = int(n * 0.25)
     mid = np.take(x, range(lo, n - lo), axis=axis)
     with np.errstate(invalid="ignore"):
-        out = np.mean(mid, axis=axis)
+        out = np.where(undefined, np.nan, np.mean(mid, axis=axis))
     return float(out) if np.ndim(out) == 0 else out
 
 
 def median(x, axis=-1):
-    out = np.median(np.asarray(x, float), axis=axis)
+    """The lower median (``inverted_cdf``: the smallest value with at least half the values at
+    or below it), as the Kaplan-Meier median reads a censored sample: ``inf`` only when more
+    than half are; +-inf stay ordered (a median is never NaN from them). NaN gives NaN."""
+    x = np.asarray(x, float)
+    if x.size == 0:
+        return math.nan
+    out = np.quantile(x, 0.5, method="inverted_cdf", axis=axis)
+    out = np.where(np.isnan(x).any(axis=axis), np.nan, out)
     return float(out) if np.ndim(out) == 0 else out
 
 
@@ -57,7 +68,7 @@ STATISTICS = {"median": median, "iqm": iqm, "settled_share": settled_share, "mea
 def grid(values, scenarios, seeds) -> np.ndarray:
     """(scenarios, seeds) array of ``values`` (one per episode) indexed by its scenario and seed
     labels; every scenario must have every seed (NaN fills a missing episode: censored)."""
-    sc = list(dict.fromkeys(scenarios))
+    sc = sorted(set(scenarios))  # sorted: two controllers' grids pair row by row
     sd = sorted(set(seeds))
     out = np.full((len(sc), len(sd)), np.nan)
     for v, a, b in zip(values, scenarios, seeds, strict=True):
@@ -124,11 +135,12 @@ def paired_differences(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def paired_comparison(a_grid: np.ndarray, b_grid: np.ndarray, samples: int, seed: int,
                       test: bool = True) -> dict:
     """Controller A against B on the same scenarios (rows of the (scenarios, seeds) grids):
-    each scenario's value is the mean over its seeds (``inf`` if any seed never settled); the
-    median of the per-scenario differences with a bootstrap interval over scenarios; the
-    Wilcoxon signed-rank p-value (``test=False``, or fewer than two non-tied pairs: NaN)."""
-    a = np.mean(censored(a_grid), axis=1)
-    b = np.mean(censored(b_grid), axis=1)
+    each scenario's value is the (lower) median over its training seeds, ``inf`` when most of
+    them never settled; the median of the per-scenario differences with a bootstrap interval
+    over scenarios; the Wilcoxon signed-rank p-value (normal approximation when differences
+    tie; ``test=False``, or fewer than two non-zero pairs: NaN)."""
+    a = median(censored(a_grid), axis=1)
+    b = median(censored(b_grid), axis=1)
     d = paired_differences(a, b)
     out = {"pairs": int(d.size), "median_difference": median(d) if d.size else math.nan}
     if d.size > 1:
@@ -137,6 +149,9 @@ def paired_comparison(a_grid: np.ndarray, b_grid: np.ndarray, samples: int, seed
         lo = hi = out["median_difference"]
     out["median_difference_ci"] = (lo, hi)
     nz = d[d != 0]
-    out["wilcoxon_p"] = (float(stats.wilcoxon(_finite_stand_in(nz)).pvalue)
-                         if test and nz.size >= 2 else math.nan)
+    out["wilcoxon_p"] = math.nan
+    if test and nz.size >= 2:
+        x = _finite_stand_in(nz)
+        ties = np.unique(np.abs(x)).size < x.size  # the exact null assumes none
+        out["wilcoxon_p"] = float(stats.wilcoxon(x, method="approx" if ties else "auto").pvalue)
     return out

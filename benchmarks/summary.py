@@ -1,14 +1,17 @@
 """Per (variant, controller) summaries of ``episodes.csv`` rows, and the markdown table.
 
-Every statistic counts every episode: a censored settling time is ``+inf`` and a failed
-(crashed) episode is censored too, so a median over a set more than half censored reads "not
-settled" and its interval may reach ``inf``. Each row shows the settled share with its own
-interval. Intervals come from the hierarchical bootstrap (scenarios, then training seeds within
-a scenario; ``stats.py``); paired comparisons with the baseline take one value per scenario, so
-``vs_baseline_pairs`` is the number of scenarios, and their p-values are Holm-corrected across
-the table. When the scenarios are noise replicates of one scenario (``scenarios.kind: paper``)
-the intervals are that scenario's spread and no p-value is given: they say nothing about other
-scenarios.
+Every settling statistic counts every episode: a censored settling time is ``+inf`` and a
+failed (crashed or terminated) episode is censored too, so a median over a set more than half
+censored reads "not settled" and its interval may reach ``inf``; so do the steady state and the
+ratios to the bound. Metrics that can be undefined without a failure (tracking after the
+transient, saturation share without a speed limit, travel margin without a travel limit,
+overshoot, compute time) are summarised over the episodes where they are defined. Each row
+shows the settled share with its own interval. Intervals come from the hierarchical bootstrap
+(scenarios, then training seeds within a scenario; ``stats.py``); paired comparisons with the
+baseline take one value per scenario (the median over training seeds), so ``vs_baseline_pairs``
+is the number of scenarios, and their p-values are Holm-corrected across the table. When the
+scenarios are noise replicates of one scenario (``scenarios.kind: paper``) the intervals are
+that scenario's spread and no p-value is given: they say nothing about other scenarios.
 """
 
 from __future__ import annotations
@@ -68,11 +71,11 @@ def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
                 "oracle_ratio_median": _median(cr, "oracle_ratio"),
                 "recovery_oracle_ratio_median": _median(cr, "recovery_oracle_ratio"),
                 "steady_state_median_mm": _median(cr, "steady_state_error_mm"),
-                "overshoot_median_mm": _median(cr, "overshoot_mm"),
-                "tracking_rms_median_mm": _median(cr, "tracking_rms_mm"),
-                "saturation_share_median": _median(cr, "saturation_share"),
-                "travel_margin_min_mm": float(np.min(censored([r["travel_margin_mm"] for r in cr]))),
-                "compute_ms_median": _median(cr, "compute_ms_median"),
+                "overshoot_median_mm": _defined_median(cr, "overshoot_mm"),
+                "tracking_rms_median_mm": _defined_median(cr, "tracking_rms_mm"),
+                "saturation_share_median": _defined_median(cr, "saturation_share"),
+                "travel_margin_min_mm": _defined(cr, "travel_margin_mm", np.min),
+                "compute_ms_median": _defined_median(cr, "compute_ms_median"),
             }
             for r in cr:
                 del r["_success"]
@@ -93,8 +96,21 @@ def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
 
 
 def _median(rows, column) -> float:
-    """Median with NaN (censored or undefined) counted as ``+inf``."""
+    """Median of a column where NaN means censored or failed (settling, ratios to the bound,
+    steady state of an episode that never reached its end): NaN counts as ``+inf``."""
     return median(censored([r[column] for r in rows]))
+
+
+def _defined(rows, column, statistic) -> float:
+    """A statistic over the episodes where the metric is defined (NaN: it cannot be, e.g. no
+    sample after the transient, no travel limit, a crashed episode); NaN when none is."""
+    x = np.asarray([r[column] for r in rows], float)
+    x = x[np.isfinite(x)]
+    return float(statistic(x)) if x.size else math.nan
+
+
+def _defined_median(rows, column) -> float:
+    return _defined(rows, column, np.median)
 
 
 def _across_seeds(rows: list[dict]) -> dict:

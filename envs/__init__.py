@@ -14,6 +14,7 @@ import importlib
 import importlib.abc
 import importlib.util
 import sys
+import types
 import warnings
 
 _PUBLIC = {
@@ -61,7 +62,15 @@ class _MovedModules(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         tail = spec.name.rpartition(".")[2]
         warnings.warn(f"{spec.name} moved to {__name__}.{MOVED[tail]}", DeprecationWarning,
                       stacklevel=3)
-        return importlib.import_module(f"{__name__}.{MOVED[tail]}")
+        module = importlib.import_module(f"{__name__}.{MOVED[tail]}")
+        if tail != "geometry":
+            return module
+        # The old geometry held the pipe and the scene too; they now live in world.scene.
+        old = types.ModuleType(spec.name, module.__doc__)
+        old.__dict__.update({k: v for k, v in vars(module).items() if not k.startswith("__")})
+        scene = importlib.import_module(f"{__name__}.world.scene")
+        old.Pipe, old.Scene = scene.Pipe, scene.Scene
+        return old
 
     def exec_module(self, module):
         pass  # the module it aliases is already executed

@@ -57,14 +57,15 @@ from .seed_protocol.remote import ServedWorld
 from .sensing.calibration import load_calibration
 from .sensing.perception import Measurement, RingSensor, ring_harmonics
 from .sensors import FastSensing, ImageSensing, NoSensing, RemoteSensing, Sensing
+from .world.fast_sensor import FAST_POINTS
 from .world.render import RenderOptions, render_frame
 from .world.scenario import ExtraLatency, Scenario, paper_scenario, random_scenarios
 from .world.scene import Pipe, Scene
 from .world.target import snapshot_calibration
 from .world.world import World, WorldState
 
-__all__ = ["EnvConfig", "PipeAlignEnv", "RenderConfig", "RewardConfig", "RigModel", "UnityConfig",
-           "load_env_config"]
+__all__ = ["FAST_POINTS", "EnvConfig", "PipeAlignEnv", "RenderConfig", "RewardConfig", "RigModel",
+           "UnityConfig", "load_env_config"]
 
 
 class PipeAlignEnv(gym.Env):

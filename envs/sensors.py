@@ -9,7 +9,7 @@ sensor measured (:class:`~pipealign.envs.sensing.perception.Measurement`):
 * :class:`RemoteSensing` measures the frames a server speaking the seed's protocol sends;
 * :class:`NoSensing` measures nothing (ground-truth controllers' episodes).
 
-``reset(world, geometry, options)`` starts an episode (``geometry``: what the sensor assumes,
+``reset(geometry, options)`` starts an episode (``geometry``: what the sensor assumes,
 nominal or calibrated); ``measure(state)`` senses one step; ``frame`` is the last frame rendered
 or received (None when there was none), for ``render()`` and image observations.
 """

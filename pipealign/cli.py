@@ -230,7 +230,7 @@ def cmd_bench(args) -> int:
     cfg = load_bench_config(args.config, overrides)  # every error before any episode
     out = Path(args.out or Path("results") / cfg.name)
     workers = args.workers or cfg.run.workers
-    origin = provenance(["pipealign", *sys.argv[1:]])  # before any output is written
+    origin = provenance(["pipealign", *args.argv])  # before any output is written
     results = runner.run(cfg, Path(args.store), workers, progress=not args.no_progress,
                          backend=args.backend, address=args.address)
     bounds = runner.oracle_bounds(cfg, workers)
@@ -239,7 +239,8 @@ def cmd_bench(args) -> int:
                                       origin["command_line"], origin)
     print(markdown_table(summary, replicates_of_one_scenario(cfg)))
     failed = sum(not r["ok"] for r in results.values())
-    index = write_index(out.parent)
+    # The index ranks every results folder: rebuilt only for a run written into results/.
+    index = write_index(out.parent) if out.parent.resolve() == Path("results").resolve() else None
     print(f"\nwrote {out}/ ({len(results)} episodes, {failed} failed; report.html)"
           + (f", {index}" if index else ""))
     return 0
@@ -274,7 +275,7 @@ def cmd_train(args) -> int:
     out = Path(args.out or Path("runs") / "train" / cfg.name)
     for seed in seeds:
         rec = train(cfg, out / f"seed{seed}", seed, Path(args.resume) if args.resume else None,
-                    progress=not args.no_progress, argv=["pipealign", *sys.argv[1:]])
+                    progress=not args.no_progress, argv=["pipealign", *args.argv])
         print(f"seed {seed}: {rec['env_steps']} steps in {rec['wall_time_s']:.0f} s "
               f"({rec['steps_per_s']:.0f} steps/s) -> {out / f'seed{seed}'}")
     return 0
@@ -468,7 +469,9 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(_join_negative_values(argv))
+    args.argv = argv  # recorded in run.json as given
     try:
         return args.func(args)
     except ValueError as exc:  # bad input: one clear line, no traceback

@@ -95,6 +95,12 @@ def test_the_old_flat_module_paths_still_import_as_their_new_homes():
     import pipealign.envs.render
 
     assert pipealign.envs.render is render
+    with pytest.warns(DeprecationWarning):
+        from pipealign.envs.geometry import LaserPlane, Pipe, Scene  # the old module's names
+    from pipealign.envs.sensing.geometry import LaserPlane as new_plane
+    from pipealign.envs.world.scene import Scene as new_scene
+
+    assert LaserPlane is new_plane and Scene is new_scene and Pipe is not None
     from pipealign.envs import OcamCamera
 
     assert OcamCamera is camera.OcamCamera

@@ -18,7 +18,7 @@ from pipealign.cli import main
 
 TINY = """
 name: tiny
-env: {preset: lunette, resolution: 320, sensing: fast, horizon_steps: 300}
+env: {preset: lunette, resolution: 320, sensing: image, horizon_steps: 300}
 scenarios: {kind: random, n: 6, master_seed: 5, radius_mm: 150, step_radius_mm: 60}
 controllers:
   - {name: pid_pbvs}
@@ -79,13 +79,14 @@ def test_a_server_that_dies_mid_run_fails_its_episodes_with_the_reason(tmp_path)
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                               start_new_session=True)
     try:
-        deadline = time.time() + 60
-        while time.time() < deadline:
+        deadline, up = time.time() + 60, False
+        while time.time() < deadline and not up:
             try:
                 socket.create_connection(("127.0.0.1", port), timeout=1).close()
-                break
+                up = True
             except OSError:
                 time.sleep(0.2)
+        assert up, "pipealign serve did not come up"
         cfg = tmp_path / "remote.yaml"
         cfg.write_text(f"""
 name: remote
@@ -101,7 +102,7 @@ run: {{workers: 1, bootstrap_samples: 200}}
         deadline = time.time() + 240
         while time.time() < deadline and not list(store.rglob("*.npz")):
             time.sleep(0.02)
-        time.sleep(0.5)  # into the second episode
+        time.sleep(0.5)  # into the second episode (each takes seconds over the socket)
         os.killpg(server.pid, signal.SIGKILL)
         _, err = bench.communicate(timeout=300)
         assert bench.returncode == 0, err.decode()[-2000:]

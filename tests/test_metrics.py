@@ -90,7 +90,11 @@ def test_tracking_saturation_and_travel_margin():
 def test_censored_values_count_as_never_settling():
     x = S.censored([1.0, 2.0, np.nan, np.nan, np.nan])
     assert S.median(x) == math.inf  # more than half censored: not settled
-    assert S.median(S.censored([1.0, 2.0, 3.0, np.nan])) == pytest.approx(2.5)
+    # The lower median: half censored is still a finite median (Kaplan-Meier's reading).
+    assert S.median(S.censored([1.0, 2.0, 3.0, np.nan])) == pytest.approx(2.0)
+    assert S.median(S.censored([1.0, 2.0, np.nan, np.nan])) == pytest.approx(2.0)
+    assert S.median(np.array([np.inf, -np.inf, 1.0, 2.0])) == pytest.approx(1.0)  # never NaN
+    assert math.isnan(S.median([1.0, np.nan])) and math.isnan(S.iqm([1.0, 2.0, 3.0, np.nan]))
     assert S.iqm(S.censored([1, 2, 3, 4, 5, 6, 7, np.nan])) == pytest.approx(4.5)
     assert S.iqm(S.censored([1, 2, np.nan, np.nan, np.nan, np.nan, 3, 4])) == math.inf
     assert S.settled_share(x) == pytest.approx(0.4)
@@ -127,6 +131,13 @@ def test_paired_comparison_has_one_pair_per_scenario():
     d = S.paired_differences(np.array([np.inf, np.nan, 1.0]), np.array([2.0, np.inf, np.nan]))
     assert d[0] == math.inf and d[1] == 0.0 and d[2] == -math.inf
     assert math.isnan(S.paired_comparison(ppo, base, 200, seed=1, test=False)["wilcoxon_p"])
+    # A settles where B does not and the reverse: the interval stays defined.
+    mixed = S.paired_comparison(np.array([[np.inf], [1.0], [2.0], [3.0]]),
+                                np.array([[1.0], [np.inf], [2.5], [2.9]]), 500, seed=0)
+    assert not any(math.isnan(v) for v in mixed["median_difference_ci"])
+    # One seed of three never settling does not censor the scenario (the median over seeds).
+    one_bad = np.column_stack([base[:, 0] - 0.3, base[:, 0] - 0.3, np.full(100, np.nan)])
+    assert S.paired_comparison(one_bad, base, 200, seed=1)["median_difference"] == pytest.approx(-0.3)
 
 
 def test_holm_correction():

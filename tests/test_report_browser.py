@@ -61,6 +61,8 @@ def test_a_fresh_report_renders_with_every_row_and_image(tmp_path):
         controllers = sorted({r["controller"] for r in csv.DictReader(f)})
     check_page(out / "report.html", controllers, tmp_path)
     assert 'data-images="0"' not in dom(out / "report.html")
+    assert not (out.parent / "index.html").exists()  # bench rebuilds the index of results/ only
+    assert main(["index", str(out.parent)]) == 0
     check_page(out.parent / "index.html", controllers, tmp_path)
 
 
