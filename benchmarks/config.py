@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 
 from pipealign.controllers import REGISTRY, ControllerConfig
 from pipealign.envs.config import EnvConfig
+from pipealign.envs.world.lens import TruthLens
 from pipealign.envs.world.scenario import Randomisation
 
 
@@ -66,11 +67,13 @@ class ControllerSpec(_Strict):
 
 
 class Variant(_Strict):
-    """A point of a robustness sweep: env overrides and faults added to every scenario."""
+    """A point of a robustness sweep: env overrides and faults added to every scenario, and the
+    lens that renders its frames (``truth_lens``: every scenario's, ``envs/world/lens.py``)."""
 
     label: str
     env: dict = {}
     faults: list[dict] = []
+    truth_lens: TruthLens | None = None
 
 
 class MetricsSpec(_Strict):
@@ -157,6 +160,9 @@ class BenchConfig(_Strict):
     @property
     def config_hash(self) -> str:
         doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories"}})
+        for v in doc["variants"]:  # a variant without a truth lens hashes as before the field
+            if v["truth_lens"] is None:
+                del v["truth_lens"]
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -79,6 +79,8 @@ def tasks(cfg: BenchConfig) -> list[Task]:
                 sc = Scenario.model_validate({**sc.model_dump(mode="json"),
                                               "faults": [*sc.model_dump(mode="json")["faults"],
                                                          *var.faults]})
+            if var.truth_lens is not None:
+                sc = sc.model_copy(update={"truth_lens": var.truth_lens})
             for ctl in cfg.controllers:
                 for seed, config in ctl.typed_configs():
                     out.append(Task(var.label, ctl, sc, env, seed, config))

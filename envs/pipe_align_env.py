@@ -80,7 +80,7 @@ class PipeAlignEnv(gym.Env):
         self.camera = cfg.camera()
         self.lunette_cfg, self.dt, self.horizon, self.delay = cfg.plant()
         world = dict(lunette=self.lunette_cfg, dt_s=self.dt, pipe_diameter_mm=cfg.pipe_diameter_mm,
-                     laser_distance_mm=cfg.laser_distance_mm)
+                     laser_distance_mm=cfg.laser_distance_mm, camera=self.camera)
         self.remote = None
         if cfg.backend == "unity":
             u = cfg.unity
@@ -163,10 +163,11 @@ class PipeAlignEnv(gym.Env):
         self.state = self.world.reset(sc)
         if self.cfg.calibration == "snapshot":
             self.nominal = snapshot_calibration(self.camera, self.world.truth,
-                                                self.cfg.pipe_diameter_mm, self._render_base.noise_sigma)
+                                                self.cfg.pipe_diameter_mm, self._render_base.noise_sigma,
+                                                self.world.camera)
         self.render_options = replace(self._render_base,
                                       noise_sigma=self._render_base.noise_sigma * sc.noise_scale)
-        self.sensing.reset(self.nominal, self.render_options)
+        self.sensing.reset(self.nominal, self.render_options, self.world.camera)
         self.lost_steps = 0
         self.prev_command = np.zeros(2)
         self._held: Measurement | None = None
@@ -188,7 +189,7 @@ class PipeAlignEnv(gym.Env):
         truth = self.world.truth
         scene = Scene(pipe=Pipe(self.cfg.pipe_diameter_mm, (0.0, 0.0)), laser=truth.laser,
                       camera_rotation_deg=truth.camera_rotation_deg)
-        frame = render_frame(self.camera, scene, self.render_options,
+        frame = render_frame(self.world.camera, scene, self.render_options,
                              seed=np.random.SeedSequence([self.scenario.noise_seed, 2**31 - 1]))
         m = RingSensor(self.camera, self.nominal).measure(frame)
         feats = ring_harmonics(m.theta, m.phi) if m.valid else None
@@ -282,7 +283,7 @@ class PipeAlignEnv(gym.Env):
             return None
         frame = self.sensing.frame
         if frame is None:  # fast sensing or a dropped frame: draw the pose now
-            frame = render_frame(self.camera, self.state.scene(), self.render_options,
+            frame = render_frame(self.state.camera, self.state.scene(), self.render_options,
                                  seed=self.state.step)
         out = frame.copy()
         m = self._history[-1]

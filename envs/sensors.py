@@ -9,9 +9,11 @@ sensor measured (:class:`~pipealign.envs.sensing.perception.Measurement`):
 * :class:`RemoteSensing` measures the frames a server speaking the seed's protocol sends;
 * :class:`NoSensing` measures nothing (ground-truth controllers' episodes).
 
-``reset(geometry, options)`` starts an episode (``geometry``: what the sensor assumes,
-nominal or calibrated); ``measure(state)`` senses one step; ``frame`` is the last frame rendered
-or received (None when there was none), for ``render()`` and image observations.
+``reset(geometry, options, world_camera)`` starts an episode (``geometry``: what the sensor
+assumes, nominal or calibrated; ``world_camera``: the lens that renders the frames, the
+sensor's own unless the scenario names a truth lens); ``measure(state)`` senses one step;
+``frame`` is the last frame rendered or received (None when there was none), for ``render()``
+and image observations.
 """
 
 from __future__ import annotations
@@ -56,9 +58,12 @@ class Sensing:
         self.camera, self.geometry = camera, geometry
         self.frame: np.ndarray | None = None
 
-    def reset(self, geometry: SensorGeometry, options: RenderOptions) -> None:
-        """A new episode: the assumed geometry, the frame's look (its noise already scaled)."""
+    def reset(self, geometry: SensorGeometry, options: RenderOptions,
+              world_camera: OcamCamera | None = None) -> None:
+        """A new episode: the assumed geometry, the frame's look (its noise already scaled),
+        the lens that renders (default: the sensor's camera)."""
         self.geometry, self.options = geometry, options
+        self.world_camera = world_camera or self.camera
         self.frame = None
 
     def lose_track(self) -> None:
@@ -82,11 +87,12 @@ class ImageSensing(Sensing):
         super().__init__(camera, geometry)
         self.sensor = RingSensor(camera, geometry, PerceptionOptions())
 
-    def reset(self, geometry: SensorGeometry, options: RenderOptions) -> None:
-        super().reset(geometry, options)
+    def reset(self, geometry: SensorGeometry, options: RenderOptions,
+              world_camera: OcamCamera | None = None) -> None:
+        super().reset(geometry, options, world_camera)
         self.sensor.geometry = geometry
         self.sensor.reset()
-        self.renderer = FrameRenderer(self.camera)  # nothing carries over between episodes
+        self.renderer = FrameRenderer(self.world_camera)  # nothing carries over between episodes
 
     def lose_track(self) -> None:
         self.sensor.reset()
@@ -145,9 +151,10 @@ def fast_noise_draws(noise_seed: int, frame_index: int) -> np.ndarray:
 
 
 class FastSensing(Sensing):
-    """Project the true ring's FAST_POINTS points, perturb them radially and fit them with the
-    assumed geometry (``world.fast_sensor``: ``project_ring`` then ``measure_ring`` without
-    outlier rejection, and the IBVS feature, in one compiled pass).
+    """Project the true ring's FAST_POINTS points through the world's lens, perturb them
+    radially and fit them with the sensor's camera and assumed geometry (``world.fast_sensor``:
+    ``project_ring`` then ``measure_ring`` without outlier rejection, and the IBVS feature, in
+    one compiled pass).
 
     Their noise is scaled up so that the fitted centre is as noisy as the image pipeline's,
     which fits ``fine_azimuths()`` points; ``per_point_px`` defaults to :func:`fast_noise_px`.
@@ -182,7 +189,7 @@ class FastSensing(Sensing):
         arcs = np.array([(f.arc_deg[0], (f.arc_deg[1] - f.arc_deg[0]) % 360.0)
                          for f in state.faults if isinstance(f, Occlusion)], float).reshape(-1, 2)
         rc, out = measure_projected_ring(ring, k["true_cam_to_rig"], wall, arcs, k["lens"],
-                                         k["invpol"], k["ss"], noise,
+                                         k["invpol"], k["assumed_lens"], k["ss"], noise,
                                          self.noise_px * state.scenario.noise_scale,
                                          k["assumed_cam_to_rig"], k["plane"])
         n = int(out[0])
@@ -200,8 +207,9 @@ class FastSensing(Sensing):
 
     def _inputs(self, state: WorldState) -> dict:
         # Built only when the rig changes: it costs more than the kernel.
-        key = (self.pipe_diameter_mm, state.truth, self.geometry)
+        key = (self.pipe_diameter_mm, state.truth, self.geometry, state.camera)
         if self._key != key:
-            self._k = kernel_inputs(self.camera, self.pipe_diameter_mm, state.truth, self.geometry)
+            self._k = kernel_inputs(state.camera, self.pipe_diameter_mm, state.truth, self.geometry,
+                                    self.camera)
             self._key = key
         return self._k

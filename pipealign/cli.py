@@ -209,9 +209,23 @@ def cmd_perf(args) -> int:
 
 
 def cmd_accuracy(args) -> int:
-    from pipealign.benchmarks import accuracy
+    from pydantic import ValidationError
 
-    results = accuracy.run(frames=args.frames)
+    from pipealign.benchmarks import accuracy
+    from pipealign.envs.world.lens import TruthLens
+
+    lens = None
+    if args.truth_lens:
+        kind, _, arg = args.truth_lens.partition(":")
+        fields = {"kind": kind}
+        if arg:
+            fields["fov_deg" if kind == "equidistant" else "seed"] = arg
+        try:
+            lens = TruthLens.model_validate(fields)
+        except ValidationError as exc:
+            raise ValueError(f"--truth-lens {args.truth_lens!r}: "
+                             + "; ".join(e["msg"] for e in exc.errors())) from None
+    results = accuracy.run(frames=args.frames, truth_lens=lens)
     print(json.dumps(results, indent=2) if args.json else accuracy.format_table(results))
     return 0
 
@@ -443,6 +457,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("accuracy", help="benchmark the measurement's accuracy on known geometry")
     p.add_argument("--frames", type=int, default=40)
+    p.add_argument("--truth-lens", default=None, metavar="KIND[:ARG]",
+                   help="render through a lens the sensor does not assume: seed, equidistant:DEG "
+                        "or perturbed:SEED (envs/world/lens.py)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_accuracy)
     return parser

@@ -25,24 +25,27 @@ FAST_POINTS = 64
 
 
 @njit(cache=True)
-def measure_projected_ring(ring, true_cam_to_rig, wall, arcs, lens, invpol, ss, noise, sigma_px,
-                           assumed_cam_to_rig, plane):
+def measure_projected_ring(ring, true_cam_to_rig, wall, arcs, lens, invpol, assumed_lens, ss,
+                           noise, sigma_px, assumed_cam_to_rig, plane):
     """Project, perturb and measure the ring's points; returns ``(rc, summary)``.
 
     ring: (n, 3) ring points, rig frame. wall: azimuth origin (3), azimuth x axis (3) and y-up
-    axis (3) of the pipe's section, for ``arcs`` ((m, 2) start and span, degrees). lens: centre
-    row and col, affine (c, d, e), the inverse affine's transpose (4), half field of view plus
-    its edge tolerance (rad), the field's edge radius (px), height, width. noise: n standard
-    normals (one per visible point, in ring order). plane: origin (3), normal (3), u (3), v (3)
-    of the assumed laser plane.
+    axis (3) of the pipe's section, for ``arcs`` ((m, 2) start and span, degrees). lens (the
+    world's, with its inverse polynomial ``invpol``) and assumed_lens (the sensor's, with its
+    polynomial ``ss``): centre row and col, affine (c, d, e), the inverse affine's transpose
+    (4), half field of view plus its edge tolerance (rad), the field's edge radius (px),
+    height, width. noise: n standard normals (one per visible point, in ring order). plane:
+    origin (3), normal (3), u (3), v (3) of the assumed laser plane.
 
     summary: [points, centre u, centre v, radius, residual RMS, arc covered (deg), a, b,
     theta0, features ok] on the plane (mm) and in radians; NaN where undefined.
     """
     n = ring.shape[0]
     cr, cc, ac, ad, ae = lens[0], lens[1], lens[2], lens[3], lens[4]
-    ai00, ai01, ai10, ai11 = lens[5], lens[6], lens[7], lens[8]
-    edge, rho_lim, height, width = lens[9], lens[10], lens[11], lens[12]
+    edge, height, width = lens[9], lens[11], lens[12]
+    sr, sc = assumed_lens[0], assumed_lens[1]
+    bi00, bi01, bi10, bi11 = assumed_lens[5], assumed_lens[6], assumed_lens[7], assumed_lens[8]
+    rho_lim = assumed_lens[10]
     rc = np.empty((n, 2))
     u, v = np.empty(n), np.empty(n)
     theta, phi = np.empty(n), np.empty(n)
@@ -75,14 +78,15 @@ def measure_projected_ring(ring, true_cam_to_rig, wall, arcs, lens, invpol, ss, 
         row, col = ac * xp + ad * yp + cr, ae * xp + yp + cc
         if not (-0.5 <= row <= height - 0.5 and -0.5 <= col <= width - 0.5):
             continue
-        dr, dc = row - cr, col - cc
+        # The extraction's error lies along its scan line: radial about the sensor's centre.
+        dr, dc = row - sr, col - sc
         r_img = math.sqrt(dr * dr + dc * dc)
         scale = (r_img + sigma_px * noise[k]) / max(r_img, 1e-9)
         k += 1
-        row, col = cr + dr * scale, cc + dc * scale
-        # Back through the assumed geometry: pixel -> camera ray -> rig -> laser plane.
-        dr, dc = row - cr, col - cc
-        x, y = dr * ai00 + dc * ai10, dr * ai01 + dc * ai11
+        row, col = sr + dr * scale, sc + dc * scale
+        # Back through the sensor's camera and assumed geometry: pixel -> ray -> rig -> plane.
+        dr, dc = row - sr, col - sc
+        x, y = dr * bi00 + dc * bi10, dr * bi01 + dc * bi11
         rho = math.sqrt(x * x + y * y)
         if rho > rho_lim:
             continue
@@ -127,11 +131,19 @@ def measure_projected_ring(ring, true_cam_to_rig, wall, arcs, lens, invpol, ss, 
     return rc[:m].copy(), out
 
 
+def _lens_array(cam: OcamCamera) -> np.ndarray:
+    ai = cam.affine_inverse_t
+    return np.array([*cam.centre, *cam.affine, ai[0, 0], ai[0, 1], ai[1, 0], ai[1, 1],
+                     cam.half_fov, cam.rho_max + RHO_TOLERANCE_PX, cam.height, cam.width], float)
+
+
 def kernel_inputs(camera: OcamCamera, pipe_diameter_mm: float, truth: SensorGeometry,
-                  assumed: SensorGeometry) -> dict:
+                  assumed: SensorGeometry, sensor_camera: OcamCamera | None = None) -> dict:
     """What :func:`measure_projected_ring` needs that stays fixed while only the pipe's centre
-    moves: the ring's shape about the centre (as ``Scene.ring`` builds it), the lens, the true
-    and the assumed rig, the assumed laser plane."""
+    moves: the ring's shape about the centre (as ``Scene.ring`` builds it), the world's lens
+    (``camera``) and the sensor's (``sensor_camera``, default the same), the true and the
+    assumed rig, the assumed laser plane."""
+    sensor_camera = sensor_camera or camera
     scene = Scene(pipe=Pipe(pipe_diameter_mm), laser=truth.laser,
                   camera_rotation_deg=truth.camera_rotation_deg)
     pipe = scene.pipe
@@ -142,18 +154,17 @@ def kernel_inputs(camera: OcamCamera, pipe_diameter_mm: float, truth: SensorGeom
     normal = scene.laser.normal
     offset = float(scene.laser.origin @ normal) - shape @ normal
     r_tilt = rot_y(pipe.tilt_deg[1]) @ rot_x(pipe.tilt_deg[0])
-    ai, laser = camera.affine_inverse_t, assumed.laser
+    laser = assumed.laser
     u, v = laser.basis()
     return {
         "ring": (shape, normal, offset, float(axis @ normal), axis),
         "wall_axes": np.concatenate([r_tilt[:, 0], -r_tilt[:, 1]]),
         "true_cam_to_rig": np.ascontiguousarray(scene.geometry.cam_to_rig),
         "assumed_cam_to_rig": np.ascontiguousarray(assumed.cam_to_rig),
-        "lens": np.array([*camera.centre, *camera.affine, ai[0, 0], ai[0, 1], ai[1, 0], ai[1, 1],
-                          camera.half_fov, camera.rho_max + RHO_TOLERANCE_PX,
-                          camera.height, camera.width], float),
+        "lens": _lens_array(camera),
         "invpol": np.asarray(camera.invpol, float),
-        "ss": camera.ss_array,
+        "assumed_lens": _lens_array(sensor_camera),
+        "ss": sensor_camera.ss_array,
         "plane": np.concatenate([laser.origin, laser.normal, u, v]),
         "u": u, "v": v,
     }

@@ -452,7 +452,7 @@ def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.
 
 
 def project_ring(camera: OcamCamera, scene: Scene, n_points: int, rng: np.random.Generator,
-                 pixel_noise: float):
+                 pixel_noise: float, sensor_camera: OcamCamera | None = None):
     """Fast sensing: the visible ring's pixels, projected instead of rasterised and extracted.
 
     The readable reference of the model that ``fast_sensor.measure_projected_ring`` (what the
@@ -461,15 +461,18 @@ def project_ring(camera: OcamCamera, scene: Scene, n_points: int, rng: np.random
     Returns ``(rc, index, rho)`` shaped like the image extraction's output: ``n_points`` ring
     points sampled round the section, each moved by Gaussian noise of ``pixel_noise`` px along
     its radial line (the direction the extraction measures in), the nearest of ``n_points``
-    radial lines it lies on, and its image radius.
+    radial lines it lies on, and its image radius. ``camera`` is the world's lens; the radial
+    lines are the sensor's (``sensor_camera``, default the same), about its centre.
     """
+    sensor_camera = sensor_camera or camera
     pts, visible = scene.visible_ring(camera, n_points)
     rc = camera.world2cam(pts[visible] @ scene.geometry.cam_to_rig)
     rc = rc[np.isfinite(rc[:, 0]) & camera.in_image(rc)]
-    d = rc - np.asarray(camera.centre)
+    centre = np.asarray(sensor_camera.centre)
+    d = rc - centre
     rho = np.hypot(d[:, 0], d[:, 1])
     noisy = rho + pixel_noise * rng.standard_normal(len(rho))
-    rc = np.asarray(camera.centre) + d * (noisy / np.maximum(rho, 1e-9))[:, None]
+    rc = centre + d * (noisy / np.maximum(rho, 1e-9))[:, None]
     alpha = np.arctan2(-d[:, 0], d[:, 1]) % (2 * np.pi)
     index = np.round(alpha * (n_points / (2 * np.pi))).astype(int) % n_points
     order = np.argsort(alpha)

@@ -24,6 +24,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..files import atomic_write
+from .lens import TruthLens
 
 Pair = tuple[float, float]
 
@@ -193,6 +194,8 @@ class Scenario(_Frozen):
     noise_seed: int = Field(0, ge=0, description="sensor noise, one stream per frame index")
     plant_seed: int = Field(0, ge=0, description="motor noise")
     noise_scale: float = Field(1.0, ge=0, description="scales sensor and motor noise; 0: noiseless")
+    truth_lens: TruthLens | None = Field(None, description="the lens that renders the frames "
+                                         "(world/lens.py); None: the sensor's own")
 
     @model_validator(mode="after")
     def _one_misalignment(self):
@@ -235,7 +238,9 @@ class ScenarioSet(_Frozen):
 
     @property
     def content_hash(self) -> str:
-        payload = json.dumps([s.model_dump(mode="json") for s in self.scenarios],
+        # A scenario without a truth lens hashes as it did before the field existed.
+        payload = json.dumps([s.model_dump(mode="json", exclude={"truth_lens"} if s.truth_lens is None
+                                           else None) for s in self.scenarios],
                              sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(payload.encode()).hexdigest()
 

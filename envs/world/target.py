@@ -116,14 +116,16 @@ def render_target(camera: OcamCamera, scene: Scene, target: CalibrationTarget | 
 
 @lru_cache(maxsize=32)
 def snapshot_calibration(camera: OcamCamera, truth: SensorGeometry, pipe_diameter_mm: float,
-                         noise_sigma: float) -> SensorGeometry:
+                         noise_sigma: float, truth_camera: OcamCamera | None = None) -> SensorGeometry:
     """Calibrate on one image of the target, centred in the pipe, taken through the true rig
+    and lens (``truth_camera``, default ``camera``) and fitted with the sensor's ``camera``
     (the same for every episode with that rig, hence cached). Raises ValueError when the
     calibration fails (the episode is then recorded as failed)."""
     scene = Scene(pipe=Pipe(pipe_diameter_mm), laser=truth.laser,
                   camera_rotation_deg=truth.camera_rotation_deg)
     target = CalibrationTarget.for_pipe(pipe_diameter_mm)
-    image = render_target(camera, scene, target, RenderOptions(noise_sigma=noise_sigma), seed=0)
+    image = render_target(truth_camera or camera, scene, target, RenderOptions(noise_sigma=noise_sigma),
+                          seed=0)
     try:
         return calibrate(image, camera, target).geometry
     except CalibrationError as exc:

@@ -1,9 +1,10 @@
 """The world: the truth of an episode, stepped one control period at a time.
 
 A :class:`World` holds what no controller may see: the lunette as it really is, the scenario's
-disturbances and faults, and the rig's true geometry (the scenario's misalignment of camera and
-laser). ``reset(scenario)`` and ``step(command)`` return a :class:`WorldState`, the truth at
-that step, fixed for every use within it (sensing, failure checks, ``info``).
+disturbances and faults, the rig's true geometry (the scenario's misalignment of camera and
+laser) and the lens that really renders the frames (the scenario's truth lens).
+``reset(scenario)`` and ``step(command)`` return a :class:`WorldState`, the truth at that step,
+fixed for every use within it (sensing, failure checks, ``info``).
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..rig import LunetteConfig
+from ..sensing.camera import OcamCamera
 from ..sensing.geometry import LaserPlane, SensorGeometry
+from .lens import truth_camera
 from .lunette import Lunette
 from .scenario import ActuatorStall, Occlusion, Scenario
 from .scene import Pipe, Scene
@@ -33,6 +36,7 @@ class WorldState:
     scenario: Scenario
     truth: SensorGeometry
     pipe_diameter_mm: float
+    camera: OcamCamera  # the lens that renders this step's frame (the scenario's truth lens)
 
     def scene(self) -> Scene:
         """The true scene a frame of this step shows (occluded arcs included)."""
@@ -53,11 +57,13 @@ def true_geometry(scenario: Scenario, laser_distance_mm: float) -> SensorGeometr
 
 
 class World:
-    """The pipe on its lunette under a scenario. ``lunette``: the true plant's parameters."""
+    """The pipe on its lunette under a scenario. ``lunette``: the true plant's parameters;
+    ``camera``: the sensor's camera, which renders the frames unless the scenario names a truth
+    lens (``world/lens.py``)."""
 
     def __init__(self, lunette: LunetteConfig, dt_s: float, pipe_diameter_mm: float,
-                 laser_distance_mm: float):
-        self.lunette_config, self.dt = lunette, dt_s
+                 laser_distance_mm: float, camera: OcamCamera):
+        self.lunette_config, self.dt, self.sensor_camera = lunette, dt_s, camera
         self.pipe_diameter_mm, self.laser_distance_mm = pipe_diameter_mm, laser_distance_mm
         self.ideal = SensorGeometry(LaserPlane(laser_distance_mm))
         self.scenario: Scenario | None = None
@@ -67,6 +73,7 @@ class World:
         self.scenario = scenario
         mis = scenario.misalignment()
         self.truth = self.ideal if mis is None else true_geometry(scenario, self.laser_distance_mm)
+        self.camera = truth_camera(scenario.truth_lens, self.sensor_camera)
         self.lunette = Lunette(self.lunette_config.model_copy(update={
             "speed_noise_mm_s": self.lunette_config.speed_noise_mm_s * scenario.noise_scale}))
         self.lunette.reset(scenario.initial_offset_mm, np.random.default_rng(scenario.plant_seed))
@@ -109,5 +116,5 @@ class World:
         disturbance = self.scenario.disturbance_mm(self.t)
         self.state = WorldState(self.step_count, self.t, self._centre(disturbance), disturbance,
                                 self.lunette.output, self.scenario.active_faults(self.t),
-                                self.scenario, self.truth, self.pipe_diameter_mm)
+                                self.scenario, self.truth, self.pipe_diameter_mm, self.camera)
         return self.state
