@@ -52,9 +52,7 @@ def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
         for k, controller in enumerate(dict.fromkeys(r["controller"] for r in vr)):
             cr = [r for r in vr if r["controller"] == controller]
             s0 = seed + 17 * k
-            for r in cr:
-                r["_success"] = float(r["success"])
-            share = _interval(cr, "_success", np.mean, samples, s0 + 1, as_censored=False)
+            share = _interval(cr, "success", np.mean, samples, s0 + 1, as_censored=False)
             settle = _interval(cr, "settling_time_s", median, samples, s0 + 2)
             settle_iqm = _interval(cr, "settling_time_s", iqm, samples, s0 + 3)
             recovery = _interval(cr, "recovery_time_s", median, samples, s0 + 4)
@@ -77,8 +75,6 @@ def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
                 "travel_margin_min_mm": _defined(cr, "travel_margin_mm", np.min),
                 "compute_ms_median": _defined_median(cr, "compute_ms_median"),
             }
-            for r in cr:
-                del r["_success"]
             row.update(_across_seeds(cr))
             if baseline and controller != baseline and base:
                 cmp = paired_comparison(_grid(cr, "settling_time_s"), _grid(base, "settling_time_s"),
