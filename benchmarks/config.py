@@ -163,7 +163,22 @@ class BenchConfig(_Strict):
         for v in doc["variants"]:  # a variant without a truth lens hashes as before the field
             if v["truth_lens"] is None:
                 del v["truth_lens"]
+        _drop_unset_realism(doc)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _drop_unset_realism(doc) -> None:
+    """Remove ``render.realism: None`` wherever an env config sits in ``doc``: a config without
+    realism hashes as before the field existed."""
+    if isinstance(doc, dict):
+        render = doc.get("render")
+        if isinstance(render, dict) and render.get("realism", 0) is None:
+            del render["realism"]
+        for value in doc.values():
+            _drop_unset_realism(value)
+    elif isinstance(doc, list):
+        for value in doc:
+            _drop_unset_realism(value)
 
 
 class PPOHyperparameters(_Strict):

@@ -82,14 +82,17 @@ def sensing_benchmark(resolution: int, frames: int = 12, repeats: int = 300,
     }
 
 
-def env_benchmark(resolution: int, sensing: str, episodes: int = 1) -> dict:
+def env_benchmark(resolution: int, sensing: str, episodes: int = 1, realism: str | None = None
+                  ) -> dict:
     """``PipeAlign-v0`` steps per second under a proportional controller, over whole episodes
     of the paper's scenario (reset excluded): ``steps_per_s`` is the episode's mean rate, the
     background's redraws included (the pipe travels 640 mm: about 30 redraws), and
-    ``median_steps_per_s`` that of a typical frame."""
+    ``median_steps_per_s`` that of a typical frame. ``realism``: the render's realism factors
+    (e.g. "all")."""
     from pipealign.envs.pipe_align_env import PipeAlignEnv
 
-    env = PipeAlignEnv(resolution=resolution, sensing=sensing)
+    extra = {"render": {"realism": realism}} if realism else {}
+    env = PipeAlignEnv(resolution=resolution, sensing=sensing, **extra)
     obs, _ = env.reset(seed=0)
     obs, *_ = env.step(-3.0 * obs["centre_mm"])  # warm caches
     times = []
@@ -157,6 +160,7 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1) -> d
     out = {f"{r}x{r}": sensing_benchmark(r, repeats=repeats) for r in resolutions}
     for r in resolutions:
         out[f"{r}x{r}"]["env_step_image"] = env_benchmark(r, "image", env_episodes)
+        out[f"{r}x{r}"]["env_step_realistic"] = env_benchmark(r, "image", env_episodes, "all")
         out[f"{r}x{r}"]["env_step_fast"] = env_benchmark(r, "fast", 5 * env_episodes)
     out["controllers"] = {"mpc_step": mpc_benchmark()}
     out["serve"] = {"op0_1920": serve_benchmark(1920)}
@@ -166,6 +170,7 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1) -> d
 #: The issues' targets: median ms per frame for the tracking pipeline, env steps per second.
 TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.5 ms",
            ("1920x1920", "env_step_image"): ">= 400/s", ("640x640", "env_step_image"): ">= 1500/s",
+           ("640x640", "env_step_realistic"): ">= 1000/s",
            ("1920x1920", "env_step_fast"): ">= 10000/s", ("640x640", "env_step_fast"): ">= 10000/s"}
 
 

@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from .rig import PRESETS, LunetteConfig
 from .sensing.calibration import load_calibration
 from .sensing.camera import OcamCamera, camera_for_lens
+from .world.realism import Realism
 from .world.scenario import Scenario
 
 
@@ -44,6 +45,9 @@ class RenderConfig(BaseModel):
     glare_spots: int = Field(0, ge=0, le=50)
     reflection_ring: float = Field(0.0, ge=0, le=1)
     far_object: bool = False
+    realism: Realism | None = Field(
+        None, description="the realism factors (envs/world/realism.py): 'all', a factor's name, "
+        "a list of names, or a mapping of factors to strengths; placed per scenario")
 
 
 class UnityConfig(BaseModel):
@@ -99,6 +103,10 @@ class EnvConfig(BaseModel):
         if self.backend == "unity" and self.sensing == "fast":
             raise ValueError("sensing: the unity backend measures served frames: it needs "
                              "sensing 'image' (or 'none'), got 'fast'")
+        if self.render.realism is not None and self.render.realism.any and (
+                self.sensing != "image" or self.backend != "sim"):
+            raise ValueError("render.realism: the realism factors are drawn into this project's "
+                             "frames: they need sensing 'image' and backend 'sim'")
         if self.calibration not in (None, "snapshot"):
             try:
                 load_calibration(self.calibration)

@@ -99,7 +99,8 @@ class PipeAlignEnv(gym.Env):
         r = cfg.render
         self._render_base = RenderOptions(
             noise_sigma=r.noise_sigma, laser_power=r.laser_power, glare_spots=r.glare_spots,
-            reflection_ring=r.reflection_ring, far_object=r.far_object)
+            reflection_ring=r.reflection_ring, far_object=r.far_object,
+            realism=r.realism if r.realism is not None and r.realism.any else None)
         self.sensing = self._sensing()
         self._frame_budget = self.delay + 27  # measurements kept for latency faults
         self.scenario: Scenario | None = None
@@ -167,6 +168,10 @@ class PipeAlignEnv(gym.Env):
                                                 self.world.camera)
         self.render_options = replace(self._render_base,
                                       noise_sigma=self._render_base.noise_sigma * sc.noise_scale)
+        if self.render_options.realism is not None:  # the wall's look: the scenario's own draw
+            place = int(np.random.SeedSequence([sc.noise_seed, 0x4EA1]).generate_state(1)[0])
+            self.render_options = replace(self.render_options,
+                                          realism=self.render_options.realism.with_seed(place))
         self.sensing.reset(self.nominal, self.render_options, self.world.camera)
         self.lost_steps = 0
         self.prev_command = np.zeros(2)

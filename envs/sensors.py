@@ -93,6 +93,7 @@ class ImageSensing(Sensing):
         self.sensor.geometry = geometry
         self.sensor.reset()
         self.renderer = FrameRenderer(self.world_camera)  # nothing carries over between episodes
+        self._last_pose: tuple[float, np.ndarray] | None = None
 
     def lose_track(self) -> None:
         self.sensor.reset()
@@ -109,8 +110,16 @@ class ImageSensing(Sensing):
             options = replace(options, glare_spots=options.glare_spots + glare,
                               laser_power_scale=power)
         seed = np.random.SeedSequence([state.scenario.noise_seed, state.step])
-        self.frame = self.renderer.render(state.scene(), options, seed)
+        self.frame = self.renderer.render(state.scene(), options, seed, self._velocity(state))
         return self.sensor.measure(self.frame)
+
+    def _velocity(self, state: WorldState) -> tuple[float, float]:
+        """The pipe's speed over the last step (mm/s): what smears the frame (motion blur)."""
+        last, self._last_pose = self._last_pose, (state.t_s, state.centre_mm)
+        if last is None or state.t_s <= last[0]:
+            return (0.0, 0.0)
+        v = (state.centre_mm - last[1]) / (state.t_s - last[0])
+        return (float(v[0]), float(v[1]))
 
 
 class RemoteSensing(ImageSensing):
@@ -153,7 +162,7 @@ def fast_noise_draws(noise_seed: int, frame_index: int) -> np.ndarray:
 class FastSensing(Sensing):
     """Project the true ring's FAST_POINTS points through the world's lens, perturb them
     radially and fit them with the sensor's camera and assumed geometry (``world.fast_sensor``:
-    ``project_ring`` then ``measure_ring`` without outlier rejection, and the IBVS feature, in
+    ``fast_sensor.project_ring`` then ``measure_ring`` without outlier rejection, and the IBVS feature, in
     one compiled pass).
 
     Their noise is scaled up so that the fitted centre is as noisy as the image pipeline's,

@@ -65,8 +65,7 @@ def cmd_render(args) -> int:
 
 
 def _image_camera(args, image):
-    """The camera of a user's image: --camera FILE, the seed lens fitted to its disc
-    (--fit-disc), or the seed lens scaled to the image and centred on it."""
+    """The image's camera: --camera FILE, the seed lens fitted to its disc, or scaled to it."""
     from pipealign.envs.sensing.camera import OcamCamera
     from pipealign.envs.sensing.perception import find_fisheye_disc
 
@@ -209,22 +208,19 @@ def cmd_perf(args) -> int:
 
 
 def cmd_accuracy(args) -> int:
-    from pydantic import ValidationError
-
     from pipealign.benchmarks import accuracy
-    from pipealign.envs.world.lens import TruthLens
 
-    lens = None
-    if args.truth_lens:
-        kind, _, arg = args.truth_lens.partition(":")
-        fields = {"kind": kind}
-        if arg:
-            fields["fov_deg" if kind == "equidistant" else "seed"] = arg
-        try:
-            lens = TruthLens.model_validate(fields)
-        except ValidationError as exc:
-            raise ValueError(f"--truth-lens {args.truth_lens!r}: "
-                             + "; ".join(e["msg"] for e in exc.errors())) from None
+    lens = accuracy.parse_truth_lens(args.truth_lens) if args.truth_lens else None
+    if args.world == "realistic":
+        if lens is not None:
+            raise ValueError("--truth-lens: with --world ideal (realism is measured on the sensor's lens)")
+        rows = accuracy.realistic_run(frames=args.frames, factors=tuple(args.factor) or None)
+        if args.out:
+            accuracy.write_realistic(rows, args.out)
+        print(json.dumps(rows, indent=2) if args.json else accuracy.format_realistic(rows))
+        return 0
+    if args.factor:
+        raise ValueError("--factor: only with --world realistic")
     results = accuracy.run(frames=args.frames, truth_lens=lens)
     print(json.dumps(results, indent=2) if args.json else accuracy.format_table(results))
     return 0
@@ -460,6 +456,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truth-lens", default=None, metavar="KIND[:ARG]",
                    help="render through a lens the sensor does not assume: seed, equidistant:DEG "
                         "or perturbed:SEED (envs/world/lens.py)")
+    p.add_argument("--world", choices=("ideal", "realistic"), default="ideal", help="realistic: "
+                   "each realism factor (envs/world/realism.py) alone and all together")
+    p.add_argument("--factor", action="append", default=[], help="realistic: this one only")
+    p.add_argument("--out", default=None, help="realistic: write accuracy_realistic.md/.json here")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_accuracy)
     return parser

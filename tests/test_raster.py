@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from pipealign.envs.sensing.geometry import LaserPlane
-from pipealign.envs.sensing.perception import PerceptionOptions, _line_peaks, laser_score, polar_samples
+from pipealign.envs.sensing.perception import PerceptionOptions, laser_score, line_peaks, polar_samples
 from pipealign.envs.sensing.radial_scan import scan_band
-from pipealign.envs.world import raster
+from pipealign.envs.world import raster, render
 from pipealign.envs.world.render import FrameRenderer, RenderOptions, _laser_light, kernel_inputs
 from pipealign.envs.world.scene import Pipe, Scene
 
@@ -36,7 +36,7 @@ def test_kernel_irradiance_matches_the_reference(camera640, scene):
     proj, params, lens = _sheet(camera640, scene, opts, sigma)
     arcs = np.array([(s, (e - s) % 360.0) for s, e in scene.occluded_arcs_deg], float).reshape(-1, 2)
     got = raster.laser_irradiance(rc[:, 0].copy(), rc[:, 1].copy(), lens,
-                                  camera640.ss_array, proj, params, arcs)
+                                  camera640.ss_array, proj, params, arcs, np.zeros(5))
     rays = camera640.cam2world(rc)
     inside = np.isfinite(rays[:, 0])
     want = _laser_light(scene, opts, rays[inside][:, None, :].astype(np.float32), sigma)
@@ -64,8 +64,8 @@ def test_field_edge_is_black_in_the_band(camera640):
     spans = np.array([[40, 0, 640]], np.int32)  # a row across the whole image
     proj, params, lens = _sheet(camera640, SCENES[0], RenderOptions(), 3.0)
     raster.paint_spans(frame, np.full_like(frame, 50), spans, lens,
-                       camera640.ss_array, 1, proj, params, np.zeros((0, 2)), np.ones(3),
-                       np.zeros(16, np.float32), 0, 0.0)
+                       camera640.ss_array, 1, proj, params[None, :], np.zeros((0, 2)), np.ones(3),
+                       np.zeros(16, np.float32), 0, 0.0, render._PLAIN_LOOK)
     outside = ~camera640.field_mask()[40]
     assert outside.any() and np.all(frame[40][outside] == 0)
     assert np.all(frame[40][~outside] >= 50)
@@ -101,7 +101,7 @@ def test_scan_band_matches_the_numpy_scan(camera640):
                     float(opts.min_contrast), 6, 3)
     radii = band[:, None] + offsets[None, :]
     score = laser_score(polar_samples(frame, camera640.centre, n, radii), 0)
-    want, _ = _line_peaks(score, opts.min_contrast, 6, ends=3)
+    want, _ = line_peaks(score, opts.min_contrast, 6, ends=3)
     both = np.isfinite(got) & np.isfinite(want)
     assert both.mean() > 0.9
     # OpenCV's remap rounds samples to uint8 and positions to 1/32 px: within a tenth of a sample.
@@ -115,8 +115,7 @@ def test_scan_band_matches_the_numpy_scan(camera640):
 def test_fast_sensing_kernel_matches_the_reference_pipeline(faults):
     from pipealign.envs.pipe_align_env import PipeAlignEnv
     from pipealign.envs.sensing.perception import RingPixels, measure_ring, ring_harmonics
-    from pipealign.envs.world.fast_sensor import FAST_POINTS
-    from pipealign.envs.world.render import project_ring
+    from pipealign.envs.world.fast_sensor import FAST_POINTS, project_ring
     from pipealign.envs.world.scenario import Scenario
 
     env = PipeAlignEnv(resolution=640, sensing="fast")
@@ -205,11 +204,11 @@ def test_periodic_interpolation_matches_numpy():
 
 
 def test_compose_frame_matches_numpy(camera640):
-    from pipealign.envs.world.render import _noise_window_int
+    from pipealign.envs.world.noise import noise_window_int
 
     rng = np.random.default_rng(2)
     clean = rng.integers(0, 256, (640, 640, 3)).astype(np.uint8)
-    noise, dr, dc, sign = _noise_window_int(640, 640, 9.0, np.random.default_rng(3))
+    noise, dr, dc, sign = noise_window_int(640, 640, 9.0, np.random.default_rng(3))
     frame = np.empty_like(clean)
     raster.compose_frame(clean, noise, dr, dc, sign, camera640.field_columns(), frame)
     want = np.clip(clean.astype(int) + sign * noise[dr:dr + 640, dc:dc + 640].astype(int), 0, 255)

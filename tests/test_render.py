@@ -3,7 +3,8 @@ import math
 import numpy as np
 
 from pipealign.envs.sensing.perception import laser_score, measure
-from pipealign.envs.world.render import FrameRenderer, RenderOptions, project_ring, render_frame
+from pipealign.envs.world.fast_sensor import project_ring
+from pipealign.envs.world.render import FrameRenderer, RenderOptions, render_frame
 from pipealign.envs.world.scene import Pipe, Scene
 
 

@@ -12,9 +12,8 @@ from pipealign.benchmarks.config import load_bench_config
 from pipealign.envs.pipe_align_env import PipeAlignEnv
 from pipealign.envs.sensing.camera import OcamCamera
 from pipealign.envs.sensing.perception import RingPixels, measure_ring, ring_harmonics
-from pipealign.envs.world.fast_sensor import FAST_POINTS
+from pipealign.envs.world.fast_sensor import FAST_POINTS, project_ring
 from pipealign.envs.world.lens import TruthLens, perturbation, truth_camera
-from pipealign.envs.world.render import project_ring
 from pipealign.envs.world.scenario import Scenario, ScenarioSet
 
 PERTURBED = TruthLens(kind="perturbed", seed=7)

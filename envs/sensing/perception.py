@@ -29,6 +29,7 @@ from .circlefit import algebraic_fit, robust_fit
 from .geometry import SensorGeometry
 from .lens_kernels import cam2world_vector
 from .radial_scan import scan_band, track_ring
+from .ring_search import line_candidates, ring_among_candidates
 
 
 @dataclass(frozen=True)
@@ -99,7 +100,7 @@ def polar_samples(image: np.ndarray, centre: tuple[float, float], n_azimuths: in
                      borderValue=(0, 0, 0))
 
 
-def _line_peaks(score: np.ndarray, min_contrast: float, half_window: int, ends: int = 0):
+def line_peaks(score: np.ndarray, min_contrast: float, half_window: int, ends: int = 0):
     """Sub-pixel peak (in sample units) and strength per row of a score array; NaN where none.
 
     The background level and noise come from the row's median and MAD, or, with ``ends > 0``,
@@ -187,12 +188,16 @@ def fine_azimuths(camera: OcamCamera, options: PerceptionOptions) -> int:
 
 
 def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptions,
-                 band: np.ndarray | None = None) -> RingPixels:
+                 band: np.ndarray | None = None, geometry: SensorGeometry | None = None,
+                 ) -> RingPixels:
     """Find sub-pixel laser-line centres along radial lines from the distortion centre.
 
     ``band`` is the ring's expected image radius on each fine azimuth (from the last frame);
     only a narrow band around it is searched. Without it, a coarse pass over the whole radius
-    range finds the band first (a robust Fourier series through the coarse peaks).
+    range finds the band first (a robust Fourier series through the coarse peaks). With
+    ``geometry``, the coarse pass keeps up to three peaks per radial line and takes, on each,
+    the one on the circle that most lines agree on, on the laser plane
+    (``ring_search.ring_among_candidates``): the ring, not a brighter reflection or weld glint.
     """
     side = min(camera.width, camera.height)
     scale = side / 1920.0
@@ -202,7 +207,13 @@ def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptio
         n_c = options.coarse_azimuths
         radii = np.arange(0.04 * camera.rho_max, camera.rho_max, 1.0, dtype=np.float32)
         score = laser_score(polar_samples(image, centre, n_c, radii[None, :]), options.laser_channel)
-        pos, _ = _line_peaks(score, options.min_contrast, max(2, round(4 * scale)))
+        half_window = max(2, round(4 * scale))
+        if geometry is None:
+            pos, _ = line_peaks(score, options.min_contrast, half_window)
+        else:
+            pos = ring_among_candidates(
+                line_candidates(score, options.min_contrast, half_window), radii[0],
+                camera, geometry, _azimuths(n_c))
         coef = _fourier_fit(_azimuths(n_c), radii[0] + pos)
         if coef is None:
             return RingPixels(np.zeros((0, 2)), np.zeros(0, int), np.zeros(0))
@@ -282,7 +293,8 @@ def measure(image: np.ndarray, camera: OcamCamera, geometry: SensorGeometry | No
         return Measurement(False, problem), None
     if track is not None:
         return _measure_tracked(image, camera, geometry, options, track)
-    return measure_ring(extract_ring(image, camera, options), camera, geometry, options)
+    return measure_ring(extract_ring(image, camera, options, geometry=geometry), camera, geometry,
+                        options)
 
 
 #: Tracking holds while it finds the laser on at least this fraction of the lines it found it

@@ -1,6 +1,6 @@
 """Fast sensing, compiled (numba): the ring projected instead of rasterised, then measured.
 
-The same model as ``render.project_ring`` followed by ``perception.measure_ring(robust=False)``
+The same model as :func:`project_ring` followed by ``perception.measure_ring(robust=False)``
 and ``perception.ring_harmonics``, in one pass over the ring's points: visibility (the lens's
 field, occluded arcs), projection through the true rig (inverse polynomial), radial pixel noise,
 back-projection through the *assumed* geometry onto the laser plane, Taubin's circle, the arc the
@@ -169,3 +169,30 @@ def kernel_inputs(camera: OcamCamera, pipe_diameter_mm: float, truth: SensorGeom
         "u": u, "v": v,
     }
 
+
+def project_ring(camera: OcamCamera, scene: Scene, n_points: int, rng: np.random.Generator,
+                 pixel_noise: float, sensor_camera: OcamCamera | None = None):
+    """Fast sensing: the visible ring's pixels, projected instead of rasterised and extracted.
+
+    The readable reference of the model that :func:`measure_projected_ring` (what the
+    environment runs) compiles; the tests hold the two to 1e-9.
+
+    Returns ``(rc, index, rho)`` shaped like the image extraction's output: ``n_points`` ring
+    points sampled round the section, each moved by Gaussian noise of ``pixel_noise`` px along
+    its radial line (the direction the extraction measures in), the nearest of ``n_points``
+    radial lines it lies on, and its image radius. ``camera`` is the world's lens; the radial
+    lines are the sensor's (``sensor_camera``, default the same), about its centre.
+    """
+    sensor_camera = sensor_camera or camera
+    pts, visible = scene.visible_ring(camera, n_points)
+    rc = camera.world2cam(pts[visible] @ scene.geometry.cam_to_rig)
+    rc = rc[np.isfinite(rc[:, 0]) & camera.in_image(rc)]
+    centre = np.asarray(sensor_camera.centre)
+    d = rc - centre
+    rho = np.hypot(d[:, 0], d[:, 1])
+    noisy = rho + pixel_noise * rng.standard_normal(len(rho))
+    rc = centre + d * (noisy / np.maximum(rho, 1e-9))[:, None]
+    alpha = np.arctan2(-d[:, 0], d[:, 1]) % (2 * np.pi)
+    index = np.round(alpha * (n_points / (2 * np.pi))).astype(int) % n_points
+    order = np.argsort(alpha)
+    return rc[order], index[order], noisy[order]

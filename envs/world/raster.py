@@ -41,7 +41,7 @@ EXP_TABLE = np.exp(-np.arange(EXP_TABLE_SIZE + 2) * _EXP_STEP)
 
 
 @njit(cache=True, inline="always")
-def _exp_neg(x, table):
+def exp_neg(x, table):
     """exp(-x) for x >= 0 from ``table`` (0 beyond EXP_CUTOFF)."""
     if x >= EXP_CUTOFF:
         return 0.0
@@ -160,7 +160,7 @@ def shade_background(rays, rotation, frame_vectors, semi_axes, q0, far, near, fa
         length = math.sqrt(x * x + y * y + z * z)
         cos_i = abs(nx * x + ny * y + nz * z) / (norm * length)
         level = (30.0 + 120.0 * cos_i * min(700.0 / max(s * length, 1.0), 1.5)
-                 + 70.0 * _exp_neg(max(far - axial, 0.0) / 600.0, EXP_TABLE)
+                 + 70.0 * exp_neg(max(far - axial, 0.0) / 600.0, EXP_TABLE)
                  + 25.0 * min(max(-ny / norm, 0.0), 1.0))
         if level == level:
             out[i, 0], out[i, 1], out[i, 2] = level * 0.92, level * 0.95, level
@@ -242,7 +242,7 @@ def _sample_points(spans, sub, centre_rc):
 
 
 @njit(cache=True)
-def laser_irradiance(rows, cols, lens, ss, proj, params, arcs):
+def laser_irradiance(rows, cols, lens, ss, proj, params, arcs, seam):
     """Laser irradiance (1 at the sheet's centre) at image points: the pixel's ray through the
     lens, its hit on the pipe's wall, a Gaussian in the hit's distance to the sheet.
 
@@ -251,13 +251,17 @@ def laser_irradiance(rows, cols, lens, ss, proj, params, arcs):
     (3, 6) maps a camera ray to (q_x, q_y, sheet normal, pipe axis, azimuth x, azimuth y-up)
     components. params: q0_x, q0_y, q_c, sheet offset d, 1 / (2 sigma^2), far end (mm),
     reflection strength, reflection offset (mm), azimuth origin x, azimuth origin y. arcs: (m, 2)
-    occluded arcs (start, span) in degrees. Points beyond the field's edge get NaN.
+    occluded arcs (start, span) in degrees. seam: a weld bead (cos and sin of its azimuth, tan
+    and value (rad) of its half-width, height / the pipe's radius; height 0: none): within it
+    the wall stands proud by the height times ``1 - (offset / half-width)^2``. Points beyond the
+    field's edge get NaN.
 
     Written as simple passes over arrays so that the compiler vectorises them.
     """
     n = rows.shape[0]
     q0x, q0y, qc, d, inv, far = params[0], params[1], params[2], params[3], params[4], params[5]
     refl, refl_off, ox, oy = params[6], params[7], params[8], params[9]
+    bead = seam[4]
     x, y, rho, z = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     for i in range(n):
         dr, dc = rows[i] - lens[0], cols[i] - lens[1]
@@ -276,6 +280,14 @@ def laser_irradiance(rows, cols, lens, ss, proj, params, arcs):
         qa = mx * mx + my * my
         qb = mx * q0x + my * q0y
         s[i] = (math.sqrt(max(qb * qb - qa * qc, 0.0)) - qb) / qa
+        if bead > 0.0:  # the bead: the same ray meets a wall shrunk by k about the axis
+            ax = s[i] * (x[i] * proj[0, 4] + y[i] * proj[1, 4] + z[i] * proj[2, 4]) - ox
+            ay = s[i] * (x[i] * proj[0, 5] + y[i] * proj[1, 5] + z[i] * proj[2, 5]) - oy
+            along, across = ax * seam[0] + ay * seam[1], ay * seam[0] - ax * seam[1]
+            if along > 0.0 and abs(across) < seam[2] * along:  # within the bead: no atan2 else
+                f = math.atan2(across, along) / seam[3]
+                k = 1.0 - bead * (1.0 - f * f)
+                s[i] = (math.sqrt(max(qb * qb - qa * (qc + 1.0 - k * k), 0.0)) - qb) / qa
         delta[i] = s[i] * (x[i] * proj[0, 2] + y[i] * proj[1, 2] + z[i] * proj[2, 2]) - d
         axial = s[i] * (x[i] * proj[0, 3] + y[i] * proj[1, 3] + z[i] * proj[2, 3])
         e[i] = delta[i] * delta[i] * inv if axial <= far else -1.0  # -1: the far opening, no wall
@@ -284,10 +296,10 @@ def laser_irradiance(rows, cols, lens, ss, proj, params, arcs):
         if e[i] < 0.0:
             light[i] = 0.0 if rho[i] <= lens[6] else np.nan
             continue
-        value = _exp_neg(e[i], EXP_TABLE)
+        value = exp_neg(e[i], EXP_TABLE)
         if refl > 0.0:
             dd = delta[i] - refl_off
-            value += refl * _exp_neg(dd * dd * inv, EXP_TABLE)
+            value += refl * exp_neg(dd * dd * inv, EXP_TABLE)
         if arcs.shape[0] and value > 0.0:
             ax = s[i] * (x[i] * proj[0, 4] + y[i] * proj[1, 4] + z[i] * proj[2, 4]) - ox
             ay = s[i] * (x[i] * proj[0, 5] + y[i] * proj[1, 5] + z[i] * proj[2, 5]) - oy
@@ -302,19 +314,30 @@ def laser_irradiance(rows, cols, lens, ss, proj, params, arcs):
 
 @njit(cache=True)
 def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, noise, noise_key,
-                noise_gain):
+                noise_gain, look):
     """Write background + laser + noise, rounded to uint8, into the pixels of ``spans``.
 
     Each pixel's irradiance is the mean of ``laser_irradiance`` over ``sub`` points spread
-    across it along the image radius (a box filter against aliasing); see there for ``lens``,
-    ``ss``, ``proj``, ``params`` and ``arcs``. colour: DN per channel at full irradiance. Noise:
-    ``noise_gain`` times ``noise[(noise_key + 3 * p + channel) mod size]`` for the band's p-th
-    pixel (size a power of 2).
-    Pixels beyond the lens's field are black, as in the full frame.
+    across it along the image radius (a box filter against aliasing), and over the rows of
+    ``params`` (one per sub-exposure: motion blur); see there for ``lens``, ``ss``, ``proj``,
+    ``params`` and ``arcs``. colour: DN per channel at full irradiance. Noise: ``noise_gain``
+    times ``noise[(noise_key + 3 * p + channel) mod size]`` for the band's p-th pixel (size a
+    power of 2). Pixels beyond the lens's field are black, as in the full frame.
+
+    look: the realism factors on the line (:class:`Look`; all off gives the plain line).
     """
+    gain_map, speckle, speckle_key, spill, seam = look
     rows, cols = _sample_points(spans, sub, lens[:2])
-    light = laser_irradiance(rows, cols, lens, ss, proj, params, arcs)
+    light = laser_irradiance(rows, cols, lens, ss, proj, params[0], arcs, seam)
+    for k in range(1, params.shape[0]):
+        light += laser_irradiance(rows, cols, lens, ss, proj, params[k], arcs, seam)
+    if params.shape[0] > 1:
+        light /= params.shape[0]
     mask = noise.shape[0] - 1  # the bank's size is a power of two
+    smask = speckle.shape[0] - 1
+    mapped = gain_map.shape[0] > 0
+    hot = 0 if colour[0] >= colour[1] and colour[0] >= colour[2] else (1 if colour[1] >= colour[2] else 2)
+    v = np.empty(3)
     m, p = 0, 0
     for i in range(spans.shape[0]):
         r = spans[i, 0]
@@ -327,14 +350,25 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
                 frame[r, c, 0] = frame[r, c, 1] = frame[r, c, 2] = 0
                 continue
             total /= sub
+            if smask >= 0:  # speckle: the line's brightness times a grain of the pattern
+                total *= max(1.0 + speckle[(speckle_key + p) & smask], 0.0)
             at = noise_key + 3 * p  # the bank read in order: the band's pixels, one by one
             p += 1
             for ch in range(3):
-                v = clean[r, c, ch] + total * colour[ch]
+                lit = total * colour[ch]
+                if mapped:
+                    lit *= gain_map[r, c, ch]
+                v[ch] = clean[r, c, ch] + lit
+            if spill > 0.0 and v[hot] > 255.0:  # blooming into the other colours' photosites
+                for ch in range(3):
+                    if ch != hot:
+                        v[ch] += spill * (v[hot] - 255.0)
+            for ch in range(3):
+                val = v[ch]
                 if noise_gain != 0.0:
-                    v += noise_gain * noise[(at + ch) & mask]
-                v = abs(v) + 0.5  # as cv2.convertScaleAbs: |x|, rounded, saturated
-                frame[r, c, ch] = 255 if v >= 255.0 else np.uint8(v)
+                    val += noise_gain * noise[(at + ch) & mask]
+                val = abs(val) + 0.5  # as cv2.convertScaleAbs: |x|, rounded, saturated
+                frame[r, c, ch] = 255 if val >= 255.0 else np.uint8(val)
 
 
 #: The band holds the line out to this many sheet sigmas (0.2 % of its peak, under 1 DN).
@@ -344,7 +378,7 @@ BAND_SIGMAS = 3.5
 @njit(cache=True)
 def paint_ring(frame, clean, last_spans, last_saved, centre_xy, ring, scene_vec, cam_to_rig,
                w2c, invpol, lens, ss, proj, params, arcs, colour, noise, noise_key, noise_gain,
-               supersample):
+               supersample, smear_xy, look):
     """One frame's laser band, start to end: put the last band back (``last_spans``,
     ``last_saved``: :func:`restore_spans`), project the ring of a pipe centred at ``centre_xy``
     (mm, x right, y up), find its band, save its pixels and paint it (:func:`paint_spans`).
@@ -358,7 +392,8 @@ def paint_ring(frame, clean, last_spans, last_saved, centre_xy, ring, scene_vec,
     :func:`lens_kernels.world2cam_point` takes it; lens, ss, proj,
     params, arcs: as :func:`paint_spans` (params' entries 0, 1, 2, 4, 8 and 9 are filled here,
     they depend on the centre and the line's width). colour: DN per channel at the sheet's
-    peak for the unblurred sheet; the blur spreads it.
+    peak for the unblurred sheet; the blur spreads it. smear_xy: how far the pipe moves over
+    the exposure (mm; the frame is taken at its middle); look: as :func:`paint_spans`.
     """
     restore_spans(frame, last_saved, last_spans)
     n = ring.shape[0]
@@ -398,16 +433,26 @@ def paint_ring(frame, clean, last_spans, last_saved, centre_xy, ring, scene_vec,
     # The optical blur is folded into the sheet's width at the ring's image scale.
     px_per_mm = max(widest / shift, 1e-6)
     sigma = math.sqrt(sheet * sheet + (blur / px_per_mm) ** 2)
+    smear_px = math.hypot(smear_xy[0], smear_xy[1]) * px_per_mm
+    e1a = scene_vec[6:9]
+    bead_px = look[4][4] / math.sqrt(e1a[0] ** 2 + e1a[1] ** 2 + e1a[2] ** 2) * px_per_mm
     half_width = np.empty(m)
-    for i in range(m):
-        half_width[i] = spread[i] * (sigma / sheet) + 0.5  # + half a pixel centre
+    for i in range(m):  # + half a pixel centre; and room for the smear and the bead
+        half_width[i] = spread[i] * (sigma / sheet) + 0.5 + smear_px + bead_px
     spans = band_spans(rc[:m], half_width, lens[:2], frame.shape[0], frame.shape[1])
     # Point samples of a line narrower than ~1 px alias (sub-pixel bias): supersample those.
     sub = supersample if supersample > 0 else (2 if widest / BAND_SIGMAS < 1.0 else 1)
     saved = save_spans(frame, spans)
-    paint_spans(frame, clean, spans, lens, ss, sub, proj,
-                sheet_params(params, scene_vec, centre_xy, sigma), arcs, colour * (sheet / sigma),
-                noise, noise_key, noise_gain)
+    # Sub-exposures along the motion, about a third of a pixel apart (1 when still).
+    n_sub = min(int(math.ceil(smear_px / 0.3)) + 1, 8) if smear_px > 0.05 else 1
+    rows = np.empty((n_sub, params.shape[0]))
+    at = np.empty(2)
+    for k in range(n_sub):
+        f = (k + 0.5) / n_sub - 0.5 if n_sub > 1 else 0.0
+        at[0], at[1] = centre_xy[0] + f * smear_xy[0], centre_xy[1] + f * smear_xy[1]
+        rows[k] = sheet_params(params, scene_vec, at, sigma)
+    paint_spans(frame, clean, spans, lens, ss, sub, proj, rows, arcs, colour * (sheet / sigma),
+                noise, noise_key, noise_gain, look)
     return spans, saved
 
 

@@ -21,7 +21,10 @@ import numpy as np
 from ..sensing.camera import OcamCamera
 from ..sensing.geometry import rot_x, rot_y
 from ..sensing.lens_kernels import cam2world_vector, world2cam_vector
-from . import raster
+from . import jpeg, noise, raster, realistic
+from . import realism as rz
+from .noise import add_noise
+from .realism import Realism
 from .scene import Pipe, Scene
 
 
@@ -41,6 +44,8 @@ class RenderOptions:
         ring reflected ``reflection_offset_mm`` further along the pipe; ``far_object``: a bright
         red object seen through the pipe's far opening (a distractor for colour segmentation).
     laser_power_scale: a fault knob (laser power drop); ``laser_on`` switches the laser.
+    realism: the realism factors (``realism.py``; None or all off: a clean frame). Frames with
+        realism come from :class:`FrameRenderer`, also through :func:`render_frame`.
     """
 
     laser_colour: tuple[float, float, float] = (1.0, 0.0, 0.0)
@@ -56,6 +61,7 @@ class RenderOptions:
     reflection_offset_mm: float = 180.0
     far_object: bool = False
     supersample: int | None = None  # laser samples per pixel side; None: 2 where the line is thin
+    realism: Realism | None = None
 
     def __post_init__(self) -> None:
         if self.sheet_sigma_mm <= 0:
@@ -138,12 +144,17 @@ def shading_cell_px(height: int, width: int) -> int:
 
 
 def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None = None,
-                 seed: int | np.random.SeedSequence = 0) -> np.ndarray:
+                 seed: int | np.random.SeedSequence = 0,
+                 velocity_mm_s: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """Render one fisheye frame of ``scene`` through ``camera``: (H, W, 3) uint8 RGB.
 
     Deterministic for a given ``seed``; noise and distractor placement use separate streams.
+    With realism on, the frame is a fresh :class:`FrameRenderer`'s first (``velocity_mm_s``:
+    the pipe's, for motion blur).
     """
     options = options or RenderOptions()
+    if options.realism is not None and options.realism.any:
+        return FrameRenderer(camera).render(scene, options, seed, velocity_mm_s).copy()
     seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     noise_rng, distractor_rng = (np.random.default_rng(s) for s in seq.spawn(2))
     h, w = camera.height, camera.width
@@ -165,31 +176,6 @@ def render_frame(camera: OcamCamera, scene: Scene, options: RenderOptions | None
     # so folding negative values (abs) touches only the black surround, masked next.
     frame = cv2.convertScaleAbs(img)
     return cv2.bitwise_and(frame, frame, mask=camera.field_mask_u8())  # black outside the field
-
-
-_NOISE_PAD = 64
-_noise_banks: dict[tuple[int, int], np.ndarray] = {}
-
-
-def _noise_bank(h: int, w: int) -> np.ndarray:
-    """A fixed (h + pad, w + pad, 3) bank of standard-normal samples, one per image size."""
-    bank = _noise_banks.get((h, w))
-    if bank is None:
-        if len(_noise_banks) >= 3:
-            _noise_banks.pop(next(iter(_noise_banks)))
-        bank = np.random.default_rng(0x5EED).standard_normal(
-            (h + _NOISE_PAD, w + _NOISE_PAD, 3), dtype=np.float32)
-        _noise_banks[(h, w)] = bank
-    return bank
-
-
-def add_noise(img: np.ndarray, sigma: float, rng: np.random.Generator) -> None:
-    """Add ``sigma`` times a standard-normal field, a random window of the bank, maybe negated."""
-    h, w = img.shape[:2]
-    bank = _noise_bank(h, w)
-    dr, flip = rng.integers(0, _NOISE_PAD, 2), rng.integers(0, 2)
-    window = bank[dr[0]:dr[0] + h, dr[1]:dr[1] + w]
-    cv2.scaleAdd(window, -sigma if flip else sigma, img, dst=img)
 
 
 def _band_pixels(camera: OcamCamera, scene: Scene, options: RenderOptions, blur: float):
@@ -277,17 +263,6 @@ _NO_SPANS = np.zeros((0, 3), np.int32)
 _NO_PIXELS = np.zeros((0, 3), np.uint8)
 
 
-_band_bank: list[np.ndarray] = []
-
-
-def _band_noise_bank() -> np.ndarray:
-    """The fixed standard normals the laser band's noise is read from (``raster.NOISE_BANK_SIZE``)."""
-    if not _band_bank:
-        _band_bank.append(np.random.default_rng(0xBA5D).standard_normal(
-            raster.NOISE_BANK_SIZE).astype(np.float32))
-    return _band_bank[0]
-
-
 def kernel_inputs(cam: OcamCamera, scene: Scene, options: RenderOptions) -> dict:
     """What ``raster.paint_ring`` takes that stays fixed while only the pipe's centre moves."""
     pipe, laser = scene.pipe, scene.laser
@@ -324,6 +299,9 @@ _PIPE_LOOK = tuple(f.name for f in fields(Pipe) if f.name != "centre_mm")
 _SCENE_LOOK = tuple(f.name for f in fields(Scene) if f.name != "pipe")
 
 
+_PLAIN_LOOK = (np.zeros((0, 0, 3), np.float32), realistic.NO_SPECKLE, 0, 0.0, realistic.NO_SEAM)
+
+
 class FrameRenderer:
     """Renders a camera's frame sequence incrementally: the environment's renderer.
 
@@ -334,6 +312,13 @@ class FrameRenderer:
     frame's band back as the redraw left it; pixels outside the band keep the redraw's values.
     The optical blur of the line is folded into the sheet's width (at the ring's image scale)
     instead of filtering the image.
+
+    Realism (``options.realism``): the redraw adds the wall's texture and seam stripe, the
+    stray laser light, vignetting and the auto-exposure's gain to the background (all at the
+    redraw's pipe position, like the rest of the background) and JPEG-compresses the frame;
+    every frame then paints the line through the same texture, vignetting and gain, with the
+    bead, speckle, motion blur and blooming, and recompresses the 16 x 16 blocks its band and
+    the last one touch.
 
     ``render`` returns the renderer's own buffer: it is overwritten by the next call (copy it
     to keep it; do not draw on it, or the drawing outlives the frame).
@@ -346,13 +331,18 @@ class FrameRenderer:
         self._centre = np.zeros(2)
         self._clean: np.ndarray | None = None  # background radiance, float, no noise
         self._frame: np.ndarray | None = None
+        self._out: np.ndarray | None = None  # the JPEG-compressed frame, with realism's JPEG
         self._spans = _NO_SPANS  # the last frame's laser band, as row spans
         self._saved = _NO_PIXELS  # its pixels as the redraw left them
+        self._look_arrays = _PLAIN_LOOK
+        self._exposure = (0.0, 1.0)  # auto-exposure: the reference level and the gain
         self.redraws = 0
 
-    def render(self, scene: Scene, options: RenderOptions, seed) -> np.ndarray:
+    def render(self, scene: Scene, options: RenderOptions, seed,
+               velocity_mm_s: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
         cam = self.camera
         seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        real = options.realism if options.realism is not None and options.realism.any else None
         key = self._look(scene, options)
         centre = scene.pipe.centre_mm
         if (self._clean is None or key != self._key
@@ -364,29 +354,52 @@ class FrameRenderer:
             self._redraw(scene, options, noise_rng, distractor_rng)
             self._key, self._centre = key, centre
         power = options.laser_power * options.laser_power_scale if options.laser_on else 0.0
+        last = self._spans
         if power <= 0:
             raster.restore_spans(self._frame, self._saved, self._spans)
             self._spans, self._saved = _NO_SPANS, _NO_PIXELS
-            return self._frame
+            return self._compressed(real, last)
         # The band's noise starts at a random offset of its bank (the frame's own stream; the
         # redraw's streams are spawned from the same seed only when a redraw happens).
         noise_key = int(seq.generate_state(1)[0]) & (raster.NOISE_BANK_SIZE - 1)
         k = self._inputs
+        look, smear = _PLAIN_LOOK, np.zeros(2)
+        if real is not None:
+            gain_map, speckle, _, spill, seam = self._look_arrays
+            look = (gain_map, speckle, rz.speckle_key(centre), spill, seam)
+            power *= real.saturation_gain
+            smear = np.asarray(velocity_mm_s, float) * real.exposure_s
         self._spans, self._saved = raster.paint_ring(
             self._frame, self._clean, self._spans, self._saved, np.asarray(centre, float),
             k["ring"], k["scene"], k["cam_to_rig"], k["w2c"], k["invpol"], k["lens"],
             cam.ss_array, k["proj"], k["params"], k["arcs"], _laser_colour(options, power),
-            _band_noise_bank(), noise_key, options.noise_sigma, options.supersample or 0)
-        return self._frame
+            noise.band_noise_bank(), noise_key, options.noise_sigma, options.supersample or 0,
+            smear, look)
+        return self._compressed(real, last)
+
+    def _compressed(self, real: Realism | None, last_spans: np.ndarray) -> np.ndarray:
+        """The frame as sent: JPEG's blocks redone where this band or the last one lay."""
+        if real is None or not real.jpeg_quality:
+            return self._frame
+        h, w = self._frame.shape[:2]
+        flags = np.zeros(((h + 15) // 16, (w + 15) // 16), np.bool_)
+        jpeg.flag_spans(flags, last_spans)
+        jpeg.flag_spans(flags, self._spans)
+        jpeg.compress_mcus(self._frame, self._out, flags, jpeg.quant_tables(real.jpeg_quality),
+                           jpeg.DCT, jpeg.DCT_T)
+        return self._out
 
     @staticmethod
     def _look(scene: Scene, options: RenderOptions) -> tuple:
         """Everything about the frame but the pipe's centre, the laser's power and the seed
-        (every field, so that a field added to Scene or Pipe is never left out)."""
+        (every field, so that a field added to Scene or Pipe is never left out). With stray
+        laser light in the background, the laser's power too."""
         p = scene.pipe
+        real = options.realism
+        stray = real is not None and (real.reflections or real.weld_seam)
         return (tuple(getattr(p, name) for name in _PIPE_LOOK),
                 tuple(getattr(scene, name) for name in _SCENE_LOOK),
-                options if options.laser_power_scale == 1.0 and options.laser_on
+                options if stray or (options.laser_power_scale == 1.0 and options.laser_on)
                 else replace(options, laser_power_scale=1.0, laser_on=True))
 
     def _redraw(self, scene, options, noise_rng, distractor_rng) -> None:
@@ -394,38 +407,34 @@ class FrameRenderer:
         cam = self.camera
         h, w = cam.height, cam.width
         step = shading_cell_px(h, w)
-        bg = cv2.convertScaleAbs(shade_background(scene, cam.pixel_rays(step), options.far_object,
-                                                   scene.geometry.cam_to_rig))
-        clean = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
+        real = options.realism if options.realism is not None and options.realism.any else None
+        shade = shade_background(scene, cam.pixel_rays(step), options.far_object,
+                                 scene.geometry.cam_to_rig)
+        if real is None:
+            bg = cv2.convertScaleAbs(shade)
+            clean = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
+        else:
+            clean = self._realistic_background(scene, options, real, shade, step, distractor_rng)
         if options.glare_spots:
             _draw_glare(cam, clean, options.glare_spots, distractor_rng)
         self._clean = clean
         if self._frame is None:  # reused: a fresh 11 MB buffer would cost its page faults
             self._frame = np.empty_like(clean)
-        noise, dr, dc, sign = _noise_window_int(h, w, options.noise_sigma, noise_rng)
-        raster.compose_frame(clean, noise, dr, dc, sign, cam.field_columns(), self._frame)
+        bank, dr, dc, sign = noise.noise_window_int(h, w, options.noise_sigma, noise_rng)
+        raster.compose_frame(clean, bank, dr, dc, sign, cam.field_columns(), self._frame)
+        if real is not None and real.jpeg_quality:
+            self._out = jpeg.compress(self._frame, real.jpeg_quality)
         self._spans, self._saved = _NO_SPANS, _NO_PIXELS
         self.redraws += 1
 
-
-_noise_banks_int: dict[tuple[int, int, float], np.ndarray] = {}
-
-
-def _noise_window_int(h: int, w: int, sigma: float, rng: np.random.Generator):
-    """The noise bank scaled by ``sigma`` and rounded to integers (cached; int8 while it fits, so
-    that a redraw reads half the bytes), and a random window (row and column offset) and sign of
-    it, for adding to a uint8 frame in one saturating pass."""
-    key = (h, w, float(sigma))
-    bank = _noise_banks_int.get(key)
-    if bank is None:
-        if len(_noise_banks_int) >= 3:
-            _noise_banks_int.pop(next(iter(_noise_banks_int)))
-        values = np.rint(_noise_bank(h, w) * sigma)
-        small = np.abs(values).max() <= 127
-        bank = values.astype(np.int8 if small else np.int16)
-        _noise_banks_int[key] = bank
-    dr, flip = rng.integers(0, _NOISE_PAD, 2), rng.integers(0, 2)
-    return bank, int(dr[0]), int(dr[1]), (-1 if flip else 1)
+    def _realistic_background(self, scene, options, real: Realism, shade, step, rng) -> np.ndarray:
+        """The redraw's background with realism (uint8); keeps the line's look for the frames."""
+        power = options.laser_power * options.laser_power_scale * real.saturation_gain
+        stray_on = bool(real.reflections or real.weld_seam) and options.laser_on and power > 0
+        clean, self._look_arrays, self._exposure = realistic.redraw(
+            self.camera, scene, real, shade, step, _laser_colour(options, power), stray_on,
+            self._exposure, rng)
+        return clean
 
 
 def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.Generator) -> None:
@@ -449,31 +458,3 @@ def _draw_glare(camera: OcamCamera, img: np.ndarray, count: int, rng: np.random.
             patch[:] = np.clip(patch + blob, 0, 255).astype(np.uint8)
         else:
             patch += blob.astype(np.float32)
-
-
-def project_ring(camera: OcamCamera, scene: Scene, n_points: int, rng: np.random.Generator,
-                 pixel_noise: float, sensor_camera: OcamCamera | None = None):
-    """Fast sensing: the visible ring's pixels, projected instead of rasterised and extracted.
-
-    The readable reference of the model that ``fast_sensor.measure_projected_ring`` (what the
-    environment runs) compiles; the tests hold the two to 1e-9.
-
-    Returns ``(rc, index, rho)`` shaped like the image extraction's output: ``n_points`` ring
-    points sampled round the section, each moved by Gaussian noise of ``pixel_noise`` px along
-    its radial line (the direction the extraction measures in), the nearest of ``n_points``
-    radial lines it lies on, and its image radius. ``camera`` is the world's lens; the radial
-    lines are the sensor's (``sensor_camera``, default the same), about its centre.
-    """
-    sensor_camera = sensor_camera or camera
-    pts, visible = scene.visible_ring(camera, n_points)
-    rc = camera.world2cam(pts[visible] @ scene.geometry.cam_to_rig)
-    rc = rc[np.isfinite(rc[:, 0]) & camera.in_image(rc)]
-    centre = np.asarray(sensor_camera.centre)
-    d = rc - centre
-    rho = np.hypot(d[:, 0], d[:, 1])
-    noisy = rho + pixel_noise * rng.standard_normal(len(rho))
-    rc = centre + d * (noisy / np.maximum(rho, 1e-9))[:, None]
-    alpha = np.arctan2(-d[:, 0], d[:, 1]) % (2 * np.pi)
-    index = np.round(alpha * (n_points / (2 * np.pi))).astype(int) % n_points
-    order = np.argsort(alpha)
-    return rc[order], index[order], noisy[order]
