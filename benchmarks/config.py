@@ -79,12 +79,32 @@ class Variant(_Strict):
 class MetricsSpec(_Strict):
     """How episodes are scored (``benchmarks/episodes.py``): the settling band; how long the
     error must then stay in it (``dwell_s``: otherwise censored); the steady-state window at a
-    segment's end; the transient left out of the tracking metrics after each segment's start."""
+    segment's end; the transient left out of the tracking metrics after each segment's start.
+    The defaults are the ``lunette`` rig's; a rig with other segments has its own
+    (:data:`RIG_METRICS`), and a config's own values win."""
 
     band_mm: float = Field(1.0, gt=0)
     dwell_s: float = Field(1.0, ge=0)
     steady_window_s: float = Field(1.0, gt=0)
     transient_s: float = Field(4.0, ge=0)
+
+
+# The windows that fit each rig's segments. The lunette's 6 s segments keep MetricsSpec's
+# defaults (a 1 s dwell and steady-state window, a sixth of a segment; the transient its first
+# 4 s); the seed rig's 0.5 s segments (50 frames) get 0.1 s, 10 frames, a fifth of a segment,
+# for both, and half a segment of transient. A 1 s window would average the whole transient
+# there, and a 1 s dwell would censor every episode.
+RIG_METRICS: dict[str, dict] = {"seed": {"dwell_s": 0.1, "steady_window_s": 0.1, "transient_s": 0.25}}
+
+
+class Fig7Spec(_Strict):
+    """Compare a controller's noiseless run of the paper's scenario with the paper's Fig. 7,
+    digitized (``docs/fig7_digitized.csv``; ``benchmarks/fig7.py``): the measured centre per
+    axis, the RMS difference over the digitized samples outside ``left_out_s``, where the
+    figure's steep line right after each jump was read tens of mm off (``docs/seed.md``)."""
+
+    controller: str = Field(description="the label of the controller compared")
+    left_out_s: list[tuple[float, float]] = [(0.0, 0.04), (0.49, 0.54)]
 
 
 class RunSpec(_Strict):
@@ -110,7 +130,22 @@ class BenchConfig(_Strict):
     variants: list[Variant] = []
     metrics: MetricsSpec = MetricsSpec()
     run: RunSpec = RunSpec()
+    fig7: Fig7Spec | None = None
     _variant_envs: dict[str, EnvConfig] = PrivateAttr(default_factory=dict)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _rig_metrics(cls, data):
+        """The metric windows of the env's rig (:data:`RIG_METRICS`) where the config sets none."""
+        if not isinstance(data, dict):
+            return data
+        env = data.get("env")
+        preset = env.preset if isinstance(env, EnvConfig) else (env or {}).get("preset", "lunette")
+        rig = RIG_METRICS.get(preset)
+        metrics = data.get("metrics", {})
+        if rig is None or not isinstance(metrics, dict):
+            return data
+        return {**data, "metrics": {**rig, **metrics}}
 
     @model_validator(mode="after")
     def _check(self):
@@ -151,15 +186,27 @@ class BenchConfig(_Strict):
                              f"(its rig is the same for every client): use 1, got {self.run.workers}")
         if self.run.baseline is not None and self.run.baseline not in keys:
             raise ValueError(f"run.baseline: {self.run.baseline!r} is not one of {keys}")
+        if self.fig7 is not None:
+            if self.fig7.controller not in keys:
+                raise ValueError(f"fig7.controller: {self.fig7.controller!r} is not one of {keys}")
+            if self.scenarios.kind != "paper":
+                raise ValueError("fig7: Fig. 7 is the paper's scenario: it needs scenarios.kind "
+                                 f"'paper', got {self.scenarios.kind!r}")
         return self
 
     def variant_env(self, variant: Variant) -> EnvConfig:
         """The env a variant runs: the bench's env with the variant's overrides, validated."""
         return self._variant_envs.get(variant.label, self.env) if self.variants else self.env
 
+    def record(self) -> dict:
+        """The resolved config as run.json records it (without ``fig7`` when there is none, as
+        before the field)."""
+        return self.model_dump(mode="json", exclude=None if self.fig7 else {"fig7"})
+
     @property
     def config_hash(self) -> str:
-        doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories"}})
+        # fig7 only reports: it changes no episode.
+        doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories"}, "fig7": True})
         for v in doc["variants"]:  # a variant without a truth lens hashes as before the field
             if v["truth_lens"] is None:
                 del v["truth_lens"]

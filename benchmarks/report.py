@@ -51,7 +51,7 @@ def csv_text(rows: list[dict], columns: list[str]) -> str:
 
 
 def run_record(cfg: BenchConfig, scenario_hash: str, origin: dict) -> dict:
-    return {"config": cfg.model_dump(mode="json"), "config_hash": cfg.config_hash,
+    return {"config": cfg.record(), "config_hash": cfg.config_hash,
             "scenario_hash": scenario_hash, **origin}
 
 

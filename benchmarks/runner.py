@@ -25,7 +25,7 @@ from tqdm import tqdm
 from pipealign.controllers import ControllerConfig, controller_class, make_controller
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.files import atomic_write
-from pipealign.envs.world.scenario import Scenario, paper_scenario, random_scenarios
+from pipealign.envs.world.scenario import Scenario, random_scenarios
 
 from .config import BenchConfig, ControllerSpec, Variant
 
@@ -54,7 +54,7 @@ def scenarios(cfg: BenchConfig) -> list[Scenario]:
     """The frozen scenario list of a config (before variants add their faults)."""
     spec, h = cfg.scenarios, horizon_s(cfg)
     if spec.kind == "paper":
-        base = paper_scenario(h)
+        base = cfg.env.paper_scenario()
         out = [base.model_copy(update={"id": "paper-noiseless", "noise_scale": 0.0})]
         seeds = np.random.SeedSequence(spec.master_seed).generate_state(2 * spec.noisy_runs)
         for i in range(spec.noisy_runs):

@@ -22,7 +22,10 @@ Interaction matrix ``L``, three ways:
 measurement's delay. ``s*`` comes from the model (the ring of the aligned pipe through the
 camera model and the assumed geometry) or is taught from a frame at the aligned pose
 (:meth:`IBVS.teach`), which needs no laser-plane calibration. The gain is ViSP's adaptive one,
-``lambda(x) = (l0 - linf) exp(-l0' x / (l0 - linf)) + linf``, ``x = |L^+ e|_inf`` in mm.
+``lambda(x) = (l0 - linf) exp(-l0' x / (l0 - linf)) + linf``, ``x = |L^+ e|_inf`` in mm, its
+defaults tuned on the ``lunette`` rig; ``gain: design`` makes it the constant that the PID's
+design gives a proportional loop on the rig's model (``loop_design.py``, 60 degrees of phase
+margin: 20.9 /s on the seed rig, whose commands move the rig 5/3 of a period each).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from pipealign.envs.sensing.geometry import SensorGeometry, round_pipe_ring
 from pipealign.envs.sensing.perception import ring_harmonics
 
 from .base import Controller, ControllerConfig, InvalidHold, register, saturate
+from .loop_design import design
 
 
 def model_features(rig, offset_mm=(0.0, 0.0), roll_deg: float | None = None, n: int = 720):
@@ -79,6 +83,10 @@ class IBVSConfig(ControllerConfig):
     broyden_min_step_mm: float = Field(0.5, gt=0)
     desired: Literal["model", "taught"] = "model"
     roll_estimate_deg: float = 0.0
+    gain: Literal["adaptive", "design"] = Field("adaptive", description=(
+        "adaptive: ViSP's law with gain_zero, gain_inf, gain_slope; design: a constant gain "
+        "designed on the rig's model"))
+    phase_margin_deg: float = Field(60.0, gt=10, lt=85, description="gain: design only")
     gain_zero: float = Field(6.0, gt=0, description="lambda at zero error, 1/s")
     gain_inf: float = Field(3.0, gt=0, description="lambda at large error, 1/s")
     gain_slope: float = Field(0.3, gt=0, description="lambda'(0), 1/(s mm)")
@@ -97,6 +105,8 @@ class IBVS(Controller):
             self.L0 = (analytic_interaction(self.rig, cfg.roll_estimate_deg) if start == "analytic"
                        else numeric_interaction(self.rig, roll_deg=cfg.roll_estimate_deg))
             self.s_model = model_features(self.rig, roll_deg=cfg.roll_estimate_deg)[:2]
+        if not hasattr(self, "designed_gain") and cfg.gain == "design":
+            self.designed_gain = design(self.rig, cfg.phase_margin_deg, integral=False)["kp"]
         self.L = self.L0.copy()
         if cfg.desired == "model" or not hasattr(self, "s_taught"):
             self.s_star = self.s_model.copy()
@@ -122,6 +132,8 @@ class IBVS(Controller):
 
     def gain(self, x: float) -> float:
         c = self.config
+        if c.gain == "design":
+            return self.designed_gain
         a = c.gain_zero - c.gain_inf
         return c.gain_inf if a <= 0 else a * math.exp(-c.gain_slope * x / a) + c.gain_inf
 
@@ -129,7 +141,7 @@ class IBVS(Controller):
         s = np.asarray(observation["ring_features"][:2], float)
         valid = bool(observation["valid"][0]) and np.all(np.isfinite(s))
         # The displacement the lunette made between this measurement and the last one.
-        self._moved += self._commands[0] * self.rig.dt_s
+        self._moved += self._commands[0] * self.rig.move_time_s
         if not valid:
             self._last_s = None
             u = self.hold(False, None)

@@ -19,7 +19,10 @@ Each step solves, per axis, the condensed QP over ``horizon`` commands
 with OSQP, warm-started from the last solution. If OSQP fails or reaches ``max_iterations``
 (or an optional ``time_limit_s``, which makes runs timing-dependent), the command falls back
 to a saturated proportional law on the estimate and the step is flagged (``flags()``).
-``model_mismatch`` scales the model's time constant, to study robustness.
+``model_mismatch`` scales the model's time constant, to study robustness. On the seed rig
+the model is its ideal integrator with the server's move time (``LunetteConfig.move_time_s``:
+a command moves the rig for 1/60 s while the clock advances 0.01 s), and the default horizon of
+20 steps is 0.2 s, twice the time the loop's one-step delay and its unlimited speed need.
 """
 
 from __future__ import annotations
@@ -49,10 +52,12 @@ class MPCConfig(ControllerConfig):
     max_invalid_steps: int = Field(25, ge=1)
 
 
-def axis_model(dt: float, tau: float, cmd_delay: int):
+def axis_model(dt: float, tau: float, cmd_delay: int, move_time_s: float | None = None):
     """(A, B, index of p, index of v, index of the applied command or None) for one axis.
 
     State ``[p, v, w_1 .. w_c]``: position, speed, and the commands still in the delay line.
+    ``move_time_s`` (an ideal speed loop only, ``tau = 0``): how long a command moves the axis,
+    the seed server's frame time; None: the period.
     """
     n = 2 + cmd_delay
     A, B = np.zeros((n, n)), np.zeros((n, 1))
@@ -62,7 +67,7 @@ def axis_model(dt: float, tau: float, cmd_delay: int):
     w = [2 + i for i in range(cmd_delay)]
     src = (A, w[-1]) if w else (B, 0)  # where the command acting this step comes from
     A[P, P], A[P, V], A[V, V] = 1.0, bv, a
-    src[0][P, src[1]] += dt - bv
+    src[0][P, src[1]] += (dt if move_time_s is None or tau > 0 else move_time_s) - bv
     src[0][V, src[1]] += 1 - a
     if w:
         B[w[0], 0] = 1.0
@@ -98,7 +103,7 @@ class MPC(Controller):
         lun = rig.lunette
         self.tau = lun.tau_s * cfg.model_mismatch
         self.A, self.B, self.iP, self.iV, self.iApplied = axis_model(
-            rig.dt_s, self.tau, lun.command_delay_steps)
+            rig.dt_s, self.tau, lun.command_delay_steps, lun.move_time_s)
         A, B, n, N = self.A, self.B, self.A.shape[0], cfg.horizon
         kf, _, _ = ct.dlqe(np.eye(1), np.eye(1), np.eye(1),
                            np.array([[cfg.process_noise_disturbance_mm**2]]),

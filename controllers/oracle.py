@@ -44,6 +44,9 @@ def _plant_lp(offset_mm, lunette, dt: float, steps: int, settle_at: int, band: f
     effective command of each interval (held over a control step in ``exact`` mode).
     """
     h = dt / substeps
+    # Travel per interval of an ideal speed loop: the command's move time (the seed server's
+    # frame time), or the interval itself.
+    h_move = h if lunette.move_time_s is None else lunette.move_time_s / substeps
     M = steps * substeps
     tau, vmax = lunette.tau_s, lunette.speed_limit_mm_s or 1e4
     amax = lunette.accel_limit_mm_s2
@@ -76,7 +79,8 @@ def _plant_lp(offset_mm, lunette, dt: float, steps: int, settle_at: int, band: f
                 in_rows.append(([(p1, 1.0), (p0, -1.0), (v1, -h)], -slack, slack))
                 in_rows.append(([(p1, 1.0), (p0, -1.0)], -vmax * h, vmax * h))
             else:
-                eq_rows.append(([(p1, 1.0), (p0, -1.0), (v0, -bv), (w, -(h - bv))], 0.0))
+                eq_rows.append(([(p1, 1.0), (p0, -1.0), (v0, -bv),
+                                 (w, -((h if tau > 0 else h_move) - bv))], 0.0))
                 if mode == "exact" and rate_limited:
                     in_rows.append(([(w, 1.0), (v0, -1.0)], -amax * tau, amax * tau))
         bounds[idx(axis, "v", 0)] = (0.0, 0.0)

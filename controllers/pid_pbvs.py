@@ -7,29 +7,38 @@ integrating while the command is saturated in the direction that would wind it u
 command vector is scaled, not clipped per axis, so the pipe travels a straight line. While the
 measurement is invalid the last command is held a few steps, then ramped to zero.
 
-Gain design (``gains: design``), with python-control on the lunette model: per axis
-``G(s) = e^{-sT} / (s (tau s + 1))``, ``T`` the measurement and command delays plus half a
-sample (zero-order hold), the delay as a 3rd-order Pade approximant. ``Kp`` is set by bisection
-for a phase margin of 60 degrees with the integral corner a decade below the crossover
-(``Ki = Kp wc / 10``), no derivative (the speed loop already damps). For the ``lunette``
-preset (tau 50 ms, T 30 ms) this gives Kp = 5.55 /s, Ki = 2.97 /s^2, crossover 5.38 rad/s,
-phase margin 60.0 deg, gain margin 16.0 dB; ``PIDPBVS.design`` returns the figures.
+Gain design (``gains: design``), with python-control on the rig's model
+(``loop_design.py``): per axis ``G(s) = g e^{-sT} / (s (tau s + 1))``, ``T`` the measurement
+and command delays plus half a sample, ``g`` the command's move time over the period. ``Kp`` is
+set by bisection for a phase margin of 60 degrees, with an integral (corner a decade below the
+crossover, ``Ki = Kp wc / 10``) where the model has an input disturbance for it to reject, no
+derivative (the speed loop already damps). For the ``lunette`` preset (tau 50 ms, T 30 ms)
+this gives Kp = 5.55 /s, Ki = 2.97 /s^2, crossover 5.38 rad/s, phase margin 60.0 deg, gain
+margin 16.0 dB; for the ``seed`` rig (an ideal integrator, T 15 ms, g = 5/3) Kp = 20.9 /s
+and no integral, crossover 34.9 rad/s. ``PIDPBVS.design`` returns the figures.
 
 ``gains: seed`` is the seed's loop (docs/seed.md): Kp = 100 / 10000 m/s per mm = 10 mm/s per mm,
-Ki = 0.1 /s, Kd = 0.1 s, on the seed preset's pure integrator.
+Ki = 0.1 /s, Kd = 0.1 s. By default in this module's form (derivative on the filtered
+measurement, clamped integral); ``seed_loop: true`` computes them as the seed's MATLAB loop
+does: the proportional and derivative terms on the previous frame's error (the loop computes
+the next command from the error it kept from the last iteration), the derivative on the raw
+error, differenced from zero before the first frame (so a kick at the start and at each jump),
+the integral the sum of ``e dt`` up to the current frame, no saturation but the rig's. That
+form is what reproduces the paper's Fig. 7 (``configs/seed_fig7.yaml``); the filtered form is
+the better controller (no derivative kick) and stays the default.
 """
 
 from __future__ import annotations
 
-import math
-from functools import lru_cache
 from typing import Literal
 
-import control as ct
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from .base import Controller, ControllerConfig, InvalidHold, register, saturate
+from .loop_design import axis_plant, design, loop_delay_s
+
+__all__ = ["PIDPBVS", "PIDConfig", "axis_plant", "design", "loop_delay_s"]
 
 
 class PIDConfig(ControllerConfig):
@@ -40,43 +49,15 @@ class PIDConfig(ControllerConfig):
     phase_margin_deg: float = Field(60.0, gt=10, lt=85)
     derivative_filter_s: float = Field(0.05, gt=0)
     hold_steps: int = Field(5, ge=0)
+    seed_loop: bool = Field(False, description="gains: seed only: compute the PID as the "
+                            "seed's MATLAB loop does (the module's docstring)")
 
-
-def loop_delay_s(rig) -> float:
-    return (rig.measurement_delay_steps + rig.lunette.command_delay_steps + 0.5) * rig.dt_s
-
-
-def axis_plant(rig) -> ct.TransferFunction:
-    return _axis_plant(rig.lunette.tau_s, loop_delay_s(rig))
-
-
-def _axis_plant(tau: float, delay_s: float) -> ct.TransferFunction:
-    s = ct.tf("s")
-    g = 1 / s if tau == 0 else 1 / (s * (tau * s + 1))
-    num, den = ct.pade(delay_s, 3)
-    return g * ct.tf(num, den)
-
-
-@lru_cache(maxsize=32)
-def _design(tau: float, delay_s: float, phase_margin_deg: float) -> tuple:
-    """The gains of :meth:`PIDPBVS.design`, cached: the search costs ~0.1 s, once per rig."""
-    plant = _axis_plant(tau, delay_s)
-    s = ct.tf("s")
-
-    def margins(kp):
-        _, pm, _, wc = ct.margin(kp * plant)
-        ki = kp * wc / 10
-        gm, pm, _, wc = ct.margin((kp + ki / s) * plant)
-        return gm, pm, wc, ki
-
-    lo, hi = 0.01, 200.0
-    for _ in range(60):
-        mid = math.sqrt(lo * hi)
-        _, pm, _, _ = margins(mid)
-        lo, hi = (mid, hi) if pm > phase_margin_deg else (lo, mid)
-    gm, pm, wc, ki = margins(lo)
-    return (("kp", lo), ("ki", ki), ("kd", 0.0), ("phase_margin_deg", float(pm)),
-            ("gain_margin_db", float(20 * math.log10(gm))), ("crossover_rad_s", float(wc)))
+    @model_validator(mode="after")
+    def _seed_loop_needs_the_seed_gains(self):
+        if self.seed_loop and self.gains != "seed":
+            raise ValueError(f"seed_loop: the seed's loop runs the seed's gains: it needs "
+                             f"gains 'seed', got {self.gains!r}")
+        return self
 
 
 @register
@@ -86,8 +67,9 @@ class PIDPBVS(Controller):
 
     @staticmethod
     def design(rig, phase_margin_deg: float = 60.0) -> dict:
-        """Kp, Ki, Kd for the phase margin asked, with the resulting margins (python-control)."""
-        return dict(_design(rig.lunette.tau_s, loop_delay_s(rig), phase_margin_deg))
+        """Kp, Ki, Kd for the phase margin asked, with the resulting margins (python-control;
+        ``loop_design.py``)."""
+        return design(rig, phase_margin_deg)
 
     def _reset(self) -> None:
         cfg = self.config
@@ -101,6 +83,7 @@ class PIDPBVS(Controller):
         self.integral = np.zeros(2)
         self.filtered: np.ndarray | None = None
         self.hold = InvalidHold(cfg.hold_steps)
+        self.errors = [np.zeros(2), np.zeros(2)]  # the seed loop's last two errors (zero before)
 
     def _act(self, observation: dict) -> np.ndarray:
         valid = bool(observation["valid"][0])
@@ -108,6 +91,8 @@ class PIDPBVS(Controller):
         if not valid or not np.all(np.isfinite(p)):
             return self.hold(False, None)
         dt, g = self.rig.dt_s, self.gains
+        if self.config.seed_loop:
+            return self.hold(True, self._seed_loop(-p, dt, g))
         alpha = dt / (self.config.derivative_filter_s + dt)
         prev = self.filtered if self.filtered is not None else p
         self.filtered = prev + alpha * (p - prev)
@@ -119,3 +104,12 @@ class PIDPBVS(Controller):
         winding = (np.abs(raw) > np.abs(u) + 1e-9) & (np.sign(e) == np.sign(raw))
         self.integral = np.where(winding, self.integral, self.integral + g["ki"] * e * dt)
         return self.hold(True, u)
+
+    def _seed_loop(self, e: np.ndarray, dt: float, g: dict) -> np.ndarray:
+        """The seed's MATLAB loop: P and D on the previous frame's error, D raw, the integral up
+        to this frame (the module's docstring)."""
+        self.integral = self.integral + g["ki"] * e * dt
+        last, before = self.errors
+        u = g["kp"] * last + g["kd"] * (last - before) / dt + self.integral
+        self.errors = [e, last]
+        return saturate(u, self.rig.speed_limit)

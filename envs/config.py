@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from .rig import PRESETS, LunetteConfig
 from .sensing.calibration import load_calibration
 from .sensing.camera import OcamCamera, camera_for_lens
-from .world.scenario import Scenario
+from .world.scenario import Scenario, paper_scenario
 
 
 class RewardConfig(BaseModel):
@@ -125,6 +125,14 @@ class EnvConfig(BaseModel):
         return (lunette, self.dt_s or p["dt_s"], self.horizon_steps or p["horizon_steps"],
                 p["measurement_delay_steps"] if self.measurement_delay_steps is None
                 else self.measurement_delay_steps)
+
+    def paper_scenario(self) -> Scenario:
+        """The paper's scenario on this rig. The seed's loop moves the pipe right after the
+        frame of iteration 50 (t = 0.50 s), so its first frame that shows the step is the next
+        one: the step strikes half a period after mid-episode (docs/seed.md)."""
+        _, dt, steps, _ = self.plant()
+        h = dt * steps
+        return paper_scenario(h, h / 2 + dt / 2 if self.preset == "seed" else None)
 
 
 def load_env_config(config: str | Path | dict | EnvConfig | None = None, **overrides) -> EnvConfig:

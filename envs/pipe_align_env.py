@@ -59,7 +59,7 @@ from .sensing.perception import Measurement, RingSensor, ring_harmonics
 from .sensors import FastSensing, ImageSensing, NoSensing, RemoteSensing, Sensing
 from .world.fast_sensor import FAST_POINTS
 from .world.render import RenderOptions, render_frame
-from .world.scenario import ExtraLatency, Scenario, paper_scenario, random_scenarios
+from .world.scenario import ExtraLatency, Scenario, random_scenarios
 from .world.scene import Pipe, Scene
 from .world.target import snapshot_calibration
 from .world.world import World, WorldState
@@ -153,7 +153,7 @@ class PipeAlignEnv(gym.Env):
             return self.cfg.scenario
         horizon_s = self.horizon * self.dt
         if self.cfg.scenario == "paper":
-            return paper_scenario(horizon_s)
+            return self.cfg.paper_scenario()
         seed = int(self.np_random.integers(0, 2**31 - 1))
         return random_scenarios(1, seed, horizon_s, self.cfg.random_radius_mm).scenarios[0]
 

@@ -30,11 +30,18 @@ class LunetteConfig(BaseModel):
     backlash_mm: float = Field(0.0, ge=0.0, description="play between motor and pipe")
     speed_noise_mm_s: float = Field(0.2, ge=0.0, description="std of the speed, per period")
     command_delay_steps: int = Field(0, ge=0, le=50)
+    move_time_s: float | None = Field(None, gt=0.0, description=(
+        "how long each command moves the axes; None: the control period. The seed's Unity "
+        "server moves the rig for one frame time (1/60 s) per command while its loop's clock "
+        "advances 0.01 s (docs/seed.md)"))
 
     @model_validator(mode="after")
     def _lag_needs_no_accel_limit_alone(self):
         if self.tau_s == 0 and self.accel_limit_mm_s2 is not None:
             raise ValueError("accel_limit_mm_s2 needs tau_s > 0 (an ideal speed loop jumps)")
+        if self.move_time_s is not None and self.tau_s != 0:
+            raise ValueError("move_time_s: a command moving the axes for a fixed time is the "
+                             f"seed's ideal speed loop: it needs tau_s = 0, got {self.tau_s:g}")
         return self
 
 
@@ -42,7 +49,8 @@ PRESETS: dict[str, dict] = {
     "lunette": {"lunette": {}, "dt_s": 0.02, "horizon_steps": 600, "measurement_delay_steps": 1},
     "seed": {
         "lunette": {"tau_s": 0.0, "speed_limit_mm_s": None, "accel_limit_mm_s2": None,
-                    "travel_limit_mm": None, "speed_noise_mm_s": 0.0, "command_delay_steps": 1},
+                    "travel_limit_mm": None, "speed_noise_mm_s": 0.0, "command_delay_steps": 1,
+                    "move_time_s": 1 / 60},
         "dt_s": 0.01, "horizon_steps": 100, "measurement_delay_steps": 0,
     },
 }
@@ -67,3 +75,9 @@ class RigModel:
     @property
     def speed_limit(self) -> float:
         return self.lunette.speed_limit_mm_s or 10000.0
+
+    @property
+    def move_time_s(self) -> float:
+        """How long each command moves the axes: the control period, or the seed server's
+        frame time (``LunetteConfig.move_time_s``)."""
+        return self.lunette.move_time_s or self.dt_s

@@ -21,7 +21,9 @@ Presets (their parameters live in ``envs/rig.py``, the rig's description)
     limit, and a controller 1.5 times slower than PID-PBVS (3.7 s) still settles before the
     mid-episode disturbance at 6 s, with 2 s of steady state left.
 ``seed``, the seed's experiment (``docs/seed.md``): a pure integrator (no lag, no limits, no noise),
-    ``dt = 0.01 s``, 100 steps, the command applied one sample late, no measurement latency.
+    ``dt = 0.01 s``, 100 steps, the command applied one sample late, no measurement latency;
+    each command moves the rig for the Unity server's frame time, 1/60 s (``move_time_s``),
+    while the loop's clock advances 0.01 s: what the seed's server does with a move command.
 """
 
 from __future__ import annotations
@@ -91,13 +93,16 @@ class Lunette:
         applied = self._queue.popleft()
         noise = (self.rng.standard_normal(2) * cfg.speed_noise_mm_s
                  if cfg.speed_noise_mm_s > 0 else np.zeros(2))
+        # How long the command moves the axes: the period, or a fixed time (the seed's server,
+        # which needs tau_s = 0, so the lag below is just target * move).
+        move = dt if cfg.move_time_s is None else cfg.move_time_s
         self.at_travel_limit = False
         for i in range(2):
             target = 0.0 if stalled[i] else float(applied[i])
-            v, d = _lag_step(float(self.speed[i]), target, cfg.tau_s, cfg.accel_limit_mm_s2, dt)
+            v, d = _lag_step(float(self.speed[i]), target, cfg.tau_s, cfg.accel_limit_mm_s2, move)
             if stalled[i]:
                 v, d = 0.0, 0.0
-            x = self.position[i] + d + noise[i] * dt
+            x = self.position[i] + d + noise[i] * move
             lim = cfg.travel_limit_mm
             if lim is not None and abs(x) > lim:
                 x, v = math.copysign(lim, x), 0.0

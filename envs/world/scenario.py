@@ -222,11 +222,13 @@ class Scenario(_Frozen):
         return next((f for f in self.faults if isinstance(f, Misalignment)), None)
 
 
-def paper_scenario(horizon_s: float) -> Scenario:
-    """The paper's experiment: start at (-300, -250) mm; at mid-episode, once aligned, a step
-    moves the pipe by (200, -150) mm, i.e. to (200, -150) when it was at the goal."""
+def paper_scenario(horizon_s: float, step_s: float | None = None) -> Scenario:
+    """The paper's experiment: start at (-300, -250) mm; at mid-episode (or ``step_s``), once
+    aligned, a step moves the pipe by (200, -150) mm, i.e. to (200, -150) when it was at the
+    goal."""
+    t_s = horizon_s / 2 if step_s is None else step_s
     return Scenario(id="paper", initial_offset_mm=(-300.0, -250.0),
-                    disturbances=(Step(t_s=horizon_s / 2, delta_mm=(200.0, -150.0)),))
+                    disturbances=(Step(t_s=t_s, delta_mm=(200.0, -150.0)),))
 
 
 class ScenarioSet(_Frozen):
