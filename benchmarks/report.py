@@ -26,6 +26,7 @@ from pipealign.envs.files import atomic_write
 from .aggregate import aggregate_rows
 from .config import BenchConfig
 from .episodes import COLUMNS, episode_row
+from .fig7 import report as fig7_report
 from .provenance import provenance
 from .summary import (
     REPLICATES_NOTE,
@@ -99,8 +100,9 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     atomic_write(out / "summary.csv", csv_text(summary, list(dict.fromkeys(k for r in summary for k in r))))
     atomic_write(out / "aggregate.csv", csv_text(aggregate, AGGREGATE_COLUMNS))
     replicates = replicates_of_one_scenario(cfg)
+    fig7 = fig7_report(out, cfg, results)  # the paper's figure against a run, if asked for
     atomic_write(out / "summary.md", f"# {cfg.name}: benchmark summary\n\n" + summary_note(cfg)
-                 + markdown_table(summary, replicates) + "\n")
+                 + markdown_table(summary, replicates) + "\n" + ("\n" + fig7 if fig7 else ""))
     several = len({k[0] for k in keys}) > 1
     first = min(k[2] for k in keys) if cfg.run.trajectories == "first" else None
     arrays = {}

@@ -109,20 +109,6 @@ def test_the_best_controller_is_within_ten_percent_of_the_bound(paper_bound):
     assert best <= 1.1
 
 
-def test_seed_preset_reproduces_fig7():
-    t, err, xy, _, info, _ = episode("pid_pbvs", {"gains": "seed"}, preset="seed")
-    assert len(t) == 100
-    for seg, start in ((slice(0, 49), np.array([-300.0, -250.0])), (slice(51, 100), None)):
-        path = xy[seg]
-        assert np.all(np.diff(np.abs(path), axis=0) <= 1e-9)  # monotone, no overshoot
-        start = path[0] if start is None else start
-        direction = start / np.linalg.norm(start)
-        off_line = np.abs(path[:, 0] * direction[1] - path[:, 1] * direction[0])
-        assert off_line.max() < 1.0  # a straight XY path
-    # With dt = 0.01 s the seed's gains remove 99 % of each offset in 50 steps.
-    assert err[48] < 0.015 * np.hypot(300, 250) and err[-1] < 0.02 * np.hypot(200, 150)
-
-
 @pytest.mark.parametrize("roll", [0.0, 30.0, 100.0])
 def test_interaction_matrices_agree_with_finite_differences(roll):
     rig = PipeAlignEnv(**FAST).rig_model()

@@ -68,12 +68,21 @@ def test_deadband_and_backlash():
     assert plant.position[0] == pytest.approx(9.0) and pos[10, 0] == pytest.approx(9.5)
 
 
-def test_seed_preset_is_a_delayed_pure_integrator():
+def test_seed_preset_is_a_delayed_pure_integrator_moving_for_the_servers_frame():
     cfg = LunetteConfig(**PRESETS["seed"]["lunette"])
     pos, _ = run(cfg, [(10.0, -5.0), (0.0, 0.0), (0.0, 0.0)], 0.01)
     np.testing.assert_allclose(pos[0], [0, 0])  # applied one sample late
+    # A command moves the rig for one frame of the seed's server, 1/60 s, not the 0.01 s period.
+    np.testing.assert_allclose(pos[1], [10 / 60, -5 / 60])
+    np.testing.assert_allclose(pos[2], [10 / 60, -5 / 60])
+    without = LunetteConfig(**{**PRESETS["seed"]["lunette"], "move_time_s": None})
+    pos, _ = run(without, [(10.0, -5.0), (0.0, 0.0)], 0.01)
     np.testing.assert_allclose(pos[1], [0.1, -0.05])
-    np.testing.assert_allclose(pos[2], [0.1, -0.05])
+
+
+def test_a_fixed_move_time_needs_an_ideal_speed_loop():
+    with pytest.raises(ValueError, match="move_time_s: .* needs tau_s = 0, got 0.05"):
+        LunetteConfig(move_time_s=1 / 60)
 
 
 def test_motor_noise_comes_from_the_given_stream():
