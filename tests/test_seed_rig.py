@@ -10,7 +10,7 @@ from pipealign.benchmarks.config import RIG_METRICS, BenchConfig, load_bench_con
 from pipealign.benchmarks.metrics import settling_time, steady_state
 from pipealign.controllers.base import make_controller
 from pipealign.controllers.oracle import min_settling_steps
-from pipealign.controllers.pid_pbvs import PIDConfig, PIDPBVS
+from pipealign.controllers.pid_pbvs import PIDPBVS, PIDConfig
 from pipealign.envs.pipe_align_env import PipeAlignEnv
 from pipealign.envs.rig import PRESETS, LunetteConfig
 
