@@ -119,7 +119,7 @@ def markdown(label: str, result: dict, left_out_s) -> str:
 def plot_overlay(path: Path, label: str, arrays: dict, initial_mm, result: dict,
                  digitized: dict | None = None) -> None:
     """The paper's three panels: x and y against time, the XY path; digitized and simulated."""
-    from .plots import _save, plt
+    from .plots import plt, save_png
 
     digitized = load_digitized() if digitized is None else digitized
     t, xy = simulated_curve(arrays, initial_mm)
@@ -139,7 +139,7 @@ def plot_overlay(path: Path, label: str, arrays: dict, initial_mm, result: dict,
     ax[2].set(xlabel="x (mm)", ylabel="y (mm)", title="(c) XY path", aspect="equal")
     ax[0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
 
 
 def report(out: Path, cfg, results: dict) -> str:

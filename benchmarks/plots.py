@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from pipealign.envs.files import atomic_write  # noqa: E402
 
 
-def _save(fig, path: Path) -> None:
+def save_png(fig, path: Path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
     plt.close(fig)
@@ -37,7 +37,7 @@ def fig7(path: Path, title: str, arrays: dict) -> None:
     ax[2].set(xlabel="x (mm)", ylabel="y (mm)", title="(c) XY path", aspect="equal")
     fig.suptitle(title)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
 
 
 def sweep(path: Path, summary: list[dict]) -> None:
@@ -58,7 +58,7 @@ def sweep(path: Path, summary: list[dict]) -> None:
            title="robustness sweep (95 % hierarchical bootstrap bands)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
 
 
 def settled_share(path: Path, rows: list[dict]) -> None:
@@ -79,7 +79,7 @@ def settled_share(path: Path, rows: list[dict]) -> None:
                title=f"settled share, {title}")
         ax.legend(fontsize=7)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
 
 
 def profiles(path: Path, rows: list[dict]) -> None:
@@ -93,7 +93,7 @@ def profiles(path: Path, rows: list[dict]) -> None:
            ylim=(-0.02, 1.02), title="performance profiles")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
 
 
 def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict]) -> None:
@@ -118,7 +118,7 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     ax[1].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title="XY paths")
     ax[0].legend(fontsize=7)
     fig.tight_layout()
-    _save(fig, out / "overlay.png")
+    save_png(fig, out / "overlay.png")
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
     # Every episode: a censored one scores 0; a failed one has no steady state and is counted.
@@ -133,7 +133,7 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
                                        + ", ".join(f"{c} {n}" for c, n in missing.items() if n)))
         ax[i].tick_params(axis="x", rotation=30, labelsize=7)
     fig.tight_layout()
-    _save(fig, out / "boxplots.png")
+    save_png(fig, out / "boxplots.png")
     settled_share(out / "settled.png", rows)
     profiles(out / "profiles.png", rows)
     if len({r["variant"] for r in summary}) > 1:

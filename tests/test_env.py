@@ -213,10 +213,13 @@ def test_seed_preset():
     trace = rollout(env, 200, policy=lambda o: -10.0 * o["centre_mm"])
     assert len(trace) == 101  # 100 steps of 10 ms
     xy = np.array([i["true_centre_mm"] for _, i in trace])
-    # Fig. 7's shape: both axes converge monotonically, no overshoot, before and after the step.
-    assert np.all(np.diff(np.abs(xy[:50]), axis=0) <= 1e-9)
-    assert np.all(np.diff(np.abs(xy[51:]), axis=0) <= 1e-9)
-    assert trace[49][1]["true_error_mm"] < 2.0 and trace[-1][1]["true_error_mm"] < 1.0
+    # Fig. 7's shape: both axes converge monotonically, no overshoot, before and after the step
+    # (which the seed's loop makes after the frame at 0.50 s: the frame at 0.51 s shows it), but
+    # for the fast sensor's noise once aligned.
+    assert np.all(np.diff(np.abs(xy[:51]), axis=0) <= 0.05)
+    assert np.all(np.diff(np.abs(xy[51:]), axis=0) <= 0.05)
+    assert np.allclose(xy[51], (200, -150), atol=0.1)
+    assert trace[50][1]["true_error_mm"] < 0.1 and trace[-1][1]["true_error_mm"] < 0.1
 
 
 def test_render_rgb_array_has_the_overlay():
