@@ -33,154 +33,23 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import least_squares, minimize_scalar
 
 from ..files import atomic_write
 from .camera import OcamCamera
 from .geometry import OCAM_TO_RIG, LaserPlane, SensorGeometry, rotation_zyx
-from .perception import laser_score, polar_samples
+from .lens_fit import LENS_PARAMETERS, LensPrior, corrected_camera, corrected_rays
+from .target_features import CalibrationError, Features, extract_features
 from .target_model import CalibrationTarget, wall_hits
 
 PARAMETERS = ("camera_pitch_deg", "camera_yaw_deg", "camera_roll_deg", "target_x_mm",
               "target_y_mm", "target_depth_mm", "laser_pitch_deg", "laser_roll_deg",
               "laser_distance_mm")
 
-
-
-
-class CalibrationError(ValueError):
-    """The image cannot be calibrated; the message says why."""
-
-
-@dataclass
-class Features:
-    """What the image shows of the target: unit camera-frame rays of each feature."""
-
-    band_edge: np.ndarray  # (n, 3) rays to the band's inner edge (depth band_mm)
-    rim: np.ndarray  # (n, 3) rays to the entrance rim (depth 0)
-    laser: np.ndarray  # (n, 3) rays to the laser trace
-    markers: np.ndarray  # (k, 3) rays to detected marker blobs (unassigned)
-    band_rc: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    rim_rc: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    laser_rc: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    marker_rc: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-
-
-def _subpixel_peak(values: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """Parabolic refinement of the per-row peak at index k of values (rows, n)."""
-    rows = np.arange(len(k))
-    k = np.clip(k, 1, values.shape[1] - 2)
-    y0, y1, y2 = values[rows, k - 1], values[rows, k], values[rows, k + 1]
-    denom = y0 - 2 * y1 + y2
-    with np.errstate(invalid="ignore", divide="ignore"):
-        off = np.where(denom != 0, 0.5 * (y0 - y2) / denom, 0.0)
-    return k + np.clip(off, -0.5, 0.5)
-
-
-def extract_features(image: np.ndarray, camera: OcamCamera, n_lines: int | None = None,
-                     laser_channel: int = 0) -> Features:
-    """Edges, laser trace and markers of the target in ``image``. Raises CalibrationError
-    naming what is missing when the target is not in view."""
-    if not isinstance(image, np.ndarray) or image.ndim != 3 or image.shape[2] != 3:
-        raise CalibrationError("the calibration image must be an (H, W, 3) RGB array")
-    if image.shape[:2] != (camera.height, camera.width):
-        raise CalibrationError(f"image size {image.shape[1]}x{image.shape[0]} does not match the "
-                               f"camera's {camera.width}x{camera.height}")
-    side = min(camera.width, camera.height)
-    n_lines = n_lines or max(240, round(side * 0.375))
-    step = 0.5
-    # The target lies ahead (its entrance corners ~63 deg off axis): scan to 85 deg, short of
-    # the field's rim, whose fall to black would pass for the band's edge.
-    rim_px = min(camera.off_axis_radius(min(85.0, math.degrees(camera.half_fov) - 1.0)),
-                 0.97 * camera.rho_max)
-    radii = np.arange(0.03 * camera.rho_max, rim_px, step, dtype=np.float32)
-    samples = polar_samples(image, camera.centre, n_lines, radii[None, :]).astype(np.float32)
-    grey = np.maximum(samples[..., 1], samples[..., 2])  # markers are bright, the laser is not
-    # Derivative of Gaussian along each line, in DN per pixel. Narrow: an edge between two
-    # unevenly shaded sides moves by about sigma^2 * (slope difference) / step.
-    sigma_px = max(0.75, 1.5 * side / 1920.0)
-    grad = gaussian_filter1d(grey, sigma_px / step, axis=1, order=1, mode="nearest") / step
-    w = int(round(4 * sigma_px / step))  # the filter's reach, in samples
-    grad[:, :w] = 0
-    grad[:, -w:] = 0
-    alpha = np.linspace(0, 2 * np.pi, n_lines, endpoint=False)
-
-    def to_rc(idx, pos):
-        rho = radii[0] + pos * step
-        a = alpha[idx]
-        return np.column_stack([camera.centre[0] - rho * np.sin(a), camera.centre[1] + rho * np.cos(a)])
-
-    idx_all = np.arange(n_lines)
-    k_band = np.argmin(grad, axis=1)
-    # The band's edge: a steep fall from the white side to the black band, both unmistakable.
-    bright = grey[idx_all, np.clip(k_band - w, 0, len(radii) - 1)]
-    dark = grey[idx_all, np.clip(k_band + w, 0, len(radii) - 1)]
-    band_ok = (-grad[idx_all, k_band] > 12.0) & (bright > 90.0) & (dark < 60.0)
-    score = laser_score(samples, laser_channel)
-    inner = np.arange(len(radii))[None, :] < k_band[:, None] - 2
-    laser_s = np.where(inner, score, -np.inf)
-    k_laser = np.argmax(laser_s, axis=1)
-    laser_ok = band_ok & (laser_s[idx_all, k_laser] > 25.0)
-    # The rim: the black band ends at the brown frame, the first rise outward of the band.
-    j = np.arange(len(radii))[None, :]
-    rising = (j > k_band[:, None] + w) & (grey >= 45.0)
-    first = np.where(rising.any(axis=1), np.argmax(rising, axis=1), 0)
-    rim_g = np.where(np.abs(j - first[:, None]) <= w, grad, -np.inf)
-    k_rim = np.argmax(rim_g, axis=1)
-    band_side = grey[idx_all, np.clip(k_rim - w, 0, len(radii) - 1)]
-    frame_side = grey[idx_all, np.clip(k_rim + w, 0, len(radii) - 1)]
-    rim_ok = (band_ok & (first > 0) & (rim_g[idx_all, k_rim] > 6.0) & (band_side < 60.0)
-              & (frame_side > band_side + 25.0))
-    if band_ok.sum() < 0.4 * n_lines:
-        raise CalibrationError(
-            f"calibration target not found: the black band's edge shows on only {band_ok.sum()} "
-            f"of {n_lines} radial lines (is the target in view and lit?)")
-    if laser_ok.sum() < 0.25 * n_lines:
-        raise CalibrationError(
-            f"laser trace not found on the target: {laser_ok.sum()} of {n_lines} radial lines "
-            "show it (is the laser on?)")
-    band_rc = to_rc(idx_all[band_ok], _subpixel_peak(-grad, k_band)[band_ok])
-    laser_pos = _laser_centroid(score, k_laser)
-    laser_rc = to_rc(idx_all[laser_ok], laser_pos[laser_ok])
-    rim_rc = to_rc(idx_all[rim_ok], _subpixel_peak(grad, k_rim)[rim_ok])
-    marker_rc = _marker_blobs(image, camera)
-    rays = camera.cam2world
-    return Features(rays(band_rc), rays(rim_rc) if len(rim_rc) else np.zeros((0, 3)),
-                    rays(laser_rc), rays(marker_rc) if len(marker_rc) else np.zeros((0, 3)),
-                    band_rc, rim_rc, laser_rc, marker_rc)
-
-
-def _laser_centroid(score: np.ndarray, k: np.ndarray, half: int = 6) -> np.ndarray:
-    """Score-weighted centroid (samples) about each row's peak, weights above 30 % of the peak."""
-    rows = np.arange(len(k))
-    offs = np.arange(-half, half + 1)
-    idx = np.clip(k[:, None] + offs[None, :], 0, score.shape[1] - 1)
-    win = score[rows[:, None], idx]
-    w = np.maximum(win - 0.3 * win[:, half:half + 1], 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return k + (w @ offs) / w.sum(axis=1)
-
-
-def _marker_blobs(image: np.ndarray, camera: OcamCamera) -> np.ndarray:
-    """Sub-pixel centroids (row, col) of blue blobs, weighted by their blueness."""
-    img = image.astype(np.int16)
-    blue = img[..., 2] - np.maximum(img[..., 0], img[..., 1])
-    mask = ((blue > 60) & camera.field_mask()).astype(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    min_area = max(2, round(4 * (min(camera.width, camera.height) / 1920) ** 2))
-    out = []
-    for i in range(1, n):
-        if stats[i, cv2.CC_STAT_AREA] < min_area:
-            continue
-        x0, y0, w, h = (stats[i, j] for j in (0, 1, 2, 3))
-        sub = labels[y0:y0 + h, x0:x0 + w] == i
-        wgt = blue[y0:y0 + h, x0:x0 + w] * sub
-        rr, cc = np.mgrid[y0:y0 + h, x0:x0 + w]
-        out.append((float((wgt * rr).sum() / wgt.sum()), float((wgt * cc).sum() / wgt.sum())))
-    return np.array(out, float).reshape(-1, 2)
+__all__ = ["PARAMETERS", "CalibrationError", "CalibrationResult", "Features", "LensPrior",
+           "calibrate", "calibration_camera", "extract_features", "initial_estimate",
+           "load_calibration"]
 
 
 # ------------------------------------------------------------------ the model
@@ -215,8 +84,9 @@ def _marker_residual(rays_cam, model_pts, cam_to_rig, t, px_per_rad):
 
 
 def _assign_markers(f: Features, target: CalibrationTarget, p: np.ndarray, camera: OcamCamera,
-                    max_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """Detected blobs matched to model markers predicted by ``p``: (rays, model points)."""
+                    max_px: float, marker_rays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Detected blobs matched to model markers predicted by ``p`` through ``camera``
+    (``marker_rays``: the blobs' rays through it): (rays, model points)."""
     if not len(f.marker_rc):
         return np.zeros((0, 3)), np.zeros((0, 3))
     cam_to_rig, t, _ = _unpack(p)
@@ -229,7 +99,7 @@ def _assign_markers(f: Features, target: CalibrationTarget, p: np.ndarray, camer
             continue
         i = int(np.nanargmin(d[:, j]))
         if d[i, j] <= max_px and int(np.nanargmin(d[i])) == j:
-            rays.append(f.markers[i])
+            rays.append(marker_rays[i])
             pts.append(model[j])
     return np.array(rays).reshape(-1, 3), np.array(pts).reshape(-1, 3)
 
@@ -343,10 +213,15 @@ class CalibrationResult:
     marker_rms_px: float = math.nan  # the markers' reprojection: a check, not fitted
     parameters: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(9))  # PARAMETERS
     start_parameters: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(9))
+    #: The refined lens (``refine_lens=True``), the camera to measure with; None: the lens was
+    #: not refined, the camera given to :func:`calibrate` stays.
+    camera: OcamCamera | None = None
+    #: The refined correction (d_row px, d_col px, scale - 1) of the given camera, LENS_PARAMETERS.
+    lens_correction: tuple[float, float, float] | None = None
 
     def to_dict(self) -> dict:
         g = self.geometry
-        return {
+        out = {
             "camera_rotation_deg": list(g.camera_rotation_deg),
             "laser": {"distance_mm": g.laser.distance_mm, "pitch_deg": g.laser.pitch_deg,
                       "roll_deg": g.laser.roll_deg},
@@ -358,6 +233,10 @@ class CalibrationResult:
                                 "pitch_deg": self.start.laser.pitch_deg,
                                 "roll_deg": self.start.laser.roll_deg}},
         }
+        if self.camera is not None:  # files without it (older, or lens as given) still load
+            out["camera"] = self.camera.to_dict()
+            out["lens_correction"] = dict(zip(LENS_PARAMETERS, self.lens_correction, strict=True))
+        return out
 
     def save(self, path: str | Path) -> None:
         """Write the calibration file (JSON) atomically."""
@@ -370,15 +249,36 @@ def _geometry(p: np.ndarray) -> SensorGeometry:
 
 
 def calibrate(image: np.ndarray, camera: OcamCamera, target: CalibrationTarget | None = None,
+              *, refine_lens: bool = False, lens_prior: LensPrior | None = None,
               ) -> CalibrationResult:
-    """Calibrate the rig from one image of the target. Raises CalibrationError with the reason."""
+    """Calibrate the rig from one image of the target. Raises CalibrationError with the reason.
+
+    ``refine_lens``: also refine the lens's distortion centre (row, col) and the scale of its
+    polynomial (:mod:`lens_fit`), bounded and pulled towards ``camera`` by ``lens_prior``; the
+    result's ``camera`` is then the refined lens. What one snapshot identifies: the centre,
+    because moving it shifts every feature by the same pixels, where a camera rotation moves
+    them by an amount that grows with the off-axis angle (the fisheye's law), and the features
+    span 20-65 degrees off axis; the scale, against the target's depth, because the rim, the
+    band's edge and the laser trace lie at three known depths along the box, whose perspective
+    no change of the image's scale imitates. It does not identify the affine terms or the
+    polynomial's shape (its features lie in one band of radii), nor the scene's scale: that
+    comes from the target's nominal width and band, so a target built off its drawing biases
+    every length in proportion. When the image does not constrain the lens (the data leave it
+    as uncertain as the prior), or the fit runs into its bounds, CalibrationError says so:
+    calibrate without ``refine_lens`` or with a better camera file.
+    """
     target = target or CalibrationTarget()
     f = extract_features(image, camera)
     p0 = initial_estimate(f, target)
     ppr = camera.rho_max / camera.half_fov  # px per radian, near enough for weighting
     half = target.half
-    band = f.band_edge[_away_from_corners(f.band_edge, p0, target)]
-    rim = f.rim[_away_from_corners(f.rim, p0, target)]
+    band_keep = _away_from_corners(f.band_edge, p0, target)
+    rim_keep = _away_from_corners(f.rim, p0, target)
+    if refine_lens:
+        return _calibrate_with_lens(f, camera, target, p0, ppr, band_keep, rim_keep,
+                                    lens_prior or LensPrior())
+    band = f.band_edge[band_keep]
+    rim = f.rim[rim_keep]
 
     def residuals(p, band, rim, laser):
         cam_to_rig, t, lp = _unpack(p)
@@ -390,7 +290,13 @@ def calibrate(image: np.ndarray, camera: OcamCamera, target: CalibrationTarget |
     fit = least_squares(residuals, p0, args=data, loss="soft_l1", f_scale=1.0, x_scale="jac",
                         method="trf")
     # Drop outliers, then one plain pass whose Jacobian gives the covariance.
-    r = residuals(fit.x, *data)
+    data = _trimmed(data, residuals(fit.x, *data))
+    fit = least_squares(residuals, fit.x, args=data, x_scale="jac", method="lm")
+    return _result(f, camera, target, fit.x, fit.fun, fit.jac, data, p0, ppr, f.markers, None)
+
+
+def _trimmed(data: list[np.ndarray], r: np.ndarray) -> list[np.ndarray]:
+    """Each feature set without its outliers (beyond 5 robust sigmas of ``r``)."""
     limit = max(5 * 1.4826 * np.median(np.abs(r)), 0.5)
     sizes = np.cumsum([0, *(len(d) for d in data)])
     data = [d[np.abs(r[a:b]) <= limit] for d, a, b in zip(data, sizes[:-1], sizes[1:], strict=True)]
@@ -398,20 +304,88 @@ def calibrate(image: np.ndarray, camera: OcamCamera, target: CalibrationTarget |
         raise CalibrationError("too few consistent target features after outlier rejection "
                                f"(band's edge {len(data[0])}, laser {len(data[2])}): do the "
                                "target's dimensions (width, length, band) match the image's?")
-    fit = least_squares(residuals, fit.x, args=data, x_scale="jac", method="lm")
-    r = fit.fun
-    dof = max(len(r) - len(fit.x), 1)
+    return data
+
+
+def _calibrate_with_lens(f: Features, camera: OcamCamera, target: CalibrationTarget,
+                         p0: np.ndarray, ppr: float, band_keep: np.ndarray, rim_keep: np.ndarray,
+                         prior: LensPrior) -> CalibrationResult:
+    """The joint fit with the lens correction (``LENS_PARAMETERS``) after the nine parameters:
+    every feature's ray re-evaluated from its pixel through the corrected lens."""
+    half = target.half
+    sd = prior.sd(camera)
+    lo, hi = prior.bounds(camera)
+    bounds = (np.r_[np.full(9, -np.inf), lo], np.r_[np.full(9, np.inf), hi])
+
+    def data_residuals(x, band, rim, laser):
+        cam_to_rig, t, lp = _unpack(x[:9])
+        q = x[9:]
+        return np.concatenate([
+            _wall_residual(corrected_rays(band, camera, q), cam_to_rig, t, half, target.band_mm, ppr),
+            _wall_residual(corrected_rays(rim, camera, q), cam_to_rig, t, half, 0.0, ppr),
+            _laser_residual(corrected_rays(laser, camera, q), cam_to_rig, t, half, lp, ppr)])
+
+    data = [f.band_rc[band_keep], f.rim_rc[rim_keep], f.laser_rc]
+    x0 = np.r_[p0, 0.0, 0.0, 0.0]
+    # The prior in the residuals' units: a correction of one prior sd costs as much as one
+    # feature off by the features' own noise (their robust spread at the start).
+    noise = max(1.4826 * float(np.median(np.abs(data_residuals(x0, *data)))), 1e-3)
+    noise = min(noise, 0.5)
+
+    def residuals(x, *data):
+        return np.r_[data_residuals(x, *data), noise * x[9:] / sd]
+
+    fit = least_squares(residuals, x0, args=data, loss="soft_l1", f_scale=1.0, x_scale="jac",
+                        method="trf", bounds=bounds)
+    data = _trimmed(data, data_residuals(fit.x, *data))
+    fit = least_squares(residuals, fit.x, args=data, x_scale="jac", method="trf", bounds=bounds)
+    q = fit.x[9:]
+    at_bound = np.isclose(q, lo, rtol=0, atol=1e-6 * np.abs(lo)) | np.isclose(q, hi, rtol=0, atol=1e-6 * hi)
+    if at_bound.any():
+        names = ", ".join(n for n, b in zip(LENS_PARAMETERS, at_bound, strict=True) if b)
+        raise CalibrationError(f"the lens refinement ran into its bounds ({names}): the camera "
+                               "model is farther off than lens_prior allows, or the target does "
+                               "not constrain the lens")
+    n_data = len(fit.fun) - 3
+    jd = fit.jac[:n_data]
+    r_data = fit.fun[:n_data]
+    # Identifiable only if the data alone pin the correction down better than the prior does.
+    s2 = float(r_data @ r_data) / max(n_data - len(fit.x), 1)
     try:
-        cov = np.linalg.inv(fit.jac.T @ fit.jac) * (float(r @ r) / dof)
+        data_sd = np.sqrt(np.maximum(np.diag(np.linalg.inv(jd.T @ jd))[9:] * s2, 0))
+    except np.linalg.LinAlgError:
+        data_sd = np.full(3, np.inf)
+    weak = ~(data_sd < sd)
+    if weak.any():
+        names = ", ".join(f"{n} (sd {v:.3g} from the image, prior {p:.3g})" for n, v, p, w
+                          in zip(LENS_PARAMETERS, data_sd, sd, weak, strict=True) if w)
+        raise CalibrationError(f"the target does not constrain the lens: {names}; calibrate "
+                               "without refine_lens")
+    refined = corrected_camera(camera, q)
+    return _result(f, refined, target, fit.x, r_data, fit.jac, data, p0, ppr,
+                   refined.cam2world(f.marker_rc) if len(f.marker_rc) else f.markers,
+                   tuple(float(v) for v in q), n_data)
+
+
+def _result(f: Features, camera: OcamCamera, target: CalibrationTarget, x: np.ndarray,
+            r: np.ndarray, jac: np.ndarray, data: list[np.ndarray], p0: np.ndarray, ppr: float,
+            marker_rays: np.ndarray, lens: tuple[float, float, float] | None,
+            n_data: int | None = None) -> CalibrationResult:
+    """Standard deviations, the fit's and the markers' checks, and the result. ``r``: the data's
+    residuals; ``jac``: the fit's Jacobian (its prior rows too); ``camera``: the lens fitted."""
+    dof = max(len(r) - len(x), 1)
+    try:
+        cov = np.linalg.inv(jac.T @ jac) * (float(r @ r) / dof)
         std = np.sqrt(np.maximum(np.diag(cov), 0))
     except np.linalg.LinAlgError:
-        std = np.full(len(fit.x), np.nan)
+        std = np.full(len(x), np.nan)
     rms = math.sqrt(float(r @ r) / len(r))
     if rms > 1.0:  # sub-pixel features: a pixel of misfit is a wrong model, not noise
         raise CalibrationError(f"the target model does not fit the image (RMS {rms:.2f} px): "
                                "wrong target dimensions or camera model?")
-    m_rays, m_pts = _assign_markers(f, target, fit.x, camera, max_px=0.03 * camera.rho_max)
-    cam_to_rig, t, _ = _unpack(fit.x)
+    p = x[:9]
+    m_rays, m_pts = _assign_markers(f, target, p, camera, 0.03 * camera.rho_max, marker_rays)
+    cam_to_rig, t, _ = _unpack(p)
     marker_err = _marker_residual(m_rays, m_pts, cam_to_rig, t, ppr).reshape(-1, 3)
     marker_rms = float(np.sqrt(np.mean(np.sum(marker_err**2, axis=1)))) if len(m_rays) else math.nan
     limit = max(2.0, 3.5 * min(camera.width, camera.height) / 1920.0)
@@ -422,27 +396,45 @@ def calibrate(image: np.ndarray, camera: OcamCamera, target: CalibrationTarget |
         raise CalibrationError(f"the corner markers are not where the fit puts the corners "
                                f"({len(m_rays)} of {len(f.markers)} blobs match): wrong target "
                                "dimensions?")
-    p = fit.x
+    names = PARAMETERS + (LENS_PARAMETERS if lens is not None else ())
     return CalibrationResult(
         geometry=_geometry(p), target_offset_mm=(float(p[3]), float(-p[4]), float(p[5])),
-        std={k: float(v) for k, v in zip(PARAMETERS, std, strict=True)}, rms_px=rms,
+        std={k: float(v) for k, v in zip(names, std, strict=True)}, rms_px=rms,
         n_features={"band_edge": len(data[0]), "rim": len(data[1]), "laser": len(data[2]),
                     "markers": len(m_rays)}, marker_rms_px=marker_rms,
-        start=_geometry(p0), parameters=p.copy(), start_parameters=p0.copy())
+        start=_geometry(p0), parameters=p.copy(), start_parameters=p0.copy(),
+        camera=camera if lens is not None else None, lens_correction=lens)
+
+
+def _read(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read calibration file ({exc})") from exc
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not a pipealign calibration file ({exc!r})") from exc
 
 
 def load_calibration(path: str | Path) -> SensorGeometry:
     """The sensor geometry of a calibration file written by :meth:`CalibrationResult.save`."""
     path = Path(path)
+    data = _read(path)
     try:
-        data = json.loads(path.read_text())
         laser = data["laser"]
         rot = tuple(float(v) for v in data["camera_rotation_deg"])
         if len(rot) != 3:
             raise ValueError("camera_rotation_deg must hold three angles")
         return SensorGeometry(LaserPlane(float(laser["distance_mm"]), float(laser["pitch_deg"]),
                                          float(laser["roll_deg"])), rot)
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read calibration file ({exc})") from exc
-    except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
+    except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{path}: not a pipealign calibration file ({exc!r})") from exc
+
+
+def calibration_camera(path: str | Path) -> OcamCamera | None:
+    """The refined lens of a calibration file (``calibrate(..., refine_lens=True)``); None when
+    the file has none (the lens was not refined, or the file predates lens refinement)."""
+    path = Path(path)
+    data = _read(path)
+    if not isinstance(data, dict) or data.get("camera") is None:
+        return None
+    return OcamCamera.from_dict(data["camera"], source=f"{path}: camera")
