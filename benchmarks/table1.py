@@ -12,6 +12,17 @@ the pipe's centre (and the target's, which the plungers centre in it) uniformly 
 
 Errors are against the scene's truth: the absolute diameter error, the centre error, and the
 recovered angles' errors (the 1-D start's too, to show what the joint refinement adds).
+
+Two worlds (``world``). ``ideal``: the world renders with the sensor's own lens and the target
+exactly as drawn, the paper's experiment without a real rig's imperfections (its inverse crime:
+the same model makes and measures the images). ``realistic``: each trial's world is richer than
+the sensor's model, from streams of its own seed: a truth lens (the seed lens perturbed by
+:class:`TruthLens`: distortion centre +-2 px, affine terms +-2e-4, polynomial scale +-0.5 %),
+a target built within its tolerances (each inner width +-1 mm, each side's band edge
++-0.5 mm, :class:`BuiltTarget`), and the render options of :func:`world_render_options`. The
+calibration there assumes the nominal lens and target and refines the lens
+(``refine_lens=True``); the same calibration with the lens kept as assumed is reported beside
+it, to show what the refinement buys.
 """
 
 from __future__ import annotations
@@ -31,11 +42,48 @@ from pipealign.envs.sensing.circlefit import algebraic_fit
 from pipealign.envs.sensing.geometry import LaserPlane, SensorGeometry
 from pipealign.envs.sensing.perception import PerceptionOptions, measure, reconstruct
 from pipealign.envs.sensing.target_model import CalibrationTarget
-from pipealign.envs.world.render import render_frame
+from pipealign.envs.world.lens import TruthLens, perturbation, truth_camera
+from pipealign.envs.world.render import RenderOptions, render_frame
 from pipealign.envs.world.scene import Pipe, Scene
-from pipealign.envs.world.target import render_target
+from pipealign.envs.world.target import BuiltTarget, render_target
 
 ANGLES = ("camera_pitch", "camera_yaw", "camera_roll", "laser_pitch", "laser_roll")
+WORLDS = ("ideal", "realistic")
+
+
+def world_render_options(world: str) -> RenderOptions:
+    """How the world draws both of a trial's frames, the target's and the pipe's."""
+    check_world(world)
+    # realism: wired by the lead (RenderOptions(realism=...) for "realistic")
+    return RenderOptions()
+
+
+def check_world(world: str) -> None:
+    if world not in WORLDS:
+        raise ValueError(f"world must be one of {', '.join(WORLDS)}, got {world!r}")
+
+
+def trial_world(k: int, seed: int, world: str, camera: OcamCamera):
+    """Trial ``k``'s lens and target as the world has them: (truth camera, built target, their
+    draws for the table). Ideal: the sensor's camera and the drawing. Realistic: a perturbed
+    truth lens from ``SeedSequence([seed, k, 1])``, a built target from ``[seed, k, 2]``
+    (streams apart from the rig's, so both worlds share each trial's rig)."""
+    check_world(world)
+    if world == "ideal":
+        return camera, BuiltTarget(CalibrationTarget()), {}
+    lens = TruthLens(kind="perturbed",
+                     seed=int(np.random.SeedSequence([seed, k, 1]).generate_state(1)[0]))
+    drawing = CalibrationTarget(width_tolerance_mm=1.0, band_tolerance_mm=0.5)
+    built = BuiltTarget.draw(drawing, np.random.SeedSequence([seed, k, 2]))
+    shift, affine, scale = perturbation(lens)
+    draws = {"lens_seed": lens.seed,
+             "true_lens_shift_row_px": float(shift[0]) * camera.width / 1920,
+             "true_lens_shift_col_px": float(shift[1]) * camera.width / 1920,
+             **{f"true_lens_affine_{n}": float(v)
+                for n, v in zip("cde", affine - [1, 0, 0], strict=True)},
+             "true_lens_scale": scale - 1.0,
+             **{f"target_{n}": v for n, v in built.to_dict().items()}}
+    return truth_camera(lens, camera), built, draws
 
 
 def _angles(g: SensorGeometry) -> np.ndarray:
@@ -56,36 +104,60 @@ def trial_scene(k: int, seed: int, max_angle_deg: float, max_offset_mm: float = 
 
 def trial(k: int, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 5.0,
           max_offset_mm: float = 30.0, pipe_diameter_mm: float = 1220.0,
-          laser_distance_mm: float = 666.0) -> dict:
+          laser_distance_mm: float = 666.0, world: str = "ideal") -> dict:
     """One calibration and measurement; a dict of its truth and errors (``ok`` False + reason
     when the calibration failed)."""
     a, scene = trial_scene(k, seed, max_angle_deg, max_offset_mm, pipe_diameter_mm,
                            laser_distance_mm)
     centre = scene.pipe.centre_mm
     camera = OcamCamera.seed_default(resolution)
+    lens, built, draws = trial_world(k, seed, world, camera)
+    options = world_render_options(world)
     row: dict = {"trial": k, **{f"true_{n}_deg": float(v) for n, v in zip(ANGLES, a, strict=True)},
-                 "true_centre_x_mm": centre[0], "true_centre_y_mm": centre[1]}
+                 "true_centre_x_mm": centre[0], "true_centre_y_mm": centre[1], **draws}
+    image = render_target(lens, scene, built, options, seed=2 * k)
+    refine = world == "realistic"  # a real rig's lens is not its camera file
     try:
-        cal = calibrate(render_target(camera, scene, CalibrationTarget(), seed=2 * k), camera)
+        cal = calibrate(image, camera, built.nominal, refine_lens=refine)
     except CalibrationError as exc:
         return {**row, "ok": False, "reason": str(exc)}
-    frame = render_frame(camera, scene, seed=2 * k + 1)
+    frame = render_frame(lens, scene, options, seed=2 * k + 1)
     nominal = SensorGeometry(LaserPlane(laser_distance_mm))
     m, _ = measure(frame, camera, nominal, PerceptionOptions(max_residual_fraction=0.1))
     if not m.valid:
         return {**row, "ok": False, "reason": f"pipe not measured: {m.reason}"}
-    # The same laser pixels through the calibrated geometry: the only thing calibration changes.
-    _, _, uv = reconstruct(m.ring_rc, camera, cal.geometry)
-    fit = algebraic_fit(uv)
     true_c = scene.true_centre_mm()
+
+    def errors(cal, name):
+        # The same laser pixels through the calibrated geometry (and lens): the only thing
+        # calibration changes.
+        _, _, uv = reconstruct(m.ring_rc, cal.camera or camera, cal.geometry)
+        fit = algebraic_fit(uv)
+        return {f"{name}_diameter_error_mm": abs(2 * fit.radius - pipe_diameter_mm),
+                f"{name}_centre_error_mm": math.dist(tuple(fit.centre), true_c)}
+
+    extra = {}
+    if refine:
+        q = cal.lens_correction
+        extra = {"est_lens_shift_row_px": q[0], "est_lens_shift_col_px": q[1],
+                 "est_lens_scale": q[2],
+                 "lens_centre_error_px": math.dist(cal.camera.centre, lens.centre),
+                 "lens_scale_error": abs((1 + q[2]) / (1 + draws["true_lens_scale"]) - 1)}
+        try:  # the same image, the lens kept as assumed: what the refinement buys
+            extra.update(errors(calibrate(image, camera, built.nominal), "fixed_lens"))
+        except CalibrationError as exc:
+            extra.update({"fixed_lens_diameter_error_mm": math.nan,
+                          "fixed_lens_centre_error_mm": math.nan, "fixed_lens_reason": str(exc)})
+    cal_err = errors(cal, "cal")
     err = _angles(cal.geometry) - a
     err0 = _angles(cal.start) - a
     return {
         **row, "ok": True, "reason": "",
         "uncal_diameter_error_mm": abs(m.diameter_mm - pipe_diameter_mm),
-        "cal_diameter_error_mm": abs(2 * fit.radius - pipe_diameter_mm),
+        "cal_diameter_error_mm": cal_err["cal_diameter_error_mm"],
         "uncal_centre_error_mm": math.dist(m.centre_mm, true_c),
-        "cal_centre_error_mm": math.dist(tuple(fit.centre), true_c),
+        "cal_centre_error_mm": cal_err["cal_centre_error_mm"],
+        **extra,
         **{f"err_{n}_deg": float(e) for n, e in zip(ANGLES, err, strict=True)},
         "max_angle_error_deg": float(np.abs(err).max()),
         "start_max_angle_error_deg": float(np.abs(err0).max()),
@@ -95,14 +167,21 @@ def trial(k: int, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 
     }
 
 
-def run(n: int = 40, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 5.0) -> dict:
+#: What the realistic world's table adds: the lens's refinement and what it buys.
+REALISTIC_STATS = ("fixed_lens_diameter_error_mm", "fixed_lens_centre_error_mm",
+                   "lens_centre_error_px", "lens_scale_error")
+
+
+def run(n: int = 40, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 5.0,
+        world: str = "ideal") -> dict:
     """``n`` trials at one angle range: {"summary": statistics, "rows": one dict per trial}."""
-    rows = [{"max_angle_deg": max_angle_deg, **trial(k, seed, resolution, max_angle_deg)}
-            for k in range(n)]
+    check_world(world)
+    rows = [{"max_angle_deg": max_angle_deg,
+             **trial(k, seed, resolution, max_angle_deg, world=world)} for k in range(n)]
     ok = [r for r in rows if r["ok"]]
 
     def stat(key):
-        v = np.abs([r[key] for r in ok])
+        v = np.abs([r[key] for r in ok if math.isfinite(r.get(key, math.nan))])
         return {"median": float(np.median(v)), "mean": float(v.mean()),
                 "p95": float(np.percentile(v, 95)), "max": float(v.max())} if len(v) else {}
 
@@ -120,13 +199,45 @@ def run(n: int = 40, seed: int = 1, resolution: int = 1920, max_angle_deg: float
         "within_2sd": {a: float(np.mean([abs(r[f"err_{a}_deg"]) <= 2 * r[f"std_{a}_deg"]
                                          for r in ok])) if ok else math.nan for a in ANGLES},
     }
+    if world != "ideal":  # the ideal table's summary stays as it always was
+        summary = {"world": world, **summary, **{k: stat(k) for k in REALISTIC_STATS}}
     return {"summary": summary, "rows": rows}
 
 
+def run_all(trials: int, seed: int, resolution: int, max_angles, world: str = "ideal") -> list[dict]:
+    """:func:`run` at each angle range, the arguments checked first (errors name them)."""
+    if trials < 1:
+        raise ValueError(f"--trials must be at least 1, got {trials}")
+    bad = [a for a in max_angles if not 0 < a <= 15]  # NaN fails too
+    if bad:
+        raise ValueError(f"--max-angle must lie in (0, 15] degrees (the target must stay in "
+                         f"view), got {bad[0]}")
+    if world not in WORLDS:
+        raise ValueError(f"--world must be one of {', '.join(WORLDS)}, got {world!r}")
+    return [run(trials, seed, resolution, a, world) for a in max_angles]
+
+
+REALISTIC_INTRO = (
+    "The world is richer than the sensor's model here: per trial a truth lens (the seed lens "
+    "with its distortion centre up to 2 px off, affine terms up to 2e-4, polynomial scale up to "
+    "0.5 %), a target built within its tolerances (each inner width +-1 mm, each side's band "
+    "edge +-0.5 mm), drawn from the trial's seed. The calibration assumes the seed lens and the "
+    "target's drawing and refines the lens's centre and scale; 'lens as assumed' is the same "
+    "calibration without that refinement. The paper's 1.9 mm comes from a real rig, so this "
+    "table, not the ideal one, is the like-for-like comparison. Regenerate: "
+    "`pipealign table1 --world realistic`.")
+
+
 def markdown(results: list[dict]) -> str:
-    lines = ["# Table 1, reproduced: pipe diameter 1220 mm, camera and laser rotated", "",
-             "The paper reports 1.9 mm calibrated and 66.4 mm uncalibrated (one trial, rotations "
-             "not given). Regenerate: `pipealign table1`.", ""]
+    world = results[0]["summary"].get("world", "ideal")
+    if world == "ideal":
+        lines = ["# Table 1, reproduced: pipe diameter 1220 mm, camera and laser rotated", "",
+                 "The paper reports 1.9 mm calibrated and 66.4 mm uncalibrated (one trial, "
+                 "rotations not given). Regenerate: `pipealign table1`.", ""]
+    else:
+        lines = [f"# Table 1 in the {world} world: pipe diameter 1220 mm, camera and laser rotated",
+                 "", "The paper reports 1.9 mm calibrated and 66.4 mm uncalibrated (one trial, "
+                 "rotations not given, a real rig). " + REALISTIC_INTRO, ""]
     for r in results:
         lines += _section(r["summary"])
     return "\n".join(lines) + "\n"
@@ -151,6 +262,13 @@ def _section(s: dict) -> list[str]:
         f"| largest angle error, 1-D start (deg) | {g(s['start_max_angle_error_deg'])} |",
         *(f"| {a.replace('_', ' ')} error (deg) | {g(s[f'err_{a}_deg'])} |" for a in ANGLES),
         f"| laser distance error (mm) | {f(s['laser_distance_error_mm'])} |",
+        *([f"| diameter error, calibrated, lens as assumed (mm) | "
+           f"{f(s['fixed_lens_diameter_error_mm'])} |",
+           f"| centre error, calibrated, lens as assumed (mm) | "
+           f"{f(s['fixed_lens_centre_error_mm'])} |",
+           f"| refined lens: distortion centre error (px) | {f(s['lens_centre_error_px'])} |",
+           f"| refined lens: scale error (%) | {f(_percent(s['lens_scale_error']))} |"]
+          if "world" in s else []),
         "",
         "Share of trials whose angle error lies within two of the reported standard deviations: "
         + ", ".join(f"{a.replace('_', ' ')} {v:.2f}" for a, v in s["within_2sd"].items())
@@ -163,21 +281,24 @@ def _section(s: dict) -> list[str]:
     return lines
 
 
-def write(results: list[dict], out: Path) -> list[Path]:
+def _percent(d: dict) -> dict:
+    return {k: 100 * v for k, v in d.items()}
+
+
+def write(results: list[dict], out: Path, provenance: dict | None = None) -> list[Path]:
     """table1.md, table1.csv (every trial), table1.json (the summaries) and fig5.png (the first
-    calibrated trial) under ``out``, each written atomically; the written paths."""
+    calibrated trial) under ``out``, each written atomically; the written paths. Another world
+    than the ideal one writes table1_<world>.md, .csv and .json (its summaries with the run's
+    ``provenance``), no figure."""
+    world = results[0]["summary"].get("world", "ideal")
+    if world != "ideal":
+        return _write_world(results, out, world, provenance)
     out.mkdir(parents=True, exist_ok=True)
     rows = [row for r in results for row in r["rows"]]
-    cols = list(dict.fromkeys(k for r in rows for k in r))
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
     paths = [out / "table1.md", out / "table1.csv", out / "table1.json", out / "fig5.png"]
     first = results[0]["summary"]
     atomic_write(paths[0], markdown(results))
-    atomic_write(paths[1], buf.getvalue())
+    atomic_write(paths[1], _csv(results))
     atomic_write(paths[2], json.dumps([r["summary"] for r in results], indent=2) + "\n")
     shown = next((r for r in rows if r["ok"]), None)
     if shown is None:  # nothing calibrated: no figure to draw
@@ -185,6 +306,27 @@ def write(results: list[dict], out: Path) -> list[Path]:
         return paths[:3]
     atomic_write(paths[3], figure5(first["resolution"], first["seed"], shown["max_angle_deg"],
                               shown["trial"]))
+    return paths
+
+
+def _csv(results: list[dict]) -> str:
+    rows = [row for r in results for row in r["rows"]]
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def _write_world(results: list[dict], out: Path, world: str, provenance: dict | None) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"table1_{world}.{ext}" for ext in ("md", "csv", "json")]
+    atomic_write(paths[0], markdown(results))
+    atomic_write(paths[1], _csv(results))
+    doc = {"provenance": provenance, "tables": [r["summary"] for r in results]}
+    atomic_write(paths[2], json.dumps(doc, indent=2) + "\n")
     return paths
 
 

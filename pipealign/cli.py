@@ -114,8 +114,10 @@ def cmd_calibrate(args) -> int:
     camera = _image_camera(args, image)
     target = CalibrationTarget(width_mm=args.target_width, length_mm=args.target_length,
                                band_mm=args.target_band)
-    result = calibrate(image, camera, target)
+    result = calibrate(image, camera, target, refine_lens=args.refine_lens)
     result.save(args.out)
+    if result.camera is not None:
+        print("lens: centre moved by {:.2f}, {:.2f} px, scale {:+.4%}".format(*result.lens_correction))
     g, sd = result.geometry, result.std
     print(f"camera rotation (a, b, c): {', '.join(f'{v:.3f}' for v in g.camera_rotation_deg)} deg"
           f"  (sd {sd['camera_pitch_deg']:.3f}, {sd['camera_yaw_deg']:.3f}, "
@@ -134,15 +136,11 @@ def cmd_table1(args) -> int:
     from pathlib import Path
 
     from pipealign.benchmarks import table1
+    from pipealign.benchmarks.provenance import provenance
 
-    if args.trials < 1:
-        raise ValueError(f"--trials must be at least 1, got {args.trials}")
-    bad = [a for a in args.max_angle if not 0 < a <= 15]  # NaN fails too
-    if bad:
-        raise ValueError(f"--max-angle must lie in (0, 15] degrees (the target must stay in "
-                         f"view), got {bad[0]}")
-    results = [table1.run(args.trials, args.seed, args.resolution, a) for a in args.max_angle]
-    paths = table1.write(results, Path(args.out))
+    prov = provenance(["pipealign", *args.argv])  # before the run writes anything
+    results = table1.run_all(args.trials, args.seed, args.resolution, args.max_angle, args.world)
+    paths = table1.write(results, Path(args.out), prov)
     print(table1.markdown(results))
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0
@@ -376,6 +374,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--target-length", type=float, default=1000.0, metavar="MM")
     p.add_argument("--target-band", type=float, default=120.0, metavar="MM",
                    help="depth of the black band at the entrance (default 120)")
+    p.add_argument("--refine-lens", action="store_true", help="also fit lens centre and scale")
     p.add_argument("--out", required=True, help="calibration file to write (JSON)")
     p.set_defaults(func=cmd_calibrate)
 
@@ -387,6 +386,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="angle ranges: rotations uniform in +-DEG (default 5 10)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--resolution", type=int, default=1920)
+    p.add_argument("--world", default="ideal", help="ideal | realistic (table1_realistic.*)")
     p.set_defaults(func=cmd_table1)
 
     p = sub.add_parser("bench", help="run a benchmark config: every controller on every scenario")

@@ -47,6 +47,11 @@ PARAMETERS = ("camera_pitch_deg", "camera_yaw_deg", "camera_roll_deg", "target_x
               "target_y_mm", "target_depth_mm", "laser_pitch_deg", "laser_roll_deg",
               "laser_distance_mm")
 
+#: The box as built, when the target has tolerances: widths (x, y) and band edges (+x, -x, +y, -y)
+#: minus the drawing's.
+TARGET_PARAMETERS = ("target_width_x_mm", "target_width_y_mm", "target_band_px_mm",
+                     "target_band_mx_mm", "target_band_py_mm", "target_band_my_mm")
+
 __all__ = ["PARAMETERS", "CalibrationError", "CalibrationResult", "Features", "LensPrior",
            "calibrate", "calibration_camera", "extract_features", "initial_estimate",
            "load_calibration"]
@@ -61,9 +66,12 @@ def _unpack(p: np.ndarray):
 
 
 def _wall_residual(rays_cam, cam_to_rig, t, half, depth, px_per_rad):
-    """Reprojection error (px, along the image) of edge rays against the box's edge at ``depth``."""
+    """Reprojection error (px, along the image) of edge rays against the box's edge at ``depth``
+    (or, (4,), at each side's own depth; ``half``: one half width or the two, x and y)."""
     rays = rays_cam @ cam_to_rig.T
-    s, hit, _ = wall_hits(rays, -t, half)
+    s, hit, side = wall_hits(rays, -t, half)
+    if np.ndim(depth):
+        depth = np.asarray(depth)[side]
     return (hit[:, 2] - depth) * np.sqrt(np.maximum(1 - rays[:, 2] ** 2, 0)) / s * px_per_rad
 
 
@@ -274,9 +282,9 @@ def calibrate(image: np.ndarray, camera: OcamCamera, target: CalibrationTarget |
     half = target.half
     band_keep = _away_from_corners(f.band_edge, p0, target)
     rim_keep = _away_from_corners(f.rim, p0, target)
-    if refine_lens:
-        return _calibrate_with_lens(f, camera, target, p0, ppr, band_keep, rim_keep,
-                                    lens_prior or LensPrior())
+    if refine_lens or target.width_tolerance_mm > 0 or target.band_tolerance_mm > 0:
+        return _calibrate_extended(f, camera, target, p0, ppr, band_keep, rim_keep,
+                                   (lens_prior or LensPrior()) if refine_lens else None)
     band = f.band_edge[band_keep]
     rim = f.rim[rim_keep]
 
@@ -307,30 +315,47 @@ def _trimmed(data: list[np.ndarray], r: np.ndarray) -> list[np.ndarray]:
     return data
 
 
-def _calibrate_with_lens(f: Features, camera: OcamCamera, target: CalibrationTarget,
-                         p0: np.ndarray, ppr: float, band_keep: np.ndarray, rim_keep: np.ndarray,
-                         prior: LensPrior) -> CalibrationResult:
-    """The joint fit with the lens correction (``LENS_PARAMETERS``) after the nine parameters:
-    every feature's ray re-evaluated from its pixel through the corrected lens."""
-    half = target.half
-    sd = prior.sd(camera)
-    lo, hi = prior.bounds(camera)
-    bounds = (np.r_[np.full(9, -np.inf), lo], np.r_[np.full(9, np.inf), hi])
+def _calibrate_extended(f: Features, camera: OcamCamera, target: CalibrationTarget,
+                        p0: np.ndarray, ppr: float, band_keep: np.ndarray, rim_keep: np.ndarray,
+                        prior: LensPrior | None) -> CalibrationResult:
+    """The joint fit with, after the nine parameters, the lens correction (``LENS_PARAMETERS``,
+    when ``prior`` is given: every feature's ray re-evaluated from its pixel through the
+    corrected lens) and the target as built (``TARGET_PARAMETERS``, when the target has
+    tolerances), each block pulled towards the assumed values by its prior."""
+    lens = prior is not None
+    built = target.width_tolerance_mm > 0 or target.band_tolerance_mm > 0
+    sd = np.r_[prior.sd(camera) if lens else [],
+               # a uniform tolerance's standard deviation; the floor keeps a zero one fixed
+               np.repeat(np.maximum([target.width_tolerance_mm, target.band_tolerance_mm],
+                                    1e-6) / math.sqrt(3), [2, 4]) if built else []]
+    lo, hi = prior.bounds(camera) if lens else (np.zeros(0), np.zeros(0))
+    n_lens, n_extra = len(lo), len(sd)
+    big = np.full(n_extra - n_lens, np.inf)
+    bounds = (np.r_[np.full(9, -np.inf), lo, -big], np.r_[np.full(9, np.inf), hi, big])
+
+    def shape(x):
+        """(rays of each feature set, half widths, band depths per side) at ``x``."""
+        q = x[9:9 + n_lens]
+        rays = ((lambda rc: corrected_rays(rc, camera, q)) if lens else (lambda rays: rays))
+        if not built:
+            return rays, target.half, target.band_mm
+        w = x[9 + n_lens:]
+        return rays, (target.half + w[0] / 2, target.half + w[1] / 2), target.band_mm + w[2:6]
 
     def data_residuals(x, band, rim, laser):
         cam_to_rig, t, lp = _unpack(x[:9])
-        q = x[9:]
+        rays, half, depth = shape(x)
         return np.concatenate([
-            _wall_residual(corrected_rays(band, camera, q), cam_to_rig, t, half, target.band_mm, ppr),
-            _wall_residual(corrected_rays(rim, camera, q), cam_to_rig, t, half, 0.0, ppr),
-            _laser_residual(corrected_rays(laser, camera, q), cam_to_rig, t, half, lp, ppr)])
+            _wall_residual(rays(band), cam_to_rig, t, half, depth, ppr),
+            _wall_residual(rays(rim), cam_to_rig, t, half, 0.0, ppr),
+            _laser_residual(rays(laser), cam_to_rig, t, half, lp, ppr)])
 
-    data = [f.band_rc[band_keep], f.rim_rc[rim_keep], f.laser_rc]
-    x0 = np.r_[p0, 0.0, 0.0, 0.0]
+    data = ([f.band_rc[band_keep], f.rim_rc[rim_keep], f.laser_rc] if lens
+            else [f.band_edge[band_keep], f.rim[rim_keep], f.laser])
+    x0 = np.r_[p0, np.zeros(n_extra)]
     # The prior in the residuals' units: a correction of one prior sd costs as much as one
     # feature off by the features' own noise (their robust spread at the start).
-    noise = max(1.4826 * float(np.median(np.abs(data_residuals(x0, *data)))), 1e-3)
-    noise = min(noise, 0.5)
+    noise = min(max(1.4826 * float(np.median(np.abs(data_residuals(x0, *data)))), 1e-3), 0.5)
 
     def residuals(x, *data):
         return np.r_[data_residuals(x, *data), noise * x[9:] / sd]
@@ -339,23 +364,25 @@ def _calibrate_with_lens(f: Features, camera: OcamCamera, target: CalibrationTar
                         method="trf", bounds=bounds)
     data = _trimmed(data, data_residuals(fit.x, *data))
     fit = least_squares(residuals, fit.x, args=data, x_scale="jac", method="trf", bounds=bounds)
-    q = fit.x[9:]
-    at_bound = np.isclose(q, lo, rtol=0, atol=1e-6 * np.abs(lo)) | np.isclose(q, hi, rtol=0, atol=1e-6 * hi)
+    n_data = len(fit.fun) - n_extra
+    r_data = fit.fun[:n_data]
+    if not lens:
+        return _result(f, camera, target, fit.x, r_data, fit.jac, data, p0, ppr, f.markers, None)
+    q = fit.x[9:9 + n_lens]
+    at_bound = (np.abs(q - lo) < 1e-6 * np.abs(lo)) | (np.abs(q - hi) < 1e-6 * hi)
     if at_bound.any():
         names = ", ".join(n for n, b in zip(LENS_PARAMETERS, at_bound, strict=True) if b)
         raise CalibrationError(f"the lens refinement ran into its bounds ({names}): the camera "
                                "model is farther off than lens_prior allows, or the target does "
                                "not constrain the lens")
-    n_data = len(fit.fun) - 3
-    jd = fit.jac[:n_data]
-    r_data = fit.fun[:n_data]
     # Identifiable only if the data alone pin the correction down better than the prior does.
+    jd = fit.jac[:n_data]
     s2 = float(r_data @ r_data) / max(n_data - len(fit.x), 1)
     try:
-        data_sd = np.sqrt(np.maximum(np.diag(np.linalg.inv(jd.T @ jd))[9:] * s2, 0))
+        data_sd = np.sqrt(np.maximum(np.diag(np.linalg.pinv(jd.T @ jd))[9:9 + n_lens] * s2, 0))
     except np.linalg.LinAlgError:
-        data_sd = np.full(3, np.inf)
-    weak = ~(data_sd < sd)
+        data_sd = np.full(n_lens, np.inf)
+    weak = ~(data_sd < sd[:n_lens])
     if weak.any():
         names = ", ".join(f"{n} (sd {v:.3g} from the image, prior {p:.3g})" for n, v, p, w
                           in zip(LENS_PARAMETERS, data_sd, sd, weak, strict=True) if w)
@@ -364,13 +391,12 @@ def _calibrate_with_lens(f: Features, camera: OcamCamera, target: CalibrationTar
     refined = corrected_camera(camera, q)
     return _result(f, refined, target, fit.x, r_data, fit.jac, data, p0, ppr,
                    refined.cam2world(f.marker_rc) if len(f.marker_rc) else f.markers,
-                   tuple(float(v) for v in q), n_data)
+                   tuple(float(v) for v in q))
 
 
 def _result(f: Features, camera: OcamCamera, target: CalibrationTarget, x: np.ndarray,
             r: np.ndarray, jac: np.ndarray, data: list[np.ndarray], p0: np.ndarray, ppr: float,
-            marker_rays: np.ndarray, lens: tuple[float, float, float] | None,
-            n_data: int | None = None) -> CalibrationResult:
+            marker_rays: np.ndarray, lens: tuple[float, float, float] | None) -> CalibrationResult:
     """Standard deviations, the fit's and the markers' checks, and the result. ``r``: the data's
     residuals; ``jac``: the fit's Jacobian (its prior rows too); ``camera``: the lens fitted."""
     dof = max(len(r) - len(x), 1)
@@ -396,7 +422,8 @@ def _result(f: Features, camera: OcamCamera, target: CalibrationTarget, x: np.nd
         raise CalibrationError(f"the corner markers are not where the fit puts the corners "
                                f"({len(m_rays)} of {len(f.markers)} blobs match): wrong target "
                                "dimensions?")
-    names = PARAMETERS + (LENS_PARAMETERS if lens is not None else ())
+    names = (PARAMETERS + (LENS_PARAMETERS if lens is not None else ())
+             + (TARGET_PARAMETERS if len(x) - len(PARAMETERS) in (6, 9) else ()))
     return CalibrationResult(
         geometry=_geometry(p), target_offset_mm=(float(p[3]), float(-p[4]), float(p[5])),
         std={k: float(v) for k, v in zip(names, std, strict=True)}, rms_px=rms,

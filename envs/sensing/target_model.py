@@ -29,12 +29,23 @@ class CalibrationTarget:
     band_mm: float = 120.0
     marker_radius_mm: float = 14.0
     entrance_mm: float = 250.0
+    #: How far the box as built may be off its drawing: each inner width within
+    #: +-``width_tolerance_mm``, each side's band edge within +-``band_tolerance_mm``. Zero: the
+    #: box is taken as drawn; otherwise the calibration fits the as-built values too, each
+    #: pulled towards the drawing by a prior as wide as its tolerance.
+    width_tolerance_mm: float = 0.0
+    band_tolerance_mm: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("width_mm", "length_mm", "band_mm", "marker_radius_mm", "entrance_mm"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"target.{name} must be positive, got {v}")
+        for name, most in (("width_tolerance_mm", 0.05 * self.width_mm),
+                           ("band_tolerance_mm", 0.25 * self.band_mm)):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0 <= v <= most):
+                raise ValueError(f"target.{name} must lie in [0, {most:g}] mm, got {v}")
         if self.band_mm >= self.length_mm:
             raise ValueError(f"target.band_mm ({self.band_mm}) must be shorter than the box "
                              f"({self.length_mm} mm)")
@@ -59,14 +70,16 @@ class CalibrationTarget:
         return np.array([(x, y, z) for z in (self.band_mm, self.length_mm) for x, y in corners])
 
 
-def wall_hits(rays: np.ndarray, origin: np.ndarray, half: float):
+def wall_hits(rays: np.ndarray, origin: np.ndarray, half: float | tuple[float, float]):
     """Where rays (n, 3) from ``origin`` (target frame, inside the box's section) first meet a
-    side plane: (range s, hit points (n, 3), side index 0..3 for +x, -x, +y, -y)."""
+    side plane: (range s, hit points (n, 3), side index 0..3 for +x, -x, +y, -y). ``half``: the
+    section's half width, or its two half widths (x, y) for a box built off square."""
+    hx, hy = (half, half) if np.ndim(half) == 0 else half
     with np.errstate(divide="ignore", invalid="ignore"):
-        sx = np.where(rays[:, 0] > 0, (half - origin[0]) / rays[:, 0],
-                      (-half - origin[0]) / rays[:, 0])
-        sy = np.where(rays[:, 1] > 0, (half - origin[1]) / rays[:, 1],
-                      (-half - origin[1]) / rays[:, 1])
+        sx = np.where(rays[:, 0] > 0, (hx - origin[0]) / rays[:, 0],
+                      (-hx - origin[0]) / rays[:, 0])
+        sy = np.where(rays[:, 1] > 0, (hy - origin[1]) / rays[:, 1],
+                      (-hy - origin[1]) / rays[:, 1])
     sx = np.where(np.isfinite(sx) & (sx > 0), sx, np.inf)
     sy = np.where(np.isfinite(sy) & (sy > 0), sy, np.inf)
     on_x = sx <= sy

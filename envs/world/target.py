@@ -17,6 +17,7 @@ signed distance to the edge over the pixel's footprint) so their sub-pixel posit
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
@@ -28,6 +29,55 @@ from ..sensing.geometry import SensorGeometry
 from ..sensing.target_model import CalibrationTarget, wall_hits
 from .render import RenderOptions, add_noise, shade_background
 from .scene import Pipe, Scene
+
+
+@dataclass(frozen=True)
+class BuiltTarget:
+    """The target as built: its drawing (``nominal``, what the calibration assumes) and how far
+    the box came out from it. A welded box's two inner widths differ from the drawing and from
+    each other (``width_error_mm``: x, y), and the black band's painted edge sits a little off
+    its depth on each side (``band_error_mm``: +x, -x, +y, -y). Zero errors: the drawing."""
+
+    nominal: CalibrationTarget = CalibrationTarget()
+    width_error_mm: tuple[float, float] = (0.0, 0.0)
+    band_error_mm: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name, n in (("width_error_mm", 2), ("band_error_mm", 4)):
+            v = tuple(float(x) for x in getattr(self, name))
+            if len(v) != n or not all(np.isfinite(v)):
+                raise ValueError(f"target.{name} must be {n} finite numbers, got {v}")
+            object.__setattr__(self, name, v)
+        if max(np.abs(self.width_error_mm)) >= 0.1 * self.nominal.width_mm or \
+                max(np.abs(self.band_error_mm)) >= 0.5 * self.nominal.band_mm:
+            raise ValueError("target: width_error_mm / band_error_mm are tolerances, not "
+                             "another target (at most 10 % of the width, 50 % of the band)")
+
+    @classmethod
+    def draw(cls, nominal: CalibrationTarget, seed) -> BuiltTarget:
+        """One box off the line: each width uniform within the drawing's
+        +-``width_tolerance_mm``, each side's band edge within +-``band_tolerance_mm``, from
+        ``seed`` (an int or a SeedSequence) alone."""
+        rng = np.random.default_rng(seed)
+        w = rng.uniform(-nominal.width_tolerance_mm, nominal.width_tolerance_mm, 2)
+        b = rng.uniform(-nominal.band_tolerance_mm, nominal.band_tolerance_mm, 4)
+        return cls(nominal, tuple(w), tuple(b))
+
+    @property
+    def halves(self) -> tuple[float, float]:
+        """Half the inner widths (x, y), mm."""
+        h = self.nominal.half
+        return h + self.width_error_mm[0] / 2, h + self.width_error_mm[1] / 2
+
+    @property
+    def band_edges(self) -> np.ndarray:
+        """(4,) the band edge's depth on each side (+x, -x, +y, -y), mm."""
+        return self.nominal.band_mm + np.asarray(self.band_error_mm)
+
+    def to_dict(self) -> dict:
+        return {"width_error_x_mm": self.width_error_mm[0], "width_error_y_mm": self.width_error_mm[1],
+                **{f"band_error_{s}_mm": v for s, v in zip(("px", "mx", "py", "my"),
+                                                            self.band_error_mm, strict=True)}}
 
 
 def offset_rig(scene: Scene, target: CalibrationTarget) -> np.ndarray:
@@ -42,11 +92,16 @@ _FRAME_RGB = np.array([96.0, 74.0, 52.0])  # the brown front frame with the plun
 _MARKER_RGB = np.array([40.0, 70.0, 215.0])
 
 
-def render_target(camera: OcamCamera, scene: Scene, target: CalibrationTarget | None = None,
+def render_target(camera: OcamCamera, scene: Scene,
+                  target: CalibrationTarget | BuiltTarget | None = None,
                   options: RenderOptions | None = None, seed: int = 0) -> np.ndarray:
     """Fisheye frame (H, W, 3) uint8 RGB of the target inside ``scene``'s pipe, seen through
-    ``scene``'s true camera mounting, with ``scene``'s laser plane drawing its trace."""
-    target = target or CalibrationTarget()
+    ``scene``'s true camera mounting, with ``scene``'s laser plane drawing its trace. ``target``:
+    its drawing, or the box as built (:class:`BuiltTarget`)."""
+    built = target if isinstance(target, BuiltTarget) else BuiltTarget(target or CalibrationTarget())
+    target = built.nominal
+    hx, hy = built.halves
+    band_edge = built.band_edges
     options = options or RenderOptions()
     h, w = camera.height, camera.width
     rays = camera.pixel_rays(1).reshape(-1, 3).astype(np.float64) @ scene.geometry.cam_to_rig.T
@@ -54,7 +109,6 @@ def render_target(camera: OcamCamera, scene: Scene, target: CalibrationTarget | 
                         nan=0.0).astype(np.float64)
     t = offset_rig(scene, target)
     o = -t  # the camera in the target frame
-    hw = target.half
     ok = np.isfinite(rays[:, 2]) & (rays[:, 2] > 1e-6)
     s_e = np.where(ok, (t[2]) / np.where(ok, rays[:, 2], 1.0), np.nan)
     p_e = o + s_e[:, None] * rays  # on the entrance plane, target frame
@@ -62,7 +116,7 @@ def render_target(camera: OcamCamera, scene: Scene, target: CalibrationTarget | 
     c, _, _, _ = scene.pipe.frame(scene.laser.distance_mm)
     r_pipe = min(scene.pipe.semi_axes)
     front = ok & (np.hypot(p_e[:, 0] + t[0] - c[0], p_e[:, 1] + t[1] - c[1]) < r_pipe)
-    inside = front & (np.abs(p_e[:, 0]) < hw) & (np.abs(p_e[:, 1]) < hw)
+    inside = front & (np.abs(p_e[:, 0]) < hx) & (np.abs(p_e[:, 1]) < hy)
 
     def footprint(field: np.ndarray) -> np.ndarray:
         """Per-pixel change of a smooth field between neighbouring pixels (for coverage)."""
@@ -74,18 +128,18 @@ def render_target(camera: OcamCamera, scene: Scene, target: CalibrationTarget | 
         return np.clip(0.5 + signed / footprint(signed), 0.0, 1.0)
 
     # Entrance frame: coverage of the opening (inside the square) against the frame around it.
-    open_dist = hw - np.maximum(np.abs(p_e[:, 0]), np.abs(p_e[:, 1]))
+    open_dist = np.minimum(hx - np.abs(p_e[:, 0]), hy - np.abs(p_e[:, 1]))
     cover_open = np.where(front, coverage(np.where(front, open_dist, 0.0)), 0.0)
-    s, hit, side = wall_hits(rays, o, hw)
+    s, hit, side = wall_hits(rays, o, (hx, hy))
     z = hit[:, 2]
     cover_wall = coverage(np.where(inside | front, target.length_mm - z, 0.0))
     wall = _SIDE_LEVEL[side][:, None] * (1.0 - 0.18 * np.clip(z / target.length_mm, 0, 1))[:, None]
     wall = np.repeat(wall, 3, axis=1) * np.array([1.0, 0.99, 0.96])
-    band = coverage(z - target.band_mm)[:, None]
+    band = coverage(z - band_edge[side])[:, None]
     wall = band * wall + (1 - band) * _BAND_LEVEL
     # Markers sit at the corners: the nearest is the one on the hit's own corner.
-    dz = np.minimum(np.abs(z - target.band_mm), np.abs(z - target.length_mm))
-    d_marker = np.sqrt((np.abs(hit[:, 0]) - hw) ** 2 + (np.abs(hit[:, 1]) - hw) ** 2 + dz ** 2)
+    dz = np.minimum(np.abs(z - band_edge[side]), np.abs(z - target.length_mm))
+    d_marker = np.sqrt((np.abs(hit[:, 0]) - hx) ** 2 + (np.abs(hit[:, 1]) - hy) ** 2 + dz ** 2)
     m = coverage(target.marker_radius_mm - d_marker)[:, None]
     wall = m * _MARKER_RGB + (1 - m) * wall
     laser = np.zeros(len(rays))
