@@ -90,7 +90,9 @@ class EnvConfig(BaseModel):
     calibration: str | None = Field(
         None, description="the geometry the sensor assumes: None (ideal: camera straight, laser "
         "square to the axis), 'snapshot' (calibrate on the target before each episode, through "
-        "the scenario's true rig) or the path of a calibration file (pipealign calibrate)")
+        "the scenario's true rig), 'snapshot-lens' (the same, refining the lens too: the sensor "
+        "measures with the refined camera) or the path of a calibration file (pipealign "
+        "calibrate; one with a refined lens gives the sensor that camera)")
 
     @model_validator(mode="after")
     def _check(self):
@@ -99,7 +101,7 @@ class EnvConfig(BaseModel):
         if self.backend == "unity" and self.sensing == "fast":
             raise ValueError("sensing: the unity backend measures served frames: it needs "
                              "sensing 'image' (or 'none'), got 'fast'")
-        if self.calibration not in (None, "snapshot"):
+        if self.calibration not in (None, "snapshot", "snapshot-lens"):
             try:
                 load_calibration(self.calibration)
             except ValueError as exc:

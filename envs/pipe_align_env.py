@@ -54,14 +54,14 @@ from .config import EnvConfig, RenderConfig, RewardConfig, UnityConfig, load_env
 from .rig import RigModel
 from .seed_protocol.client import SeedClient
 from .seed_protocol.remote import ServedWorld
-from .sensing.calibration import load_calibration
+from .sensing.calibration import calibration_camera, load_calibration
 from .sensing.perception import Measurement, RingSensor, ring_harmonics
 from .sensors import FastSensing, ImageSensing, NoSensing, RemoteSensing, Sensing
 from .world.fast_sensor import FAST_POINTS
 from .world.render import RenderOptions, render_frame
 from .world.scenario import ExtraLatency, Scenario, paper_scenario, random_scenarios
 from .world.scene import Pipe, Scene
-from .world.target import snapshot_calibration
+from .world.target import snapshot_calibration, snapshot_lens_calibration
 from .world.world import World, WorldState
 
 __all__ = ["FAST_POINTS", "EnvConfig", "PipeAlignEnv", "RenderConfig", "RewardConfig", "RigModel",
@@ -91,8 +91,12 @@ class PipeAlignEnv(gym.Env):
         # What the sensor assumes: the estimate (ideal, a file, or per episode a snapshot
         # calibration), never the truth.
         self.ideal = self.world.ideal
-        self.nominal = (self.ideal if cfg.calibration in (None, "snapshot")
+        self.nominal = (self.ideal if cfg.calibration in (None, "snapshot", "snapshot-lens")
                         else load_calibration(cfg.calibration))
+        # The camera the sensor measures with: the given one, or a calibration's refined lens
+        # (the world keeps rendering through its own, ``self.camera`` plus the truth lens).
+        self.sensor_camera = ((cfg.calibration not in (None, "snapshot", "snapshot-lens")
+                               and calibration_camera(cfg.calibration)) or self.camera)
         self.u_max = self.lunette_cfg.speed_limit_mm_s or 10000.0
         self.action_space = spaces.Box(-self.u_max, self.u_max, (2,), np.float32)
         self.observation_space = spaces.Dict(self._observation_spaces())
@@ -107,13 +111,13 @@ class PipeAlignEnv(gym.Env):
     def _sensing(self) -> Sensing:
         cfg = self.cfg
         if cfg.sensing == "none":
-            return NoSensing(self.camera, self.nominal)
+            return NoSensing(self.sensor_camera, self.nominal)
         if self.remote is not None:
-            return RemoteSensing(self.camera, self.nominal, self.remote)
+            return RemoteSensing(self.sensor_camera, self.nominal, self.remote)
         if cfg.sensing == "fast" and not cfg.image_observation:
-            return FastSensing(self.camera, self.nominal, cfg.pipe_diameter_mm,
+            return FastSensing(self.sensor_camera, self.nominal, cfg.pipe_diameter_mm,
                                cfg.render.laser_power, cfg.fast_pixel_noise_px)
-        return ImageSensing(self.camera, self.nominal)
+        return ImageSensing(self.sensor_camera, self.nominal)
 
     def _observation_spaces(self) -> dict:
         u = self.u_max
@@ -137,7 +141,7 @@ class PipeAlignEnv(gym.Env):
         super().close()
 
     def rig_model(self) -> RigModel:
-        return RigModel(self.lunette_cfg, self.dt, self.horizon, self.delay, self.camera,
+        return RigModel(self.lunette_cfg, self.dt, self.horizon, self.delay, self.sensor_camera,
                         self.nominal, self.cfg.pipe_diameter_mm)
 
     # ------------------------------------------------------------------ episode
@@ -165,6 +169,13 @@ class PipeAlignEnv(gym.Env):
             self.nominal = snapshot_calibration(self.camera, self.world.truth,
                                                 self.cfg.pipe_diameter_mm, self._render_base.noise_sigma,
                                                 self.world.camera)
+        elif self.cfg.calibration == "snapshot-lens":
+            self.nominal, camera = snapshot_lens_calibration(
+                self.camera, self.world.truth, self.cfg.pipe_diameter_mm,
+                self._render_base.noise_sigma, self.world.camera)
+            if camera != self.sensor_camera:  # the sensor measures with the refined lens
+                self.sensor_camera = camera
+                self.sensing = self._sensing()
         self.render_options = replace(self._render_base,
                                       noise_sigma=self._render_base.noise_sigma * sc.noise_scale)
         self.sensing.reset(self.nominal, self.render_options, self.world.camera)
@@ -191,7 +202,7 @@ class PipeAlignEnv(gym.Env):
                       camera_rotation_deg=truth.camera_rotation_deg)
         frame = render_frame(self.world.camera, scene, self.render_options,
                              seed=np.random.SeedSequence([self.scenario.noise_seed, 2**31 - 1]))
-        m = RingSensor(self.camera, self.nominal).measure(frame)
+        m = RingSensor(self.sensor_camera, self.nominal).measure(frame)
         feats = ring_harmonics(m.theta, m.phi) if m.valid else None
         return {"centre_mm": np.asarray(m.centre_mm if m.valid else (0.0, 0.0), np.float32),
                 "ring_features": np.asarray(feats if feats is not None else (0.0,) * 3, np.float32),

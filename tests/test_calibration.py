@@ -170,9 +170,10 @@ def test_table1_regenerates_its_committed_first_trial():
     rows = list(csv.DictReader(path.open()))
     first = rows[0]
     row = table1.trial(0, seed=1, resolution=1920, max_angle_deg=float(first["max_angle_deg"]))
-    for key in ("cal_diameter_error_mm", "uncal_diameter_error_mm", "err_camera_pitch_deg",
-                "err_laser_pitch_deg"):
-        assert float(first[key]) == pytest.approx(row[key], rel=1e-4, abs=1e-6), key
+    # Cell for cell as the csv writes them: the ideal world is what it was before the lens
+    # refinement and the built target arrived.
+    row = {"max_angle_deg": float(first["max_angle_deg"]), **row}
+    assert {k: (f"{v:.6g}" if isinstance(v, float) else str(v)) for k, v in row.items()} == first
     summary = json.loads((ROOT / "results" / "calibration" / "table1.json").read_text())[0]
     assert summary["cal_diameter_error_mm"]["median"] <= 0.5
     assert summary["uncal_diameter_error_mm"]["median"] > 10 * summary["cal_diameter_error_mm"]["median"]

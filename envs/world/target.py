@@ -168,6 +168,19 @@ def render_target(camera: OcamCamera, scene: Scene,
     return cv2.bitwise_and(frame, frame, mask=camera.field_mask_u8())
 
 
+def _snapshot(camera: OcamCamera, truth: SensorGeometry, pipe_diameter_mm: float,
+              noise_sigma: float, truth_camera: OcamCamera | None, refine_lens: bool):
+    scene = Scene(pipe=Pipe(pipe_diameter_mm), laser=truth.laser,
+                  camera_rotation_deg=truth.camera_rotation_deg)
+    target = CalibrationTarget.for_pipe(pipe_diameter_mm)
+    image = render_target(truth_camera or camera, scene, target, RenderOptions(noise_sigma=noise_sigma),
+                          seed=0)
+    try:
+        return calibrate(image, camera, target, refine_lens=refine_lens)
+    except CalibrationError as exc:
+        raise ValueError(f"snapshot calibration failed: {exc}") from None
+
+
 @lru_cache(maxsize=32)
 def snapshot_calibration(camera: OcamCamera, truth: SensorGeometry, pipe_diameter_mm: float,
                          noise_sigma: float, truth_camera: OcamCamera | None = None) -> SensorGeometry:
@@ -175,13 +188,14 @@ def snapshot_calibration(camera: OcamCamera, truth: SensorGeometry, pipe_diamete
     and lens (``truth_camera``, default ``camera``) and fitted with the sensor's ``camera``
     (the same for every episode with that rig, hence cached). Raises ValueError when the
     calibration fails (the episode is then recorded as failed)."""
-    scene = Scene(pipe=Pipe(pipe_diameter_mm), laser=truth.laser,
-                  camera_rotation_deg=truth.camera_rotation_deg)
-    target = CalibrationTarget.for_pipe(pipe_diameter_mm)
-    image = render_target(truth_camera or camera, scene, target, RenderOptions(noise_sigma=noise_sigma),
-                          seed=0)
-    try:
-        return calibrate(image, camera, target).geometry
-    except CalibrationError as exc:
-        raise ValueError(f"snapshot calibration failed: {exc}") from None
+    return _snapshot(camera, truth, pipe_diameter_mm, noise_sigma, truth_camera, False).geometry
 
+
+@lru_cache(maxsize=32)
+def snapshot_lens_calibration(camera: OcamCamera, truth: SensorGeometry, pipe_diameter_mm: float,
+                              noise_sigma: float, truth_camera: OcamCamera | None = None,
+                              ) -> tuple[SensorGeometry, OcamCamera]:
+    """:func:`snapshot_calibration` that also refines the lens (``refine_lens=True``): the
+    geometry and the refined camera the sensor then measures with."""
+    result = _snapshot(camera, truth, pipe_diameter_mm, noise_sigma, truth_camera, True)
+    return result.geometry, result.camera
