@@ -84,13 +84,13 @@ def _image_camera(args, image):
 
 
 def cmd_measure(args) -> int:
-    from pipealign.envs.sensing.calibration import load_calibration
+    from pipealign.envs.sensing.calibration import calibration_camera, load_calibration
     from pipealign.envs.sensing.geometry import LaserPlane, SensorGeometry
     from pipealign.envs.sensing.imageio import load_image
     from pipealign.envs.sensing.perception import PerceptionOptions, measure
 
-    image = load_image(args.image)
-    camera = _image_camera(args, image)
+    image = load_image(args.image)  # a calibration's refined lens is the camera to measure with
+    camera = (args.calibration and calibration_camera(args.calibration)) or _image_camera(args, image)
     geometry = (load_calibration(args.calibration) if args.calibration
                 else SensorGeometry(laser=LaserPlane(distance_mm=args.laser_distance)))
     options = PerceptionOptions(expected_diameter_mm=args.pipe_diameter)

@@ -172,3 +172,20 @@ def test_table1_realistic_on_one_trial(tmp_path, capsys):
     assert doc["tables"][0]["world"] == "realistic"
     assert main(["table1", "--world", "unreal", "--trials", "1"]) == 2
     assert "--world must be one of ideal, realistic" in capsys.readouterr().err
+
+
+def test_cli_measure_uses_the_calibrations_refined_lens(cam640, off_image, tmp_path, capsys):
+    from pipealign.envs.sensing.imageio import save_image
+    from pipealign.envs.world.render import render_frame
+
+    scene, truth, image = off_image
+    save_image(tmp_path / "target.png", image)
+    assert main(["calibrate", str(tmp_path / "target.png"), "--refine-lens",
+                 "--out", str(tmp_path / "cal.json")]) == 0
+    assert "lens: centre moved by" in capsys.readouterr().out
+    save_image(tmp_path / "frame.png", render_frame(truth, scene, seed=9))
+    assert main(["measure", str(tmp_path / "frame.png"), "--calibration",
+                 str(tmp_path / "cal.json"), "--json"]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert math.dist(m["centre_mm"], scene.true_centre_mm()) < 0.5
+    assert abs(m["diameter_mm"] - 1220.0) < 1.0
