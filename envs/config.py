@@ -94,7 +94,9 @@ class EnvConfig(BaseModel):
     calibration: str | None = Field(
         None, description="the geometry the sensor assumes: None (ideal: camera straight, laser "
         "square to the axis), 'snapshot' (calibrate on the target before each episode, through "
-        "the scenario's true rig) or the path of a calibration file (pipealign calibrate)")
+        "the scenario's true rig), 'snapshot-lens' (the same, refining the lens too: the sensor "
+        "measures with the refined camera) or the path of a calibration file (pipealign "
+        "calibrate; one with a refined lens gives the sensor that camera)")
 
     @model_validator(mode="after")
     def _check(self):
@@ -107,7 +109,7 @@ class EnvConfig(BaseModel):
                 self.sensing != "image" or self.backend != "sim"):
             raise ValueError("render.realism: the realism factors are drawn into this project's "
                              "frames: they need sensing 'image' and backend 'sim'")
-        if self.calibration not in (None, "snapshot"):
+        if self.calibration not in (None, "snapshot", "snapshot-lens"):
             try:
                 load_calibration(self.calibration)
             except ValueError as exc:
