@@ -43,19 +43,26 @@ from pipealign.envs.sensing.geometry import LaserPlane, SensorGeometry
 from pipealign.envs.sensing.perception import PerceptionOptions, measure, reconstruct
 from pipealign.envs.sensing.target_model import CalibrationTarget
 from pipealign.envs.world.lens import TruthLens, perturbation, truth_camera
+from pipealign.envs.world.realism import Realism
 from pipealign.envs.world.render import RenderOptions, render_frame
 from pipealign.envs.world.scene import Pipe, Scene
 from pipealign.envs.world.target import BuiltTarget, render_target
 
 ANGLES = ("camera_pitch", "camera_yaw", "camera_roll", "laser_pitch", "laser_roll")
 WORLDS = ("ideal", "realistic")
+#: How well the rig's engineer measures the built box's inner widths at commissioning (mm: a
+#: class I steel tape over 700 mm). The drawing alone (+-1 mm) would leave up to 0.14 % of scale.
+MEASURED_WIDTH_MM = 0.2
 
 
-def world_render_options(world: str) -> RenderOptions:
-    """How the world draws both of a trial's frames, the target's and the pipe's."""
+def world_render_options(world: str, seed: int = 0) -> RenderOptions:
+    """How the world draws both of a trial's frames, the target's and the pipe's: the realistic
+    world with every realism factor on (``envs/world/realism.py``; the pipe stands still, so no
+    motion blur), placed by ``seed``."""
     check_world(world)
-    # realism: wired by the lead (RenderOptions(realism=...) for "realistic")
-    return RenderOptions()
+    if world == "ideal":
+        return RenderOptions()
+    return RenderOptions(realism=Realism.model_validate("all").with_seed(seed))
 
 
 def check_world(world: str) -> None:
@@ -70,11 +77,16 @@ def trial_world(k: int, seed: int, world: str, camera: OcamCamera):
     (streams apart from the rig's, so both worlds share each trial's rig)."""
     check_world(world)
     if world == "ideal":
-        return camera, BuiltTarget(CalibrationTarget()), {}
+        return camera, BuiltTarget(CalibrationTarget()), CalibrationTarget(), {}
     lens = TruthLens(kind="perturbed",
                      seed=int(np.random.SeedSequence([seed, k, 1]).generate_state(1)[0]))
     drawing = CalibrationTarget(width_tolerance_mm=1.0, band_tolerance_mm=0.5)
     built = BuiltTarget.draw(drawing, np.random.SeedSequence([seed, k, 2]))
+    # Commissioning: the box's inner widths measured with a tape, within MEASURED_WIDTH_MM.
+    tape = np.random.default_rng(np.random.SeedSequence([seed, k, 4])).uniform(
+        -MEASURED_WIDTH_MM, MEASURED_WIDTH_MM, 2)
+    measured = CalibrationTarget(width_tolerance_mm=MEASURED_WIDTH_MM, band_tolerance_mm=0.5,
+                                 measured_width_offsets_mm=tuple(np.add(built.width_error_mm, tape)))
     shift, affine, scale = perturbation(lens)
     draws = {"lens_seed": lens.seed,
              "true_lens_shift_row_px": float(shift[0]) * camera.width / 1920,
@@ -82,8 +94,9 @@ def trial_world(k: int, seed: int, world: str, camera: OcamCamera):
              **{f"true_lens_affine_{n}": float(v)
                 for n, v in zip("cde", affine - [1, 0, 0], strict=True)},
              "true_lens_scale": scale - 1.0,
-             **{f"target_{n}": v for n, v in built.to_dict().items()}}
-    return truth_camera(lens, camera), built, draws
+             **{f"target_{n}": v for n, v in built.to_dict().items()},
+             "target_tape_error_x_mm": float(tape[0]), "target_tape_error_y_mm": float(tape[1])}
+    return truth_camera(lens, camera), built, measured, draws
 
 
 def _angles(g: SensorGeometry) -> np.ndarray:
@@ -111,14 +124,14 @@ def trial(k: int, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 
                            laser_distance_mm)
     centre = scene.pipe.centre_mm
     camera = OcamCamera.seed_default(resolution)
-    lens, built, draws = trial_world(k, seed, world, camera)
-    options = world_render_options(world)
+    lens, built, assumed, draws = trial_world(k, seed, world, camera)
+    options = world_render_options(world, int(np.random.SeedSequence([seed, k, 3]).generate_state(1)[0]))
     row: dict = {"trial": k, **{f"true_{n}_deg": float(v) for n, v in zip(ANGLES, a, strict=True)},
                  "true_centre_x_mm": centre[0], "true_centre_y_mm": centre[1], **draws}
     image = render_target(lens, scene, built, options, seed=2 * k)
     refine = world == "realistic"  # a real rig's lens is not its camera file
     try:
-        cal = calibrate(image, camera, built.nominal, refine_lens=refine)
+        cal = calibrate(image, camera, assumed, refine_lens=refine)
     except CalibrationError as exc:
         return {**row, "ok": False, "reason": str(exc)}
     frame = render_frame(lens, scene, options, seed=2 * k + 1)
@@ -144,7 +157,7 @@ def trial(k: int, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 
                  "lens_centre_error_px": math.dist(cal.camera.centre, lens.centre),
                  "lens_scale_error": abs((1 + q[2]) / (1 + draws["true_lens_scale"]) - 1)}
         try:  # the same image, the lens kept as assumed: what the refinement buys
-            extra.update(errors(calibrate(image, camera, built.nominal), "fixed_lens"))
+            extra.update(errors(calibrate(image, camera, assumed), "fixed_lens"))
         except CalibrationError as exc:
             extra.update({"fixed_lens_diameter_error_mm": math.nan,
                           "fixed_lens_centre_error_mm": math.nan, "fixed_lens_reason": str(exc)})

@@ -132,8 +132,8 @@ def test_the_built_target_is_drawn_from_its_seed_within_its_tolerances():
     assert max(np.abs(a.width_error_mm)) <= 1.0 and max(np.abs(a.band_error_mm)) <= 0.5
     assert BuiltTarget.draw(CalibrationTarget(), 3) == BuiltTarget(CalibrationTarget())
     cam = OcamCamera.seed_default(640)
-    l1, t1, d1 = table1.trial_world(2, 1, "realistic", cam)
-    l2, t2, d2 = table1.trial_world(2, 1, "realistic", cam)
+    l1, t1, _, d1 = table1.trial_world(2, 1, "realistic", cam)
+    l2, t2, _, d2 = table1.trial_world(2, 1, "realistic", cam)
     assert l1 == l2 and t1 == t2 and d1 == d2 and l1 != cam
     assert table1.trial_world(2, 1, "ideal", cam)[0] is cam
 

@@ -339,7 +339,7 @@ def _calibrate_extended(f: Features, camera: OcamCamera, target: CalibrationTarg
         rays = ((lambda rc: corrected_rays(rc, camera, q)) if lens else (lambda rays: rays))
         if not built:
             return rays, target.half, target.band_mm
-        w = x[9 + n_lens:]
+        w = x[9 + n_lens:] + np.r_[target.measured_width_offsets_mm, np.zeros(4)]
         return rays, (target.half + w[0] / 2, target.half + w[1] / 2), target.band_mm + w[2:6]
 
     def data_residuals(x, band, rim, laser):

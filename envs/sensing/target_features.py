@@ -113,6 +113,8 @@ def extract_features(image: np.ndarray, camera: OcamCamera, n_lines: int | None 
             "show it (is the laser on?)")
     band_rc = to_rc(idx_all[band_ok], _subpixel_peak(-grad, k_band)[band_ok])
     laser_pos = _laser_centroid(score, k_laser)
+    bloomed = _bloomed_centroid(samples, k_laser, laser_channel, round(6 / step))
+    laser_pos = np.where(np.isfinite(bloomed), bloomed, laser_pos)
     laser_rc = to_rc(idx_all[laser_ok], laser_pos[laser_ok])
     rim_rc = to_rc(idx_all[rim_ok], _subpixel_peak(grad, k_rim)[rim_ok])
     marker_rc = _marker_blobs(image, camera)
@@ -131,6 +133,26 @@ def _laser_centroid(score: np.ndarray, k: np.ndarray, half: int = 6) -> np.ndarr
     w = np.maximum(win - 0.3 * win[:, half:half + 1], 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         return k + (w @ offs) / w.sum(axis=1)
+
+
+def _bloomed_centroid(samples: np.ndarray, k: np.ndarray, channel: int, half: int) -> np.ndarray:
+    """Where a trace brighter than full well has bloomed (its laser channel clipped and the
+    other two raised in its core, so the colour score dips where the line is brightest), the
+    centroid of the laser channel's upper half about the peak ``k``: the clipped top is
+    symmetric. NaN on lines without bloom (their score centroid stands)."""
+    rows = np.arange(len(k))
+    offs = np.arange(-half, half + 1)
+    idx = np.clip(k[:, None] + offs[None, :], 0, samples.shape[1] - 1)
+    win = samples[rows[:, None], idx]
+    laser = win[..., channel]
+    others = np.delete(win, channel, axis=2).max(axis=2)
+    edge = np.minimum(laser[:, :3].mean(axis=1), laser[:, -3:].mean(axis=1))
+    other_edge = np.minimum(others[:, :3].mean(axis=1), others[:, -3:].mean(axis=1))
+    bloom = (laser.max(axis=1) >= 250.0) & (others.max(axis=1) - other_edge > 45.0)
+    w = np.maximum(laser - (edge + 0.5 * (255.0 - edge))[:, None], 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pos = k + (w @ offs) / w.sum(axis=1)
+    return np.where(bloom, pos, np.nan)
 
 
 def _marker_blobs(image: np.ndarray, camera: OcamCamera) -> np.ndarray:

@@ -35,6 +35,11 @@ class CalibrationTarget:
     #: pulled towards the drawing by a prior as wide as its tolerance.
     width_tolerance_mm: float = 0.0
     band_tolerance_mm: float = 0.0
+    #: The inner widths (x, y) as measured on the built box, less the drawing's width: where
+    #: the fit's prior on the widths centres (with ``width_tolerance_mm`` then the measurement's
+    #: accuracy). The calibration's scale rests on them: no image tells a 1 mm wider box from
+    #: a nearer one.
+    measured_width_offsets_mm: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name in ("width_mm", "length_mm", "band_mm", "marker_radius_mm", "entrance_mm"):
@@ -46,6 +51,11 @@ class CalibrationTarget:
             v = getattr(self, name)
             if not (math.isfinite(v) and 0 <= v <= most):
                 raise ValueError(f"target.{name} must lie in [0, {most:g}] mm, got {v}")
+        m = tuple(float(v) for v in self.measured_width_offsets_mm)
+        if len(m) != 2 or not all(math.isfinite(v) and abs(v) < 0.05 * self.width_mm for v in m):
+            raise ValueError("target.measured_width_offsets_mm must be 2 offsets (mm) within 5 % "
+                             f"of the width, got {self.measured_width_offsets_mm}")
+        object.__setattr__(self, "measured_width_offsets_mm", m)
         if self.band_mm >= self.length_mm:
             raise ValueError(f"target.band_mm ({self.band_mm}) must be shorter than the box "
                              f"({self.length_mm} mm)")

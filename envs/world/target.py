@@ -27,6 +27,8 @@ from ..sensing.calibration import CalibrationError, calibrate
 from ..sensing.camera import OcamCamera
 from ..sensing.geometry import SensorGeometry
 from ..sensing.target_model import CalibrationTarget, wall_hits
+from . import jpeg
+from . import realism as rz
 from .render import RenderOptions, add_noise, shade_background
 from .scene import Pipe, Scene
 
@@ -154,18 +156,43 @@ def render_target(camera: OcamCamera, scene: Scene,
     opened = cover_open[:, None] * box + (1 - cover_open[:, None]) * _FRAME_RGB
     img = np.where(front[:, None], opened, img).astype(np.float32)
     blur = options.blur_sigma_px * min(h, w) / 1920.0
+    real = options.realism if options.realism is not None and options.realism.any else None
     if power > 0:
         layer = laser.reshape(h, w).astype(np.float32)
         img = img.reshape(h, w, 3)
+        if real is not None:
+            layer = _realistic_trace(layer, real, seed)
         img += layer[:, :, None] * (np.asarray(options.laser_colour, np.float32) * (1 - options.bloom)
                                     + options.bloom)
     img = img.reshape(h, w, 3)
     if blur > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur)
+    if real is not None:  # the camera's own factors; the box is painted: no steel texture
+        if real.saturation:
+            hot = int(np.argmax(options.laser_colour))
+            excess = np.maximum(img[..., hot] - 255.0, 0.0) * np.float32(rz.BLOOM_SPILL)
+            for ch in {0, 1, 2} - {hot}:
+                img[..., ch] += excess
+        if real.vignetting:
+            img *= rz.vignetting_map(camera, real.vignetting)[..., None]
     if options.noise_sigma > 0:
         add_noise(img, options.noise_sigma, np.random.default_rng(np.random.SeedSequence(seed)))
     frame = cv2.convertScaleAbs(np.ascontiguousarray(img))
+    if real is not None and real.jpeg_quality:
+        frame = jpeg.compress(frame, real.jpeg_quality)
     return cv2.bitwise_and(frame, frame, mask=camera.field_mask_u8())
+
+
+def _realistic_trace(layer: np.ndarray, real, seed: int) -> np.ndarray:
+    """The laser's trace on the target with the line's realism: brighter than full well
+    (saturation) and grainy (speckle, a window of the bank from the frame's seed)."""
+    layer = layer * np.float32(real.saturation_gain)
+    if real.speckle:
+        bank = rz.speckle_bank(real.speckle)
+        start = int(np.random.default_rng([seed, 0x5BEC]).integers(0, len(bank)))
+        grains = np.take(bank, (np.arange(layer.size) + start) & (len(bank) - 1))
+        layer *= np.maximum(1.0 + grains.reshape(layer.shape), 0.0)
+    return layer
 
 
 def _snapshot(camera: OcamCamera, truth: SensorGeometry, pipe_diameter_mm: float,
