@@ -151,13 +151,27 @@ def format_realistic(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_realistic(rows: list[dict], out) -> None:
-    """``accuracy_realistic.md`` and ``.json`` under ``out``, atomically."""
+def write_realistic(rows: list[dict], out, provenance: dict | None = None) -> None:
+    """``accuracy_realistic.md`` and ``.json`` (the rows and the run's provenance) under
+    ``out``, atomically."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write(out / "accuracy_realistic.json", json.dumps(rows, indent=2) + "\n")
+    atomic_write(out / "accuracy_realistic.json",
+                 json.dumps({"provenance": provenance, "rows": rows}, indent=2) + "\n")
     atomic_write(out / "accuracy_realistic.md",
                  "# The measurement under the realism factors\n\n"
                  "`pipealign accuracy --world realistic --out results/accuracy` (nominal geometry, "
                  "the sensor's own lens, random offsets up to 350 mm, pipe speed up to 100 mm/s).\n\n"
                  + format_realistic(rows) + "\n")
+
+
+def realistic_main(frames: int, factors: tuple[str, ...], out, argv: list[str]) -> list[dict]:
+    """``pipealign accuracy --world realistic``: run, and write under ``out`` when given, with
+    the provenance taken before the run."""
+    from pipealign.benchmarks.provenance import provenance
+
+    prov = provenance(["pipealign", *argv])
+    rows = realistic_run(frames=frames, factors=factors or None)
+    if out:
+        write_realistic(rows, out, prov)
+    return rows

@@ -212,9 +212,7 @@ def cmd_accuracy(args) -> int:
     if args.world == "realistic":
         if lens is not None:
             raise ValueError("--truth-lens: with --world ideal (realism is measured on the sensor's lens)")
-        rows = accuracy.realistic_run(frames=args.frames, factors=tuple(args.factor) or None)
-        if args.out:
-            accuracy.write_realistic(rows, args.out)
+        rows = accuracy.realistic_main(args.frames, tuple(args.factor), args.out, args.argv)
         print(json.dumps(rows, indent=2) if args.json else accuracy.format_realistic(rows))
         return 0
     if args.factor:
