@@ -170,3 +170,37 @@ def test_the_env_runs_with_every_factor_and_repeats_itself():
     a = episode()
     assert np.array_equal(a, episode())
     assert np.all(np.isfinite(a))
+
+
+def _saturated_trial(monkeypatch, k):
+    from pipealign.benchmarks import table1
+
+    monkeypatch.setattr(table1, "world_render_options",
+                        lambda world, seed=0: RenderOptions(realism=Realism(saturation=1.0)))
+    return table1.trial(k, world="realistic", resolution=960, max_angle_deg=10.0)
+
+
+def test_a_bloomed_trace_still_calibrates(monkeypatch):
+    """A trace past full well blooms white at its core (the colour score dips there); its
+    centroid is then taken on the laser channel's clipped top, not on one red flank."""
+    from pipealign.envs.sensing import target_features
+
+    good = [_saturated_trial(monkeypatch, k) for k in (0, 2)]
+    assert all(r["ok"] and r["max_angle_error_deg"] < 0.12 for r in good), good
+    monkeypatch.setattr(target_features, "_bloomed_centroid",
+                        lambda samples, k, *a: np.full(len(k), np.nan))
+    flank = [_saturated_trial(monkeypatch, k) for k in (0, 2)]
+    assert max(r["max_angle_error_deg"] for r in flank) > 2 * max(r["max_angle_error_deg"] for r in good)
+
+
+def test_the_measured_box_sets_the_calibrations_scale():
+    from pipealign.benchmarks import table1
+    from pipealign.envs.sensing.target_model import CalibrationTarget
+
+    cam = OcamCamera.seed_default(640)
+    _, built, assumed, draws = table1.trial_world(3, 1, "realistic", cam)
+    tape = np.array([draws["target_tape_error_x_mm"], draws["target_tape_error_y_mm"]])
+    assert np.allclose(np.subtract(assumed.measured_width_offsets_mm, built.width_error_mm), tape)
+    assert np.all(np.abs(tape) <= table1.MEASURED_WIDTH_MM)
+    with pytest.raises(ValueError, match="measured_width_offsets_mm"):
+        CalibrationTarget(measured_width_offsets_mm=(1.0,))

@@ -29,7 +29,7 @@ from .circlefit import algebraic_fit, robust_fit
 from .geometry import SensorGeometry
 from .lens_kernels import cam2world_vector
 from .radial_scan import scan_band, track_ring
-from .ring_search import line_candidates, ring_among_candidates
+from .ring_search import line_candidates, line_peaks, ring_among_candidates
 
 
 @dataclass(frozen=True)
@@ -98,42 +98,6 @@ def polar_samples(image: np.ndarray, centre: tuple[float, float], n_azimuths: in
     cols = (centre[1] + radii * cos[:, None]).astype(np.float32)
     return cv2.remap(image, cols, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                      borderValue=(0, 0, 0))
-
-
-def line_peaks(score: np.ndarray, min_contrast: float, half_window: int, ends: int = 0):
-    """Sub-pixel peak (in sample units) and strength per row of a score array; NaN where none.
-
-    The background level and noise come from the row's median and MAD, or, with ``ends > 0``,
-    from that many samples at each end of the row (cheaper; used in the narrow tracking band).
-    """
-    if ends:
-        tails = np.concatenate([score[:, :ends], score[:, -ends:]], axis=1)
-        n_tails = tails.shape[1]
-        base = tails.sum(axis=1, keepdims=True) / n_tails  # mean and std, spelled out: cheaper
-        dev = tails - base
-        noise = np.sqrt((dev * dev).sum(axis=1) / n_tails)
-        s = score - base
-    else:
-        base = np.median(score, axis=1, keepdims=True)
-        s = score - base
-        noise = 1.4826 * np.median(np.abs(s), axis=1)
-    m, n = s.shape
-    rows = np.arange(m)
-    k = np.argmax(s, axis=1)
-    peak = s[rows, k]
-    found = peak > np.maximum(min_contrast, 6.0 * noise)
-    # Score-weighted centroid over a window about the line's width (weights above 30 % of peak);
-    # zero padding keeps windows at the row's ends in range.
-    padded = np.zeros((m, n + 2 * half_window), s.dtype)
-    padded[:, half_window:half_window + n] = s
-    win = padded[rows[:, None], k[:, None] + np.arange(2 * half_window + 1)]
-    w = np.maximum(win - 0.3 * peak[:, None], 0.0)
-    offs = np.arange(-half_window, half_window + 1, dtype=s.dtype)
-    wsum = w.sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pos = k + (w @ offs) / wsum
-    pos[~found | (wsum <= 0)] = np.nan
-    return pos, peak
 
 
 def _fourier_fit(alpha: np.ndarray, rho: np.ndarray, order: int = 4) -> np.ndarray | None:
@@ -211,9 +175,9 @@ def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptio
         if geometry is None:
             pos, _ = line_peaks(score, options.min_contrast, half_window)
         else:
-            pos = ring_among_candidates(
-                line_candidates(score, options.min_contrast, half_window), radii[0],
-                camera, geometry, _azimuths(n_c))
+            cands = line_candidates(score, options.min_contrast, half_window)
+            pos = ring_among_candidates(cands, _candidates_on_plane(
+                radii[0] + cands, camera, geometry, _azimuths(n_c)))
         coef = _fourier_fit(_azimuths(n_c), radii[0] + pos)
         if coef is None:
             return RingPixels(np.zeros((0, 2)), np.zeros(0, int), np.zeros(0))
@@ -227,6 +191,19 @@ def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptio
     rho = rho[index]
     rc = np.column_stack([centre[0] - rho * sin[index], centre[1] + rho * cos[index]])
     return RingPixels(rc, index, rho)
+
+
+def _candidates_on_plane(rho: np.ndarray, camera: OcamCamera, geometry: SensorGeometry,
+                         alpha: np.ndarray) -> np.ndarray:
+    """Candidate image radii (n lines, k) on azimuths ``alpha`` -> their points (u, v) on the
+    assumed laser plane (n, k, 2), NaN where no candidate."""
+    sin, cos = np.sin(alpha)[:, None], np.cos(alpha)[:, None]
+    rc = np.stack([camera.centre[0] - rho * sin, camera.centre[1] + rho * cos], axis=-1)
+    ok = np.isfinite(rho)
+    uv = np.full(rho.shape + (2,), np.nan)
+    if ok.any():
+        uv[ok] = reconstruct(rc[ok], camera, geometry)[2]
+    return uv
 
 
 @lru_cache(maxsize=16)

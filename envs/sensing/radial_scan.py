@@ -3,7 +3,7 @@
 ``perception.extract_ring`` in tracking mode samples every fine azimuth's radial line in a band
 round the last frame's ring, scores each sample for laser light and takes a sub-pixel centroid
 of the line (:func:`scan_band`: one pass per line, with the rules of ``perception.laser_score``
-and ``perception.line_peaks`` with ``ends``, and exact bilinear interpolation).
+and ``ring_search.line_peaks`` with ``ends``, and exact bilinear interpolation).
 :func:`track_ring` is the whole tracking frame in one call: the scan, the rays, their points on
 the laser plane, the robust circle from the last frame's, the arc, the IBVS feature and the next
 frame's band: the same steps as ``perception.measure_ring``, without a dozen numpy passes.

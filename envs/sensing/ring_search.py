@@ -12,20 +12,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .camera import OcamCamera
 from .circlefit import circle_through
-from .geometry import SensorGeometry
 
 
 def line_candidates(score: np.ndarray, min_contrast: float, half_window: int,
                      k: int = 3) -> np.ndarray:
     """Up to ``k`` sub-pixel peaks per row of a score array (n, k; NaN where fewer), strongest
-    first: :func:`perception.line_peaks` again with each found peak's neighbourhood suppressed."""
+    first: :func:`line_peaks` again with each found peak's neighbourhood suppressed."""
     s = score.copy()
     out = np.full((len(s), k), np.nan)
     base = np.median(score, axis=1, keepdims=True)
-    from .perception import line_peaks  # perception calls this module: import when called
-
     for j in range(k):
         pos, _ = line_peaks(s, min_contrast, half_window)
         out[:, j] = pos
@@ -38,27 +34,54 @@ def line_candidates(score: np.ndarray, min_contrast: float, half_window: int,
     return out
 
 
+def line_peaks(score: np.ndarray, min_contrast: float, half_window: int, ends: int = 0):
+    """Sub-pixel peak (in sample units) and strength per row of a score array; NaN where none.
+
+    The background level and noise come from the row's median and MAD, or, with ``ends > 0``,
+    from that many samples at each end of the row (cheaper; used in the narrow tracking band).
+    """
+    if ends:
+        tails = np.concatenate([score[:, :ends], score[:, -ends:]], axis=1)
+        n_tails = tails.shape[1]
+        base = tails.sum(axis=1, keepdims=True) / n_tails  # mean and std, spelled out: cheaper
+        dev = tails - base
+        noise = np.sqrt((dev * dev).sum(axis=1) / n_tails)
+        s = score - base
+    else:
+        base = np.median(score, axis=1, keepdims=True)
+        s = score - base
+        noise = 1.4826 * np.median(np.abs(s), axis=1)
+    m, n = s.shape
+    rows = np.arange(m)
+    k = np.argmax(s, axis=1)
+    peak = s[rows, k]
+    found = peak > np.maximum(min_contrast, 6.0 * noise)
+    # Score-weighted centroid over a window about the line's width (weights above 30 % of peak);
+    # zero padding keeps windows at the row's ends in range.
+    padded = np.zeros((m, n + 2 * half_window), s.dtype)
+    padded[:, half_window:half_window + n] = s
+    win = padded[rows[:, None], k[:, None] + np.arange(2 * half_window + 1)]
+    w = np.maximum(win - 0.3 * peak[:, None], 0.0)
+    offs = np.arange(-half_window, half_window + 1, dtype=s.dtype)
+    wsum = w.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pos = k + (w @ offs) / wsum
+    pos[~found | (wsum <= 0)] = np.nan
+    return pos, peak
+
+
 #: The coarse pass's consensus: a candidate is on the ring within this share of its radius.
 CANDIDATE_TOLERANCE = 0.02
 
 
-def ring_among_candidates(cands: np.ndarray, r0: float, camera: OcamCamera,
-                           geometry: SensorGeometry, alpha: np.ndarray) -> np.ndarray:
-    """Per radial line, the candidate peak (in samples from ``r0``) on the circle most lines
-    agree on, NaN where none is: RANSAC over triples of lines a third of the way round each
-    other (a seeded, fixed draw: the same frame gives the same answer), each with a random one
-    of its candidates, all reconstructed on the assumed laser plane."""
-    from .perception import reconstruct  # perception calls this module: import when called
-
+def ring_among_candidates(cands: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Per radial line, the candidate peak (of ``cands``, n x k) on the circle most lines agree
+    on, NaN where none is; ``uv`` (n, k, 2): the candidates' points on the assumed laser plane.
+    RANSAC over triples of lines a third of the way round each other (a seeded, fixed draw: the
+    same frame gives the same answer), each with a random one of its candidates."""
     n, k = cands.shape
-    rho = r0 + cands
-    sin, cos = np.sin(alpha)[:, None], np.cos(alpha)[:, None]
-    rc = np.stack([camera.centre[0] - rho * sin, camera.centre[1] + rho * cos], axis=-1)
-    ok = np.isfinite(rho)
-    uv = np.full((n, k, 2), np.nan)
-    if ok.sum() < 3:
+    if np.isfinite(uv[..., 0]).sum() < 3:
         return np.full(n, np.nan)
-    uv[ok] = reconstruct(rc[ok], camera, geometry)[2]
     rng = np.random.default_rng(0x21C6)
     lines = rng.integers(0, n, 400)
     tri = np.stack([lines, (lines + n // 3) % n, (lines + 2 * n // 3) % n], axis=1)
@@ -79,4 +102,3 @@ def ring_among_candidates(cands: np.ndarray, r0: float, camera: OcamCamera,
     pos = cands[np.arange(n), choice]
     pos[d[np.arange(n), choice] >= tol[best, 0]] = np.nan
     return pos
-
