@@ -29,7 +29,7 @@ from .circlefit import algebraic_fit, robust_fit
 from .geometry import SensorGeometry
 from .lens_kernels import cam2world_vector
 from .radial_scan import scan_band, track_ring
-from .ring_search import line_candidates, line_peaks, ring_among_candidates
+from .ring_search import candidate_brightness, line_candidates, line_peaks, ring_among_candidates
 
 
 @dataclass(frozen=True)
@@ -170,14 +170,16 @@ def extract_ring(image: np.ndarray, camera: OcamCamera, options: PerceptionOptio
     if band is None:
         n_c = options.coarse_azimuths
         radii = np.arange(0.04 * camera.rho_max, camera.rho_max, 1.0, dtype=np.float32)
-        score = laser_score(polar_samples(image, centre, n_c, radii[None, :]), options.laser_channel)
+        samples = polar_samples(image, centre, n_c, radii[None, :])
+        score = laser_score(samples, options.laser_channel)
         half_window = max(2, round(4 * scale))
         if geometry is None:
             pos, _ = line_peaks(score, options.min_contrast, half_window)
         else:
             cands = line_candidates(score, options.min_contrast, half_window)
-            pos = ring_among_candidates(cands, _candidates_on_plane(
-                radii[0] + cands, camera, geometry, _azimuths(n_c)))
+            pos = ring_among_candidates(
+                cands, _candidates_on_plane(radii[0] + cands, camera, geometry, _azimuths(n_c)),
+                candidate_brightness(samples, cands))
         coef = _fourier_fit(_azimuths(n_c), radii[0] + pos)
         if coef is None:
             return RingPixels(np.zeros((0, 2)), np.zeros(0, int), np.zeros(0))

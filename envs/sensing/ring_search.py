@@ -74,11 +74,25 @@ def line_peaks(score: np.ndarray, min_contrast: float, half_window: int, ends: i
 CANDIDATE_TOLERANCE = 0.02
 
 
-def ring_among_candidates(cands: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Per radial line, the candidate peak (of ``cands``, n x k) on the circle most lines agree
-    on, NaN where none is; ``uv`` (n, k, 2): the candidates' points on the assumed laser plane.
-    RANSAC over triples of lines a third of the way round each other (a seeded, fixed draw: the
-    same frame gives the same answer), each with a random one of its candidates."""
+def candidate_brightness(samples: np.ndarray, cands: np.ndarray) -> np.ndarray:
+    """Each candidate's brightness (n, k): the sum of its three channels above the line's
+    median, at the nearest sample (0 where no candidate). The laser's own line is the brightest
+    of its light even where it has bloomed white and its colour score dipped; its reflections
+    are not."""
+    lum = samples.astype(np.float32).sum(axis=-1)
+    lum = lum - np.median(lum, axis=1, keepdims=True)
+    idx = np.clip(np.rint(np.nan_to_num(cands, nan=0.0)).astype(int), 0, lum.shape[1] - 1)
+    out = np.take_along_axis(lum, idx, axis=1)
+    return np.where(np.isfinite(cands), np.maximum(out, 0.0), 0.0)
+
+
+def ring_among_candidates(cands: np.ndarray, uv: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Per radial line, the candidate peak (of ``cands``, n x k) on the circle the lines' light
+    agrees on, NaN where none is; ``uv`` (n, k, 2): the candidates' points on the assumed laser
+    plane; ``weight`` (n, k): each candidate's vote (its brightness). RANSAC over triples of
+    lines a third of the way round each other (a seeded, fixed draw: the same frame gives the
+    same answer), each with a random one of its candidates; a circle's support is the summed
+    weight of the nearest candidate within tolerance on each line."""
     n, k = cands.shape
     if np.isfinite(uv[..., 0]).sum() < 3:
         return np.full(n, np.nan)
@@ -95,7 +109,10 @@ def ring_among_candidates(cands: np.ndarray, uv: np.ndarray) -> np.ndarray:
                            uv[None, ..., 1] - centres[:, None, None, 1]) - radii[:, None, None])
     dist = np.where(np.isnan(dist), np.inf, dist)
     tol = CANDIDATE_TOLERANCE * radii[:, None]
-    votes = (dist.min(axis=2) < tol).sum(axis=1)
+    nearest = dist.argmin(axis=2)
+    lines_ = np.arange(n)[None, :]
+    close = np.take_along_axis(dist, nearest[..., None], axis=2)[..., 0] < tol
+    votes = (close * weight[lines_, nearest]).sum(axis=1)
     best = int(np.argmax(votes))
     d = dist[best]
     choice = np.argmin(d, axis=1)
