@@ -75,15 +75,16 @@ CANDIDATE_TOLERANCE = 0.02
 
 
 def candidate_brightness(samples: np.ndarray, cands: np.ndarray) -> np.ndarray:
-    """Each candidate's brightness (n, k): the sum of its three channels above the line's
-    median, at the nearest sample (0 where no candidate). The laser's own line is the brightest
-    of its light even where it has bloomed white and its colour score dipped; its reflections
-    are not."""
+    """Each candidate's vote (n, k): 1, plus its brightness (the sum of its three channels
+    above the line's median, at the nearest sample) per 100 DN; 0 where no candidate. The
+    laser's own line is the brightest of its light even where it has bloomed white and its
+    colour score dipped; its reflections are not. (On a bright wall the laser may be no
+    brighter than the wall: then each line counts once.)"""
     lum = samples.astype(np.float32).sum(axis=-1)
     lum = lum - np.median(lum, axis=1, keepdims=True)
     idx = np.clip(np.rint(np.nan_to_num(cands, nan=0.0)).astype(int), 0, lum.shape[1] - 1)
     out = np.take_along_axis(lum, idx, axis=1)
-    return np.where(np.isfinite(cands), np.maximum(out, 0.0), 0.0)
+    return np.where(np.isfinite(cands), 1.0 + np.maximum(out, 0.0) / 100.0, 0.0)
 
 
 def ring_among_candidates(cands: np.ndarray, uv: np.ndarray, weight: np.ndarray) -> np.ndarray:
@@ -101,14 +102,17 @@ def ring_among_candidates(cands: np.ndarray, uv: np.ndarray, weight: np.ndarray)
     tri = np.stack([lines, (lines + n // 3) % n, (lines + 2 * n // 3) % n], axis=1)
     pick = rng.integers(0, k, tri.shape)
     centres, radii = circle_through(*(uv[tri[:, i], pick[:, i]] for i in range(3)))
-    good = np.isfinite(radii)
+    # The ring's scale: how far the strongest peaks lie from the plane's origin. Circles far
+    # larger or smaller are no ring (a huge one would hold every peak within its tolerance).
+    scale = float(np.nanmedian(np.hypot(uv[:, 0, 0], uv[:, 0, 1])))
+    good = np.isfinite(radii) & (radii > 0.25 * scale) & (radii < 4.0 * scale)
     if not good.any():
         return cands[:, 0]
     centres, radii = centres[good], radii[good]
     dist = np.abs(np.hypot(uv[None, ..., 0] - centres[:, None, None, 0],
                            uv[None, ..., 1] - centres[:, None, None, 1]) - radii[:, None, None])
     dist = np.where(np.isnan(dist), np.inf, dist)
-    tol = CANDIDATE_TOLERANCE * radii[:, None]
+    tol = CANDIDATE_TOLERANCE * np.minimum(radii, 2.0 * scale)[:, None]
     nearest = dist.argmin(axis=2)
     lines_ = np.arange(n)[None, :]
     close = np.take_along_axis(dist, nearest[..., None], axis=2)[..., 0] < tol
