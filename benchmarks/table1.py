@@ -142,12 +142,19 @@ def trial(k: int, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 
     true_c = scene.true_centre_mm()
 
     def errors(cal, name):
-        # The same laser pixels through the calibrated geometry (and lens): the only thing
-        # calibration changes.
-        _, _, uv = reconstruct(m.ring_rc, cal.camera or camera, cal.geometry)
-        fit = algebraic_fit(uv)
-        return {f"{name}_diameter_error_mm": abs(2 * fit.radius - pipe_diameter_mm),
-                f"{name}_centre_error_mm": math.dist(tuple(fit.centre), true_c)}
+        if world == "ideal":
+            # The same laser pixels through the calibrated geometry (and lens): the only thing
+            # calibration changes.
+            _, _, uv = reconstruct(m.ring_rc, cal.camera or camera, cal.geometry)
+            fit = algebraic_fit(uv)
+            diameter, centre = 2 * fit.radius, tuple(fit.centre)
+        else:
+            # A calibrated rig measures its frame with its calibration: with reflections beside
+            # the line, the search itself needs the right laser plane to tell the ring apart.
+            mc, _ = measure(frame, cal.camera or camera, cal.geometry, PerceptionOptions())
+            diameter, centre = (mc.diameter_mm, mc.centre_mm) if mc.valid else (math.nan,) * 2
+        return {f"{name}_diameter_error_mm": abs(diameter - pipe_diameter_mm),
+                f"{name}_centre_error_mm": math.dist(centre, true_c)}
 
     extra = {}
     if refine:
