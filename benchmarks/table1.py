@@ -241,11 +241,15 @@ REALISTIC_INTRO = (
     "The world is richer than the sensor's model here: per trial a truth lens (the seed lens "
     "with its distortion centre up to 2 px off, affine terms up to 2e-4, polynomial scale up to "
     "0.5 %), a target built within its tolerances (each inner width +-1 mm, each side's band "
-    "edge +-0.5 mm), drawn from the trial's seed. The calibration assumes the seed lens and the "
-    "target's drawing and refines the lens's centre and scale; 'lens as assumed' is the same "
-    "calibration without that refinement. The paper's 1.9 mm comes from a real rig, so this "
-    "table, not the ideal one, is the like-for-like comparison. Regenerate: "
-    "`pipealign table1 --world realistic`.")
+    "edge +-0.5 mm), and every realism factor of the renderer (steel texture, weld seam, laser "
+    "reflections, speckle, vignetting, auto-exposure, JPEG, saturation and bloom; the target, "
+    "a painted box, gets the camera's), drawn from the trial's seed. The calibration assumes "
+    "the seed lens, the target's band edges as drawn and its inner widths as measured at "
+    "commissioning (a tape, within 0.2 mm: the calibration's scale rests on them), and refines "
+    "the lens's centre and scale; 'lens as assumed' is the same calibration without that "
+    "refinement. The calibrated rig measures the pipe's frame with its calibration. The "
+    "paper's 1.9 mm comes from a real rig, so this table, not the ideal one, is the "
+    "like-for-like comparison. Regenerate: `pipealign table1 --world realistic`.")
 
 
 def markdown(results: list[dict]) -> str:
