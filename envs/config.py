@@ -7,7 +7,9 @@ import re
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
 import yaml
+from numba import njit
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .rig import PRESETS, LunetteConfig
@@ -28,12 +30,39 @@ class RewardConfig(BaseModel):
 
     def reward(self, error_mm: float, command_sq: float, u_max: float, valid: bool) -> float:
         """The env's reward (its docstring has the formula); ``command_sq``: ``|u|^2``."""
-        e = min(error_mm, 500.0)
-        return (-e / self.error_scale_mm
-                - self.log_weight * math.log1p(e / self.bonus_band_mm)
-                - self.effort_weight * command_sq / u_max**2
-                + (self.bonus if valid and error_mm < self.bonus_band_mm else 0.0)
-                - (0.0 if valid else self.invalid_penalty))
+        return reward_of(error_mm, command_sq, u_max, valid, self.params())
+
+    def params(self) -> np.ndarray:
+        """What :func:`reward_of` takes of this config."""
+        return np.array([self.error_scale_mm, self.log_weight, self.effort_weight,
+                         self.bonus_band_mm, self.bonus, self.invalid_penalty])
+
+
+@njit(cache=True)
+def reward_of(error_mm: float, command_sq: float, u_max: float, valid: bool, params) -> float:
+    """The reward of ``RewardConfig`` (``params``: its :meth:`~RewardConfig.params`), compiled:
+    the single env and the batched one both call it."""
+    e = min(error_mm, 500.0)
+    return (-e / params[0]
+            - params[1] * math.log1p(e / params[3])
+            - params[2] * command_sq / u_max**2
+            + (params[4] if valid and error_mm < params[3] else 0.0)
+            - (0.0 if valid else params[5]))
+
+
+@njit(cache=True)
+def measured_error_mm(x, y) -> float:
+    """``float(np.hypot(x, y))`` of the observation's float32 centre (numpy's hypotf: the sum
+    of squares in double, rounded once to float32)."""
+    return float(np.float32(math.sqrt(np.float64(x) * np.float64(x) + np.float64(y) * np.float64(y))))
+
+
+@njit(cache=True)
+def step_reward(x, y, held: bool, command, u_max: float, valid: bool, params) -> float:
+    """One step's reward: the error of the held centre (500 mm before any), the command's
+    effort (``command @ command``, numpy's dot)."""
+    err = measured_error_mm(x, y) if held else 500.0
+    return reward_of(err, np.dot(command, command), u_max, valid, params)
 
 
 class RenderConfig(BaseModel):

@@ -50,7 +50,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .config import EnvConfig, RenderConfig, RewardConfig, UnityConfig, load_env_config
+from .config import EnvConfig, RenderConfig, RewardConfig, UnityConfig, load_env_config, step_reward
 from .rig import RigModel
 from .seed_protocol.client import SeedClient
 from .seed_protocol.remote import ServedWorld
@@ -101,13 +101,14 @@ class PipeAlignEnv(gym.Env):
         self.action_space = spaces.Box(-self.u_max, self.u_max, (2,), np.float32)
         self.observation_space = spaces.Dict(self._observation_spaces())
         r = cfg.render
-        self._render_base = RenderOptions(
+        self.render_base = RenderOptions(
             noise_sigma=r.noise_sigma, laser_power=r.laser_power, glare_spots=r.glare_spots,
             reflection_ring=r.reflection_ring, far_object=r.far_object,
             realism=r.realism if r.realism is not None and r.realism.any else None)
         self.sensing = self._sensing()
-        self._frame_budget = self.delay + 27  # measurements kept for latency faults
+        self.frame_budget = self.delay + 27  # measurements kept for latency faults
         self.scenario: Scenario | None = None
+        self.reward_params = cfg.reward.params()
 
     def _sensing(self) -> Sensing:
         cfg = self.cfg
@@ -146,7 +147,8 @@ class PipeAlignEnv(gym.Env):
                         self.nominal, self.cfg.pipe_diameter_mm)
 
     # ------------------------------------------------------------------ episode
-    def _pick_scenario(self, options: dict | None) -> Scenario:
+    def pick_scenario(self, options: dict | None) -> Scenario:
+        """The scenario of the next episode: ``options["scenario"]``, else the configured one."""
         if options and options.get("scenario") is not None:
             sc = options["scenario"]
             if isinstance(sc, dict):
@@ -164,21 +166,21 @@ class PipeAlignEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        sc = self.scenario = self._pick_scenario(options)
+        sc = self.scenario = self.pick_scenario(options)
         self.state = self.world.reset(sc)
         if self.cfg.calibration == "snapshot":
             self.nominal = snapshot_calibration(self.camera, self.world.truth,
-                                                self.cfg.pipe_diameter_mm, self._render_base.noise_sigma,
+                                                self.cfg.pipe_diameter_mm, self.render_base.noise_sigma,
                                                 self.world.camera)
         elif self.cfg.calibration == "snapshot-lens":
             self.nominal, camera = snapshot_lens_calibration(
                 self.camera, self.world.truth, self.cfg.pipe_diameter_mm,
-                self._render_base.noise_sigma, self.world.camera)
+                self.render_base.noise_sigma, self.world.camera)
             if camera != self.sensor_camera:  # the sensor measures with the refined lens
                 self.sensor_camera = camera
                 self.sensing = self._sensing()
-        self.render_options = replace(self._render_base,
-                                      noise_sigma=self._render_base.noise_sigma * sc.noise_scale)
+        self.render_options = replace(self.render_base,
+                                      noise_sigma=self.render_base.noise_sigma * sc.noise_scale)
         if self.render_options.realism is not None:  # the wall's look: the scenario's own draw
             place = int(np.random.SeedSequence([sc.noise_seed, 0x4EA1]).generate_state(1)[0])
             self.render_options = replace(self.render_options,
@@ -189,7 +191,7 @@ class PipeAlignEnv(gym.Env):
         self._held: Measurement | None = None
         self._held_features = None
         self._held_step = 0
-        self._history: deque = deque(maxlen=self._frame_budget)
+        self._history: deque = deque(maxlen=self.frame_budget)
         m = self.sensing.measure(self.state)
         for _ in range(self._history.maxlen):
             self._history.append(m)
@@ -241,8 +243,9 @@ class PipeAlignEnv(gym.Env):
         self.lost_steps = 0 if valid else self.lost_steps + 1
         if self.lost_steps > self.cfg.max_lost_steps and not failure and self.cfg.sensing != "none":
             failure = f"ring lost for {self.lost_steps} steps"
-        err = float(np.hypot(*obs["centre_mm"])) if self._held is not None else 500.0
-        reward = self.cfg.reward.reward(err, float(cmd @ cmd), self.u_max, valid)
+        c = obs["centre_mm"]
+        reward = step_reward(c[0], c[1], self._held is not None, cmd, self.u_max, valid,
+                             self.reward_params)
         terminated = bool(failure)
         truncated = self.state.step >= self.horizon and not terminated
         clipped = bool(cmd[0] != a[0] or cmd[1] != a[1])

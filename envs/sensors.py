@@ -22,6 +22,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+from numba import njit
 
 from .seed_protocol.client import SeedClient
 from .sensing.camera import OcamCamera
@@ -33,7 +34,7 @@ from .sensing.perception import (
     fine_azimuths,
     validity_reason,
 )
-from .world.fast_sensor import FAST_POINTS, kernel_inputs, measure_projected_ring
+from .world.fast_sensor import FAST_POINTS, fit_is_valid, kernel_inputs, measure_projected_ring, ring_at
 from .world.render import FrameRenderer, RenderOptions
 from .world.scenario import DroppedFrames, Glare, LaserPowerDrop, Occlusion
 from .world.world import WorldState
@@ -46,6 +47,12 @@ def frame_dropped(state: WorldState) -> bool:
 
 def laser_power_scale(state: WorldState) -> float:
     return min((f.scale for f in state.faults if isinstance(f, LaserPowerDrop)), default=1.0)
+
+
+def occluded_arcs(faults) -> np.ndarray:
+    """The occluded arcs of ``faults`` as fast sensing's kernel takes them: (start, span) deg."""
+    return np.array([(f.arc_deg[0], (f.arc_deg[1] - f.arc_deg[0]) % 360.0)
+                     for f in faults if isinstance(f, Occlusion)], float).reshape(-1, 2)
 
 
 DROPPED = Measurement(False, "dropped frame")
@@ -148,14 +155,22 @@ def fast_noise_px(resolution: int) -> float:
 
 
 _FAST_NOISE_BANK = np.random.default_rng(0xFA57).standard_normal(1 << 16)
+FAST_NOISE_BANK = _FAST_NOISE_BANK  # read by the batched env's kernel
+
+
+@njit(cache=True)
+def fast_noise_start(noise_seed: int, frame_index: int, bank_size: int) -> int:
+    """Where one frame's FAST_POINTS draws start in the bank: a hash of (noise seed, frame)."""
+    h = np.uint64(noise_seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(frame_index) * np.uint64(
+        0xBF58476D1CE4E5B9)
+    h = (h ^ (h >> np.uint64(31))) * np.uint64(0x94D049BB133111EB)
+    return int((h ^ (h >> np.uint64(29))) % np.uint64(bank_size - FAST_POINTS))
 
 
 def fast_noise_draws(noise_seed: int, frame_index: int) -> np.ndarray:
     """FAST_POINTS standard normals for one frame: a window of a fixed bank at a place hashed
     from (noise seed, frame) (a SeedSequence per frame would cost more than the whole step)."""
-    h = (noise_seed * 0x9E3779B97F4A7C15 + frame_index * 0xBF58476D1CE4E5B9) & 0xFFFFFFFFFFFFFFFF
-    h = ((h ^ (h >> 31)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
-    start = (h ^ (h >> 29)) % (len(_FAST_NOISE_BANK) - FAST_POINTS)
+    start = fast_noise_start(noise_seed, frame_index, len(_FAST_NOISE_BANK))
     return _FAST_NOISE_BANK[start:start + FAST_POINTS]
 
 
@@ -190,13 +205,12 @@ class FastSensing(Sensing):
     def project_and_fit(self, state: WorldState, noise: np.ndarray) -> Measurement:
         """The compiled pass for ``state`` with ``noise`` (FAST_POINTS standard normals)."""
         k = self._inputs(state)
+        ring, wall = np.empty((FAST_POINTS, 3)), np.empty(9)
         x, y = state.centre_mm
-        c = np.array([x, -y, state.truth.laser.distance_mm])  # as Pipe.frame
         _, normal, offset, along, axis = k["ring"]
-        ring = c + k["ring"][0] + ((offset - c @ normal) / along)[:, None] * axis
-        wall = np.concatenate([c, k["wall_axes"]])
-        arcs = np.array([(f.arc_deg[0], (f.arc_deg[1] - f.arc_deg[0]) % 360.0)
-                         for f in state.faults if isinstance(f, Occlusion)], float).reshape(-1, 2)
+        ring_at(float(x), float(y), state.truth.laser.distance_mm, k["ring"][0], normal, offset,
+                along, axis, k["wall_axes"], ring, wall)
+        arcs = occluded_arcs(state.faults)
         rc, out = measure_projected_ring(ring, k["true_cam_to_rig"], wall, arcs, k["lens"],
                                          k["invpol"], k["assumed_lens"], k["ss"], noise,
                                          self.noise_px * state.scenario.noise_scale,
@@ -208,9 +222,11 @@ class FastSensing(Sensing):
         if not math.isfinite(radius):
             return Measurement(False, "no circle fits the laser points", n_points=n)
         c3 = self.geometry.laser.origin + cu * k["u"] + cv * k["v"]
+        o = self.options_fit
+        valid = fit_is_valid(n, arc, rms, radius, o.min_points, o.min_arc_deg, o.max_residual_fraction)
         return Measurement(
-            valid=not (reason := validity_reason(n, arc, rms, radius, self.options_fit)),
-            reason=reason, centre_mm=(float(c3[0]), float(-c3[1])), diameter_mm=2 * radius,
+            valid=valid, reason="" if valid else validity_reason(n, arc, rms, radius, o),
+            centre_mm=(float(c3[0]), float(-c3[1])), diameter_mm=2 * radius,
             residual_rms_mm=rms, n_points=n, ring_rc=rc,
             features=out[6:9].copy() if out[9] == 1.0 else None)
 

@@ -33,7 +33,8 @@ _PUBLIC = {
 }
 
 if "PipeAlign-v0" not in gymnasium.registry:
-    gymnasium.register(id="PipeAlign-v0", entry_point="pipealign.envs.pipe_align_env:PipeAlignEnv")
+    gymnasium.register(id="PipeAlign-v0", entry_point="pipealign.envs.pipe_align_env:PipeAlignEnv",
+                       vector_entry_point="pipealign.envs.vector_env:PipeAlignVectorEnv")
 
 __all__ = sorted(_PUBLIC)
 

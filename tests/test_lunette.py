@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from pipealign.envs.world.lunette import PRESETS, Lunette, LunetteConfig, _lag_step
+from pipealign.envs.world.lunette import PRESETS, Lunette, LunetteConfig, lag_step
 
 
 def run(cfg: LunetteConfig, commands, dt):
@@ -96,7 +96,7 @@ def test_motor_noise_comes_from_the_given_stream():
 
 
 def test_rate_limited_lag_phase():
-    v, d = _lag_step(0.0, 100.0, 0.05, 500.0, 0.1)
+    v, d = lag_step(0.0, 100.0, 0.05, 500.0, 0.1)
     assert v == pytest.approx(50.0) and d == pytest.approx(2.5)  # still ramping at 500 mm/s^2
 
 

@@ -131,6 +131,34 @@ def measure_projected_ring(ring, true_cam_to_rig, wall, arcs, lens, invpol, assu
     return rc[:m].copy(), out
 
 
+@njit(cache=True)
+def ring_at(x: float, y: float, distance: float, shape, normal, offset, along: float, axis,
+            wall_axes, ring, wall) -> None:
+    """The true ring's points (rig frame) with the pipe's centre at ``(x, y)`` (mm, y up) into
+    ``ring`` (n, 3), and the wall's frame for the occlusion test into ``wall`` (9): the
+    ring's shape about the centre (``kernel_inputs``'s "ring") slid along the axis onto the
+    true laser plane."""
+    c = np.empty(3)
+    c[0], c[1], c[2] = x, -y, distance  # as Pipe.frame
+    cn = np.dot(c, normal)  # numpy's dot, as the readable model computes it
+    for i in range(shape.shape[0]):
+        s = (offset[i] - cn) / along
+        for j in range(3):
+            ring[i, j] = c[j] + shape[i, j] + s * axis[j]
+    for j in range(3):
+        wall[j] = c[j]
+    for j in range(6):
+        wall[3 + j] = wall_axes[j]
+
+
+@njit(cache=True)
+def fit_is_valid(n: int, arc_deg: float, rms: float, radius: float, min_points: int,
+                 min_arc_deg: float, max_residual_fraction: float) -> bool:
+    """``perception.validity_reason(...) == ""`` for a fit without an expected diameter."""
+    return (n >= min_points and arc_deg >= min_arc_deg and math.isfinite(radius)
+            and rms <= max_residual_fraction * radius)
+
+
 def _lens_array(cam: OcamCamera) -> np.ndarray:
     ai = cam.affine_inverse_t
     return np.array([*cam.centre, *cam.affine, ai[0, 0], ai[0, 1], ai[1, 0], ai[1, 1],

@@ -32,21 +32,23 @@ import math
 from collections import deque
 
 import numpy as np
+from numba import njit
 
 from ..rig import PRESETS, LunetteConfig
 
-__all__ = ["PRESETS", "Lunette", "LunetteConfig"]
+__all__ = ["PRESETS", "Lunette", "LunetteConfig", "lag_step", "limit_command", "move_axes",
+           "plant_params"]
 
 
-def _lag_step(v0: float, target: float, tau: float, amax: float | None, t: float
-              ) -> tuple[float, float]:
+@njit(cache=True)
+def lag_step(v0: float, target: float, tau: float, amax: float, t: float) -> tuple[float, float]:
     """Exact speed and travelled distance after ``t`` of a first-order lag towards ``target``
-    whose rate is limited to ``amax``."""
+    whose rate is limited to ``amax`` (``inf``: no limit)."""
     if tau == 0.0:
         return target, target * t
     gap = target - v0
     dist = 0.0
-    if amax is not None and abs(gap) > amax * tau:
+    if abs(gap) > amax * tau:
         # Rate-limited phase: constant acceleration until the lag's own rate drops below amax.
         t1 = min((abs(gap) - amax * tau) / amax, t)
         a = math.copysign(amax, gap)
@@ -61,6 +63,50 @@ def _lag_step(v0: float, target: float, tau: float, amax: float | None, t: float
     return target - gap * decay, dist
 
 
+@njit(cache=True)
+def limit_command(command, speed_limit: float, deadband: float, out) -> None:
+    """The command as the drive takes it: within the speed limit (``inf``: none), 0 in the deadband."""
+    for i in range(2):
+        c = min(max(command[i], -speed_limit), speed_limit)
+        out[i] = 0.0 if abs(c) < deadband else c
+
+
+@njit(cache=True)
+def move_axes(position, speed, output, new_output, applied, noise, stall_x: bool, stall_y: bool,
+              params) -> bool:
+    """One period of both axes: ``position`` and ``speed`` in place, the pipe's side into
+    ``new_output`` (``output`` the last one, for backlash); True when the travel limit was hit.
+    ``noise``: the period's speed noise (mm/s, 2); ``params``: :func:`plant_params`."""
+    tau, amax, move, travel, backlash = params[0], params[1], params[2], params[3], params[4]
+    hit = False
+    for i in range(2):
+        stalled = stall_x if i == 0 else stall_y
+        target = 0.0 if stalled else applied[i]
+        v, d = lag_step(speed[i], target, tau, amax, move)
+        if stalled:
+            v, d = 0.0, 0.0
+        x = position[i] + d + noise[i] * move
+        if abs(x) > travel:
+            x, v = math.copysign(travel, x), 0.0
+            hit = True
+        position[i], speed[i] = x, v
+    half = backlash / 2
+    for i in range(2):
+        new_output[i] = (min(max(output[i], position[i] - half), position[i] + half)
+                         if backlash > 0 else position[i])
+    return hit
+
+
+def plant_params(cfg: LunetteConfig, dt: float) -> np.ndarray:
+    """What :func:`move_axes` needs of a config: tau, acceleration limit, move time, travel
+    limit, backlash (a missing limit is ``inf``)."""
+    move = dt if cfg.move_time_s is None else cfg.move_time_s
+    inf = math.inf
+    return np.array([cfg.tau_s, inf if cfg.accel_limit_mm_s2 is None else cfg.accel_limit_mm_s2,
+                     move, inf if cfg.travel_limit_mm is None else cfg.travel_limit_mm,
+                     cfg.backlash_mm])
+
+
 class Lunette:
     """Two independent axes; ``step(command, dt)`` advances one control period.
 
@@ -71,6 +117,7 @@ class Lunette:
 
     def __init__(self, config: LunetteConfig):
         self.config = config
+        self._params, self._params_dt = None, None
         self.reset(np.zeros(2), np.random.default_rng(0))
 
     def reset(self, position_mm, rng: np.random.Generator) -> None:
@@ -84,33 +131,18 @@ class Lunette:
     def step(self, command_mm_s, dt: float, stalled=(False, False)) -> np.ndarray:
         """Apply a speed command (mm/s, 2 axes) for ``dt`` s; returns the applied (clipped) command."""
         cfg = self.config
-        cmd = [float(c) for c in command_mm_s]  # plain floats: this runs every step
+        cmd = np.empty(2)
         lim = cfg.speed_limit_mm_s
-        for i in range(2):
-            c = cmd[i] if lim is None else min(max(cmd[i], -lim), lim)
-            cmd[i] = 0.0 if abs(c) < cfg.deadband_mm_s else c
-        self._queue.append(np.array(cmd))
+        limit_command(np.asarray(command_mm_s, float), math.inf if lim is None else lim,
+                      cfg.deadband_mm_s, cmd)
+        self._queue.append(cmd)
         applied = self._queue.popleft()
         noise = (self.rng.standard_normal(2) * cfg.speed_noise_mm_s
                  if cfg.speed_noise_mm_s > 0 else np.zeros(2))
-        # How long the command moves the axes: the period, or a fixed time (the seed's server,
-        # which needs tau_s = 0, so the lag below is just target * move).
-        move = dt if cfg.move_time_s is None else cfg.move_time_s
-        self.at_travel_limit = False
-        for i in range(2):
-            target = 0.0 if stalled[i] else float(applied[i])
-            v, d = _lag_step(float(self.speed[i]), target, cfg.tau_s, cfg.accel_limit_mm_s2, move)
-            if stalled[i]:
-                v, d = 0.0, 0.0
-            x = self.position[i] + d + noise[i] * move
-            lim = cfg.travel_limit_mm
-            if lim is not None and abs(x) > lim:
-                x, v = math.copysign(lim, x), 0.0
-                self.at_travel_limit = True
-            self.position[i], self.speed[i] = x, v
-        if cfg.backlash_mm > 0:
-            half = cfg.backlash_mm / 2
-            self.output = np.clip(self.output, self.position - half, self.position + half)
-        else:
-            self.output = self.position.copy()
+        if self._params is None or self._params_dt != dt:
+            self._params, self._params_dt = plant_params(cfg, dt), dt
+        output = np.empty(2)  # a new array: earlier states keep theirs
+        self.at_travel_limit = move_axes(self.position, self.speed, self.output, output, applied,
+                                         noise, bool(stalled[0]), bool(stalled[1]), self._params)
+        self.output = output
         return applied

@@ -16,11 +16,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Annotated, ClassVar, Literal
 
 import numpy as np
+from numba import njit
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..files import atomic_write
@@ -99,12 +100,16 @@ class RandomWalk(_Frozen):
     def offset(self, t: float) -> np.ndarray:
         if t <= self.t_s:
             return np.zeros(2)
-        path = _walk(self.seed, self.sigma_mm_per_sqrt_s * math.sqrt(self.GRID_S),
-                     int(self.MAX_S / self.GRID_S))
+        path = self.path()
         x = min((t - self.t_s) / self.GRID_S, len(path) - 1.0)
         i = int(x)
         j = min(i + 1, len(path) - 1)
         return path[i] + (x - i) * (path[j] - path[i])
+
+    def path(self) -> np.ndarray:
+        """The walk on its grid, (MAX_S / GRID_S + 1, 2) mm from its onset (read-only)."""
+        return _walk(self.seed, self.sigma_mm_per_sqrt_s * math.sqrt(self.GRID_S),
+                     int(self.MAX_S / self.GRID_S))
 
 
 @lru_cache(maxsize=64)
@@ -116,6 +121,60 @@ def _walk(seed: int, step_std: float, n: int) -> np.ndarray:
 
 
 Disturbance = Annotated[Step | Ramp | Vibration | RandomWalk, Field(discriminator="kind")]
+
+#: A disturbance's row in :func:`disturbance_at`'s table: kind, onset, duration, delta or
+#: amplitude (x, y), frequency, phase, the random walk's path.
+STEP, RAMP, VIBRATION, RANDOM_WALK = 0.0, 1.0, 2.0, 3.0
+WALK_GRID_S = RandomWalk.GRID_S  # a plain float for the compiled kernel
+
+
+@njit(cache=True)
+def disturbance_at(table, paths, t: float, out) -> None:
+    """The sum of a scenario's disturbances at ``t`` into ``out`` (2), in the table's order:
+    the equations of ``Step``, ``Ramp``, ``Vibration`` and ``RandomWalk.offset``, compiled
+    (the single env and the batched one both step through it)."""
+    x, y = 0.0, 0.0
+    for r in range(table.shape[0]):
+        kind, t_s = table[r, 0], table[r, 1]
+        dx, dy = 0.0, 0.0
+        if kind == STEP:
+            if t >= t_s:
+                dx, dy = table[r, 3], table[r, 4]
+        elif kind == RAMP:
+            frac = min(max((t - t_s) / table[r, 2], 0.0), 1.0)
+            dx, dy = frac * table[r, 3], frac * table[r, 4]
+        elif kind == VIBRATION:
+            if t >= t_s:
+                s = math.sin(2 * math.pi * table[r, 5] * (t - t_s) + table[r, 6])
+                dx, dy = table[r, 3] * s, table[r, 4] * s
+        elif t > t_s:
+            path = paths[int(table[r, 7])]
+            n = path.shape[0]
+            g = min((t - t_s) / WALK_GRID_S, n - 1.0)
+            i = int(g)
+            j = min(i + 1, n - 1)
+            dx = path[i, 0] + (g - i) * (path[j, 0] - path[i, 0])
+            dy = path[i, 1] + (g - i) * (path[j, 1] - path[i, 1])
+        x, y = x + dx, y + dy
+    out[0], out[1] = x, y
+
+
+def disturbance_rows(disturbances, first_path: int = 0) -> tuple[np.ndarray, list[np.ndarray]]:
+    """:func:`disturbance_at`'s table of ``disturbances`` and their random walks' paths (the
+    table's path column counts from ``first_path``)."""
+    table = np.zeros((len(disturbances), 8))
+    paths = []
+    for r, d in enumerate(disturbances):
+        if isinstance(d, Step):
+            table[r] = (STEP, d.t_s, 0.0, *d.delta_mm, 0.0, 0.0, 0.0)
+        elif isinstance(d, Ramp):
+            table[r] = (RAMP, d.t_s, d.duration_s, *d.delta_mm, 0.0, 0.0, 0.0)
+        elif isinstance(d, Vibration):
+            table[r] = (VIBRATION, d.t_s, 0.0, *d.amplitude_mm, d.frequency_hz, d.phase_rad, 0.0)
+        else:
+            table[r] = (RANDOM_WALK, d.t_s, 0.0, 0.0, 0.0, 0.0, 0.0, first_path + len(paths))
+            paths.append(d.path())
+    return table, paths
 
 
 # ------------------------------------------------------------------ faults (sensor and actuator)
@@ -210,10 +269,17 @@ class Scenario(_Frozen):
         return [0.0, *onsets]
 
     def disturbance_mm(self, t: float) -> np.ndarray:
-        total = np.zeros(2)
-        for d in self.disturbances:
-            total = total + d.offset(t)
+        """The sum of the disturbances at ``t`` (each ``offset(t)``, through the compiled
+        :func:`disturbance_at`)."""
+        total = np.empty(2)
+        disturbance_at(*self.disturbance_table, t, total)
         return total
+
+    @cached_property
+    def disturbance_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`disturbance_at`'s table and paths for this scenario (built once)."""
+        table, paths = disturbance_rows(self.disturbances)
+        return table, (np.stack(paths) if paths else np.zeros((0, 1, 2)))
 
     def active_faults(self, t: float) -> list:
         return [f for f in self.faults if f.active(t)]
