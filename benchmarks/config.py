@@ -264,7 +264,9 @@ class SplitSpec(_Strict):
 class TrainRunSpec(_Strict):
     total_timesteps: int = Field(300_000, ge=1)
     n_envs: int = Field(4, ge=1, le=64)
-    vec_env: Literal["subproc", "dummy"] = "subproc"
+    vec_env: Literal["subproc", "dummy", "batched"] = Field(
+        "subproc", description="subproc or dummy: SB3's vec envs of single envs (the shipped "
+        "models'); batched: the native batched env (envs/vector_env.py), fast sensing only")
     eval_freq: int = Field(25_000, ge=1, description="environment steps between evaluations")
     checkpoint_freq: int = Field(50_000, ge=1, description="environment steps between checkpoints")
     seeds: list[int] = [0, 1, 2]

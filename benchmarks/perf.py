@@ -108,6 +108,25 @@ def env_benchmark(resolution: int, sensing: str, episodes: int = 1, realism: str
             "median_steps_per_s": round(1.0 / float(np.median(times)), 1)}
 
 
+def vector_env_benchmark(num_envs: int, resolution: int = 1920, steps: int | None = None) -> dict:
+    """The batched env (``envs/vector_env.py``) in env steps per second: ``num_envs`` sub-envs
+    on random scenarios under a proportional controller, autoresets included, over about
+    ``steps`` env steps (default: 150k, at least 2 batched steps per env's episode)."""
+    from pipealign.envs.vector_env import PipeAlignVectorEnv
+
+    venv = PipeAlignVectorEnv(num_envs, resolution=resolution, sensing="fast", scenario="random")
+    obs, _ = venv.reset(seed=0)
+    obs, *_ = venv.step(-3.0 * obs["centre_mm"])  # compiled on the first call
+    calls = max((steps or 150_000) // num_envs, 2 * venv.horizon)
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        obs, *_ = venv.step(-3.0 * obs["centre_mm"])
+    wall = time.perf_counter() - t0
+    return {"num_envs": num_envs, "steps_per_s": round(calls * num_envs / wall, 1),
+            "median_ms": round(wall / calls * 1e3, 4), "p90_ms": round(wall / calls * 1e3, 4),
+            "median_steps_per_s": round(calls * num_envs / wall, 1)}
+
+
 def mpc_benchmark(episodes: int = 2) -> dict:
     """OSQP solve time per MPC step (both axes' QPs), on the paper's scenario, fast sensing."""
     from pipealign.controllers.base import make_controller
@@ -162,6 +181,8 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1) -> d
         out[f"{r}x{r}"]["env_step_image"] = env_benchmark(r, "image", env_episodes)
         out[f"{r}x{r}"]["env_step_realistic"] = env_benchmark(r, "image", env_episodes, "all")
         out[f"{r}x{r}"]["env_step_fast"] = env_benchmark(r, "fast", 5 * env_episodes)
+    out["batched"] = {f"vector_fast_n{n}": vector_env_benchmark(n) for n in VECTOR_SIZES}
+    out["batched"]["single_fast"] = env_benchmark(1920, "fast", 5 * env_episodes)
     out["controllers"] = {"mpc_step": mpc_benchmark()}
     out["serve"] = {"op0_1920": serve_benchmark(1920)}
     return out
@@ -171,11 +192,14 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1) -> d
 TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.5 ms",
            ("1920x1920", "env_step_image"): ">= 400/s", ("640x640", "env_step_image"): ">= 1500/s",
            ("640x640", "env_step_realistic"): ">= 1000/s",
-           ("1920x1920", "env_step_fast"): ">= 10000/s", ("640x640", "env_step_fast"): ">= 10000/s"}
+           ("1920x1920", "env_step_fast"): ">= 10000/s", ("640x640", "env_step_fast"): ">= 10000/s",
+           ("batched", "vector_fast_n256"): ">= 250000/s"}
+#: The batched env's sizes ``pipealign perf`` measures (one core), beside the single fast env.
+VECTOR_SIZES = (1, 16, 64, 256)
 
 
 def format_table(results: dict) -> str:
-    sensing = {k: v for k, v in results.items() if k not in ("controllers", "serve")}
+    sensing = {k: v for k, v in results.items() if k not in ("controllers", "serve", "batched")}
     lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in sensing)
              + "   [env steps/s: episode mean, median frame]"]
     stages = next(iter(sensing.values())).keys()
@@ -190,6 +214,10 @@ def format_table(results: dict) -> str:
         if targets:
             row += "  target: " + ", ".join(targets)
         lines.append(row)
+    for name, fig in results.get("batched", {}).items():
+        target = TARGETS.get(("batched", name))
+        lines.append(f"{name:<22}{fig['steps_per_s']:>18.0f} env steps/s (one core)"
+                     + (f"  target: {target}" if target else ""))
     for name, fig in results.get("controllers", {}).items():
         lines.append(f"{name:<22}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f} (p99 {fig['p99_ms']:.3f})")
     for name, fig in results.get("serve", {}).items():

@@ -74,8 +74,26 @@ def _vec_env(cfg: TrainConfig, factories):
     return DummyVecEnv(factories)
 
 
+def batched_training_env(cfg: TrainConfig):
+    """The training stream's scenarios in one batched env (``train.vec_env: batched``): sub-env
+    ``i``'s episode ``k`` is scenario ``i + n_envs * k``, as with single envs."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from pipealign.envs.vector_env import PipeAlignVectorEnv
+
+    from .sb3_vec import BatchedPolicyVecEnv
+
+    n, spec, seed = cfg.train.n_envs, cfg.randomisation, cfg.split.train_seed
+    venv = PipeAlignVectorEnv(n, config=cfg.env, autoreset_mode="same-step")
+    horizon_s = venv.horizon * venv.dt
+    venv.scenario_stream = lambda i, k: randomised_scenario(spec, seed, i + n * k, horizon_s)
+    return VecMonitor(BatchedPolicyVecEnv(venv))
+
+
 def training_envs(cfg: TrainConfig):
     n = cfg.train.n_envs
+    if cfg.train.vec_env == "batched":
+        return batched_training_env(cfg)
     return _vec_env(cfg, [_env_factory(cfg, cfg.split.train_seed, i, n) for i in range(n)])
 
 

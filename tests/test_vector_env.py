@@ -154,3 +154,24 @@ def test_render_call_and_get_attr():
     assert frame.shape == (640, 640, 3) and frame.dtype == np.uint8
     assert venv.get_attr("horizon") == (120, 120)
     assert venv.call("rig_model")[0].speed_limit == venv.u_max
+
+
+def test_sb3_adapter_steps_and_reports_episode_ends():
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from pipealign.benchmarks.sb3_vec import BatchedPolicyVecEnv
+    from pipealign.controllers.ppo_features import N_FEATURES
+
+    venv = VecMonitor(BatchedPolicyVecEnv(PipeAlignVectorEnv(
+        3, autoreset_mode="same-step", **{**ENV, "horizon_steps": 5})))
+    venv.seed(0)
+    obs = venv.reset()
+    assert obs.shape == (3, N_FEATURES) and obs.dtype == np.float32
+    for _ in range(5):
+        obs, rewards, dones, infos = venv.step(np.full((3, 2), -0.2, np.float32))
+    assert dones.all() and all(i["TimeLimit.truncated"] for i in infos)
+    assert all(i["terminal_observation"].shape == (N_FEATURES,) and i["episode"]["l"] == 5
+               for i in infos)
+    assert (obs[:, 7] == 0).all()  # the next episode's first observation: age 0
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        BatchedPolicyVecEnv(PipeAlignVectorEnv(2, **ENV))
