@@ -139,6 +139,9 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
                     gae_lambda=p.gae_lambda, clip_range=p.clip_range, ent_coef=p.ent_coef,
                     vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=seed, device="cpu",
                     policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init})
+    if cfg.train.vec_env == "batched":  # the same wrapper layers as the training env's
+        from stable_baselines3.common.vec_env import VecMonitor
+        eval_env = VecMonitor(eval_env)
     eval_env = VecNormalize(eval_env, norm_obs=False, norm_reward=False, training=False)
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     # SB3 counts callback frequencies in calls, one call per n_envs environment steps.
