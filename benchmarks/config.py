@@ -43,12 +43,20 @@ class ScenarioSpec(_Strict):
 
 class ControllerSpec(_Strict):
     """A controller of the comparison. ``training_seeds`` (learned controllers only): one
-    episode per scenario and seed, each with ``config.training_seed`` set to the seed."""
+    episode per scenario and seed, each with ``config.training_seed`` set to the seed.
+
+    ``params``: ``designed`` (the controller's own defaults and ``config``) or ``tuned``: the
+    parameters of ``tuned/<name>.yaml`` beside the config file (``pipealign tune``'s output,
+    ``benchmarks/tune.py``), with ``config`` on top; the row's label defaults to
+    ``<name>.tuned``. ``load_bench_config`` resolves them and sets ``tuned_from`` (that file,
+    relative to the config's folder), so a row always says where its parameters came from."""
 
     name: str
     label: str | None = None
     config: dict = {}
     training_seeds: list[int] = []
+    params: Literal["designed", "tuned"] = "designed"
+    tuned_from: str | None = None
     _typed: list[tuple[int, ControllerConfig]] = PrivateAttr(default_factory=list)
 
     def seeded_configs(self) -> list[tuple[int, dict]]:
@@ -63,7 +71,7 @@ class ControllerSpec(_Strict):
 
     @property
     def key(self) -> str:
-        return self.label or self.name
+        return self.label or (f"{self.name}.tuned" if self.params == "tuned" else self.name)
 
 
 class Variant(_Strict):
@@ -120,8 +128,33 @@ class RunSpec(_Strict):
     seed: int = Field(0, ge=0, description="statistics' bootstrap stream")
 
 
+class TuningSpec(_Strict):
+    """The tuning split of ``pipealign tune`` (``benchmarks/tune.py``): ``scenarios`` random
+    offsets and steps drawn from ``master_seed``, which must differ from the evaluation split's
+    (``scenarios.master_seed``) so no evaluation scenario is tuned on; run in batches of
+    ``batch`` scenarios, the running objective reported after each (the median pruner's steps).
+    ``trials`` x ``scenarios`` is the episode budget, the same for every controller.
+    ``sampler_seed`` seeds the TPE sampler, ``startup_trials`` of which are random. The
+    objective (``benchmarks/tune.py``) is the IQM of the episodes' normalized scores, as the
+    aggregate's, or their mean (``objective: mean``), under which a censored episode can never
+    fall in the trimmed quarter."""
+
+    master_seed: int = Field(ge=0)
+    scenarios: int = Field(24, ge=1)
+    batch: int = Field(6, ge=1)
+    radius_mm: float = Field(300.0, gt=0)
+    step_radius_mm: float = Field(200.0, ge=0)
+    trials: int = Field(40, ge=1)
+    sampler_seed: int = Field(0, ge=0)
+    startup_trials: int = Field(10, ge=1)
+    pruner_startup_trials: int = Field(5, ge=0, description="trials before any is pruned")
+    objective: Literal["iqm", "mean"] = Field("iqm", description="iqm: the aggregate score of "
+                                              "aggregate.py; mean: every censoring counts")
+
+
 class BenchConfig(_Strict):
-    """A benchmark: the env, the scenarios every controller faces, the controllers, variants."""
+    """A benchmark: the env, the scenarios every controller faces, the controllers, variants.
+    ``tuning``: the split ``pipealign tune`` tunes on (changes no episode of the benchmark)."""
 
     name: str
     env: EnvConfig = EnvConfig()
@@ -131,6 +164,7 @@ class BenchConfig(_Strict):
     metrics: MetricsSpec = MetricsSpec()
     run: RunSpec = RunSpec()
     fig7: Fig7Spec | None = None
+    tuning: TuningSpec | None = None
     _variant_envs: dict[str, EnvConfig] = PrivateAttr(default_factory=dict)
 
     @model_validator(mode="before")
@@ -159,6 +193,9 @@ class BenchConfig(_Strict):
                 raise ValueError(f"controllers.{i}.name: unknown {c.name!r}; choose one of "
                                  f"{', '.join(sorted(REGISTRY))}")
             cls = REGISTRY[c.name]
+            if c.params == "tuned" and c.tuned_from is None:
+                raise ValueError(f"controllers.{i}.params: tuned parameters are read by "
+                                 "load_bench_config from tuned/<name>.yaml beside the config")
             if c.training_seeds and "training_seed" not in cls.Config.model_fields:
                 raise ValueError(f"controllers.{i}.training_seeds: {c.name!r} is not a trained "
                                  "controller (it has no training_seed)")
@@ -186,6 +223,10 @@ class BenchConfig(_Strict):
                              f"(its rig is the same for every client): use 1, got {self.run.workers}")
         if self.run.baseline is not None and self.run.baseline not in keys:
             raise ValueError(f"run.baseline: {self.run.baseline!r} is not one of {keys}")
+        if self.tuning is not None and self.tuning.master_seed == self.scenarios.master_seed:
+            raise ValueError(f"tuning.master_seed: must differ from the evaluation split's "
+                             f"scenarios.master_seed ({self.scenarios.master_seed}): no "
+                             "evaluation scenario may be tuned on")
         if self.fig7 is not None:
             if self.fig7.controller not in keys:
                 raise ValueError(f"fig7.controller: {self.fig7.controller!r} is not one of {keys}")
@@ -199,19 +240,31 @@ class BenchConfig(_Strict):
         return self._variant_envs.get(variant.label, self.env) if self.variants else self.env
 
     def record(self) -> dict:
-        """The resolved config as run.json records it (without ``fig7`` when there is none, as
-        before the field)."""
-        return self.model_dump(mode="json", exclude=None if self.fig7 else {"fig7"})
+        """The resolved config as run.json records it (without ``fig7``, ``tuning`` and a
+        controller's ``params``/``tuned_from`` where unset, as before those fields)."""
+        doc = self.model_dump(mode="json", exclude={k for k in ("fig7", "tuning")
+                                                    if getattr(self, k) is None})
+        _drop_designed(doc)
+        return doc
 
     @property
     def config_hash(self) -> str:
-        # fig7 only reports: it changes no episode.
-        doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories"}, "fig7": True})
+        # fig7 only reports and tuning is pipealign tune's: neither changes an episode.
+        doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories"}, "fig7": True,
+                                                    "tuning": True})
+        _drop_designed(doc)
         for v in doc["variants"]:  # a variant without a truth lens hashes as before the field
             if v["truth_lens"] is None:
                 del v["truth_lens"]
         _drop_unset_realism(doc)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _drop_designed(doc: dict) -> None:
+    """A controller with its designed parameters records and hashes as before ``params``."""
+    for c in doc["controllers"]:
+        if c["params"] == "designed" and c["tuned_from"] is None:
+            del c["params"], c["tuned_from"]
 
 
 def _drop_unset_realism(doc) -> None:
@@ -354,8 +407,37 @@ def apply_set(doc: dict, assignment: str) -> dict:
 
 
 def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfig:
-    """Read, compose, override and validate a benchmark config (ValueError naming the field)."""
-    return _load(BenchConfig, path, overrides)
+    """Read, compose, override and validate a benchmark config (ValueError naming the field);
+    a controller with ``params: tuned`` gets the parameters of ``tuned/<name>.yaml`` beside it."""
+    return _load(BenchConfig, path, overrides, _resolve_tuned)
+
+
+def _resolve_tuned(doc: dict, folder: Path) -> dict:
+    """Each ``params: tuned`` controller's parameters from ``<folder>/tuned/<name>.yaml`` (the
+    output of ``pipealign tune``), the entry's own ``config`` on top, and ``tuned_from`` set."""
+    controllers = doc.get("controllers")
+    if not isinstance(controllers, list):
+        return doc
+    out = []
+    for i, c in enumerate(controllers):
+        if isinstance(c, dict) and c.get("params") == "tuned":
+            if c.get("tuned_from") is not None:
+                raise ValueError(f"controllers.{i}.tuned_from: set by the loader from "
+                                 "tuned/<name>.yaml, not by hand")
+            rel = f"tuned/{c.get('name')}.yaml"
+            path = folder / rel
+            try:
+                tuned = yaml.safe_load(path.read_text()) or {}
+            except OSError:
+                raise ValueError(f"controllers.{i}.params: tuned, but there is no {path} "
+                                 f"(pipealign tune CONFIG --controller {c.get('name')})") from None
+            if not isinstance(tuned, dict) or not isinstance(tuned.get("params"), dict) \
+                    or tuned.get("controller") != c.get("name"):
+                raise ValueError(f"controllers.{i}.params: {path} is not pipealign tune's output "
+                                 f"for {c.get('name')!r} (controller, params)")
+            c = {**c, "config": {**tuned["params"], **(c.get("config") or {})}, "tuned_from": rel}
+        out.append(c)
+    return {**doc, "controllers": out}
 
 
 def load_train_config(path: str | Path, overrides: list[str] = ()) -> TrainConfig:
@@ -363,10 +445,12 @@ def load_train_config(path: str | Path, overrides: list[str] = ()) -> TrainConfi
     return _load(TrainConfig, path, overrides)
 
 
-def _load(model, path: str | Path, overrides: list[str]):
+def _load(model, path: str | Path, overrides: list[str], resolve=None):
     doc = _read(Path(path).resolve())
     for s in overrides:
         doc = apply_set(doc, s)
+    if resolve is not None:
+        doc = resolve(doc, Path(path).resolve().parent)
     doc.setdefault("name", Path(path).stem)
     try:
         return model.model_validate(doc)

@@ -208,6 +208,63 @@ def _run_ray(todo: list[Task], address: str | None, workers: int, done) -> None:
             ray.shutdown()
 
 
+class EpisodePool:
+    """Runs lists of tasks and returns their results in task order, keeping its workers (and
+    their env caches) between calls: for callers that run many small batches, such as
+    ``pipealign tune``'s scenario batches. ``workers == 1`` runs in this process; ``backend``
+    ``ray`` sends the tasks to Ray (``address`` of a cluster, or a local instance). Episodes
+    are pure functions of their tasks: the results do not depend on either."""
+
+    def __init__(self, workers: int = 1, backend: str = "local", address: str | None = None):
+        if backend not in ("local", "ray"):
+            raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+        self.workers, self.backend = workers, backend
+        self._pool = self._remote = None
+        self._started_ray = False
+        if backend == "ray":
+            try:
+                import ray
+            except ImportError:
+                raise ValueError("--backend ray needs Ray: pip install 'pipealign[distributed]'") from None
+            if not ray.is_initialized():
+                ray.init(address=address, num_cpus=None if address else workers,
+                         include_dashboard=False, log_to_driver=False, configure_logging=False)
+                self._started_ray = True
+            self._remote = ray.remote(num_cpus=1)(_ray_episode)
+        elif workers > 1:
+            self._pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker)
+        else:
+            _init_worker()
+
+    def map(self, todo: list[Task]) -> list[dict]:
+        if self._remote is not None:
+            import ray
+
+            return ray.get([self._remote.remote(t) for t in todo])
+        if self._pool is not None:
+            try:
+                return list(self._pool.map(run_episode, todo))
+            except BrokenProcessPool:
+                raise RuntimeError("a benchmark worker died (killed, or out of memory)") from None
+        return [run_episode(t) for t in todo]
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+        if self._started_ray:
+            import ray
+
+            ray.shutdown()
+            self._started_ray = False
+
+    def __enter__(self) -> EpisodePool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool = True,
         backend: str = "local", address: str | None = None) -> dict:
     """Run (or resume) every episode of ``cfg``; returns ``{task key: stored result}``.

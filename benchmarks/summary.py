@@ -172,3 +172,28 @@ def markdown_table(summary: list[dict], replicates: bool = False) -> str:
         for r in (x for x in summary if x["variant"] == variant):
             lines.append("| " + " | ".join(cell(k, r.get(k, "")) for k, _ in cols) + " |")
     return "\n".join(lines)
+
+
+def compare_table(dirs: list[str], metric: str) -> str:
+    """``pipealign compare``: ``metric`` of each controller's summary rows, one column per
+    benchmark output folder (its ``summary.csv``), as a markdown table."""
+    import csv
+    from pathlib import Path
+
+    runs = []
+    for d in dirs:
+        path = Path(d) / "summary.csv"
+        if not path.is_file():
+            raise ValueError(f"{d}: no summary.csv (not a benchmark output folder)")
+        with path.open() as f:
+            runs.append((Path(d).name, list(csv.DictReader(f))))
+    controllers = list(dict.fromkeys(r["controller"] for _, rows in runs for r in rows))
+    head = "| controller | " + " | ".join(name for name, _ in runs) + " |"
+    lines = [f"{metric} per run", "", head, "|" + "---|" * (len(runs) + 1)]
+    for c in controllers:
+        cells = []
+        for _, rows in runs:
+            vals = [r.get(metric, "") for r in rows if r["controller"] == c]
+            cells.append(", ".join(vals) if vals else "-")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

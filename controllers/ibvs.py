@@ -92,6 +92,21 @@ class IBVSConfig(ControllerConfig):
     gain_slope: float = Field(0.3, gt=0, description="lambda'(0), 1/(s mm)")
     hold_steps: int = Field(5, ge=0)
 
+    @classmethod
+    def suggest(cls, trial) -> IBVSConfig:
+        """The tuning search space (``pipealign tune``; ``trial`` an Optuna trial): ViSP's
+        adaptive gain, the interaction matrix and desired features as designed (analytic, from
+        the model). The designer's ranges, a decade either way of the ``lunette`` defaults:
+        ``gain_zero`` (lambda at zero error) 0.6-60 /s and ``gain_inf`` (far from the goal)
+        0.3-30 /s, log: far away the speed limit saturates the command anyway, near the goal the
+        loop's delay bounds the gain as it bounds the PID's Kp; ``gain_slope`` (lambda'(0))
+        0.03-3 /(s mm), log: how fast the gain rises as the error shrinks, from tens of mm to a
+        fraction of one."""
+        return cls(gain="adaptive",
+                   gain_zero=trial.suggest_float("gain_zero", 0.6, 60.0, log=True),
+                   gain_inf=trial.suggest_float("gain_inf", 0.3, 30.0, log=True),
+                   gain_slope=trial.suggest_float("gain_slope", 0.03, 3.0, log=True))
+
 
 @register
 class IBVS(Controller):

@@ -51,6 +51,23 @@ class MPCConfig(ControllerConfig):
     time_limit_s: float | None = Field(None, gt=0, description="breaks bit-reproducibility")
     max_invalid_steps: int = Field(25, ge=1)
 
+    @classmethod
+    def suggest(cls, trial) -> MPCConfig:
+        """The tuning search space (``pipealign tune``; ``trial`` an Optuna trial). ``q`` stays
+        1: only the weights' ratios shape the law, so ``r`` and ``r_delta`` are the ratios,
+        each 1e-7-1e-2, log (the design's 1e-5 two decades either way and more towards heavy
+        damping: at 1e-2 a 100 mm/s command costs as much as 10 mm of error); ``horizon``
+        10-60 steps, 0.2-1.2 s (a full stop from the speed limit takes about 0.4 s; longer costs
+        solve time, which the score does not count but the rig would). The observer's gain
+        depends only on the ratio of its two noises, so ``measurement_noise_mm`` stays 0.2 mm
+        (the sensor's, about) and ``process_noise_disturbance_mm`` ranges 0.05-20 mm per step,
+        log: from trusting the model for seconds to following every frame."""
+        return cls(horizon=trial.suggest_int("horizon", 10, 60),
+                   r=trial.suggest_float("r", 1e-7, 1e-2, log=True),
+                   r_delta=trial.suggest_float("r_delta", 1e-7, 1e-2, log=True),
+                   process_noise_disturbance_mm=trial.suggest_float(
+                       "process_noise_disturbance_mm", 0.05, 20.0, log=True))
+
 
 def axis_model(dt: float, tau: float, cmd_delay: int, move_time_s: float | None = None):
     """(A, B, index of p, index of v, index of the applied command or None) for one axis.

@@ -59,6 +59,27 @@ class PIDConfig(ControllerConfig):
                              f"gains 'seed', got {self.gains!r}")
         return self
 
+    @classmethod
+    def suggest(cls, trial) -> PIDConfig:
+        """The tuning search space (``pipealign tune``; ``trial`` an Optuna trial), manual gains.
+
+        The designer's ranges, around the ``lunette`` design (Kp 5.55 /s, Ki 2.97 /s^2, no
+        derivative): ``structure`` P, PI or PID (the plant integrates already: P alone leaves no
+        error after a step, an integral rejects the speed noise's bias at the price of a tail);
+        ``kp`` a decade either way, 0.5-50 /s, log (past about 30 /s the 30 ms loop delay takes
+        the phase margin away; the tuner should find that edge, not be fenced from it);
+        ``ki`` 0.1-30 /s^2, log (a corner from 1/50 of a slow crossover to above a fast one);
+        ``kd`` 0.002-0.5 s, log (at most ten speed-loop time constants), with
+        ``derivative_filter_s`` 5-200 ms, log (one to forty frames)."""
+        structure = trial.suggest_categorical("structure", ["P", "PI", "PID"])
+        kw = {"gains": "manual", "kp": trial.suggest_float("kp", 0.5, 50.0, log=True)}
+        if structure in ("PI", "PID"):
+            kw["ki"] = trial.suggest_float("ki", 0.1, 30.0, log=True)
+        if structure == "PID":
+            kw["kd"] = trial.suggest_float("kd", 0.002, 0.5, log=True)
+            kw["derivative_filter_s"] = trial.suggest_float("derivative_filter_s", 0.005, 0.2, log=True)
+        return cls(**kw)
+
 
 @register
 class PIDPBVS(Controller):

@@ -288,31 +288,21 @@ def cmd_train(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    import csv
     from pathlib import Path
 
-    runs = []
-    for d in args.dirs:
-        path = Path(d) / "summary.csv"
-        if not path.is_file():
-            raise ValueError(f"{d}: no summary.csv (not a benchmark output folder)")
-        with path.open() as f:
-            runs.append((Path(d).name, list(csv.DictReader(f))))
-    controllers = list(dict.fromkeys(r["controller"] for _, rows in runs for r in rows))
-    metric = args.metric
-    head = "| controller | " + " | ".join(name for name, _ in runs) + " |"
-    lines = [f"{metric} per run", "", head, "|" + "---|" * (len(runs) + 1)]
-    for c in controllers:
-        cells = []
-        for _, rows in runs:
-            vals = [r.get(metric, "") for r in rows if r["controller"] == c]
-            cells.append(", ".join(vals) if vals else "-")
-        lines.append(f"| {c} | " + " | ".join(cells) + " |")
-    text = "\n".join(lines) + "\n"
+    from pipealign.benchmarks.summary import compare_table
+
+    text = compare_table(args.dirs, args.metric)
     print(text)
     if args.out:
         Path(args.out).write_text(text)
     return 0
+
+
+def cmd_tune(args) -> int:
+    from pipealign.benchmarks.tune import tune_command
+
+    return tune_command(args)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -385,15 +375,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="run a benchmark config: every controller on every scenario")
     _config_arguments(p, "a YAML config, e.g. configs/paper.yaml")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: the config's)")
     p.add_argument("--out", default=None, help="output folder (default results/<config name>)")
-    p.add_argument("--store", default="runs/episodes",
-                   help="where finished episodes are kept, so a rerun resumes (default runs/episodes)")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local process pool, or Ray (pip install 'pipealign[distributed]')")
-    p.add_argument("--address", default=None, help="with --backend ray: the cluster's address")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _run_arguments(p, "runs/episodes", "finished episodes")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("tune", help="tune a controller's parameters on a config's tuning split (Optuna)")
+    _config_arguments(p, "a YAML config with a tuning split, e.g. configs/tune.yaml")
+    p.add_argument("--controller", required=True, help="the controller to tune: pid_pbvs, ibvs, mpc")
+    p.add_argument("--trials", type=int, default=None, help="trials (default: the config's tuning.trials)")
+    p.add_argument("--out", default=None, help="output (default tuned/<controller>.yaml beside CONFIG)")
+    _run_arguments(p, "runs/tune", "studies (sqlite, by name)")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("train", help="train the PPO baseline (stable-baselines3) from a config")
     _config_arguments(p, "a training config, e.g. configs/ppo.yaml")
@@ -468,6 +460,16 @@ def _config_arguments(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("config", help=what)
     p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
                    help="override a config value (parsed as YAML); repeatable")
+
+
+def _run_arguments(p: argparse.ArgumentParser, store: str, kept: str) -> None:
+    """Workers, the store a rerun resumes from, the backend, the progress bar (bench, tune)."""
+    p.add_argument("--workers", type=int, default=None, help="processes (default: the config's)")
+    p.add_argument("--store", default=store, help=f"where {kept} are kept: a rerun resumes ({store})")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local process pool, or Ray (pip install 'pipealign[distributed]')")
+    p.add_argument("--address", default=None, help="with --backend ray: the cluster's address")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:
