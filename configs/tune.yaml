@@ -1,5 +1,5 @@
 # pipealign tune's split (benchmarks/tune.py): each classical controller is tuned on the same
-# budget, 40 trials x 24 random scenarios (offsets within 300 mm, steps within 200 mm) drawn
+# budget, 60 trials x 30 random scenarios (offsets within 300 mm, steps within 200 mm) drawn
 # from master seed 1717, fast sensing at 640 px; the evaluation split below is random.yaml's
 # (master seed 2027), which the tuning split must not share.
 #   pipealign tune configs/tune.yaml --controller pid_pbvs   ->  configs/tuned/pid_pbvs.yaml
@@ -10,5 +10,5 @@ controllers:
   - {name: pid_pbvs}
   - {name: ibvs}
   - {name: mpc}
-tuning: {master_seed: 1717, scenarios: 24, batch: 6, trials: 40, sampler_seed: 0}
+tuning: {master_seed: 1717, scenarios: 30, batch: 6, trials: 60, sampler_seed: 0}
 run: {workers: 2, baseline: pid_pbvs}
