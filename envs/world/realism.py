@@ -180,16 +180,24 @@ def stray_light_layout(seed: int, strength: float) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ the camera
-@lru_cache(maxsize=4)
 def _radius_map(height: int, width: int, centre: tuple[float, float], rho_max: float) -> np.ndarray:
     r, c = np.mgrid[0:height, 0:width].astype(np.float32)
     return np.hypot(r - centre[0], c - centre[1]) / np.float32(rho_max)
 
 
 def vignetting_map(camera, fall_off: float) -> np.ndarray:
-    """Relative illumination (H, W) float32: ``1 - fall_off (rho / rho_max)^2``, at least 0.05."""
-    u = _radius_map(camera.height, camera.width, tuple(camera.centre), float(camera.rho_max))
-    return np.maximum(1.0 - np.float32(fall_off) * u * u, 0.05).astype(np.float32)
+    """Relative illumination (H, W) float32: ``1 - fall_off (rho / rho_max)^2``, at least 0.05
+    (cached: do not write to it)."""
+    return _vignetting(camera.height, camera.width, tuple(camera.centre), float(camera.rho_max),
+                       float(fall_off))
+
+
+@lru_cache(maxsize=4)
+def _vignetting(height: int, width: int, centre, rho_max: float, fall_off: float) -> np.ndarray:
+    u = _radius_map(height, width, centre, rho_max)
+    v = np.maximum(1.0 - np.float32(fall_off) * u * u, 0.05).astype(np.float32)
+    v.flags.writeable = False
+    return v
 
 
 AE_STEP_STOPS = 1.0 / 8

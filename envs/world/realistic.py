@@ -117,6 +117,23 @@ def stray_light(rays, rotation, frame_vectors, semi_axes, q0, az_axes, az_origin
 
 
 @njit(cache=True)
+def wrap_columns(ua, ub, tw):
+    """The texture column of every pixel from the two upsampled copies (``ub`` shifted by half
+    the texture): across the azimuth's wrap the upsampled ``ua`` is garbage, take ``ub`` there."""
+    out = np.empty_like(ua)
+    half, quarter = np.float32(tw / 2), np.float32(tw / 4)
+    for r in range(ua.shape[0]):
+        for c in range(ua.shape[1]):
+            u = ua[r, c]
+            if abs(u - half) > quarter:
+                u = ub[r, c] - half
+                if u < 0:
+                    u += np.float32(tw)
+            out[r, c] = u
+    return out
+
+
+@njit(cache=True)
 def compose_background(shade, sampled, strength, on_wall, u, seam, stray, colour, vignette,
                        field_cols):
     """The redraw's background, float32 (H, W, 3), the line's gain map (albedo times
@@ -131,34 +148,44 @@ def compose_background(shade, sampled, strength, on_wall, u, seam, stray, colour
     bg = np.empty((h, w, 3), np.float32)
     gain = np.empty((h, w, 3), np.float32)
     total, count = 0.0, 0
-    alb = np.empty(3)
-    tw = seam[3]
+    tw = np.float32(seam[3])
+    k = np.float32(strength)
+    has_wall, has_tex, has_seam = on_wall.shape[0] > 0, sampled.shape[0] > 0, seam[2] > 0.0
+    has_stray, has_vig = stray.shape[0] > 0, vignette.shape[0] > 0
+    s0, s1, s2 = np.float32(seam[0]), np.float32(seam[1]), np.float32(seam[2])
+    c0_, c1_, c2_ = np.float32(colour[0]), np.float32(colour[1]), np.float32(colour[2])
     for r in range(h):
-        c0, c1 = field_cols[r, 0], field_cols[r, 1]
+        f0, f1 = field_cols[r, 0], field_cols[r, 1]
         for c in range(w):
-            alb[0] = alb[1] = alb[2] = 1.0
-            if on_wall.shape[0] and on_wall[r, c] > 0.0:
-                if sampled.shape[0]:
-                    for ch in range(3):
-                        alb[ch] = 1.0 + strength * (sampled[r, c, ch] - 1.0)
-                if seam[2] > 0.0:
-                    off = abs((u[r, c] - seam[0] + 1.5 * tw) % tw - 0.5 * tw)
-                    if off < seam[1]:
-                        f = 1.0 + seam[2] * math.sqrt(1.0 - off / seam[1])
-                        for ch in range(3):
-                            alb[ch] *= f
+            a0 = a1 = a2 = np.float32(1.0)
+            if has_wall:
                 wgt = on_wall[r, c]
-                for ch in range(3):
-                    alb[ch] = max(1.0 + wgt * (alb[ch] - 1.0), 0.0)
-            vig = vignette[r, c] if vignette.shape[0] else 1.0
-            for ch in range(3):
-                value = shade[r, c, ch] * alb[ch]
-                if stray.shape[0]:
-                    value += stray[r, c] * colour[ch] * alb[ch]
-                bg[r, c, ch] = value * vig
-                gain[r, c, ch] = alb[ch] * vig
-            if c0 <= c < c1:
-                total += bg[r, c, 0] + bg[r, c, 1] + bg[r, c, 2]
+                if wgt > 0.0:
+                    if has_tex:
+                        a0 = np.float32(1.0) + k * (sampled[r, c, 0] - np.float32(1.0))
+                        a1 = np.float32(1.0) + k * (sampled[r, c, 1] - np.float32(1.0))
+                        a2 = np.float32(1.0) + k * (sampled[r, c, 2] - np.float32(1.0))
+                    if has_seam:
+                        off = abs(u[r, c] - s0)
+                        off = min(off, tw - off)
+                        if off < s1:
+                            f = np.float32(1.0) + s2 * np.float32(math.sqrt(1.0 - off / s1))
+                            a0, a1, a2 = a0 * f, a1 * f, a2 * f
+                    a0 = max(np.float32(1.0) + wgt * (a0 - np.float32(1.0)), np.float32(0.0))
+                    a1 = max(np.float32(1.0) + wgt * (a1 - np.float32(1.0)), np.float32(0.0))
+                    a2 = max(np.float32(1.0) + wgt * (a2 - np.float32(1.0)), np.float32(0.0))
+            vig = vignette[r, c] if has_vig else np.float32(1.0)
+            a0, a1, a2 = a0 * vig, a1 * vig, a2 * vig
+            v0, v1, v2 = shade[r, c, 0] * a0, shade[r, c, 1] * a1, shade[r, c, 2] * a2
+            if has_stray:
+                st = stray[r, c]
+                v0 += st * c0_ * a0
+                v1 += st * c1_ * a1
+                v2 += st * c2_ * a2
+            bg[r, c, 0], bg[r, c, 1], bg[r, c, 2] = v0, v1, v2
+            gain[r, c, 0], gain[r, c, 1], gain[r, c, 2] = a0, a1, a2
+            if f0 <= c < f1:
+                total += v0 + v1 + v2
                 count += 1
     return bg, gain, total / max(3 * count, 1)
 
@@ -246,11 +273,7 @@ def realistic_background(cam: OcamCamera, scene: Scene, real: Realism, shade: np
         coords = wall_texture_coords(np.ascontiguousarray(cam.pixel_rays(step).reshape(-1, 3)),
                                      *wall, np.array([tw, daz, rz.TEXTURE_AXIAL_MM, dax]))
         coords = _upsample(coords.reshape(shade.shape[0], shade.shape[1], 4), w, h)
-        # Across the azimuth's wrap the upsampled column is garbage: take the shifted copy there.
-        ua, ub = coords[..., 0], coords[..., 1]
-        near_wrap = np.abs(ua - np.float32(tw / 2)) > np.float32(tw / 4)
-        u = np.ascontiguousarray(np.where(near_wrap, np.mod(ub - np.float32(tw / 2), tw), ua),
-                                 np.float32)
+        u = wrap_columns(coords[..., 0], coords[..., 1], float(tw))
         on_wall = np.ascontiguousarray(coords[..., 3])
         if real.texture:
             sampled = cv2.remap(tex, u, np.ascontiguousarray(coords[..., 2]), cv2.INTER_LINEAR,
