@@ -134,7 +134,8 @@ def realistic_run(resolutions=(1920, 640), frames: int = 20,
                          "centre_error_max_mm": r["centre_error_max_mm"],
                          "diameter_error_rms_mm": r["diameter_error_rms_mm"],
                          "target_centre_rms_mm": target,
-                         "met": bool(r["centre_error_rms_mm"] <= target) if res == 1920 else None,
+                         "met": (bool(r["invalid"] == 0 and r["centre_error_rms_mm"] <= target)
+                                 if res == 1920 else None),
                          "invalid_reasons": r["invalid_reasons"]})
     return rows
 

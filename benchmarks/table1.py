@@ -152,7 +152,10 @@ def trial(k: int, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 
             # A calibrated rig measures its frame with its calibration: with reflections beside
             # the line, the search itself needs the right laser plane to tell the ring apart.
             mc, _ = measure(frame, cal.camera or camera, cal.geometry, PerceptionOptions())
-            diameter, centre = (mc.diameter_mm, mc.centre_mm) if mc.valid else (math.nan,) * 2
+            if not mc.valid:  # a failure, never a dropped number: the trial fails with it
+                raise CalibrationError(f"{name}: the calibrated rig did not measure the pipe: "
+                                       f"{mc.reason}")
+            diameter, centre = mc.diameter_mm, mc.centre_mm
         return {f"{name}_diameter_error_mm": abs(diameter - pipe_diameter_mm),
                 f"{name}_centre_error_mm": math.dist(centre, true_c)}
 
@@ -168,7 +171,10 @@ def trial(k: int, seed: int = 1, resolution: int = 1920, max_angle_deg: float = 
         except CalibrationError as exc:
             extra.update({"fixed_lens_diameter_error_mm": math.nan,
                           "fixed_lens_centre_error_mm": math.nan, "fixed_lens_reason": str(exc)})
-    cal_err = errors(cal, "cal")
+    try:
+        cal_err = errors(cal, "cal")
+    except CalibrationError as exc:
+        return {**row, "ok": False, "reason": str(exc)}
     err = _angles(cal.geometry) - a
     err0 = _angles(cal.start) - a
     return {
@@ -208,7 +214,9 @@ def run(n: int = 40, seed: int = 1, resolution: int = 1920, max_angle_deg: float
     summary = {
         "trials": n, "calibrated": len(ok), "seed": seed, "resolution": resolution,
         "max_angle_deg": max_angle_deg,
-        "failures": [f"trial {r['trial']}: {r['reason']}" for r in rows if not r["ok"]],
+        "failures": [f"trial {r['trial']}: {r['reason']}" for r in rows if not r["ok"]]
+        + [f"trial {r['trial']} (lens as assumed only): {r['fixed_lens_reason']}"
+           for r in ok if r.get("fixed_lens_reason")],
         **{k: stat(k) for k in ("uncal_diameter_error_mm", "cal_diameter_error_mm",
                                 "uncal_centre_error_mm", "cal_centre_error_mm",
                                 "max_angle_error_deg", "start_max_angle_error_deg",

@@ -182,7 +182,8 @@ class PipeAlignEnv(gym.Env):
         self.render_options = replace(self.render_base,
                                       noise_sigma=self.render_base.noise_sigma * sc.noise_scale)
         if self.render_options.realism is not None:  # the wall's look: the scenario's own draw
-            place = int(np.random.SeedSequence([sc.noise_seed, 0x4EA1]).generate_state(1)[0])
+            real = self.render_options.realism  # its seed picks another wall for every scenario
+            place = int(np.random.SeedSequence([sc.noise_seed, 0x4EA1, real.seed]).generate_state(1)[0])
             self.render_options = replace(self.render_options,
                                           realism=self.render_options.realism.with_seed(place))
         self.sensing.reset(self.nominal, self.render_options, self.world.camera)

@@ -55,7 +55,8 @@ def test_each_factor_changes_the_frame_deterministically(cam, name):
     r = Realism.model_validate(name).with_seed(4)
     a = frame(cam, r, velocity=(90.0, 0.0))
     assert np.array_equal(a, frame(cam, r, velocity=(90.0, 0.0)))
-    assert not np.array_equal(a, render_frame(cam, SCENE, RenderOptions(), seed=1))
+    plain = FrameRenderer(cam).render(SCENE, RenderOptions(), 1)  # the same renderer, no factor
+    assert not np.array_equal(a, plain)
 
 
 def test_the_scenario_seed_places_the_texture_and_the_seam(cam):
@@ -204,3 +205,41 @@ def test_the_measured_box_sets_the_calibrations_scale():
     assert np.all(np.abs(tape) <= table1.MEASURED_WIDTH_MM)
     with pytest.raises(ValueError, match="measured_width_offsets_mm"):
         CalibrationTarget(measured_width_offsets_mm=(1.0,))
+
+
+def test_the_texture_column_is_right_across_the_azimuths_wrap(cam):
+    """The upsampled texture column against the per-pixel one: no streak along the wrap."""
+    from pipealign.envs.world import realistic
+    from pipealign.envs.world.render import shading_cell_px
+
+    tw = float(rz.TEXTURE_SHAPE[1])
+    daz, dax = rz.texture_placement(1)
+    wall = realistic.wall_inputs(SCENE)
+    texels = np.array([tw, daz, rz.TEXTURE_AXIAL_MM, dax])
+    exact = realistic.wall_texture_coords(cam.pixel_rays(1).reshape(-1, 3), *wall, texels)
+    exact = exact.reshape(640, 640, 4)
+    step = shading_cell_px(640, 640)
+    coarse = realistic.wall_texture_coords(cam.pixel_rays(step).reshape(-1, 3), *wall, texels)
+    coarse = realistic._upsample(coarse.reshape(640 // step, 640 // step, 4), 640, 640)
+    u = realistic.wrap_columns(coarse[..., 0], coarse[..., 1], tw)
+    on = (exact[..., 3] > 0) & (coarse[..., 3] > 0.99)
+    err = np.abs(u - exact[..., 0])[on]
+    err = np.minimum(err, tw - err)
+    assert on.sum() > 100_000 and err.max() < 1.0
+
+
+def test_incremental_jpeg_holds_through_redraws_and_the_laser_switching(cam):
+    r = Realism.model_validate(["jpeg_quality", "reflections"])
+    renderer = FrameRenderer(cam)
+    plan = [(0, 1.0, True), (3, 1.0, True), (30, 1.0, True), (31, 0.4, True), (32, 1.0, False),
+            (33, 1.0, True), (70, 1.0, True)]
+    for k, (x, power, on) in enumerate(plan):
+        options = RenderOptions(realism=r, laser_power_scale=power, laser_on=on)
+        out = renderer.render(Scene(pipe=Pipe(centre_mm=(x, 0.0))), options, k)
+        assert np.array_equal(out, jpeg.compress(renderer._frame, r.jpeg_quality)), k
+    assert renderer.redraws >= 4
+
+
+def test_a_bad_realism_list_names_the_field():
+    with pytest.raises(ValueError, match="render.realism"):
+        load_env_config({"render": {"realism": [{"x": 1}]}})

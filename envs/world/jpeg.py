@@ -36,8 +36,9 @@ def quant_tables(quality: int) -> np.ndarray:
     if not 1 <= quality <= 100:
         raise ValueError(f"jpeg quality must lie in 1..100, got {quality}")
     scale = 5000 / quality if quality < 50 else 200 - 2 * quality
-    q = np.clip(np.floor((np.stack([_LUMA, _CHROMA]) * scale + 50) / 100), 1, 255)
-    return q.astype(np.float32)
+    q = np.clip(np.floor((np.stack([_LUMA, _CHROMA]) * scale + 50) / 100), 1, 255).astype(np.float32)
+    q.flags.writeable = False  # cached
+    return q
 
 
 def _dct_matrix() -> np.ndarray:

@@ -324,7 +324,9 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
     times ``noise[(noise_key + 3 * p + channel) mod size]`` for the band's p-th pixel (size a
     power of 2). Pixels beyond the lens's field are black, as in the full frame.
 
-    look: the realism factors on the line (:class:`Look`; all off gives the plain line).
+    look: the realism factors on the line, (gain map (H, W, 3) or empty, speckle bank or
+    empty, its key, bloom spill, seam: see :func:`laser_irradiance`); ``render._PLAIN_LOOK``
+    gives the plain line.
     """
     gain_map, speckle, speckle_key, spill, seam = look
     rows, cols = _sample_points(spans, sub, lens[:2])
@@ -433,9 +435,11 @@ def paint_ring(frame, clean, last_spans, last_saved, centre_xy, ring, scene_vec,
     # The optical blur is folded into the sheet's width at the ring's image scale.
     px_per_mm = max(widest / shift, 1e-6)
     sigma = math.sqrt(sheet * sheet + (blur / px_per_mm) ** 2)
-    smear_px = math.hypot(smear_xy[0], smear_xy[1]) * px_per_mm
+    # px_per_mm is the sheet's (axial) scale; the ring's image moves about twice as far per mm
+    # of lateral motion (1.6-1.9 measured), and a bead's inward step about 1.1 times as far.
+    smear_px = 2.0 * math.hypot(smear_xy[0], smear_xy[1]) * px_per_mm
     e1a = scene_vec[6:9]
-    bead_px = look[4][4] / math.sqrt(e1a[0] ** 2 + e1a[1] ** 2 + e1a[2] ** 2) * px_per_mm
+    bead_px = 1.5 * look[4][4] / math.sqrt(e1a[0] ** 2 + e1a[1] ** 2 + e1a[2] ** 2) * px_per_mm
     half_width = np.empty(m)
     for i in range(m):  # + half a pixel centre; and room for the smear and the bead
         half_width[i] = spread[i] * (sigma / sheet) + 0.5 + smear_px + bead_px

@@ -76,7 +76,7 @@ class Realism(BaseModel):
         if isinstance(data, str):
             data = list(FACTORS) if data == "all" else [data]
         if isinstance(data, (list, tuple)):
-            unknown = [n for n in data if n not in STANDARD]
+            unknown = [n for n in data if not isinstance(n, str) or n not in STANDARD]
             if unknown:
                 raise ValueError(f"unknown realism factor(s) {unknown}: choose from "
                                  f"{', '.join(FACTORS)} or 'all'")
@@ -141,7 +141,9 @@ def wall_albedo(circumference_mm: float) -> np.ndarray:
     specks = (rng.uniform(size=shape) < 0.004).astype(float)  # dirt: a few per 100 cm^2
     dirt = _blur_periodic(specks, (1.0, 1.0)) * 2 * math.pi  # about 1 at a speck's centre
     albedo *= (1.0 - np.clip(dirt * 0.7, 0.0, 0.7))[..., None].astype(np.float32)
-    return np.ascontiguousarray(albedo, np.float32)
+    albedo = np.ascontiguousarray(albedo, np.float32)
+    albedo.flags.writeable = False  # cached
+    return albedo
 
 
 def texture_placement(seed: int) -> tuple[float, float]:
@@ -228,7 +230,9 @@ def speckle_bank(contrast: float) -> np.ndarray:
     and std ``contrast`` (fully developed speckle averaged over a pixel and the sheet)."""
     k = 1.0 / contrast**2
     g = np.random.default_rng(0x59EC).gamma(k, 1.0 / k, SPECKLE_BANK_SIZE)
-    return (g - 1.0).astype(np.float32)
+    bank = (g - 1.0).astype(np.float32)
+    bank.flags.writeable = False  # cached
+    return bank
 
 
 def speckle_key(centre_mm, grain_mm: float = 0.5) -> int:

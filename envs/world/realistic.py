@@ -119,13 +119,15 @@ def stray_light(rays, rotation, frame_vectors, semi_axes, q0, az_axes, az_origin
 @njit(cache=True)
 def wrap_columns(ua, ub, tw):
     """The texture column of every pixel from the two upsampled copies (``ub`` shifted by half
-    the texture): across the azimuth's wrap the upsampled ``ua`` is garbage, take ``ub`` there."""
+    the texture): across the azimuth's wrap an upsampled copy blends columns from both sides
+    into any value, while the other copy is valid there and near the texture's middle; so the
+    copy nearer the middle is taken."""
     out = np.empty_like(ua)
-    half, quarter = np.float32(tw / 2), np.float32(tw / 4)
+    half = np.float32(tw / 2)
     for r in range(ua.shape[0]):
         for c in range(ua.shape[1]):
             u = ua[r, c]
-            if abs(u - half) > quarter:
+            if abs(ub[r, c] - half) < abs(u - half):
                 u = ub[r, c] - half
                 if u < 0:
                     u += np.float32(tw)

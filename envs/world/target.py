@@ -168,13 +168,13 @@ def render_target(camera: OcamCamera, scene: Scene,
     if blur > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur)
     if real is not None:  # the camera's own factors; the box is painted: no steel texture
+        if real.vignetting:  # optics first, then the sensor's bloom
+            img *= rz.vignetting_map(camera, real.vignetting)[..., None]
         if real.saturation:
             hot = int(np.argmax(options.laser_colour))
             excess = np.maximum(img[..., hot] - 255.0, 0.0) * np.float32(rz.BLOOM_SPILL)
             for ch in {0, 1, 2} - {hot}:
                 img[..., ch] += excess
-        if real.vignetting:
-            img *= rz.vignetting_map(camera, real.vignetting)[..., None]
     if options.noise_sigma > 0:
         add_noise(img, options.noise_sigma, np.random.default_rng(np.random.SeedSequence(seed)))
     frame = cv2.convertScaleAbs(np.ascontiguousarray(img))
@@ -190,8 +190,9 @@ def _realistic_trace(layer: np.ndarray, real, seed: int) -> np.ndarray:
     if real.speckle:
         bank = rz.speckle_bank(real.speckle)
         start = int(np.random.default_rng([seed, 0x5BEC]).integers(0, len(bank)))
-        grains = np.take(bank, (np.arange(layer.size) + start) & (len(bank) - 1))
-        layer *= np.maximum(1.0 + grains.reshape(layer.shape), 0.0)
+        r, c = np.indices(layer.shape, dtype=np.int64)  # hashed: the pattern never tiles
+        at = (start + r * 0x9E3779B1 ^ c * 0x85EBCA77) & (len(bank) - 1)
+        layer *= np.maximum(1.0 + bank[at], 0.0)
     return layer
 
 
