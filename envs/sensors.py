@@ -117,7 +117,9 @@ class ImageSensing(Sensing):
             options = replace(options, glare_spots=options.glare_spots + glare,
                               laser_power_scale=power)
         seed = np.random.SeedSequence([state.scenario.noise_seed, state.step])
-        self.frame = self.renderer.render(state.scene(), options, seed, self._velocity(state))
+        blur = options.realism is not None and options.realism.exposure_s > 0
+        velocity = self._velocity(state) if blur else (0.0, 0.0)  # only motion blur uses it
+        self.frame = self.renderer.render(state.scene(), options, seed, velocity)
         return self.sensor.measure(self.frame)
 
     def _velocity(self, state: WorldState) -> tuple[float, float]:

@@ -57,7 +57,7 @@ class Realism(BaseModel):
     places the texture, the seam and the stray light; the environment draws it per scenario.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     seed: int = Field(0, ge=0)
     texture: float = Field(0.0, ge=0, le=2)
