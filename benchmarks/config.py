@@ -18,8 +18,8 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 
 from pipealign.controllers import REGISTRY, ControllerConfig
 from pipealign.envs.config import EnvConfig
+from pipealign.envs.world.conditions import Conditions, TrainingRandomisation
 from pipealign.envs.world.lens import TruthLens
-from pipealign.envs.world.scenario import Randomisation
 
 
 class _Strict(BaseModel):
@@ -75,13 +75,18 @@ class ControllerSpec(_Strict):
 
 
 class Variant(_Strict):
-    """A point of a robustness sweep: env overrides and faults added to every scenario, and the
-    lens that renders its frames (``truth_lens``: every scenario's, ``envs/world/lens.py``)."""
+    """A point of a robustness sweep or a task of a suite: env overrides and faults for every
+    scenario, the lens rendering its frames (``envs/world/lens.py``), ``conditions`` drawn per
+    scenario (``envs/world/conditions.py``). ``score``: ``settling`` (bound over settling time)
+    or ``tracking`` (``episodes.tracking_score``, for disturbances that never stop)."""
 
     label: str
+    purpose: str | None = Field(None, description="why the task is in the suite (reports)")
     env: dict = {}
     faults: list[dict] = []
     truth_lens: TruthLens | None = None
+    conditions: Conditions | None = None
+    score: Literal["settling", "tracking"] = "settling"
 
 
 class MetricsSpec(_Strict):
@@ -98,10 +103,9 @@ class MetricsSpec(_Strict):
 
 
 # The windows that fit each rig's segments. The lunette's 6 s segments keep MetricsSpec's
-# defaults (a 1 s dwell and steady-state window, a sixth of a segment; the transient its first
-# 4 s); the seed rig's 0.5 s segments (50 frames) get 0.1 s, 10 frames, a fifth of a segment,
-# for both, and half a segment of transient. A 1 s window would average the whole transient
-# there, and a 1 s dwell would censor every episode.
+# defaults (1 s dwell and window, a sixth of a segment; 4 s transient); the seed rig's 0.5 s
+# segments get 0.1 s (a fifth) for both and half a segment of transient: a 1 s window would
+# average its whole transient, a 1 s dwell censor every episode.
 RIG_METRICS: dict[str, dict] = {"seed": {"dwell_s": 0.1, "steady_window_s": 0.1, "transient_s": 0.25}}
 
 
@@ -245,6 +249,7 @@ class BenchConfig(_Strict):
         doc = self.model_dump(mode="json", exclude={k for k in ("fig7", "tuning")
                                                     if getattr(self, k) is None})
         _drop_designed(doc)
+        _drop_unset_variant_fields(doc)
         return doc
 
     @property
@@ -253,11 +258,20 @@ class BenchConfig(_Strict):
         doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories"}, "fig7": True,
                                                     "tuning": True})
         _drop_designed(doc)
-        for v in doc["variants"]:  # a variant without a truth lens hashes as before the field
-            if v["truth_lens"] is None:
-                del v["truth_lens"]
+        for v in doc["variants"]:
+            del v["purpose"]  # words for the reader: no episode changes with them
+        _drop_unset_variant_fields(doc)
         _drop_unset_realism(doc)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _drop_unset_variant_fields(doc: dict) -> None:
+    """Variants' unset newer fields, so a config without them records and hashes as before."""
+    for v in doc["variants"]:
+        for key, unset in (("truth_lens", None), ("conditions", None), ("score", "settling"),
+                           ("purpose", None)):
+            if key in v and v[key] == unset:
+                del v[key]
 
 
 def _drop_designed(doc: dict) -> None:
@@ -331,7 +345,7 @@ class TrainConfig(_Strict):
     name: str
     algorithm: Literal["ppo"] = "ppo"
     env: EnvConfig = EnvConfig(sensing="fast")
-    randomisation: Randomisation = Randomisation()
+    randomisation: TrainingRandomisation = TrainingRandomisation()
     split: SplitSpec = SplitSpec()
     ppo: PPOHyperparameters = PPOHyperparameters()
     train: TrainRunSpec = TrainRunSpec()

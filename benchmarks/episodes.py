@@ -5,7 +5,8 @@ settling time is censored (never settled), never missing; an episode that termin
 failure (travel limit, wall, ring lost) is censored in every segment, and a crashed one too.
 ``success``: every segment settled so and no failure termination. Tracking metrics cover each
 segment after its first ``metrics.transient_s``: for continuing disturbances (vibration, ramp,
-random walk) they are the score; for a step they are the steady state.
+random walk) they are the score (``tracking_score``, for a variant with ``score: tracking``);
+for a step they are the steady state.
 """
 
 from __future__ import annotations
@@ -29,8 +30,22 @@ COLUMNS = ["variant", "controller", "scenario", "training_seed", "success", "fai
            "solver_flags"]
 
 
-def episode_row(key, result, bounds, cfg: BenchConfig, limits: dict) -> dict:
-    """``limits``: ``{variant: (speed limit, travel limit)}`` of the variant's lunette."""
+def tracking_score(tracking_rms_mm: float, reference_mm: float) -> float:
+    """The share of the disturbance's motion rejected: ``1 - tracking RMS / reference``, the
+    reference the RMS of the disturbance about its mean over the same windows (holding the best
+    fixed position scores 0, perfect tracking 1), clipped to [0, 1]; NaN without a reference."""
+    if not (math.isfinite(reference_mm) and reference_mm > 0):
+        return math.nan
+    if not math.isfinite(tracking_rms_mm):
+        return 0.0
+    return float(min(max(1.0 - tracking_rms_mm / reference_mm, 0.0), 1.0))
+
+
+def episode_row(key, result, bounds, cfg: BenchConfig, limits: dict,
+                references: dict | None = None) -> dict:
+    """``limits``: ``{variant: (speed limit, travel limit)}`` of the variant's lunette;
+    ``references``: :func:`~pipealign.benchmarks.runner.tracking_references`, for the variants
+    scored on tracking (their ``score`` is :func:`tracking_score`; failed episodes score 0)."""
     variant, controller, scenario, training_seed = key
     row = dict.fromkeys(COLUMNS, math.nan)
     row.update(variant=variant, controller=controller, scenario=scenario,
@@ -84,6 +99,9 @@ def episode_row(key, result, bounds, cfg: BenchConfig, limits: dict) -> dict:
     row["recovery_oracle_ratio"] = _ratio(row["recovery_time_s"], row["oracle_recovery_s"])
     row["success"] = bool(not result["failure"] and all(np.isfinite(settle)))
     row["score"] = episode_score(row)
+    if references is not None and (variant, scenario) in references:
+        row["score"] = (0.0 if result["failure"] else
+                        tracking_score(row["tracking_rms_mm"], references[(variant, scenario)]))
     return row
 
 

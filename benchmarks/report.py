@@ -28,6 +28,7 @@ from .config import BenchConfig
 from .episodes import COLUMNS, episode_row
 from .fig7 import report as fig7_report
 from .provenance import provenance
+from .runner import tracking_references
 from .summary import (
     REPLICATES_NOTE,
     fmt,
@@ -93,7 +94,8 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     out.mkdir(parents=True, exist_ok=True)
     keys = sorted(results)
     limits = lunette_limits(cfg)
-    rows = [episode_row(k, results[k], bounds, cfg, limits) for k in keys]
+    references = tracking_references(cfg)
+    rows = [episode_row(k, results[k], bounds, cfg, limits, references) for k in keys]
     summary = summary_rows(rows, cfg)
     aggregate = aggregate_rows(rows, cfg.run.baseline, cfg.run.bootstrap_samples, cfg.run.seed + 101)
     atomic_write(out / "episodes.csv", csv_text(rows, COLUMNS))

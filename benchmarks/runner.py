@@ -25,6 +25,7 @@ from tqdm import tqdm
 from pipealign.controllers import ControllerConfig, controller_class, make_controller
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.files import atomic_write
+from pipealign.envs.world.conditions import apply_conditions
 from pipealign.envs.world.scenario import Scenario, random_scenarios
 
 from .config import BenchConfig, ControllerSpec, Variant
@@ -70,17 +71,28 @@ def variants(cfg: BenchConfig) -> list[Variant]:
     return cfg.variants or [Variant(label="base")]
 
 
+def variant_scenarios(cfg: BenchConfig, var: Variant) -> list[Scenario]:
+    """The scenarios a variant (a task) runs: the config's, with the variant's faults and truth
+    lens added and its conditions drawn per scenario (keyed by the scenario's index)."""
+    out = []
+    for i, sc in enumerate(scenarios(cfg)):
+        if var.faults:
+            sc = Scenario.model_validate({**sc.model_dump(mode="json"),
+                                          "faults": [*sc.model_dump(mode="json")["faults"],
+                                                     *var.faults]})
+        if var.truth_lens is not None:
+            sc = sc.model_copy(update={"truth_lens": var.truth_lens})
+        if var.conditions is not None:
+            sc = apply_conditions(var.conditions, sc, [i], horizon_s(cfg))
+        out.append(sc)
+    return out
+
+
 def tasks(cfg: BenchConfig) -> list[Task]:
     out = []
     for var in variants(cfg):
         env = cfg.variant_env(var)
-        for sc in scenarios(cfg):
-            if var.faults:
-                sc = Scenario.model_validate({**sc.model_dump(mode="json"),
-                                              "faults": [*sc.model_dump(mode="json")["faults"],
-                                                         *var.faults]})
-            if var.truth_lens is not None:
-                sc = sc.model_copy(update={"truth_lens": var.truth_lens})
+        for sc in variant_scenarios(cfg, var):
             for ctl in cfg.controllers:
                 for seed, config in ctl.typed_configs():
                     out.append(Task(var.label, ctl, sc, env, seed, config))
@@ -317,8 +329,9 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], l
     jobs = {}
     for var in variants(cfg):
         env_cfg = cfg.variant_env(var)
-        lunette, dt, steps, _ = env_cfg.plant()
-        for sc in scenarios(cfg):
+        nominal, dt, steps, _ = env_cfg.plant()
+        for sc in variant_scenarios(cfg, var):
+            lunette = nominal if sc.plant is None else sc.plant.bound_lunette(nominal)
             starts = sc.segment_starts_s(dt * steps)
             segs = []
             for i, t0 in enumerate(starts):
@@ -345,6 +358,29 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], l
         for jk in items:
             results[jk] = _bound(jobs[unique[jk][0]])
     return {key: results[jk] for jk, keys in unique.items() for key in keys}
+
+
+def tracking_references(cfg: BenchConfig) -> dict[tuple[str, str], float]:
+    """Per (variant, scenario id) of a tracking-scored variant: the RMS of the disturbance about
+    its mean over the tracking windows (each segment after ``metrics.transient_s``), at the
+    control times: the error of holding the best fixed position, what a tracking score of 0
+    means (``episodes.tracking_score``)."""
+    out = {}
+    _, dt, steps, _ = cfg.env.plant()
+    t = dt * np.arange(1, steps + 1)
+    for var in variants(cfg):
+        if var.score != "tracking":
+            continue
+        for sc in variant_scenarios(cfg, var):
+            starts = sc.segment_starts_s(dt * steps)
+            ends = [*starts[1:], dt * steps + 1e-9]
+            mask = np.zeros(t.shape, bool)
+            for s0, s1 in zip(starts, ends, strict=True):
+                mask |= (t >= s0 + cfg.metrics.transient_s) & (t < s1)
+            d = np.array([sc.disturbance_mm(x) for x in t[mask]]).reshape(-1, 2)
+            out[(var.label, sc.id)] = (float(np.sqrt(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1))))
+                                       if len(d) else math.nan)
+    return out
 
 
 def _job_key(job) -> str:

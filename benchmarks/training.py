@@ -2,7 +2,7 @@
 
 Each training environment draws its episodes from the domain randomisation
 (:class:`~pipealign.envs.scenario.Randomisation`): scenario ``k`` of environment ``i`` is
-``randomised_scenario(spec, split.train_seed, i + n_envs * k)``, a pure function of those
+``training_scenario(spec, split.train_seed, i + n_envs * k)``, a pure function of those
 numbers, so a run is reproducible and no two environments share an episode. The held-out
 evaluation scenarios come from ``split.eval_seed`` (a different master seed: the split is
 disjoint by construction, and the config refuses equal seeds). The policy meets the env through
@@ -27,7 +27,8 @@ import numpy as np
 
 from pipealign.benchmarks.config import TrainConfig
 from pipealign.controllers.ppo import PolicyInterface
-from pipealign.envs.world.scenario import Randomisation, Scenario, randomised_scenario
+from pipealign.envs.world.conditions import training_scenario
+from pipealign.envs.world.scenario import Randomisation, Scenario
 
 
 class ScenarioStream(gym.Wrapper):
@@ -45,7 +46,7 @@ class ScenarioStream(gym.Wrapper):
         k = k % self.cycle if self.cycle else k
         horizon_s = self.env.unwrapped.horizon * self.env.unwrapped.dt
         index = self.first + self.stride * k
-        return randomised_scenario(self.randomisation, self.master_seed, index, horizon_s)
+        return training_scenario(self.randomisation, self.master_seed, index, horizon_s)
 
     def reset(self, *, seed=None, options=None):
         sc = self.scenario(self.episodes)
@@ -86,7 +87,7 @@ def batched_training_env(cfg: TrainConfig):
     n, spec, seed = cfg.train.n_envs, cfg.randomisation, cfg.split.train_seed
     venv = PipeAlignVectorEnv(n, config=cfg.env, autoreset_mode="same-step")
     horizon_s = venv.horizon * venv.dt
-    venv.scenario_stream = lambda i, k: randomised_scenario(spec, seed, i + n * k, horizon_s)
+    venv.scenario_stream = lambda i, k: training_scenario(spec, seed, i + n * k, horizon_s)
     return VecMonitor(BatchedPolicyVecEnv(venv))
 
 

@@ -43,7 +43,7 @@ from .config import BenchConfig, load_bench_config
 from .episodes import episode_row
 from .provenance import provenance
 from .report import lunette_limits
-from .runner import EpisodePool, oracle_bounds, scenarios, tasks
+from .runner import EpisodePool, oracle_bounds, scenarios, tasks, tracking_references
 from .stats import iqm
 
 
@@ -119,6 +119,7 @@ class Objective:
         self.batches = [set(ids[i:i + batch]) for i in range(0, len(ids), batch)]
         self.bounds = oracle_bounds(split, workers)
         self.limits = lunette_limits(split)
+        self.references = tracking_references(split)
         self.episodes_run = 0
 
     def scores(self, config: ControllerConfig, batch: set[str]) -> list[dict]:
@@ -126,7 +127,7 @@ class Objective:
                 for t in self.tasks if t.scenario.id in batch]
         results = self.pool.map(todo)
         self.episodes_run += len(todo)
-        return [episode_row(t.key, r, self.bounds, self.split, self.limits)
+        return [episode_row(t.key, r, self.bounds, self.split, self.limits, self.references)
                 for t, r in zip(todo, results, strict=True)]
 
     def __call__(self, config: ControllerConfig, kind: str, trial=None) -> tuple[float, list[dict]]:

@@ -180,6 +180,9 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
 
     def _load(self, i: int, sc: Scenario) -> None:
         """Sub-env ``i``'s scenario into the arrays (``World.reset``'s part)."""
+        if sc.plant is not None:
+            raise ValueError(f"scenario {sc.id!r}: plant deviations (scenario.plant) are the "
+                             "single env's; the batched env steps the nominal lunette")
         self.scenarios[i] = sc
         lun = self.template.lunette_cfg
         self.plant[i] = (*sc.initial_offset_mm, 0.0, 0.0, *sc.initial_offset_mm)

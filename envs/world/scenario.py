@@ -25,6 +25,7 @@ from numba import njit
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..files import atomic_write
+from ..rig import LunetteConfig
 from .lens import TruthLens
 
 Pair = tuple[float, float]
@@ -243,6 +244,45 @@ Fault = Annotated[DroppedFrames | Occlusion | Glare | LaserPowerDrop | Misalignm
                   | ActuatorStall | ExtraLatency, Field(discriminator="kind")]
 
 
+# ------------------------------------------------------------------ the true plant
+class PlantDeviation(_Frozen):
+    """How the true lunette differs from the nominal one every controller models (plant
+    mismatch, actuator non-idealities), all episode long. Scales multiply the nominal values;
+    ``None`` keeps them. ``motor_gain``: the drive's speed per unit of command, before its
+    speed limit. ``stiction_mm_s``: an axis at rest (speed below a tenth of it) breaks away
+    only for a larger command (static friction; the deadband acts once moving)."""
+
+    tau_scale: float = Field(1.0, gt=0.0)
+    speed_limit_scale: float = Field(1.0, gt=0.0)
+    motor_gain: float = Field(1.0, gt=0.0)
+    extra_command_delay_steps: int = Field(0, ge=0, le=10)
+    backlash_mm: float | None = Field(None, ge=0.0)
+    deadband_mm_s: float | None = Field(None, ge=0.0)
+    stiction_mm_s: float = Field(0.0, ge=0.0)
+
+    def lunette(self, nominal: LunetteConfig) -> LunetteConfig:
+        """The true lunette's config (the motor gain and stiction act on commands, in ``World``)."""
+        lim = nominal.speed_limit_mm_s
+        update = {"tau_s": nominal.tau_s * self.tau_scale,
+                  "speed_limit_mm_s": None if lim is None else lim * self.speed_limit_scale,
+                  "command_delay_steps": nominal.command_delay_steps + self.extra_command_delay_steps}
+        if self.backlash_mm is not None:
+            update["backlash_mm"] = self.backlash_mm
+        if self.deadband_mm_s is not None:
+            update["deadband_mm_s"] = self.deadband_mm_s
+        return nominal.model_copy(update=update)
+
+    def bound_lunette(self, nominal: LunetteConfig) -> LunetteConfig:
+        """The true lunette as the time-optimal bound sees it: commands within the nominal
+        limit reach at most ``motor_gain`` times it (and never the true limit's excess)."""
+        true = self.lunette(nominal)
+        lim = nominal.speed_limit_mm_s
+        if lim is None:
+            return true
+        return true.model_copy(update={"speed_limit_mm_s": min(true.speed_limit_mm_s,
+                                                               self.motor_gain * lim)})
+
+
 class Scenario(_Frozen):
     """One episode's conditions. Offsets are (x right, y up) in mm."""
 
@@ -255,6 +295,8 @@ class Scenario(_Frozen):
     noise_scale: float = Field(1.0, ge=0, description="scales sensor and motor noise; 0: noiseless")
     truth_lens: TruthLens | None = Field(None, description="the lens that renders the frames "
                                          "(world/lens.py); None: the sensor's own")
+    plant: PlantDeviation | None = Field(None, description="the true lunette's deviation from "
+                                         "the nominal; None: the nominal")
 
     @model_validator(mode="after")
     def _one_misalignment(self):
@@ -306,10 +348,10 @@ class ScenarioSet(_Frozen):
 
     @property
     def content_hash(self) -> str:
-        # A scenario without a truth lens hashes as it did before the field existed.
-        payload = json.dumps([s.model_dump(mode="json", exclude={"truth_lens"} if s.truth_lens is None
-                                           else None) for s in self.scenarios],
-                             sort_keys=True, separators=(",", ":"))
+        # A scenario without a truth lens or plant deviation hashes as before those fields.
+        payload = json.dumps([s.model_dump(mode="json", exclude={k for k in ("truth_lens", "plant")
+                                                                 if getattr(s, k) is None})
+                              for s in self.scenarios], sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(payload.encode()).hexdigest()
 
     def save(self, path: str | Path) -> None:

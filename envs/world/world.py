@@ -74,8 +74,9 @@ class World:
         mis = scenario.misalignment()
         self.truth = self.ideal if mis is None else true_geometry(scenario, self.laser_distance_mm)
         self.camera = truth_camera(scenario.truth_lens, self.sensor_camera)
-        self.lunette = Lunette(self.lunette_config.model_copy(update={
-            "speed_noise_mm_s": self.lunette_config.speed_noise_mm_s * scenario.noise_scale}))
+        true = self.lunette_config if scenario.plant is None else scenario.plant.lunette(self.lunette_config)
+        self.lunette = Lunette(true.model_copy(update={
+            "speed_noise_mm_s": true.speed_noise_mm_s * scenario.noise_scale}))
         self.lunette.reset(scenario.initial_offset_mm, np.random.default_rng(scenario.plant_seed))
         self.step_count, self.t = 0, 0.0
         self._started()
@@ -88,11 +89,21 @@ class World:
         stalled = (False, False) if not faults else tuple(
             any(isinstance(f, ActuatorStall) and f.axis == i for f in faults) for i in range(2))
         before = self.lunette.output.copy()
+        if self.scenario.plant is not None:
+            command = self._true_drive(command, self.scenario.plant)
         applied = self.lunette.step(command, self.dt, stalled)
         self.step_count += 1
         self.t = self.step_count * self.dt
         self._moved(before)
         return self._snapshot(), applied
+
+    def _true_drive(self, command: np.ndarray, plant) -> np.ndarray:
+        """The command as the true drive takes it: its gain, and static friction at rest."""
+        command = np.asarray(command, float) * plant.motor_gain
+        if plant.stiction_mm_s > 0:
+            at_rest = np.abs(self.lunette.speed) < 0.1 * plant.stiction_mm_s
+            command = np.where(at_rest & (np.abs(command) < plant.stiction_mm_s), 0.0, command)
+        return command
 
     @property
     def at_travel_limit(self) -> bool:

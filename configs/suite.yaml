@@ -1,0 +1,53 @@
+# The task suite (issue 17): each task a family of seeded scenarios with a stated purpose, every
+# controller on the same scenarios of the suite's own split (master seed 2040, shared with no
+# other config and never tuned or trained on). Tasks are variants with conditions drawn per
+# scenario (envs/world/conditions.py); the tracking tasks score the share of the disturbance's
+# motion rejected, the others the time-optimal bound over the settling time. 640 px images.
+#   pipealign bench configs/suite.yaml     ->  results/suite/ (summary, discrimination, leaderboard)
+include: [parts/env_lunette.yaml]
+env: {resolution: 640}
+scenarios: {kind: random, n: 20, master_seed: 2040}
+controllers:
+  - {name: pid_pbvs}
+  - {name: pid_pbvs, params: tuned}
+  - {name: ibvs, params: tuned}
+  - {name: mpc, params: tuned}
+  - {name: ppo, label: ppo.suite, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_suite}}
+variants:
+  - label: nominal
+    purpose: random offsets within 300 mm and a step within 200 mm (random.yaml's task on its own split)
+  - label: plant-mismatch
+    purpose: the true lunette drawn per episode, the controllers keeping the nominal model
+    conditions: {seed: 2, tau_scale: [0.5, 3.0], speed_limit_scale: [0.8, 1.2], motor_gain: [0.85, 1.15], command_delay_steps: [0, 2]}
+  - label: vibration
+    purpose: the support vibrating at 0.2-4 Hz by 0.5-10 mm plus a random walk; scored on tracking
+    score: tracking
+    conditions: {seed: 3, vibration_hz: [0.2, 4.0], vibration_mm: [0.5, 10.0], random_walk_mm_per_sqrt_s: [0.0, 2.0]}
+  - label: ramp
+    purpose: the support drifting at 1-20 mm/s all episode; scored on tracking
+    score: tracking
+    conditions: {seed: 4, ramp_mm_s: [1.0, 20.0]}
+  - label: latency
+    purpose: 0-4 extra frames of measurement latency
+    conditions: {seed: 5, latency_steps: [0, 4]}
+  - label: actuator
+    purpose: backlash 0.5-2 mm, a deadband, stiction, and in half the episodes an axis stalling for 0.5-2 s
+    conditions: {seed: 6, backlash_mm: [0.5, 2.0], deadband_mm_s: [0.0, 2.0], stiction_mm_s: [0.0, 3.0], stall_probability: 0.5}
+  - label: sensing
+    purpose: bursts of dropped frames, up to 180 deg of the ring occluded, the laser's power dropping
+    conditions: {seed: 7, dropped_bursts: [1, 3], occlusion_deg: [0.0, 180.0], laser_power: [0.3, 0.6]}
+  - label: realistic-world
+    purpose: every realism factor on and a perturbed truth lens (a world richer than the sensor's model)
+    env: {render: {realism: all}}
+    truth_lens: {kind: perturbed, seed: 8}
+  - label: large-offsets
+    purpose: offsets of 380-430 mm, near the 450 mm travel limit and the edge of the lens's view
+    conditions: {seed: 9, offset_radius_mm: [380.0, 430.0]}
+  - label: rotated-rig
+    purpose: camera and laser rotated (0.5 deg std per angle), the ideal geometry assumed
+    conditions: {seed: 10, misalignment_deg: 0.5}
+  - label: rotated-rig-calibrated
+    purpose: the same rotated rigs after a snapshot calibration on the target
+    env: {calibration: snapshot}
+    conditions: {seed: 10, misalignment_deg: 0.5}
+run: {workers: 2, baseline: pid_pbvs, trajectories: first}
