@@ -18,7 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 
 from pipealign.controllers import REGISTRY, ControllerConfig
 from pipealign.envs.config import EnvConfig
-from pipealign.envs.world.conditions import Conditions, TrainingRandomisation
+from pipealign.envs.world.conditions import Conditions
 from pipealign.envs.world.lens import TruthLens
 
 
@@ -82,6 +82,8 @@ class Variant(_Strict):
 
     label: str
     purpose: str | None = Field(None, description="why the task is in the suite (reports)")
+    kept_because: str | None = Field(None, description="why the task stays if it separates "
+                                     "no pair of controllers (the suite's leaderboard)")
     env: dict = {}
     faults: list[dict] = []
     truth_lens: TruthLens | None = None
@@ -130,6 +132,8 @@ class RunSpec(_Strict):
     baseline: str | None = None
     bootstrap_samples: int = Field(2000, ge=100)
     seed: int = Field(0, ge=0, description="statistics' bootstrap stream")
+    report: Literal["standard", "suite"] = Field("standard", description="suite: the variants "
+                                                 "are tasks (benchmarks/suite.py's tables)")
 
 
 class TuningSpec(_Strict):
@@ -255,11 +259,11 @@ class BenchConfig(_Strict):
     @property
     def config_hash(self) -> str:
         # fig7 only reports and tuning is pipealign tune's: neither changes an episode.
-        doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories"}, "fig7": True,
-                                                    "tuning": True})
+        doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories", "report"},
+                                                    "fig7": True, "tuning": True})
         _drop_designed(doc)
         for v in doc["variants"]:
-            del v["purpose"]  # words for the reader: no episode changes with them
+            del v["purpose"], v["kept_because"]  # words for the reader: no episode changes
         _drop_unset_variant_fields(doc)
         _drop_unset_realism(doc)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
@@ -269,9 +273,11 @@ def _drop_unset_variant_fields(doc: dict) -> None:
     """Variants' unset newer fields, so a config without them records and hashes as before."""
     for v in doc["variants"]:
         for key, unset in (("truth_lens", None), ("conditions", None), ("score", "settling"),
-                           ("purpose", None)):
+                           ("purpose", None), ("kept_because", None)):
             if key in v and v[key] == unset:
                 del v[key]
+    if doc.get("run", {}).get("report") == "standard":
+        del doc["run"]["report"]
 
 
 def _drop_designed(doc: dict) -> None:
@@ -293,62 +299,6 @@ def _drop_unset_realism(doc) -> None:
     elif isinstance(doc, list):
         for value in doc:
             _drop_unset_realism(value)
-
-
-class PPOHyperparameters(_Strict):
-    """stable-baselines3 PPO's arguments (``n_steps`` per environment)."""
-
-    learning_rate: float = Field(3e-4, gt=0)
-    lr_schedule: Literal["constant", "linear"] = "constant"  # linear: down to 0 at the end
-    n_steps: int = Field(1024, ge=8)
-    batch_size: int = Field(256, ge=8)
-    n_epochs: int = Field(10, ge=1)
-    gamma: float = Field(0.98, gt=0, le=1)
-    gae_lambda: float = Field(0.95, gt=0, le=1)
-    clip_range: float = Field(0.2, gt=0)
-    ent_coef: float = Field(0.0, ge=0)
-    vf_coef: float = Field(0.5, gt=0)
-    max_grad_norm: float = Field(0.5, gt=0)
-    net_arch: list[int] = [64, 64]
-    log_std_init: float = -1.0
-
-
-class SplitSpec(_Strict):
-    """Training and held-out evaluation scenarios come from different master seeds, so no
-    evaluation scenario can appear in training."""
-
-    train_seed: int = Field(1, ge=0)
-    eval_seed: int = Field(2, ge=0)
-    eval_episodes: int = Field(8, ge=1)
-
-    @model_validator(mode="after")
-    def _disjoint(self):
-        if self.train_seed == self.eval_seed:
-            raise ValueError(f"split.eval_seed: must differ from split.train_seed ({self.train_seed})")
-        return self
-
-
-class TrainRunSpec(_Strict):
-    total_timesteps: int = Field(300_000, ge=1)
-    n_envs: int = Field(4, ge=1, le=64)
-    vec_env: Literal["subproc", "dummy", "batched"] = Field(
-        "subproc", description="subproc or dummy: SB3's vec envs of single envs (the shipped "
-        "models'); batched: the native batched env (envs/vector_env.py), fast sensing only")
-    eval_freq: int = Field(25_000, ge=1, description="environment steps between evaluations")
-    checkpoint_freq: int = Field(50_000, ge=1, description="environment steps between checkpoints")
-    seeds: list[int] = [0, 1, 2]
-
-
-class TrainConfig(_Strict):
-    """A training run of the RL baseline (``pipealign train``)."""
-
-    name: str
-    algorithm: Literal["ppo"] = "ppo"
-    env: EnvConfig = EnvConfig(sensing="fast")
-    randomisation: TrainingRandomisation = TrainingRandomisation()
-    split: SplitSpec = SplitSpec()
-    ppo: PPOHyperparameters = PPOHyperparameters()
-    train: TrainRunSpec = TrainRunSpec()
 
 
 def _first_error(where: str, exc: ValidationError) -> str:
@@ -425,7 +375,7 @@ def apply_set(doc: dict, assignment: str) -> dict:
 def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfig:
     """Read, compose, override and validate a benchmark config (ValueError naming the field);
     a controller with ``params: tuned`` gets the parameters of ``tuned/<name>.yaml`` beside it."""
-    return _load(BenchConfig, path, overrides, _resolve_tuned)
+    return load_validated(BenchConfig, path, overrides, _resolve_tuned)
 
 
 def _resolve_tuned(doc: dict, folder: Path) -> dict:
@@ -456,12 +406,9 @@ def _resolve_tuned(doc: dict, folder: Path) -> dict:
     return {**doc, "controllers": out}
 
 
-def load_train_config(path: str | Path, overrides: list[str] = ()) -> TrainConfig:
-    """Read, compose, override and validate a training config (ValueError naming the field)."""
-    return _load(TrainConfig, path, overrides)
-
-
-def _load(model, path: str | Path, overrides: list[str], resolve=None):
+def load_validated(model, path: str | Path, overrides: list[str] = (), resolve=None):
+    """Read, compose, override (``resolve``: a last pass over the document) and validate a
+    config file as ``model`` (ValueError naming the field)."""
     doc = _read(Path(path).resolve())
     for s in overrides:
         doc = apply_set(doc, s)

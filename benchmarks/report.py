@@ -29,6 +29,13 @@ from .episodes import COLUMNS, episode_row
 from .fig7 import report as fig7_report
 from .provenance import provenance
 from .runner import tracking_references
+from .suite import (
+    DISCRIMINATION_COLUMNS,
+    LEADERBOARD_NOTE,
+    discrimination_rows,
+    leaderboard,
+    suite_summary_rows,
+)
 from .summary import (
     REPLICATES_NOTE,
     fmt,
@@ -86,6 +93,19 @@ def summary_note(cfg: BenchConfig) -> str:
     return note + "\n\n"
 
 
+def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: list[dict],
+                       aggregate: list[dict]) -> None:
+    """``discrimination.csv`` and the leaderboard of a suite (``suite.py``)."""
+    from pipealign.controllers import controller_class
+
+    ctl = [c.key for c in cfg.controllers if not controller_class(c.name).uses_ground_truth]
+    disc = discrimination_rows(rows, ctl, cfg.run.bootstrap_samples, cfg.run.seed + 211)
+    atomic_write(out / "discrimination.csv", csv_text(disc, DISCRIMINATION_COLUMNS))
+    text, board = leaderboard(cfg, table, aggregate, disc, ctl)
+    atomic_write(out / "leaderboard.md", f"# {cfg.name}: leaderboard\n\n" + LEADERBOARD_NOTE + text)
+    atomic_write(out / "leaderboard.csv", csv_text(board, list(dict.fromkeys(k for r in board for k in r))))
+
+
 def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scenario_hash: str,
                   argv: list[str], origin: dict | None = None) -> tuple[list[dict], list[dict]]:
     """Every output of a run; ``origin``: its :func:`provenance`, taken when it started (now
@@ -99,8 +119,11 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     summary = summary_rows(rows, cfg)
     aggregate = aggregate_rows(rows, cfg.run.baseline, cfg.run.bootstrap_samples, cfg.run.seed + 101)
     atomic_write(out / "episodes.csv", csv_text(rows, COLUMNS))
-    atomic_write(out / "summary.csv", csv_text(summary, list(dict.fromkeys(k for r in summary for k in r))))
+    table = suite_summary_rows(summary) if cfg.run.report == "suite" else summary
+    atomic_write(out / "summary.csv", csv_text(table, list(dict.fromkeys(k for r in table for k in r))))
     atomic_write(out / "aggregate.csv", csv_text(aggregate, AGGREGATE_COLUMNS))
+    if cfg.run.report == "suite":
+        write_suite_tables(out, cfg, rows, table, aggregate)
     replicates = replicates_of_one_scenario(cfg)
     fig7 = fig7_report(out, cfg, results)  # the paper's figure against a run, if asked for
     atomic_write(out / "summary.md", f"# {cfg.name}: benchmark summary\n\n" + summary_note(cfg)

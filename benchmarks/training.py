@@ -25,7 +25,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from pipealign.benchmarks.config import TrainConfig
+from pipealign.benchmarks.train_config import TrainConfig
 from pipealign.controllers.ppo import PolicyInterface
 from pipealign.envs.world.conditions import training_scenario
 from pipealign.envs.world.scenario import Randomisation, Scenario

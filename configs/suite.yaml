@@ -1,4 +1,4 @@
-# The task suite (issue 17): each task a family of seeded scenarios with a stated purpose, every
+# The task suite: each task a family of seeded scenarios with a stated purpose, every
 # controller on the same scenarios of the suite's own split (master seed 2040, shared with no
 # other config and never tuned or trained on). Tasks are variants with conditions drawn per
 # scenario (envs/world/conditions.py); the tracking tasks score the share of the disturbance's
@@ -6,11 +6,12 @@
 #   pipealign bench configs/suite.yaml     ->  results/suite/ (summary, discrimination, leaderboard)
 include: [parts/env_lunette.yaml]
 env: {resolution: 640}
-scenarios: {kind: random, n: 20, master_seed: 2040}
+scenarios: {kind: random, n: 30, master_seed: 2040}
 controllers:
   - {name: pid_pbvs}
   - {name: pid_pbvs, params: tuned}
   - {name: ibvs, params: tuned}
+  - {name: ibvs, params: tuned, label: ibvs.tuned-taught, config: {desired: taught}}
   - {name: mpc, params: tuned}
   - {name: ppo, label: ppo.suite, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_suite}}
 variants:
@@ -20,12 +21,14 @@ variants:
     purpose: the true lunette drawn per episode, the controllers keeping the nominal model
     conditions: {seed: 2, tau_scale: [0.5, 3.0], speed_limit_scale: [0.8, 1.2], motor_gain: [0.85, 1.15], command_delay_steps: [0, 2]}
   - label: vibration
-    purpose: the support vibrating at 0.2-4 Hz by 0.5-10 mm plus a random walk; scored on tracking
+    purpose: the support vibrating at 0.2-4 Hz (log-uniform) by 0.5-10 mm plus a random walk; scored on tracking
     score: tracking
-    conditions: {seed: 3, vibration_hz: [0.2, 4.0], vibration_mm: [0.5, 10.0], random_walk_mm_per_sqrt_s: [0.0, 2.0]}
+    kept_because: disturbance rejection is what a servo loop is for; a tie says no controller's bandwidth beats another's at these frequencies
+    conditions: {seed: 3, vibration_hz: [0.2, 4.0], vibration_mm: [0.5, 10.0], vibration_spacing: log, random_walk_mm_per_sqrt_s: [0.0, 2.0]}
   - label: ramp
     purpose: the support drifting at 1-20 mm/s all episode; scored on tracking
     score: tracking
+    kept_because: a drifting support is the commonest disturbance of a real line; a tie says every controller's integral action (or model) follows it
     conditions: {seed: 4, ramp_mm_s: [1.0, 20.0]}
   - label: latency
     purpose: 0-4 extra frames of measurement latency
@@ -37,17 +40,19 @@ variants:
     purpose: bursts of dropped frames, up to 180 deg of the ring occluded, the laser's power dropping
     conditions: {seed: 7, dropped_bursts: [1, 3], occlusion_deg: [0.0, 180.0], laser_power: [0.3, 0.6]}
   - label: realistic-world
-    purpose: every realism factor on and a perturbed truth lens (a world richer than the sensor's model)
-    env: {render: {realism: all}}
+    purpose: every realism factor on and a perturbed truth lens, the rig commissioned by a lens-refining snapshot calibration
+    env: {render: {realism: all}, calibration: snapshot-lens}
     truth_lens: {kind: perturbed, seed: 8}
+    kept_because: a controller must survive the richer world's measurement errors; a tie here says none of them is hurt by them more than another
   - label: large-offsets
     purpose: offsets of 380-430 mm, near the 450 mm travel limit and the edge of the lens's view
     conditions: {seed: 9, offset_radius_mm: [380.0, 430.0]}
   - label: rotated-rig
-    purpose: camera and laser rotated (0.5 deg std per angle), the ideal geometry assumed
+    purpose: camera and laser rotated (0.5 deg std per angle), the ideal geometry assumed; IBVS taught its desired features at the aligned pose
     conditions: {seed: 10, misalignment_deg: 0.5}
+    kept_because: it is the uncalibrated baseline of rotated-rig-calibrated; a measurement bias that no position-based controller can see is the point
   - label: rotated-rig-calibrated
     purpose: the same rotated rigs after a snapshot calibration on the target
     env: {calibration: snapshot}
     conditions: {seed: 10, misalignment_deg: 0.5}
-run: {workers: 2, baseline: pid_pbvs, trajectories: first}
+run: {workers: 2, baseline: pid_pbvs, trajectories: first, report: suite, bootstrap_samples: 5000}

@@ -29,7 +29,7 @@ _PUBLIC = {
     "make_controller": "pipealign.controllers.base",
     "BenchConfig": "pipealign.benchmarks.config",
     "load_bench_config": "pipealign.benchmarks.config",
-    "load_train_config": "pipealign.benchmarks.config",
+    "load_train_config": "pipealign.benchmarks.train_config",
 }
 
 if "PipeAlign-v0" not in gymnasium.registry:

@@ -267,7 +267,7 @@ def cmd_index(args) -> int:
 def cmd_train(args) -> int:
     from pathlib import Path
 
-    from pipealign.benchmarks.config import load_train_config
+    from pipealign.benchmarks.train_config import load_train_config
 
     overrides = list(args.set or [])
     if args.n_envs is not None:

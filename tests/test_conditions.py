@@ -10,10 +10,19 @@ from pipealign.benchmarks.config import BenchConfig
 from pipealign.benchmarks.episodes import tracking_score
 from pipealign.benchmarks.runner import oracle_bounds, tracking_references, variant_scenarios
 from pipealign.envs.rig import LunetteConfig
-from pipealign.envs.world.conditions import (Conditions, TrainingRandomisation, apply_conditions,
-                                             training_scenario)
-from pipealign.envs.world.scenario import (PlantDeviation, Randomisation, Scenario,
-                                           random_scenarios, randomised_scenario)
+from pipealign.envs.world.conditions import (
+    Conditions,
+    TrainingRandomisation,
+    apply_conditions,
+    training_scenario,
+)
+from pipealign.envs.world.scenario import (
+    PlantDeviation,
+    Randomisation,
+    Scenario,
+    random_scenarios,
+    randomised_scenario,
+)
 from pipealign.envs.world.world import World
 
 BASE = random_scenarios(8, 3, 12.0).scenarios

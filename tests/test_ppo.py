@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipealign.benchmarks.config import TrainConfig, load_bench_config, load_train_config
+from pipealign.benchmarks.config import load_bench_config
+from pipealign.benchmarks.train_config import TrainConfig, load_train_config
 from pipealign.benchmarks.training import ScenarioStream, evaluation_env, train, training_envs
 from pipealign.controllers.base import make_controller
 from pipealign.controllers.ppo import PPOController, check_model_dir, policy_features

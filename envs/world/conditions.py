@@ -4,7 +4,7 @@ A :class:`Conditions` names ranges; :func:`apply_conditions` draws one value fro
 scenario, from its own stream ``SeedSequence([conditions.seed, *key])`` (``key``: the
 scenario's index, and for training its master seed), always the same number of draws in the
 same order, so scenario ``i``'s conditions never depend on any other scenario or on which
-ranges are set. Uniform draws throughout; integer ranges are inclusive. What each condition
+ranges are set. Uniform draws (unless said otherwise); integer ranges are inclusive. What each condition
 stands for on a real rig:
 
 * ``offset_radius_mm``: the initial offset's distance, uniform by area in that annulus (large
@@ -19,7 +19,8 @@ stands for on a real rig:
   frame);
 * ``vibration_hz`` and ``vibration_mm`` (with ``random_walk_mm_per_sqrt_s``): the support
   vibrating (a press, a crane, the pipe's own sag oscillating) in a random direction and
-  phase, plus a Brownian drift; they *replace* the scenario's step (a tracking task);
+  phase, plus a Brownian drift; they *replace* the scenario's step (a tracking task); with
+  ``vibration_spacing: log`` the frequency is drawn log-uniform, as a sweep spaces them;
 * ``ramp_mm_s``: the support drifting at that speed all episode, in a random direction (thermal
   sag, a creeping trestle); it replaces the step too;
 * ``dropped_bursts``: that many bursts of lost frames (a network or exposure glitch) of
@@ -36,13 +37,26 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .scenario import (ActuatorStall, DroppedFrames, ExtraLatency, LaserPowerDrop, Misalignment,
-                       Occlusion, PlantDeviation, Ramp, RandomWalk, Randomisation, Scenario,
-                       Vibration, randomised_scenario)
+from .scenario import (
+    ActuatorStall,
+    DroppedFrames,
+    ExtraLatency,
+    LaserPowerDrop,
+    Misalignment,
+    Occlusion,
+    PlantDeviation,
+    Ramp,
+    Randomisation,
+    RandomWalk,
+    Scenario,
+    Vibration,
+    randomised_scenario,
+)
 
 Range = tuple[float, float]
 IntRange = tuple[int, int]
@@ -70,6 +84,7 @@ class Conditions(BaseModel):
     latency_steps: IntRange | None = None
     vibration_hz: Range | None = None
     vibration_mm: Range | None = None
+    vibration_spacing: Literal["uniform", "log"] = "uniform"
     random_walk_mm_per_sqrt_s: Range | None = None
     ramp_mm_s: Range | None = None
     dropped_bursts: IntRange | None = None
@@ -167,7 +182,9 @@ def apply_conditions(cond: Conditions, scenario: Scenario, key: Sequence[int],
         c, s = math.cos(direction), math.sin(direction)
         if cond.vibration_hz is not None:
             amp = _pick(u[32], cond.vibration_mm)
-            dist = [Vibration(amplitude_mm=(amp * c, amp * s), frequency_hz=_pick(u[33], cond.vibration_hz),
+            lo, hi = cond.vibration_hz
+            f = lo * (hi / lo) ** u[33] if cond.vibration_spacing == "log" else _pick(u[33], (lo, hi))
+            dist = [Vibration(amplitude_mm=(amp * c, amp * s), frequency_hz=f,
                               phase_rad=2 * math.pi * u[34])]
             if cond.random_walk_mm_per_sqrt_s is not None:
                 sigma = _pick(u[35], cond.random_walk_mm_per_sqrt_s)

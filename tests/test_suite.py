@@ -1,0 +1,87 @@
+"""The suite's tables: per-task scores, discrimination with Holm's step-down, the leaderboard."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from pipealign.benchmarks import report, runner
+from pipealign.benchmarks.config import BenchConfig
+from pipealign.benchmarks.suite import (ALPHA, bootstrap_p, discrimination_rows,
+                                        paired_score_difference)
+from pipealign.envs.world.conditions import Conditions, apply_conditions
+from pipealign.envs.world.scenario import random_scenarios
+
+
+def _rows(task, controller, scores, seeds=(0,)):
+    return [{"variant": task, "controller": controller, "scenario": f"s{i:02d}", "training_seed": s,
+             "failed": False, "settling_time_s": 1.0, "oracle_settling_s": v,
+             "recovery_time_s": np.nan, "oracle_recovery_s": np.nan}
+            for i, v in enumerate(scores) for s in seeds]
+
+
+def test_a_better_controller_differs_and_equal_ones_do_not():
+    rng = np.random.default_rng(0)
+    base = rng.uniform(0.3, 0.7, 25)
+    rows = (_rows("t", "a", base) + _rows("t", "b", base + 0.2 + rng.normal(0, 0.02, 25))
+            + _rows("t", "c", base))
+    out = {(r["controller_a"], r["controller_b"]): r for r in discrimination_rows(rows, ["a", "b", "c"], 4000, 1)}
+    assert out[("a", "b")]["significant"] and out[("b", "c")]["significant"]
+    assert out[("a", "b")]["median_difference"] == pytest.approx(-0.2, abs=0.02)
+    assert not out[("a", "c")]["significant"] and out[("a", "c")]["median_difference"] == 0.0
+    # Holm's step-down: the smallest p gets alpha / 3, the next alpha / 2, the last alpha / 1.
+    levels = sorted(r["ci_level"] for r in out.values())
+    assert levels == pytest.approx([1 - ALPHA, 1 - ALPHA / 2, 1 - ALPHA / 3])
+
+
+def test_holm_keeps_the_first_failing_level_and_stops():
+    rng = np.random.default_rng(1)
+    base = rng.uniform(0.3, 0.7, 12)
+    rows = (_rows("t", "a", base) + _rows("t", "b", base + rng.normal(0, 0.05, 12))
+            + _rows("t", "c", base + rng.normal(0, 0.05, 12)))
+    out = discrimination_rows(rows, ["a", "b", "c"], 2000, 3)
+    assert not any(r["significant"] for r in out)
+    assert [r["ci_level"] for r in out] == pytest.approx([1 - ALPHA / 3] * 3)
+
+
+def test_paired_difference_resamples_seeds_within_scenarios():
+    a = np.tile(np.linspace(0, 1, 10)[:, None], (1, 3))
+    est, draws = paired_score_difference(a, a, 500, 0)
+    assert est == 0.0 and np.all(draws == 0) and bootstrap_p(draws) == 1.0
+    noisy = a + np.random.default_rng(2).normal(0, 0.5, a.shape)  # seeds disagree
+    _, wide = paired_score_difference(noisy, a, 500, 0)
+    assert wide.std() > 0.05
+
+
+def test_log_spaced_vibration_frequencies():
+    cond = Conditions(vibration_hz=(0.2, 4.0), vibration_mm=(1.0, 1.0), vibration_spacing="log")
+    sc = random_scenarios(1, 1, 12.0).scenarios[0]
+    f = [apply_conditions(cond, sc, [i], 12.0).disturbances[0].frequency_hz for i in range(400)]
+    assert np.median(f) == pytest.approx(np.sqrt(0.2 * 4.0), rel=0.15)
+
+
+def test_a_suite_writes_its_tables(tmp_path):
+    doc = {"name": "mini", "env": {"sensing": "fast", "resolution": 640},
+           "scenarios": {"kind": "random", "n": 4, "master_seed": 77},
+           "controllers": [{"name": "pid_pbvs"}, {"name": "mpc"}],
+           "variants": [{"label": "nominal", "purpose": "the plain task"},
+                        {"label": "ramp", "score": "tracking", "kept_because": "drift is common",
+                         "conditions": {"ramp_mm_s": [5.0, 10.0]}}],
+           "run": {"report": "suite", "baseline": "pid_pbvs", "bootstrap_samples": 200}}
+    cfg = BenchConfig.model_validate(doc)
+    results = runner.run(cfg, tmp_path / "store", progress=False)
+    report.write_outputs(tmp_path / "out", cfg, results, runner.oracle_bounds(cfg), "h", ["t"])
+    summary = list(csv.DictReader((tmp_path / "out" / "summary.csv").open()))
+    assert {"task", "controller", "score", "score_ci_low", "score_ci_high", "settled_share"} <= set(summary[0])
+    assert {r["task"] for r in summary} == {"nominal", "ramp"}
+    ramp = [float(r["score"]) for r in summary if r["task"] == "ramp" and r["controller"] == "mpc"]
+    assert 0.5 < ramp[0] <= 1.0  # a ramp is tracked
+    disc = list(csv.DictReader((tmp_path / "out" / "discrimination.csv").open()))
+    assert [(r["task"], r["controller_a"], r["controller_b"]) for r in disc] == [
+        ("nominal", "pid_pbvs", "mpc"), ("ramp", "pid_pbvs", "mpc")]
+    board = (tmp_path / "out" / "leaderboard.md").read_text()
+    assert "all tasks (IQM)" in board and "P(better than pid_pbvs)" in board
+    # The hash ignores the words.
+    words = BenchConfig.model_validate({**doc, "variants": [{"label": "nominal"}, {
+        "label": "ramp", "score": "tracking", "conditions": {"ramp_mm_s": [5.0, 10.0]}}]})
+    assert words.config_hash == cfg.config_hash
