@@ -56,6 +56,7 @@ class ControllerSpec(_Strict):
     config: dict = {}
     training_seeds: list[int] = []
     params: Literal["designed", "tuned"] = "designed"
+    tuned_set: str | None = Field(None, description="read tuned/<tuned_set>/<name>.yaml")
     tuned_from: str | None = None
     _typed: list[tuple[int, ControllerConfig]] = PrivateAttr(default_factory=list)
 
@@ -158,6 +159,11 @@ class TuningSpec(_Strict):
     pruner_startup_trials: int = Field(5, ge=0, description="trials before any is pruned")
     objective: Literal["iqm", "mean"] = Field("iqm", description="iqm: the aggregate score of "
                                               "aggregate.py; mean: every censoring counts")
+    variants: list[str] | None = Field(None, description="the labels of the variants (tasks) "
+                                       "tuned on; None: all")
+    env: dict = Field({}, description="overrides of the split's env, e.g. {sensing: fast}")
+    set: str | None = Field(None, description="write tuned/<set>/<controller>.yaml, which a "
+                            "controller with params: tuned and tuned_set: <set> reads")
 
 
 class BenchConfig(_Strict):
@@ -231,6 +237,10 @@ class BenchConfig(_Strict):
                              f"(its rig is the same for every client): use 1, got {self.run.workers}")
         if self.run.baseline is not None and self.run.baseline not in keys:
             raise ValueError(f"run.baseline: {self.run.baseline!r} is not one of {keys}")
+        labels = [v.label for v in self.variants]
+        unknown = [x for x in (self.tuning.variants or []) if x not in labels] if self.tuning else []
+        if unknown:
+            raise ValueError(f"tuning.variants: {unknown} are not variants of the config ({labels})")
         if self.tuning is not None and self.tuning.master_seed == self.scenarios.master_seed:
             raise ValueError(f"tuning.master_seed: must differ from the evaluation split's "
                              f"scenarios.master_seed ({self.scenarios.master_seed}): no "
@@ -283,6 +293,8 @@ def _drop_unset_variant_fields(doc: dict) -> None:
 def _drop_designed(doc: dict) -> None:
     """A controller with its designed parameters records and hashes as before ``params``."""
     for c in doc["controllers"]:
+        if c["tuned_set"] is None:
+            del c["tuned_set"]
         if c["params"] == "designed" and c["tuned_from"] is None:
             del c["params"], c["tuned_from"]
 
@@ -390,7 +402,7 @@ def _resolve_tuned(doc: dict, folder: Path) -> dict:
             if c.get("tuned_from") is not None:
                 raise ValueError(f"controllers.{i}.tuned_from: set by the loader from "
                                  "tuned/<name>.yaml, not by hand")
-            rel = f"tuned/{c.get('name')}.yaml"
+            rel = f"tuned/{c['tuned_set'] + '/' if c.get('tuned_set') else ''}{c.get('name')}.yaml"
             path = folder / rel
             try:
                 tuned = yaml.safe_load(path.read_text()) or {}

@@ -73,7 +73,8 @@ def variants(cfg: BenchConfig) -> list[Variant]:
 
 def variant_scenarios(cfg: BenchConfig, var: Variant) -> list[Scenario]:
     """The scenarios a variant (a task) runs: the config's, with the variant's faults and truth
-    lens added and its conditions drawn per scenario (keyed by the scenario's index)."""
+    lens added and its conditions drawn per scenario (keyed by the split's master seed and the
+    scenario's index: another split draws other conditions from the same ranges)."""
     out = []
     for i, sc in enumerate(scenarios(cfg)):
         if var.faults:
@@ -83,7 +84,7 @@ def variant_scenarios(cfg: BenchConfig, var: Variant) -> list[Scenario]:
         if var.truth_lens is not None:
             sc = sc.model_copy(update={"truth_lens": var.truth_lens})
         if var.conditions is not None:
-            sc = apply_conditions(var.conditions, sc, [i], horizon_s(cfg))
+            sc = apply_conditions(var.conditions, sc, [cfg.scenarios.master_seed, i], horizon_s(cfg))
         out.append(sc)
     return out
 

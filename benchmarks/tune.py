@@ -98,6 +98,9 @@ def split_config(cfg: BenchConfig, name: str) -> BenchConfig:
     doc["scenarios"] = {"kind": "random", "n": t.scenarios, "master_seed": t.master_seed,
                         "radius_mm": t.radius_mm, "step_radius_mm": t.step_radius_mm}
     doc["controllers"] = [{"name": name, "config": base}]
+    if t.variants is not None:
+        doc["variants"] = [v for v in doc["variants"] if v["label"] in t.variants]
+    doc["env"] = {**doc["env"], **t.env}
     doc["run"] = {**doc["run"], "baseline": None}
     return BenchConfig.model_validate(doc)
 
@@ -251,7 +254,7 @@ def _document(cfg, name, study, best, best_config, episodes_run, wall, origin, s
     trials = study.get_trials(deepcopy=False)
     count = {s: sum(tr.state == s for tr in trials) for s in (TrialState.COMPLETE, TrialState.PRUNED,
                                                               TrialState.FAIL)}
-    n_var = max(1, len(cfg.variants))
+    n_var = max(1, len(split_config(cfg, name).variants))
     per_trial = t.scenarios * n_var
     durations = [tr.duration.total_seconds() for tr in trials if tr.duration is not None
                  and tr.state in (TrialState.COMPLETE, TrialState.PRUNED)]
@@ -297,10 +300,11 @@ def tune_command(args) -> int:
     cfg = load_bench_config(args.config, overrides)  # every error before any episode
     tunable(args.controller)
     folder = Path(args.config).resolve().parent
-    out = Path(args.out) if args.out else folder / "tuned" / f"{args.controller}.yaml"
+    sub = cfg.tuning.set if cfg.tuning and cfg.tuning.set else ""
+    out = Path(args.out) if args.out else folder / "tuned" / sub / f"{args.controller}.yaml"
     trials = args.trials or (cfg.tuning.trials if cfg.tuning else None)
     check_split(cfg, folder)
-    n_var = max(1, len(cfg.variants))
+    n_var = max(1, len(split_config(cfg, args.controller).variants))
     print(f"tune {args.controller}: budget {trials} trials x {cfg.tuning.scenarios} scenarios x "
           f"{n_var} variant(s) = {trials * cfg.tuning.scenarios * n_var} episodes "
           f"(tuning split master seed {cfg.tuning.master_seed})")

@@ -9,10 +9,10 @@ env: {resolution: 640}
 scenarios: {kind: random, n: 30, master_seed: 2040}
 controllers:
   - {name: pid_pbvs}
-  - {name: pid_pbvs, params: tuned}
-  - {name: ibvs, params: tuned}
-  - {name: ibvs, params: tuned, label: ibvs.tuned-taught, config: {desired: taught}}
-  - {name: mpc, params: tuned}
+  - {name: pid_pbvs, params: tuned, tuned_set: suite}
+  - {name: ibvs, params: tuned, tuned_set: suite}
+  - {name: ibvs, params: tuned, tuned_set: suite, label: ibvs.tuned-taught, config: {desired: taught}}
+  - {name: mpc, params: tuned, tuned_set: suite}
   - {name: ppo, label: ppo.suite, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_suite}}
 variants:
   - label: nominal

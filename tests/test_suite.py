@@ -7,8 +7,7 @@ import pytest
 
 from pipealign.benchmarks import report, runner
 from pipealign.benchmarks.config import BenchConfig
-from pipealign.benchmarks.suite import (ALPHA, bootstrap_p, discrimination_rows,
-                                        paired_score_difference)
+from pipealign.benchmarks.suite import ALPHA, bootstrap_p, discrimination_rows, paired_score_difference
 from pipealign.envs.world.conditions import Conditions, apply_conditions
 from pipealign.envs.world.scenario import random_scenarios
 
@@ -25,7 +24,8 @@ def test_a_better_controller_differs_and_equal_ones_do_not():
     base = rng.uniform(0.3, 0.7, 25)
     rows = (_rows("t", "a", base) + _rows("t", "b", base + 0.2 + rng.normal(0, 0.02, 25))
             + _rows("t", "c", base))
-    out = {(r["controller_a"], r["controller_b"]): r for r in discrimination_rows(rows, ["a", "b", "c"], 4000, 1)}
+    disc = discrimination_rows(rows, ["a", "b", "c"], 4000, 1)
+    out = {(r["controller_a"], r["controller_b"]): r for r in disc}
     assert out[("a", "b")]["significant"] and out[("b", "c")]["significant"]
     assert out[("a", "b")]["median_difference"] == pytest.approx(-0.2, abs=0.02)
     assert not out[("a", "c")]["significant"] and out[("a", "c")]["median_difference"] == 0.0
@@ -72,7 +72,8 @@ def test_a_suite_writes_its_tables(tmp_path):
     results = runner.run(cfg, tmp_path / "store", progress=False)
     report.write_outputs(tmp_path / "out", cfg, results, runner.oracle_bounds(cfg), "h", ["t"])
     summary = list(csv.DictReader((tmp_path / "out" / "summary.csv").open()))
-    assert {"task", "controller", "score", "score_ci_low", "score_ci_high", "settled_share"} <= set(summary[0])
+    lead = ["task", "controller", "score", "score_ci_low", "score_ci_high", "settled_share"]
+    assert list(summary[0])[:6] == lead
     assert {r["task"] for r in summary} == {"nominal", "ramp"}
     ramp = [float(r["score"]) for r in summary if r["task"] == "ramp" and r["controller"] == "mpc"]
     assert 0.5 < ramp[0] <= 1.0  # a ramp is tracked
@@ -85,3 +86,27 @@ def test_a_suite_writes_its_tables(tmp_path):
     words = BenchConfig.model_validate({**doc, "variants": [{"label": "nominal"}, {
         "label": "ramp", "score": "tracking", "conditions": {"ramp_mm_s": [5.0, 10.0]}}]})
     assert words.config_hash == cfg.config_hash
+
+
+def test_tuning_on_a_subset_of_tasks_names_unknown_ones_and_reads_its_set(tmp_path):
+    from pipealign.benchmarks.config import load_bench_config
+    from pipealign.benchmarks.tune import split_config
+
+    doc = {"name": "t", "env": {"sensing": "image", "resolution": 640},
+           "scenarios": {"kind": "random", "n": 2, "master_seed": 5},
+           "controllers": [{"name": "pid_pbvs"}],
+           "variants": [{"label": "a"}, {"label": "b", "conditions": {"latency_steps": [1, 2]}}],
+           "tuning": {"master_seed": 6, "variants": ["b"], "env": {"sensing": "fast"}, "set": "s"}}
+    split = split_config(BenchConfig.model_validate(doc), "pid_pbvs")
+    assert [v.label for v in split.variants] == ["b"] and split.env.sensing == "fast"
+    with pytest.raises(ValueError, match=r"tuning.variants: \['c'\]"):
+        BenchConfig.model_validate({**doc, "tuning": {**doc["tuning"], "variants": ["c"]}})
+    (tmp_path / "tuned" / "s").mkdir(parents=True)
+    (tmp_path / "tuned" / "s" / "pid_pbvs.yaml").write_text("controller: pid_pbvs\nparams: {kp: 2.5}\n")
+    import yaml
+
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump({**doc, "controllers": [
+        {"name": "pid_pbvs", "params": "tuned", "tuned_set": "s"}]}))
+    cfg = load_bench_config(tmp_path / "c.yaml")
+    assert cfg.controllers[0].tuned_from == "tuned/s/pid_pbvs.yaml"
+    assert cfg.controllers[0].typed_configs()[0][1].kp == 2.5
