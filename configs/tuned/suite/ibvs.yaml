@@ -36,16 +36,16 @@ study:
   episode_budget_note: 60 trials x 6 scenarios x 8 variant(s); pruned trials stop
     early
   episodes_run: 1440
-  episodes_run_this_session: 1488
+  episodes_run_this_session: 0
   best_trial: 51
   best_value: 0.921238429576081
   best_settled_share: 0.7708333333333334
   designed_value: 0.864867932250735
   designed_settled_share: 0.7708333333333334
   trials_time_s: 74.9
-  wall_time_this_session_s: 89.6
+  wall_time_this_session_s: 10.3
   git_commit: 0271d27fd27d5ac350cdb8f4ddea3937117d501e
-  git_dirty: true
+  git_dirty: false
   command_line:
   - pipealign
   - tune
@@ -55,4 +55,6 @@ study:
   - --workers
   - '2'
   - --no-progress
+  - --out
+  - /tmp/tuned_ibvs.yaml
   cpus: 2

@@ -37,16 +37,16 @@ study:
   episode_budget_note: 60 trials x 6 scenarios x 8 variant(s); pruned trials stop
     early
   episodes_run: 2128
-  episodes_run_this_session: 2176
+  episodes_run_this_session: 0
   best_trial: 38
   best_value: 0.9361306090107381
   best_settled_share: 0.7708333333333334
   designed_value: 0.8669357834600447
   designed_settled_share: 0.7708333333333334
   trials_time_s: 478.0
-  wall_time_this_session_s: 496.3
+  wall_time_this_session_s: 11.3
   git_commit: 0271d27fd27d5ac350cdb8f4ddea3937117d501e
-  git_dirty: true
+  git_dirty: false
   command_line:
   - pipealign
   - tune
@@ -56,4 +56,6 @@ study:
   - --workers
   - '2'
   - --no-progress
+  - --out
+  - /tmp/tuned_mpc.yaml
   cpus: 2
