@@ -3,8 +3,9 @@
 # 0.01 s; 100 iterations; the step after iteration 50), the full image pipeline at the seed's
 # 1920 px; one noiseless and 5 noisy runs. The seed's PID as its MATLAB loop computes it is
 # compared with the digitized figure; every other controller is designed for this rig from its
-# model. Metric windows: the seed rig's (benchmarks/config.py RIG_METRICS: 0.1 s dwell and
-# steady-state window on its 0.5 s segments).
+# model, PPO trained on it (configs/ppo_seed.yaml, results/models/ppo_seed/). Metric windows:
+# the seed rig's (benchmarks/config.py RIG_METRICS: 0.1 s dwell and steady-state window on its
+# 0.5 s segments).
 env:
   preset: seed
   resolution: 1920
@@ -15,6 +16,7 @@ controllers:
   - {name: pid_pbvs, label: pid_pbvs, config: {gains: design}}
   - {name: ibvs, config: {gain: design}}
   - {name: mpc}
+  - {name: ppo, label: ppo.seed, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_seed}}
   - {name: time_optimal_oracle}
 run: {workers: 2, baseline: pid_seed}
 fig7: {controller: pid_seed}
