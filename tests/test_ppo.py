@@ -177,3 +177,24 @@ run: {workers: 1, baseline: pid_pbvs, bootstrap_samples: 200}
     assert np.isfinite(ppo["success_rate_seed_sd"])
     with np.load(tmp_path / "out" / "trajectories.npz") as z:
         assert {n.split("/")[2] for n in z.files if n.startswith("ppo/")} == {"0", "1", "2"}
+
+
+@pytest.mark.parametrize("models, preset", [("ppo_fast", "lunette"), ("ppo_suite", "lunette"),
+                                            ("ppo_seed", "seed")])
+def test_committed_policies_align_the_paper_scenario(models, preset):
+    """Each committed set of models brings the pipe within the 1 mm band by each segment's end
+    of the paper's scenario on its rig (fast sensing; benchmarks grade them on images)."""
+    env = PipeAlignEnv(preset=preset, resolution=640, sensing="fast")
+    sc = env.cfg.paper_scenario()
+    half = env.horizon // 2
+    for seed in (0, 1, 2):
+        ctl = make_controller("ppo", env.rig_model(), {"models_dir": f"results/models/{models}",
+                                                        "training_seed": seed})
+        obs, info = env.reset(options={"scenario": sc})
+        errors = []
+        for _ in range(env.horizon):
+            obs, _, term, trunc, info = env.step(ctl.act(obs))
+            errors.append(np.hypot(*info["true_centre_mm"]))
+            assert not term
+        before_step = errors[half - 2]  # the last step before the jump at mid-episode
+        assert before_step < 1.0 and errors[-1] < 1.0, (models, seed, before_step, errors[-1])
