@@ -10,7 +10,8 @@ scenarios:
 
 * normalized score of a segment: the time-optimal bound over the settling time (1 at the
   physical limit, capped there; 0 when censored); an episode's score is the mean over its segments, 0 for a
-  failed episode;
+  failed episode; a tracking task's episodes score the share of the disturbance rejected
+  instead (``episodes.tracking_score``): every statistic here reads the row's ``score``;
 * IQM: the mean of the middle 50 % of all episodes' scores (pooled over variants), the interval
   from resampling scenarios (and seeds within them) inside each variant;
 * probability of improvement ``P(X > Y)``, a *paired* variant of rliable's (which compares every
@@ -53,12 +54,13 @@ def episode_score(row: dict) -> float:
 
 
 def score_grids(rows: list[dict], controller: str) -> list[np.ndarray]:
-    """One (scenarios, seeds) grid of episode scores per variant, for ``controller``."""
+    """One (scenarios, seeds) grid of episode scores (each row's ``score``: the settling score,
+    or a tracking task's, ``episodes.py``) per variant, for ``controller``."""
     out = []
     for variant in dict.fromkeys(r["variant"] for r in rows):
         mine = [r for r in rows if r["variant"] == variant and r["controller"] == controller]
         if mine:
-            out.append(grid([episode_score(r) for r in mine], [r["scenario"] for r in mine],
+            out.append(grid([r["score"] for r in mine], [r["scenario"] for r in mine],
                             [r["training_seed"] for r in mine]))
     return out
 

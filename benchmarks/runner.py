@@ -367,11 +367,11 @@ def tracking_references(cfg: BenchConfig) -> dict[tuple[str, str], float]:
     control times: the error of holding the best fixed position, what a tracking score of 0
     means (``episodes.tracking_score``)."""
     out = {}
-    _, dt, steps, _ = cfg.env.plant()
-    t = dt * np.arange(1, steps + 1)
     for var in variants(cfg):
         if var.score != "tracking":
             continue
+        _, dt, steps, _ = cfg.variant_env(var).plant()
+        t = dt * np.arange(1, steps + 1)
         for sc in variant_scenarios(cfg, var):
             starts = sc.segment_starts_s(dt * steps)
             ends = [*starts[1:], dt * steps + 1e-9]

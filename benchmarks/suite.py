@@ -29,7 +29,6 @@ import math
 import numpy as np
 
 from .aggregate import score_grids
-from .stats import median
 
 ALPHA = 0.05
 LEADERBOARD_NOTE = (
@@ -63,18 +62,21 @@ def paired_score_difference(a: np.ndarray, b: np.ndarray, samples: int,
     seeds) score grids on the same scenarios (rows)."""
     rng = np.random.default_rng(seed)
     n = a.shape[0]
-    est = median(a.mean(axis=1) - b.mean(axis=1))
+    est = np.median(a.mean(axis=1) - b.mean(axis=1))  # the usual median: A - B is -(B - A)
     sc = rng.integers(0, n, (samples, n))
 
     def resampled(g):
         sd = rng.integers(0, g.shape[1], (samples, n, g.shape[1]))
         return g[sc[:, :, None], sd].mean(axis=2)
 
-    return float(est), np.asarray(median(resampled(a) - resampled(b), axis=1), float)
+    return float(est), np.median(resampled(a) - resampled(b), axis=1)
 
 
 def bootstrap_p(draws: np.ndarray) -> float:
-    """Two-sided bootstrap p-value of a difference being 0: twice the smaller tail at 0."""
+    """Two-sided bootstrap p-value of a difference being 0: twice the smaller tail at 0; NaN
+    when a score is undefined (no bound, no tracking reference)."""
+    if np.isnan(draws).any():
+        return float("nan")
     return float(min(1.0, 2 * min(np.mean(draws <= 0), np.mean(draws >= 0))))
 
 
@@ -85,12 +87,21 @@ def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
     for t, task in enumerate(dict.fromkeys(r["variant"] for r in rows)):
         grids = {c: score_grids([r for r in rows if r["variant"] == task], c) for c in controllers}
         grids = {c: g[0] for c, g in grids.items() if g}
+        ids = {c: sorted({r["scenario"] for r in rows if r["variant"] == task and r["controller"] == c})
+               for c in grids}
         pairs = []
         for k, (a, b) in enumerate(itertools.combinations([c for c in controllers if c in grids], 2)):
+            if ids[a] != ids[b]:
+                raise ValueError(f"{task}: {a} and {b} ran different scenarios; pairs need the same")
             est, draws = paired_score_difference(grids[a], grids[b], samples, seed + 1000 * t + k)
             pairs.append({"task": task, "controller_a": a, "controller_b": b,
                           "median_difference": est, "p_bootstrap": bootstrap_p(draws),
                           "pairs": int(grids[a].shape[0]), "_draws": draws})
+        undefined = [p for p in pairs if math.isnan(p["p_bootstrap"])]  # outside the family
+        for p in undefined:
+            p.pop("_draws")
+            p.update(ci_low=math.nan, ci_high=math.nan, ci_level=math.nan, significant=False)
+        pairs = [p for p in pairs if not math.isnan(p["p_bootstrap"])]
         m, holding, level = len(pairs), True, 1 - ALPHA
         for i, p in enumerate(sorted(pairs, key=lambda x: x["p_bootstrap"])):
             if holding:  # after the first pair that does not differ, its level stays
@@ -100,7 +111,7 @@ def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
             holding = holding and bool(lo > 0 or hi < 0)
             p.update(ci_low=float(lo), ci_high=float(hi), ci_level=level,
                      significant=holding)
-        out.extend(pairs)
+        out.extend(pairs + undefined)
     return out
 
 

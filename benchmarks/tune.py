@@ -7,7 +7,8 @@ metrics and variants. The search space is the controller's own (``Config.suggest
 beside its ``Config``, the designer's ranges in its docstring). A trial runs the split's
 scenarios in batches of ``tuning.batch``; after each batch it reports the running objective,
 the IQM (``objective: iqm``, the aggregate of ``aggregate.py``) or the mean of the episodes'
-normalized scores (bound / settling time, 0 when censored or failed), and a median pruner
+normalized scores (bound / settling time, or a tracking task's share of the disturbance
+rejected; 0 when censored or failed), and a median pruner
 stops trials that fall below the median of earlier trials at the same batch.
 
 Determinism: every trial's sampler is a TPE sampler seeded from ``(sampler_seed, trials
@@ -159,8 +160,11 @@ def study_name(cfg: BenchConfig, name: str) -> str:
     """``<config>-<controller>-<digest>``: the digest of everything that changes a trial's
     value or the sampler's path, so a changed split starts a new study instead of resuming."""
     split = split_config(cfg, name)
-    doc = {"split": split.config_hash, "tuning": cfg.tuning.model_dump(mode="json", exclude={"trials"}),
-           "controller": name}
+    tuning = cfg.tuning.model_dump(mode="json", exclude={"trials"})
+    for key, unset in (("variants", None), ("env", {}), ("set", None)):  # a study as before them
+        if tuning[key] == unset:
+            del tuning[key]
+    doc = {"split": split.config_hash, "tuning": tuning, "controller": name}
     digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:10]
     return f"{cfg.name}-{name}-{digest}"
 
@@ -268,8 +272,9 @@ def _document(cfg, name, study, best, best_config, episodes_run, wall, origin, s
             "sampler": "TPE", "sampler_seed": t.sampler_seed, "startup_trials": t.startup_trials,
             "pruner": f"median (after {t.pruner_startup_trials} trials, per batch of {t.batch} "
                       "scenarios)",
-            "objective": f"{t.objective} of the normalized score (bound / settling time, 0 when "
-                         "censored or failed) over the tuning split's episodes",
+            "objective": f"{t.objective} of the normalized score (bound / settling time, or a "
+                         "tracking task's share of the disturbance rejected; 0 when censored or "
+                         "failed) over the tuning split's episodes",
             "tuning_split": {"master_seed": t.master_seed, "scenarios": t.scenarios,
                              "radius_mm": t.radius_mm, "step_radius_mm": t.step_radius_mm,
                              "variants": n_var,

@@ -1,8 +1,9 @@
 # PPO retrained for the task suite (configs/suite.yaml): ppo.yaml's recipe and randomisation,
 # each training scenario also taking one of the suite's condition families (or none, equal
 # chances; envs/world/conditions.py): plant mismatch, vibration, ramps, latency, actuator and
-# sensing faults, large offsets. Same ranges as the suite's tasks, other streams (the training
-# master seed), so no suite scenario is trained on. The image-only tasks (the realistic world,
+# sensing faults, large offsets. Same ranges as the suite's tasks (the vibration's frequency
+# drawn uniformly here, log-uniformly in the suite), other streams (the training master seed),
+# so no suite scenario is trained on. The image-only tasks (the realistic world,
 # rotated rigs) have no counterpart in fast sensing and are left out of training.
 # Train: pipealign train configs/ppo_suite.yaml   ->  runs/train/ppo_suite/seed<N>/
 # The suite's models are results/models/ppo_suite/seed<N>/ (copied from such a run).

@@ -23,7 +23,7 @@ variants:
   - label: vibration
     purpose: the support vibrating at 0.2-4 Hz (log-uniform) by 0.5-10 mm plus a random walk; scored on tracking
     score: tracking
-    kept_because: rejecting a vibrating support is what a servo loop is for, and the task does spread the controllers (MPC and PPO reject about half of the motion, PID-PBVS a quarter to a third); but each controller's scores range from 0 to 1 over a 20-fold span of frequencies, and 30 scenarios separate no pair after Holm's correction. More scenarios, or frequency bands as tasks of their own, would.
+    kept_because: rejecting a vibrating support is what a servo loop is for; its scores spread over a 20-fold span of frequencies, so it needs more scenarios than the settling tasks to separate a pair
     conditions: {seed: 3, vibration_hz: [0.2, 4.0], vibration_mm: [0.5, 10.0], vibration_spacing: log, random_walk_mm_per_sqrt_s: [0.0, 2.0]}
   - label: ramp
     purpose: the support drifting at 1-20 mm/s all episode; scored on tracking

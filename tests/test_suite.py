@@ -14,8 +14,7 @@ from pipealign.envs.world.scenario import random_scenarios
 
 def _rows(task, controller, scores, seeds=(0,)):
     return [{"variant": task, "controller": controller, "scenario": f"s{i:02d}", "training_seed": s,
-             "failed": False, "settling_time_s": 1.0, "oracle_settling_s": v,
-             "recovery_time_s": np.nan, "oracle_recovery_s": np.nan}
+             "failed": False, "score": v}
             for i, v in enumerate(scores) for s in seeds]
 
 
@@ -42,6 +41,20 @@ def test_holm_keeps_the_first_failing_level_and_stops():
     out = discrimination_rows(rows, ["a", "b", "c"], 2000, 3)
     assert not any(r["significant"] for r in out)
     assert [r["ci_level"] for r in out] == pytest.approx([1 - ALPHA / 3] * 3)
+
+
+def test_undefined_scores_stay_out_of_the_family_and_scores_are_read_from_the_rows():
+    rng = np.random.default_rng(4)
+    base = rng.uniform(0.3, 0.7, 20)
+    rows = (_rows("t", "a", base) + _rows("t", "b", base + 0.3)
+            + _rows("t", "c", np.where(np.arange(20) == 3, np.nan, base)))
+    disc = discrimination_rows(rows, ["a", "b", "c"], 2000, 5)
+    out = {(r["controller_a"], r["controller_b"]): r for r in disc}
+    assert np.isnan(out[("a", "c")]["p_bootstrap"]) and not out[("a", "c")]["significant"]
+    # The one defined pair is a family of one.
+    assert out[("a", "b")]["significant"] and out[("a", "b")]["ci_level"] == pytest.approx(1 - ALPHA)
+    # A tracking row's own score, not a settling score recomputed from its columns.
+    assert out[("a", "b")]["median_difference"] == pytest.approx(-0.3)
 
 
 def test_paired_difference_resamples_seeds_within_scenarios():

@@ -23,8 +23,9 @@ stands for on a real rig:
   ``vibration_spacing: log`` the frequency is drawn log-uniform, as a sweep spaces them;
 * ``ramp_mm_s``: the support drifting at that speed all episode, in a random direction (thermal
   sag, a creeping trestle); it replaces the step too;
-* ``dropped_bursts``: that many bursts of lost frames (a network or exposure glitch) of
-  ``burst_s`` each, starting anywhere in the episode;
+* ``dropped_bursts``: that many bursts (at most 5) of lost frames (a network or exposure
+  glitch) of ``burst_s`` each, starting anywhere in the episode; bursts may overlap, and a
+  union longer than the env's ``max_lost_steps`` fails the episode for every controller;
 * ``occlusion_deg``: an arc of the ring hidden all episode (a roller, a weld bead, a sensor
   cable), at a random azimuth;
 * ``laser_power``: the laser's power scaled to that share for ``laser_drop_s`` (a dirty window,
@@ -109,6 +110,8 @@ class Conditions(BaseModel):
             value = getattr(self, name)
             if value is not None and value[0] <= 0:
                 raise ValueError(f"{name}: scales must be positive, got {list(value)}")
+        if self.dropped_bursts is not None and self.dropped_bursts[1] > 5:
+            raise ValueError(f"dropped_bursts: at most 5 bursts, got {list(self.dropped_bursts)}")
         if self.occlusion_deg is not None and self.occlusion_deg[1] >= 360:
             raise ValueError(f"occlusion_deg: an arc below 360 deg, got {list(self.occlusion_deg)}")
         if self.laser_power is not None and self.laser_power[1] >= 1:
@@ -132,7 +135,8 @@ def _pick_int(rng_value: float, bounds: IntRange) -> int:
 
 def apply_conditions(cond: Conditions, scenario: Scenario, key: Sequence[int],
                      horizon_s: float) -> Scenario:
-    """``scenario`` under conditions drawn from ``cond`` (the module's docstring): its faults
+    """``scenario`` under conditions drawn from ``cond`` (the module's docstring; ``key``: the
+    split's master seed and the scenario's index for a suite's task): its faults
     added to the scenario's, its plant deviation and disturbances set where ``cond`` has them."""
     rng = np.random.default_rng(np.random.SeedSequence([cond.seed, *map(int, key)]))
     u = rng.uniform(size=DRAWS)
