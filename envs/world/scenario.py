@@ -250,7 +250,8 @@ class PlantDeviation(_Frozen):
     mismatch, actuator non-idealities), all episode long. Scales multiply the nominal values;
     ``None`` keeps them. ``motor_gain``: the drive's speed per unit of command, before its
     speed limit. ``stiction_mm_s``: an axis at rest (speed below a tenth of it) breaks away
-    only for a larger command (static friction; the deadband acts once moving)."""
+    only for a larger command (static friction; the deadband acts once moving), tested as the
+    command enters the drive (before a command delay: exact without one)."""
 
     tau_scale: float = Field(1.0, gt=0.0)
     speed_limit_scale: float = Field(1.0, gt=0.0)
