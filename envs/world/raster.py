@@ -173,34 +173,27 @@ def compose_frame(clean, noise, dr, dc, sign, field_cols, frame):
     field, saturated to uint8, inside the lens's field (row r's columns ``field_cols[r, 0]`` to
     ``field_cols[r, 1] - 1``: the field is convex), 0 outside; written to ``frame``."""
     h, w = clean.shape[0], clean.shape[1]
-    for r in range(h):  # one loop over the whole row, with a select, so that it vectorises
-        src, out, nz = clean[r].ravel(), frame[r].ravel(), noise[r + dr, dc:dc + w].ravel()
+    src, out = clean.reshape(h * w * 3), frame.reshape(h * w * 3)
+    row = noise.shape[1] * 3
+    bank = noise.reshape(noise.shape[0] * row)
+    for r in range(h):
         j0, j1 = 3 * field_cols[r, 0], 3 * field_cols[r, 1]
-        for j in range(3 * w):
-            v = min(max(np.int32(src[j]) + sign * np.int32(nz[j]), 0), 255)
-            out[j] = v if (j >= j0) & (j < j1) else 0
-
-
-@njit(cache=True)
-def save_spans(frame, spans):
-    """The pixels of ``spans``, in span order (n x 3 uint8): what :func:`restore_spans` puts back."""
-    n = 0
-    for i in range(spans.shape[0]):
-        n += spans[i, 2] - spans[i, 1]
-    saved = np.empty((n, 3), np.uint8)
-    m = 0
-    for i in range(spans.shape[0]):
-        r = spans[i, 0]
-        for c in range(spans[i, 1], spans[i, 2]):
-            for ch in range(3):
-                saved[m, ch] = frame[r, c, ch]
-            m += 1
-    return saved
+        o, q = 3 * w * r, (r + dr) * row + 3 * dc
+        out[o:o + j0] = 0
+        out[o + j1:o + 3 * w] = 0
+        # Slices indexed from 0: the loop then vectorises (3x faster than one select per byte).
+        a, b, z = src[o + j0:o + j1], out[o + j0:o + j1], bank[q + j0:q + j1]
+        if sign > 0:
+            for j in range(j1 - j0):
+                b[j] = min(max(np.int32(a[j]) + np.int32(z[j]), 0), 255)
+        else:
+            for j in range(j1 - j0):
+                b[j] = min(max(np.int32(a[j]) - np.int32(z[j]), 0), 255)
 
 
 @njit(cache=True)
 def restore_spans(frame, saved, spans):
-    """Put the pixels of ``spans`` back to the values :func:`save_spans` took."""
+    """Put the pixels of ``spans`` back to the values :func:`paint_spans` found there."""
     m = 0
     for i in range(spans.shape[0]):
         r = spans[i, 0]
@@ -256,7 +249,8 @@ def laser_irradiance(rows, cols, lens, ss, proj, params, arcs, seam):
     the wall stands proud by the height times ``1 - (offset / half-width)^2``. Points beyond the
     field's edge get NaN.
 
-    Written as simple passes over arrays so that the compiler vectorises them.
+    Written as simple passes over arrays, each optional factor a pass of its own, so that the
+    compiler vectorises the common ones.
     """
     n = rows.shape[0]
     q0x, q0y, qc, d, inv, far = params[0], params[1], params[2], params[3], params[4], params[5]
@@ -273,49 +267,63 @@ def laser_irradiance(rows, cols, lens, ss, proj, params, arcs, seam):
         for i in range(n):
             z[i] = z[i] * rho[i] + ss[j]
     # The rays (x, y, z) are not normalised: every quantity below is scale-free.
-    s, delta, e = np.empty(n), np.empty(n), np.empty(n)
+    qx0, qx1, qx2, qy0, qy1, qy2 = proj[0, 0], proj[1, 0], proj[2, 0], proj[0, 1], proj[1, 1], proj[2, 1]
+    s = np.empty(n)
     for i in range(n):
-        mx = x[i] * proj[0, 0] + y[i] * proj[1, 0] + z[i] * proj[2, 0]
-        my = x[i] * proj[0, 1] + y[i] * proj[1, 1] + z[i] * proj[2, 1]
+        mx = x[i] * qx0 + y[i] * qx1 + z[i] * qx2
+        my = x[i] * qy0 + y[i] * qy1 + z[i] * qy2
         qa = mx * mx + my * my
         qb = mx * q0x + my * q0y
         s[i] = (math.sqrt(max(qb * qb - qa * qc, 0.0)) - qb) / qa
-        if bead > 0.0:  # the bead: the same ray meets a wall shrunk by k about the axis
+    if bead > 0.0:  # the bead: the same ray meets a wall shrunk by k about the axis
+        for i in range(n):
             ax = s[i] * (x[i] * proj[0, 4] + y[i] * proj[1, 4] + z[i] * proj[2, 4]) - ox
             ay = s[i] * (x[i] * proj[0, 5] + y[i] * proj[1, 5] + z[i] * proj[2, 5]) - oy
             along, across = ax * seam[0] + ay * seam[1], ay * seam[0] - ax * seam[1]
             if along > 0.0 and abs(across) < seam[2] * along:  # within the bead: no atan2 else
+                mx = x[i] * qx0 + y[i] * qx1 + z[i] * qx2
+                my = x[i] * qy0 + y[i] * qy1 + z[i] * qy2
+                qa = mx * mx + my * my
+                qb = mx * q0x + my * q0y
                 f = math.atan2(across, along) / seam[3]
                 k = 1.0 - bead * (1.0 - f * f)
                 s[i] = (math.sqrt(max(qb * qb - qa * (qc + 1.0 - k * k), 0.0)) - qb) / qa
+    delta, e = np.empty(n), np.empty(n)
+    for i in range(n):
         delta[i] = s[i] * (x[i] * proj[0, 2] + y[i] * proj[1, 2] + z[i] * proj[2, 2]) - d
         axial = s[i] * (x[i] * proj[0, 3] + y[i] * proj[1, 3] + z[i] * proj[2, 3])
         e[i] = delta[i] * delta[i] * inv if axial <= far else -1.0  # -1: the far opening, no wall
     light = np.empty(n)
     for i in range(n):
-        if e[i] < 0.0:
-            light[i] = 0.0 if rho[i] <= lens[6] else np.nan
-            continue
-        value = exp_neg(e[i], EXP_TABLE)
-        if refl > 0.0:
-            dd = delta[i] - refl_off
-            value += refl * exp_neg(dd * dd * inv, EXP_TABLE)
-        if arcs.shape[0] and value > 0.0:
-            ax = s[i] * (x[i] * proj[0, 4] + y[i] * proj[1, 4] + z[i] * proj[2, 4]) - ox
-            ay = s[i] * (x[i] * proj[0, 5] + y[i] * proj[1, 5] + z[i] * proj[2, 5]) - oy
-            az = math.degrees(math.atan2(ay, ax)) % 360.0
-            for a in range(arcs.shape[0]):
-                if (az - arcs[a, 0]) % 360.0 <= arcs[a, 1]:
-                    value = 0.0
-                    break
-        light[i] = value if rho[i] <= lens[6] else np.nan
+        light[i] = exp_neg(e[i], EXP_TABLE) if e[i] >= 0.0 else 0.0
+    if refl > 0.0:
+        for i in range(n):
+            if e[i] >= 0.0:
+                dd = delta[i] - refl_off
+                light[i] += refl * exp_neg(dd * dd * inv, EXP_TABLE)
+    if arcs.shape[0]:
+        for i in range(n):
+            if e[i] >= 0.0 and light[i] > 0.0:
+                ax = s[i] * (x[i] * proj[0, 4] + y[i] * proj[1, 4] + z[i] * proj[2, 4]) - ox
+                ay = s[i] * (x[i] * proj[0, 5] + y[i] * proj[1, 5] + z[i] * proj[2, 5]) - oy
+                az = math.degrees(math.atan2(ay, ax)) % 360.0
+                for a in range(arcs.shape[0]):
+                    if (az - arcs[a, 0]) % 360.0 <= arcs[a, 1]:
+                        light[i] = 0.0
+                        break
+    edge = lens[6]
+    for i in range(n):
+        if rho[i] > edge:
+            light[i] = np.nan
     return light
 
 
 @njit(cache=True)
 def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, noise, noise_key,
                 noise_gain, look):
-    """Write background + laser + noise, rounded to uint8, into the pixels of ``spans``.
+    """Write background + laser + noise, rounded to uint8, into the pixels of ``spans``, and
+    return what they held before (n x 3 uint8, in span order: what :func:`restore_spans` puts
+    back).
 
     Each pixel's irradiance is the mean of ``laser_irradiance`` over ``sub`` points spread
     across it along the image radius (a box filter against aliasing), and over the rows of
@@ -335,42 +343,51 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
         light += laser_irradiance(rows, cols, lens, ss, proj, params[k], arcs, seam)
     if params.shape[0] > 1:
         light /= params.shape[0]
+    saved = np.empty((rows.shape[0] // sub, 3), np.uint8)
     mask = noise.shape[0] - 1  # the bank's size is a power of two
     smask = speckle.shape[0] - 1
     mapped = gain_map.shape[0] > 0
     hot = 0 if colour[0] >= colour[1] and colour[0] >= colour[2] else (1 if colour[1] >= colour[2] else 2)
-    v = np.empty(3)
+    k0, k1, k2 = colour[0], colour[1], colour[2]
     m, p = 0, 0
     for i in range(spans.shape[0]):
-        r = spans[i, 0]
-        for c in range(spans[i, 1], spans[i, 2]):
+        r, first, end = spans[i, 0], spans[i, 1], spans[i, 2]
+        src, dst, keep = clean[r, first:end], frame[r, first:end], saved[m // sub:]
+        for j in range(end - first):  # scalars and row slices from 0: 3x faster than a v[ch]
+            keep[j, 0], keep[j, 1], keep[j, 2] = dst[j, 0], dst[j, 1], dst[j, 2]
             total = 0.0
             for k in range(sub):
                 total += light[m + k]
             m += sub
             if not total == total:  # NaN: outside the lens's field
-                frame[r, c, 0] = frame[r, c, 1] = frame[r, c, 2] = 0
+                dst[j, 0] = dst[j, 1] = dst[j, 2] = 0
                 continue
             total /= sub
             if smask >= 0:  # speckle: the line's brightness times a grain of the pattern
                 total *= max(1.0 + speckle[(speckle_key + p) & smask], 0.0)
             at = noise_key + 3 * p  # the bank read in order: the band's pixels, one by one
             p += 1
-            for ch in range(3):
-                lit = total * colour[ch]
-                if mapped:
-                    lit *= gain_map[r, c, ch]
-                v[ch] = clean[r, c, ch] + lit
-            if spill > 0.0 and v[hot] > 255.0:  # blooming into the other colours' photosites
-                for ch in range(3):
-                    if ch != hot:
-                        v[ch] += spill * (v[hot] - 255.0)
-            for ch in range(3):
-                val = v[ch]
-                if noise_gain != 0.0:
-                    val += noise_gain * noise[(at + ch) & mask]
-                val = abs(val) + 0.5  # as cv2.convertScaleAbs: |x|, rounded, saturated
-                frame[r, c, ch] = 255 if val >= 255.0 else np.uint8(val)
+            l0, l1, l2 = total * k0, total * k1, total * k2
+            if mapped:
+                l0 *= gain_map[r, first + j, 0]
+                l1 *= gain_map[r, first + j, 1]
+                l2 *= gain_map[r, first + j, 2]
+            v0, v1, v2 = src[j, 0] + l0, src[j, 1] + l1, src[j, 2] + l2
+            if spill > 0.0:  # blooming into the other colours' photosites
+                over = (v0 if hot == 0 else (v1 if hot == 1 else v2)) - 255.0
+                if over > 0.0:
+                    v0 += spill * over if hot != 0 else 0.0
+                    v1 += spill * over if hot != 1 else 0.0
+                    v2 += spill * over if hot != 2 else 0.0
+            if noise_gain != 0.0:
+                v0 += noise_gain * noise[at & mask]
+                v1 += noise_gain * noise[(at + 1) & mask]
+                v2 += noise_gain * noise[(at + 2) & mask]
+            v0, v1, v2 = abs(v0) + 0.5, abs(v1) + 0.5, abs(v2) + 0.5  # as cv2.convertScaleAbs
+            dst[j, 0] = 255 if v0 >= 255.0 else np.uint8(v0)
+            dst[j, 1] = 255 if v1 >= 255.0 else np.uint8(v1)
+            dst[j, 2] = 255 if v2 >= 255.0 else np.uint8(v2)
+    return saved
 
 
 #: The band holds the line out to this many sheet sigmas (0.2 % of its peak, under 1 DN).
@@ -446,7 +463,6 @@ def paint_ring(frame, clean, last_spans, last_saved, centre_xy, ring, scene_vec,
     spans = band_spans(rc[:m], half_width, lens[:2], frame.shape[0], frame.shape[1])
     # Point samples of a line narrower than ~1 px alias (sub-pixel bias): supersample those.
     sub = supersample if supersample > 0 else (2 if widest / BAND_SIGMAS < 1.0 else 1)
-    saved = save_spans(frame, spans)
     # Sub-exposures along the motion, about a third of a pixel apart (1 when still).
     n_sub = min(int(math.ceil(smear_px / 0.3)) + 1, 8) if smear_px > 0.05 else 1
     rows = np.empty((n_sub, params.shape[0]))
@@ -455,8 +471,8 @@ def paint_ring(frame, clean, last_spans, last_saved, centre_xy, ring, scene_vec,
         f = (k + 0.5) / n_sub - 0.5 if n_sub > 1 else 0.0
         at[0], at[1] = centre_xy[0] + f * smear_xy[0], centre_xy[1] + f * smear_xy[1]
         rows[k] = sheet_params(params, scene_vec, at, sigma)
-    paint_spans(frame, clean, spans, lens, ss, sub, proj, rows, arcs, colour * (sheet / sigma),
-                noise, noise_key, noise_gain, look)
+    saved = paint_spans(frame, clean, spans, lens, ss, sub, proj, rows, arcs,
+                        colour * (sheet / sigma), noise, noise_key, noise_gain, look)
     return spans, saved
 
 

@@ -412,7 +412,10 @@ class FrameRenderer:
                                  scene.geometry.cam_to_rig)
         if real is None:
             bg = cv2.convertScaleAbs(shade)
-            clean = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if step > 1 else bg
+            # Into the last redraw's buffer: a fresh 11 MB one costs its page faults.
+            reuse = self._clean if self._clean is not None and self._clean.shape == (h, w, 3) else None
+            clean = (cv2.resize(bg, (w, h), dst=reuse, interpolation=cv2.INTER_LINEAR)
+                     if step > 1 else bg)
         else:
             clean = self._realistic_background(scene, options, real, shade, step, distractor_rng)
         if options.glare_spots:
