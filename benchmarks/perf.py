@@ -8,7 +8,11 @@ ring was lost).
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -170,8 +174,30 @@ def serve_benchmark(size: int = 1920, frames: int = 60) -> dict:
     return {**_stats(times), "frames_per_s": round(len(times) / float(np.sum(times)), 1)}
 
 
-def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1) -> dict:
-    """All figures of ``pipealign perf``, keyed by resolution ("1920x1920", ...)."""
+def workload_benchmark(root: Path) -> dict:
+    """Two whole jobs timed as a user runs them (together about 4 minutes): ``pipealign bench
+    configs/paper.yaml`` from an empty episode store on its 2 workers (report included), and
+    ``pipealign train configs/ppo_fast.yaml --seed 0`` (800k steps on the batched env), each in a
+    fresh process writing under ``root``. The PPO seed's success and steady-state error are
+    ``results/random_ppo_fast/``'s evaluation, not rerun here."""
+    repo = Path(__file__).resolve().parents[1]
+    jobs = {"paper_bench": ["bench", str(repo / "configs/paper.yaml"), "--out", str(root / "paper"),
+                            "--store", str(root / "store"), "--no-progress"],
+            "ppo_fast_seed": ["train", str(repo / "configs/ppo_fast.yaml"), "--seed", "0",
+                              "--out", str(root / "ppo_fast"), "--no-progress"]}
+    out = {}
+    for name, argv in jobs.items():
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "pipealign.cli", *argv], check=True, cwd=repo,
+                       stdout=subprocess.DEVNULL)
+        out[name] = {"wall_s": round(time.perf_counter() - t0, 1)}
+    return out
+
+
+def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1,
+        long: bool = False) -> dict:
+    """All figures of ``pipealign perf``, keyed by resolution ("1920x1920", ...); ``long`` adds
+    :func:`workload_benchmark`'s (minutes)."""
     from threadpoolctl import threadpool_limits
 
     cv2.setNumThreads(1)  # one core, as the targets are stated
@@ -185,21 +211,26 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1) -> d
     out["batched"]["single_fast"] = env_benchmark(1920, "fast", 5 * env_episodes)
     out["controllers"] = {"mpc_step": mpc_benchmark()}
     out["serve"] = {"op0_1920": serve_benchmark(1920)}
+    if long:
+        with tempfile.TemporaryDirectory(prefix="pipealign-perf-") as root:
+            out["workloads"] = workload_benchmark(Path(root))
     return out
 
 
 #: The issues' targets: median ms per frame for the tracking pipeline, env steps per second.
 TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.5 ms",
-           ("1920x1920", "env_step_image"): ">= 400/s", ("640x640", "env_step_image"): ">= 1500/s",
+           ("1920x1920", "env_step_image"): ">= 1000/s", ("640x640", "env_step_image"): ">= 3000/s",
            ("640x640", "env_step_realistic"): ">= 1000/s",
            ("1920x1920", "env_step_fast"): ">= 10000/s", ("640x640", "env_step_fast"): ">= 10000/s",
-           ("batched", "vector_fast_n256"): ">= 250000/s"}
+           ("batched", "vector_fast_n256"): ">= 250000/s",
+           ("workloads", "paper_bench"): "<= 60 s", ("workloads", "ppo_fast_seed"): "<= 120 s"}
 #: The batched env's sizes ``pipealign perf`` measures (one core), beside the single fast env.
 VECTOR_SIZES = (1, 16, 64, 256)
 
 
 def format_table(results: dict) -> str:
-    sensing = {k: v for k, v in results.items() if k not in ("controllers", "serve", "batched")}
+    sensing = {k: v for k, v in results.items()
+               if k not in ("controllers", "serve", "batched", "workloads")}
     lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in sensing)
              + "   [env steps/s: episode mean, median frame]"]
     stages = next(iter(sensing.values())).keys()
@@ -218,6 +249,9 @@ def format_table(results: dict) -> str:
         target = TARGETS.get(("batched", name))
         lines.append(f"{name:<22}{fig['steps_per_s']:>18.0f} env steps/s (one core)"
                      + (f"  target: {target}" if target else ""))
+    for name, fig in results.get("workloads", {}).items():
+        lines.append(f"{name:<22}{fig['wall_s']:>18.1f} s wall (2 cores)  "
+                     f"target: {TARGETS[('workloads', name)]}")
     for name, fig in results.get("controllers", {}).items():
         lines.append(f"{name:<22}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f} (p99 {fig['p99_ms']:.3f})")
     for name, fig in results.get("serve", {}).items():

@@ -29,6 +29,14 @@ def _mlp(n_in: int, arch: list[int], activation) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def _forward(layers: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
+    """The layers' own forwards in turn: what calling ``layers`` computes, without nn.Module's
+    call machinery (half of a 64-unit MLP's time at batch 1)."""
+    for layer in layers:
+        x = layer.forward(x)
+    return x
+
+
 class OddActorExtractor(nn.Module):
     """Latent features: the actor's odd under ``MIRROR``, the critic's unconstrained."""
 
@@ -40,7 +48,7 @@ class OddActorExtractor(nn.Module):
         self.register_buffer("mirror", torch.tensor(MIRROR, dtype=torch.float32))
 
     def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
-        return self.policy_net(features) - self.policy_net(features * self.mirror)
+        return _forward(self.policy_net, features) - _forward(self.policy_net, features * self.mirror)
 
     def forward_critic(self, features: torch.Tensor) -> torch.Tensor:
         return self.value_net(features)

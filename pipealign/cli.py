@@ -199,8 +199,7 @@ def cmd_replay(args) -> int:
 
 def cmd_perf(args) -> int:
     from pipealign.benchmarks import perf
-
-    results = perf.run(repeats=args.repeats)
+    results = perf.run(repeats=args.repeats, long=args.long)
     print(json.dumps(results, indent=2) if args.json else perf.format_table(results))
     return 0
 
@@ -439,6 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("perf", help="benchmark the sensing pipeline's speed, stage by stage")
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, default=300, help="timed frames per stage")
+    p.add_argument("--long", action="store_true", help="also time paper.yaml and a PPO seed")
     p.set_defaults(func=cmd_perf)
 
     p = sub.add_parser("accuracy", help="benchmark the measurement's accuracy on known geometry")

@@ -77,6 +77,18 @@ def test_perf_figures_have_the_documented_shape():
         assert stage["median_ms"] > 0 and stage["p90_ms"] >= stage["median_ms"]
 
 
+def test_perf_table_puts_each_workload_beside_its_target():
+    from pipealign.benchmarks.perf import env_benchmark, format_table
+
+    fig = {"640x640": {"env_step_image": env_benchmark(640, "fast")},
+           "workloads": {"paper_bench": {"wall_s": 71.5}, "ppo_fast_seed": {"wall_s": 118.0}}}
+    table = format_table(fig)
+    assert "target: 640x640 >= 3000/s" in table
+    paper = next(line for line in table.splitlines() if line.startswith("paper_bench"))
+    assert "71.5 s wall" in paper and "<= 60 s" in paper
+    assert "<= 120 s" in next(line for line in table.splitlines() if line.startswith("ppo_fast"))
+
+
 def test_env_step_figures_cover_whole_episodes():
     from pipealign.benchmarks.perf import env_benchmark
 
