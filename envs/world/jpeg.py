@@ -54,14 +54,21 @@ DCT_T = np.ascontiguousarray(DCT.T)
 
 @njit(cache=True, inline="always")
 def _mul(a, b, out):
-    """out = a @ b for 8 x 8 float32, as row updates (the inner loop vectorises)."""
+    """out = a @ b for 8 x 8 float32: a row's 8 sums held in registers, over k in order."""
     for i in range(8):
-        for j in range(8):
-            out[i, j] = 0.0
+        o0 = o1 = o2 = o3 = o4 = o5 = o6 = o7 = np.float32(0.0)
         for k in range(8):
-            f = a[i, k]
-            for j in range(8):
-                out[i, j] += f * b[k, j]
+            f, r = a[i, k], b[k]
+            o0 += f * r[0]
+            o1 += f * r[1]
+            o2 += f * r[2]
+            o3 += f * r[3]
+            o4 += f * r[4]
+            o5 += f * r[5]
+            o6 += f * r[6]
+            o7 += f * r[7]
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = o0, o1, o2, o3
+        out[i, 4], out[i, 5], out[i, 6], out[i, 7] = o4, o5, o6, o7
 
 
 @njit(cache=True, inline="always")
