@@ -12,6 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
@@ -86,30 +87,68 @@ def sensing_benchmark(resolution: int, frames: int = 12, repeats: int = 300,
     }
 
 
+@contextmanager
+def _timed(spent: dict, *targets: tuple):
+    """Time every call of each ``(owner, attribute, label)`` into ``spent[label]`` (s) while
+    inside: how ``env_benchmark`` splits a step into its compiled parts and the rest."""
+    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in targets]
+
+    def timer(fn, label):
+        def call(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.perf_counter() - t0
+        return call
+
+    for (owner, name, fn), (_, _, label) in zip(originals, targets, strict=True):
+        setattr(owner, name, timer(fn, label))
+    try:
+        yield spent
+    finally:
+        for owner, name, fn in originals:
+            setattr(owner, name, fn)
+
+
 def env_benchmark(resolution: int, sensing: str, episodes: int = 1, realism: str | None = None
                   ) -> dict:
     """``PipeAlign-v0`` steps per second under a proportional controller, over whole episodes
     of the paper's scenario (reset excluded): ``steps_per_s`` is the episode's mean rate, the
     background's redraws included (the pipe travels 640 mm: about 30 redraws), and
     ``median_steps_per_s`` that of a typical frame. ``realism``: the render's realism factors
-    (e.g. "all")."""
+    (e.g. "all"). With image sensing, ``split_ms`` is a step's mean time in the laser band's
+    painting, the tracking frame, the background's redraws and the rest (Python, the world,
+    JPEG)."""
     from pipealign.envs.pipe_align_env import PipeAlignEnv
+    from pipealign.envs.sensing import perception
+    from pipealign.envs.world import raster, render
 
     extra = {"render": {"realism": realism}} if realism else {}
     env = PipeAlignEnv(resolution=resolution, sensing=sensing, **extra)
     obs, _ = env.reset(seed=0)
     obs, *_ = env.step(-3.0 * obs["centre_mm"])  # warm caches
     times = []
-    for _ in range(episodes):
-        obs, _ = env.reset(seed=0)
-        done = False
-        while not done:
-            t0 = time.perf_counter()
-            obs, _, term, trunc, _ = env.step(-3.0 * obs["centre_mm"])
-            times.append(time.perf_counter() - t0)
-            done = term or trunc
-    return {**_stats(times), "steps_per_s": round(len(times) / float(np.sum(times)), 1),
-            "median_steps_per_s": round(1.0 / float(np.median(times)), 1)}
+    parts = ((raster, "paint_ring", "band"), (perception, "track_ring", "tracking"),
+             (render.FrameRenderer, "_redraw", "redraws"))
+    with _timed({}, *parts) as spent:
+        for _ in range(episodes):
+            obs, _ = env.reset(seed=0)
+            spent.clear()  # the reset's redraw and full search are not a step's
+            done = False
+            while not done:
+                t0 = time.perf_counter()
+                obs, _, term, trunc, _ = env.step(-3.0 * obs["centre_mm"])
+                times.append(time.perf_counter() - t0)
+                done = term or trunc
+    out = {**_stats(times), "steps_per_s": round(len(times) / float(np.sum(times)), 1),
+           "median_steps_per_s": round(1.0 / float(np.median(times)), 1)}
+    if sensing == "image":
+        last = times[-len(times) // episodes:]  # the last episode's steps: what spent holds
+        split = {k: 1e3 * v / len(last) for k, v in spent.items()}
+        split["rest"] = 1e3 * float(np.sum(last)) / len(last) - sum(split.values())
+        out["split_ms"] = {k: round(v, 3) for k, v in split.items()}
+    return out
 
 
 def vector_env_benchmark(num_envs: int, resolution: int = 1920, steps: int | None = None) -> dict:
@@ -190,7 +229,8 @@ def workload_benchmark(root: Path) -> dict:
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "pipealign.cli", *argv], check=True, cwd=repo,
                        stdout=subprocess.DEVNULL)
-        out[name] = {"wall_s": round(time.perf_counter() - t0, 1)}
+        out[name] = {"wall_s": round(time.perf_counter() - t0, 1),
+                     "on": "2 workers" if name == "paper_bench" else "one process"}
     return out
 
 
@@ -245,12 +285,17 @@ def format_table(results: dict) -> str:
         if targets:
             row += "  target: " + ", ".join(targets)
         lines.append(row)
+    for res, figs in sensing.items():
+        for stage, fig in figs.items():
+            if "split_ms" in fig:
+                lines.append(f"  {res} {stage}, ms a step: " + ", ".join(
+                    f"{k} {v:.3f}" for k, v in fig["split_ms"].items()))
     for name, fig in results.get("batched", {}).items():
         target = TARGETS.get(("batched", name))
         lines.append(f"{name:<22}{fig['steps_per_s']:>18.0f} env steps/s (one core)"
                      + (f"  target: {target}" if target else ""))
     for name, fig in results.get("workloads", {}).items():
-        lines.append(f"{name:<22}{fig['wall_s']:>18.1f} s wall (2 cores)  "
+        lines.append(f"{name:<22}{fig['wall_s']:>18.1f} s wall ({fig.get('on', '')})  "
                      f"target: {TARGETS[('workloads', name)]}")
     for name, fig in results.get("controllers", {}).items():
         lines.append(f"{name:<22}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f} (p99 {fig['p99_ms']:.3f})")

@@ -81,12 +81,27 @@ def test_perf_table_puts_each_workload_beside_its_target():
     from pipealign.benchmarks.perf import env_benchmark, format_table
 
     fig = {"640x640": {"env_step_image": env_benchmark(640, "fast")},
-           "workloads": {"paper_bench": {"wall_s": 71.5}, "ppo_fast_seed": {"wall_s": 118.0}}}
+           "workloads": {"paper_bench": {"wall_s": 71.5, "on": "2 workers"},
+                         "ppo_fast_seed": {"wall_s": 118.0, "on": "one process"}}}
     table = format_table(fig)
     assert "target: 640x640 >= 3000/s" in table
     paper = next(line for line in table.splitlines() if line.startswith("paper_bench"))
     assert "71.5 s wall" in paper and "<= 60 s" in paper
     assert "<= 120 s" in next(line for line in table.splitlines() if line.startswith("ppo_fast"))
+
+
+def test_image_steps_split_into_their_parts():
+    from pipealign.benchmarks.perf import env_benchmark, format_table
+    from pipealign.envs.world import raster
+
+    paint = raster.paint_ring
+    fig = env_benchmark(320, "image")
+    assert raster.paint_ring is paint  # the timers are taken off again
+    split = fig["split_ms"]
+    assert set(split) == {"band", "tracking", "redraws", "rest"}
+    assert all(v > 0 for v in split.values())
+    assert abs(sum(split.values()) - 1e3 / fig["steps_per_s"]) < 1e-2
+    assert "640x640 env_step_image, ms a step: band" in format_table({"640x640": {"env_step_image": fig}})
 
 
 def test_env_step_figures_cover_whole_episodes():
