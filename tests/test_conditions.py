@@ -91,6 +91,20 @@ def test_true_plant_deviation_moves_the_pipe_as_its_parameters_say():
     assert delayed.position[0] == 0.0
 
 
+def test_stiction_acts_when_a_delayed_command_reaches_a_resting_axis():
+    # An ideal speed loop (tau 0) and 2 steps of command delay: a 50 mm/s pulse, then 2 mm/s
+    # commands, the first issued while the pulse still moves the axis. By the time it arrives
+    # the axis is at rest, and 2 mm/s never breaks the 3 mm/s of static friction.
+    world = World(LunetteConfig(tau_s=0.0, accel_limit_mm_s2=None, speed_noise_mm_s=0.0), 0.02,
+                  1000.0, 300.0, camera=None)
+    plant = PlantDeviation(stiction_mm_s=3.0, extra_command_delay_steps=2)
+    world.reset(Scenario(id="s", initial_offset_mm=(0.0, 0.0), plant=plant))
+    for u in (50.0, 0.0, 0.0) + (2.0,) * 10:
+        world.step(np.array([u, 0.0]))
+    assert world.lunette.position[0] == pytest.approx(50.0 * 0.02)  # the pulse's step only
+    assert world.lunette.speed[0] == 0.0
+
+
 def test_time_optimal_bound_uses_the_true_plant():
     doc = {"name": "t", "env": {"sensing": "fast", "resolution": 640},
            "scenarios": {"kind": "random", "n": 3, "master_seed": 9},

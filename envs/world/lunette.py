@@ -128,8 +128,13 @@ class Lunette:
         self._queue: deque = deque([np.zeros(2)] * self.config.command_delay_steps)
         self.at_travel_limit = False
 
-    def step(self, command_mm_s, dt: float, stalled=(False, False)) -> np.ndarray:
-        """Apply a speed command (mm/s, 2 axes) for ``dt`` s; returns the applied (clipped) command."""
+    def step(self, command_mm_s, dt: float, stalled=(False, False),
+             stiction_mm_s: float = 0.0) -> np.ndarray:
+        """Apply a speed command (mm/s, 2 axes) for ``dt`` s; returns the applied (clipped) command.
+
+        ``stiction_mm_s``: static friction (the true plant's, ``scenario.PlantDeviation``): an
+        axis at rest (speed under a tenth of it) ignores a smaller command as it arrives (after
+        the command delay)."""
         cfg = self.config
         cmd = np.empty(2)
         lim = cfg.speed_limit_mm_s
@@ -137,6 +142,9 @@ class Lunette:
                       cfg.deadband_mm_s, cmd)
         self._queue.append(cmd)
         applied = self._queue.popleft()
+        if stiction_mm_s > 0:
+            at_rest = np.abs(self.speed) < 0.1 * stiction_mm_s
+            applied = np.where(at_rest & (np.abs(applied) < stiction_mm_s), 0.0, applied)
         noise = (self.rng.standard_normal(2) * cfg.speed_noise_mm_s
                  if cfg.speed_noise_mm_s > 0 else np.zeros(2))
         if self._params is None or self._params_dt != dt:

@@ -251,7 +251,7 @@ class PlantDeviation(_Frozen):
     ``None`` keeps them. ``motor_gain``: the drive's speed per unit of command, before its
     speed limit. ``stiction_mm_s``: an axis at rest (speed below a tenth of it) breaks away
     only for a larger command (static friction; the deadband acts once moving), tested as the
-    command enters the drive (before a command delay: exact without one)."""
+    command reaches the drive, after any command delay."""
 
     tau_scale: float = Field(1.0, gt=0.0)
     speed_limit_scale: float = Field(1.0, gt=0.0)
@@ -262,7 +262,8 @@ class PlantDeviation(_Frozen):
     stiction_mm_s: float = Field(0.0, ge=0.0)
 
     def lunette(self, nominal: LunetteConfig) -> LunetteConfig:
-        """The true lunette's config (the motor gain and stiction act on commands, in ``World``)."""
+        """The true lunette's config (the motor gain and stiction act on commands: ``World``
+        scales them and passes the stiction to ``Lunette.step``)."""
         lim = nominal.speed_limit_mm_s
         update = {"tau_s": nominal.tau_s * self.tau_scale,
                   "speed_limit_mm_s": None if lim is None else lim * self.speed_limit_scale,

@@ -89,21 +89,15 @@ class World:
         stalled = (False, False) if not faults else tuple(
             any(isinstance(f, ActuatorStall) and f.axis == i for f in faults) for i in range(2))
         before = self.lunette.output.copy()
-        if self.scenario.plant is not None:
-            command = self._true_drive(command, self.scenario.plant)
-        applied = self.lunette.step(command, self.dt, stalled)
+        plant = self.scenario.plant
+        if plant is not None:  # the drive's gain; its static friction acts as a command arrives
+            command = np.asarray(command, float) * plant.motor_gain
+        applied = self.lunette.step(command, self.dt, stalled,
+                                    0.0 if plant is None else plant.stiction_mm_s)
         self.step_count += 1
         self.t = self.step_count * self.dt
         self._moved(before)
         return self._snapshot(), applied
-
-    def _true_drive(self, command: np.ndarray, plant) -> np.ndarray:
-        """The command as the true drive takes it: its gain, and static friction at rest."""
-        command = np.asarray(command, float) * plant.motor_gain
-        if plant.stiction_mm_s > 0:
-            at_rest = np.abs(self.lunette.speed) < 0.1 * plant.stiction_mm_s
-            command = np.where(at_rest & (np.abs(command) < plant.stiction_mm_s), 0.0, command)
-        return command
 
     @property
     def at_travel_limit(self) -> bool:
