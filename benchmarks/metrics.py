@@ -69,7 +69,11 @@ def tracking(t, error, windows, band: float) -> tuple[float, float, float]:
 
 def saturation_share(commands, speed_limit: float | None) -> float:
     """Share of steps with either axis's command at the speed limit (NaN without a limit): how
-    much of an episode the task is decided by the limit rather than by the controller."""
+    much of an episode the task is decided by the limit rather than by the controller.
+
+    The limit is the nominal one, the action limit every controller is given: under a plant
+    mismatch a true drive slower than nominal also cuts commands below it, which this share
+    does not count (the true limit is the scenario's, which no controller knows)."""
     if speed_limit is None:
         return math.nan
     u = np.abs(np.asarray(commands, float))
