@@ -108,18 +108,8 @@ class PPOController(Controller):
             x = self.normalise(x)
         import torch
 
-        with torch.no_grad():
-            action = mean_action(self.model.policy, torch.from_numpy(x[None].astype(np.float32)))
-        return command_of_action(action[0].numpy(), self.rig.speed_limit)
+        with torch.no_grad():  # the policy's mean, without predict()'s checks
+            action = self.model.policy._predict(torch.from_numpy(x[None].astype(np.float32)),
+                                                deterministic=True)[0].numpy()
+        return command_of_action(action, self.rig.speed_limit)
 
-
-def mean_action(policy, obs):
-    """The deterministic action of an SB3 actor-critic with a diagonal Gaussian: the Gaussian's
-    mean, the very tensor ``predict(deterministic=True)`` returns, without predict()'s checks
-    or building the distribution (a third of the time)."""
-    from stable_baselines3.common.distributions import DiagGaussianDistribution
-
-    if not isinstance(policy.action_dist, DiagGaussianDistribution):
-        return policy._predict(obs, deterministic=True)
-    features = policy.extract_features(obs, policy.pi_features_extractor)
-    return policy.action_net.forward(policy.mlp_extractor.forward_actor(features))

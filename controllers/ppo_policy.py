@@ -15,6 +15,7 @@ running mean would break the symmetry); ``VecNormalize`` normalises the reward o
 from __future__ import annotations
 
 import torch
+from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
@@ -69,3 +70,12 @@ class SymmetricPolicy(ActorCriticPolicy):
         with torch.no_grad():
             self.action_net.bias.zero_()
         self.action_net.bias.requires_grad_(False)  # a bias would break the symmetry
+
+    def _predict(self, observation: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
+        """predict()'s action; the deterministic one (SB3's evaluations, the controller) is the
+        Gaussian's mean straight from the actor: the very tensor SB3 returns, without building
+        the distribution (half the time)."""
+        if deterministic and isinstance(self.action_dist, DiagGaussianDistribution):
+            features = self.extract_features(observation, self.pi_features_extractor)
+            return self.action_net.forward(self.mlp_extractor.forward_actor(features))
+        return super()._predict(observation, deterministic)

@@ -86,6 +86,23 @@ def test_shipped_model_acts_deterministically():
         assert size < 1_000_000
 
 
+def test_the_policys_deterministic_action_is_sb3s_distribution_mode():
+    import torch
+
+    from pipealign.controllers.ppo import load_policy
+
+    policy = load_policy(SHIPPED / "seed0")[0].policy
+    x = torch.from_numpy(np.random.default_rng(3).normal(0, 3, (200, 1, 8)).astype(np.float32))
+    m = policy.mlp_extractor
+    with torch.no_grad():
+        for row in x:  # one observation at a time, as the controller acts (a batch rounds otherwise)
+            fast = policy._predict(row, deterministic=True)
+            assert torch.equal(fast, policy.get_distribution(row).get_actions(deterministic=True))
+            # ... and the actor through nn.Module's own calls
+            assert torch.equal(fast, policy.action_net(m.policy_net(row) - m.policy_net(row * m.mirror)))
+        assert policy._predict(x[:4, 0], deterministic=False).shape == (4, 2)  # sampling: SB3's
+
+
 def test_train_and_eval_scenarios_are_disjoint():
     cfg = tiny_config(n_envs=4)
     spec, h = cfg.randomisation, 12.0
