@@ -12,8 +12,9 @@ import subprocess
 import sys
 import tempfile
 import time
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
+from unittest import mock
 
 import cv2
 import numpy as np
@@ -91,8 +92,6 @@ def sensing_benchmark(resolution: int, frames: int = 12, repeats: int = 300,
 def _timed(spent: dict, *targets: tuple):
     """Time every call of each ``(owner, attribute, label)`` into ``spent[label]`` (s) while
     inside: how ``env_benchmark`` splits a step into its compiled parts and the rest."""
-    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in targets]
-
     def timer(fn, label):
         def call(*args, **kwargs):
             t0 = time.perf_counter()
@@ -102,13 +101,10 @@ def _timed(spent: dict, *targets: tuple):
                 spent[label] = spent.get(label, 0.0) + time.perf_counter() - t0
         return call
 
-    for (owner, name, fn), (_, _, label) in zip(originals, targets, strict=True):
-        setattr(owner, name, timer(fn, label))
-    try:
+    with ExitStack() as patches:
+        for owner, name, label in targets:
+            patches.enter_context(mock.patch.object(owner, name, timer(getattr(owner, name), label)))
         yield spent
-    finally:
-        for owner, name, fn in originals:
-            setattr(owner, name, fn)
 
 
 def env_benchmark(resolution: int, sensing: str, episodes: int = 1, realism: str | None = None
@@ -135,7 +131,7 @@ def env_benchmark(resolution: int, sensing: str, episodes: int = 1, realism: str
         for _ in range(episodes):
             obs, _ = env.reset(seed=0)
             spent.clear()  # the reset's redraw and full search are not a step's
-            done = False
+            start, done = len(times), False
             while not done:
                 t0 = time.perf_counter()
                 obs, _, term, trunc, _ = env.step(-3.0 * obs["centre_mm"])
@@ -144,7 +140,7 @@ def env_benchmark(resolution: int, sensing: str, episodes: int = 1, realism: str
     out = {**_stats(times), "steps_per_s": round(len(times) / float(np.sum(times)), 1),
            "median_steps_per_s": round(1.0 / float(np.median(times)), 1)}
     if sensing == "image":
-        last = times[-len(times) // episodes:]  # the last episode's steps: what spent holds
+        last = times[start:]  # the last episode's steps: what spent holds
         split = {k: 1e3 * v / len(last) for k, v in spent.items()}
         split["rest"] = 1e3 * float(np.sum(last)) / len(last) - sum(split.values())
         out["split_ms"] = {k: round(v, 3) for k, v in split.items()}
@@ -263,7 +259,8 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
            ("640x640", "env_step_realistic"): ">= 1000/s",
            ("1920x1920", "env_step_fast"): ">= 10000/s", ("640x640", "env_step_fast"): ">= 10000/s",
            ("batched", "vector_fast_n256"): ">= 250000/s",
-           ("workloads", "paper_bench"): "<= 60 s", ("workloads", "ppo_fast_seed"): "<= 120 s"}
+           ("workloads", "paper_bench"): "<= 60 s", ("workloads", "ppo_fast_seed"): "<= 120 s",
+           ("serve", "op0_1920"): ">= 30 frames/s"}
 #: The batched env's sizes ``pipealign perf`` measures (one core), beside the single fast env.
 VECTOR_SIZES = (1, 16, 64, 256)
 
@@ -301,5 +298,5 @@ def format_table(results: dict) -> str:
         lines.append(f"{name:<22}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f} (p99 {fig['p99_ms']:.3f})")
     for name, fig in results.get("serve", {}).items():
         lines.append(f"serve {name:<16}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f}  "
-                     f"[{fig['frames_per_s']:.0f} frames/s]  target: >= 30 frames/s")
+                     f"[{fig['frames_per_s']:.0f} frames/s]  target: {TARGETS[('serve', name)]}")
     return "\n".join(lines)

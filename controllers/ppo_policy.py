@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import torch
 from stable_baselines3.common.distributions import DiagGaussianDistribution
-from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from torch import nn
 
 from .ppo_features import MIRROR
@@ -75,7 +75,7 @@ class SymmetricPolicy(ActorCriticPolicy):
         """predict()'s action; the deterministic one (SB3's evaluations, the controller) is the
         Gaussian's mean straight from the actor: the very tensor SB3 returns, without building
         the distribution (half the time)."""
-        if deterministic and isinstance(self.action_dist, DiagGaussianDistribution):
-            features = self.extract_features(observation, self.pi_features_extractor)
+        if deterministic and type(self.action_dist) is DiagGaussianDistribution:  # not squashed
+            features = BasePolicy.extract_features(self, observation, self.pi_features_extractor)
             return self.action_net.forward(self.mlp_extractor.forward_actor(features))
         return super()._predict(observation, deterministic)

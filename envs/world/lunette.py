@@ -133,18 +133,18 @@ class Lunette:
         """Apply a speed command (mm/s, 2 axes) for ``dt`` s; returns the applied (clipped) command.
 
         ``stiction_mm_s``: static friction (the true plant's, ``scenario.PlantDeviation``): an
-        axis at rest (speed under a tenth of it) ignores a smaller command as it arrives (after
-        the command delay)."""
+        axis at rest (speed under a tenth of it) ignores a smaller command as it arrives, after
+        the command delay and before the drive's limit and deadband (static maps: where they act
+        in the delay does not matter)."""
         cfg = self.config
-        cmd = np.empty(2)
-        lim = cfg.speed_limit_mm_s
-        limit_command(np.asarray(command_mm_s, float), math.inf if lim is None else lim,
-                      cfg.deadband_mm_s, cmd)
-        self._queue.append(cmd)
-        applied = self._queue.popleft()
+        self._queue.append(np.array(command_mm_s, float))
+        arrived = self._queue.popleft()
         if stiction_mm_s > 0:
             at_rest = np.abs(self.speed) < 0.1 * stiction_mm_s
-            applied = np.where(at_rest & (np.abs(applied) < stiction_mm_s), 0.0, applied)
+            arrived = np.where(at_rest & (np.abs(arrived) < stiction_mm_s), 0.0, arrived)
+        applied = np.empty(2)
+        lim = cfg.speed_limit_mm_s
+        limit_command(arrived, math.inf if lim is None else lim, cfg.deadband_mm_s, applied)
         noise = (self.rng.standard_normal(2) * cfg.speed_noise_mm_s
                  if cfg.speed_noise_mm_s > 0 else np.zeros(2))
         if self._params is None or self._params_dt != dt:

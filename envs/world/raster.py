@@ -323,7 +323,8 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
                 noise_gain, look):
     """Write background + laser + noise, rounded to uint8, into the pixels of ``spans``, and
     return what they held before (n x 3 uint8, in span order: what :func:`restore_spans` puts
-    back).
+    back). The spans must not overlap (:func:`band_spans`' never do): a pixel is saved in the
+    pass that paints it.
 
     Each pixel's irradiance is the mean of ``laser_irradiance`` over ``sub`` points spread
     across it along the image radius (a box filter against aliasing), and over the rows of
