@@ -71,6 +71,12 @@ class SymmetricPolicy(ActorCriticPolicy):
             self.action_net.bias.zero_()
         self.action_net.bias.requires_grad_(False)  # a bias would break the symmetry
 
+    def set_training_mode(self, mode: bool) -> None:
+        # predict() calls this every step, and walking the modules costs more than the network
+        # (the networks have no dropout or batch norm: the mode changes no number anyway).
+        if self.training != mode:
+            super().set_training_mode(mode)
+
     def _predict(self, observation: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
         """predict()'s action; the deterministic one (SB3's evaluations, the controller) is the
         Gaussian's mean straight from the actor: the very tensor SB3 returns, without building
