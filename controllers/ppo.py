@@ -108,8 +108,8 @@ class PPOController(Controller):
             x = self.normalise(x)
         import torch
 
-        with torch.no_grad():  # the policy's mean, without predict()'s checks
-            action = self.model.policy._predict(torch.from_numpy(x[None].astype(np.float32)),
-                                                deterministic=True)[0].numpy()
-        return command_of_action(action, self.rig.speed_limit)
+        from .ppo_policy import deterministic_action
+
+        action = deterministic_action(self.model.policy, torch.from_numpy(x[None].astype(np.float32)))
+        return command_of_action(action[0].numpy(), self.rig.speed_limit)
 

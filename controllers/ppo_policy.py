@@ -85,3 +85,10 @@ class SymmetricPolicy(ActorCriticPolicy):
             features = BasePolicy.extract_features(self, observation, self.pi_features_extractor)
             return self.action_net.forward(self.mlp_extractor.forward_actor(features))
         return super()._predict(observation, deterministic)
+
+
+def deterministic_action(policy: ActorCriticPolicy, observation: torch.Tensor) -> torch.Tensor:
+    """The policy's deterministic action for a batch of observations, without predict()'s
+    conversions and checks (the controller's path; a :class:`SymmetricPolicy` takes its fast one)."""
+    with torch.no_grad():
+        return policy._predict(observation, deterministic=True)
