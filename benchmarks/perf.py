@@ -223,8 +223,11 @@ def workload_benchmark(root: Path) -> dict:
     out = {}
     for name, argv in jobs.items():
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "pipealign.cli", *argv], check=True, cwd=repo,
-                       stdout=subprocess.DEVNULL)
+        done = subprocess.run([sys.executable, "-m", "pipealign.cli", *argv], cwd=repo,
+                              stdout=subprocess.DEVNULL)
+        if done.returncode:  # its own message is on stderr above; the figure is not made up
+            raise ValueError(f"--long: `pipealign {' '.join(argv[:2])}` failed "
+                             f"(exit {done.returncode}); no {name} figure")
         out[name] = {"wall_s": round(time.perf_counter() - t0, 1),
                      "on": "2 workers" if name == "paper_bench" else "one process"}
     return out

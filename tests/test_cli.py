@@ -104,6 +104,16 @@ def test_image_steps_split_into_their_parts():
     assert "640x640 env_step_image, ms a step: band" in format_table({"640x640": {"env_step_image": fig}})
 
 
+def test_a_failing_workload_is_a_clear_error(tmp_path, monkeypatch):
+    import pipealign.benchmarks.perf as perf
+
+    real = perf.subprocess.run
+    monkeypatch.setattr(perf.subprocess, "run", lambda argv, **kw: real(
+        [*argv[:3], "bench", str(tmp_path / "missing.yaml")], **kw))  # a job that fails
+    with pytest.raises(ValueError, match="--long: `pipealign bench .*` failed .*no paper_bench"):
+        perf.workload_benchmark(tmp_path)
+
+
 def test_env_step_figures_cover_whole_episodes():
     from pipealign.benchmarks.perf import env_benchmark
 
