@@ -227,3 +227,39 @@ def test_a_band_is_put_back_exactly(camera640):
     assert np.any(lit != bare)
     again = renderer.render(scene, RenderOptions(laser_on=False), seed=2)
     assert np.array_equal(again, bare)
+
+
+@pytest.mark.parametrize("sub, key, gain", [(1, 5, 2.5), (2, 1023 * 16, 2.5), (1, 0, 0.0)])
+def test_plain_band_pixels_are_the_formula(sub, key, gain):
+    """The plain line's vectorised pixel passes write, byte for byte, background + light x
+    colour + gain x the bank read in order from ``key`` (here wrapping round its end), rounded
+    and saturated, and return the pixels they overwrote; a pixel outside the field hands the
+    band back to the general loop untouched."""
+    rng = np.random.default_rng(7)
+    clean = rng.integers(0, 256, (40, 50, 3)).astype(np.uint8)
+    frame = rng.integers(0, 256, (40, 50, 3)).astype(np.uint8)
+    spans = np.array([[3, 4, 19], [3, 30, 31], [17, 0, 50], [39, 45, 50]], np.int32)
+    rows = np.concatenate([np.full(e - f, r) for r, f, e in spans])
+    cols = np.concatenate([np.arange(f, e) for _, f, e in spans])
+    light = rng.uniform(0.0, 1.2, len(rows) * sub)
+    noise = rng.standard_normal(1 << 14).astype(np.float32)
+    colour = (300.0, 40.0, 9.0)
+    saved = np.empty((len(rows), 3), np.uint8)
+    before = frame.copy()
+    assert raster._paint_plain(frame, clean, spans, light, sub, *colour, noise, key, gain, saved)
+    total = np.zeros(len(rows))
+    for k in range(sub):
+        total = total + light[k::sub]
+    total = total / sub
+    at = (key + 3 * np.arange(len(rows))[:, None] + np.arange(3)) & (noise.size - 1)
+    v = np.abs((clean[rows, cols] + total[:, None] * np.array(colour)) + gain * noise[at]) + 0.5
+    want = np.where(v >= 255.0, 255, np.floor(v)).astype(np.uint8)
+    assert np.array_equal(frame[rows, cols], want)
+    assert np.array_equal(saved, before[rows, cols])
+    untouched = np.ones(frame.shape[:2], bool)
+    untouched[rows, cols] = False
+    assert np.array_equal(frame[untouched], before[untouched])
+    light[5 * sub] = np.nan  # outside the lens's field
+    again = frame.copy()
+    assert not raster._paint_plain(again, clean, spans, light, sub, *colour, noise, key, gain, saved)
+    assert np.array_equal(again, frame)
