@@ -194,13 +194,16 @@ def compose_frame(clean, noise, dr, dc, sign, field_cols, frame):
 @njit(cache=True)
 def restore_spans(frame, saved, spans):
     """Put the pixels of ``spans`` back to the values :func:`paint_spans` found there."""
-    m = 0
-    for i in range(spans.shape[0]):
-        r = spans[i, 0]
-        for c in range(spans[i, 1], spans[i, 2]):
-            for ch in range(3):
-                frame[r, c, ch] = saved[m, ch]
-            m += 1
+    width = frame.shape[1]
+    dst, src = frame.reshape(-1), saved.reshape(-1)
+    o = 0
+    for i in range(spans.shape[0]):  # flat views indexed from 0: a copy the compiler vectorises
+        a = 3 * (spans[i, 0] * width + spans[i, 1])
+        n = 3 * (spans[i, 2] - spans[i, 1])
+        d, b = dst[a:a + n], src[o:o + n]
+        for q in range(n):
+            d[q] = b[q]
+        o += n
 
 
 #: Size of the Gaussian bank the band's noise is read from (4 MiB of float32): each frame reads
@@ -217,13 +220,17 @@ def _sample_points(spans, sub, centre_rc):
         n += spans[i, 2] - spans[i, 1]
     rows, cols = np.empty(n * sub), np.empty(n * sub)
     m = 0
+    if sub == 1:  # views indexed from 0, which the compiler vectorises
+        for i in range(spans.shape[0]):
+            first, k = spans[i, 1], spans[i, 2] - spans[i, 1]
+            rv, cv = rows[m:m + k], cols[m:m + k]
+            for j in range(k):
+                rv[j], cv[j] = spans[i, 0], first + j
+            m += k
+        return rows, cols
     for i in range(spans.shape[0]):
         r = spans[i, 0]
         for c in range(spans[i, 1], spans[i, 2]):
-            if sub == 1:
-                rows[m], cols[m] = r, c
-                m += 1
-                continue
             dr, dc = r - centre_rc[0], c - centre_rc[1]
             norm = math.sqrt(dr * dr + dc * dc)
             ur, uc = (dr / norm, dc / norm) if norm > 0.0 else (0.0, 0.0)
