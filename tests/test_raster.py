@@ -8,7 +8,7 @@ import pytest
 from pipealign.envs.sensing.geometry import LaserPlane
 from pipealign.envs.sensing.perception import PerceptionOptions, laser_score, line_peaks, polar_samples
 from pipealign.envs.sensing.radial_scan import scan_band
-from pipealign.envs.world import raster, render
+from pipealign.envs.world import band_bytes, raster, render
 from pipealign.envs.world.render import FrameRenderer, RenderOptions, _laser_light, kernel_inputs
 from pipealign.envs.world.scene import Pipe, Scene
 
@@ -246,7 +246,7 @@ def test_plain_band_pixels_are_the_formula(sub, key, gain):
     colour = (300.0, 40.0, 9.0)
     saved = np.empty((len(rows), 3), np.uint8)
     before = frame.copy()
-    assert raster._paint_plain(frame, clean, spans, light, sub, *colour, noise, key, gain, saved)
+    assert band_bytes.paint_plain_band(frame, clean, spans, light, sub, *colour, noise, key, gain, saved)
     total = np.zeros(len(rows))
     for k in range(sub):
         total = total + light[k::sub]
@@ -261,5 +261,5 @@ def test_plain_band_pixels_are_the_formula(sub, key, gain):
     assert np.array_equal(frame[untouched], before[untouched])
     light[5 * sub] = np.nan  # outside the lens's field
     again = frame.copy()
-    assert not raster._paint_plain(again, clean, spans, light, sub, *colour, noise, key, gain, saved)
+    assert not band_bytes.paint_plain_band(again, clean, spans, light, sub, *colour, noise, key, gain, saved)
     assert np.array_equal(again, frame)

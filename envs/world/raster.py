@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from ..sensing.lens_kernels import world2cam_point
+from .band_bytes import paint_plain_band, restore_spans
 
 #: At most this many polygon crossings per image row (an annulus has 4).
 MAX_CROSSINGS = 16
@@ -191,21 +192,6 @@ def compose_frame(clean, noise, dr, dc, sign, field_cols, frame):
                 b[j] = min(max(np.int32(a[j]) - np.int32(z[j]), 0), 255)
 
 
-@njit(cache=True)
-def restore_spans(frame, saved, spans):
-    """Put the pixels of ``spans`` back to the values :func:`paint_spans` found there."""
-    width = frame.shape[1]
-    dst, src = frame.reshape(-1), saved.reshape(-1)
-    o = 0
-    for i in range(spans.shape[0]):  # flat views indexed from 0: a copy the compiler vectorises
-        a = 3 * (spans[i, 0] * width + spans[i, 1])
-        n = 3 * (spans[i, 2] - spans[i, 1])
-        d, b = dst[a:a + n], src[o:o + n]
-        for q in range(n):
-            d[q] = b[q]
-        o += n
-
-
 #: Size of the Gaussian bank the band's noise is read from (4 MiB of float32): each frame reads
 #: it from its own random offset, pixel after pixel, as the full frame reads its noise bank.
 NOISE_BANK_SIZE = 1 << 20
@@ -358,7 +344,7 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
     hot = 0 if colour[0] >= colour[1] and colour[0] >= colour[2] else (1 if colour[1] >= colour[2] else 2)
     k0, k1, k2 = colour[0], colour[1], colour[2]
     if (smask < 0 and not mapped and not spill > 0.0
-            and _paint_plain(frame, clean, spans, light, sub, k0, k1, k2, noise, noise_key,
+            and paint_plain_band(frame, clean, spans, light, sub, k0, k1, k2, noise, noise_key,
                              noise_gain, saved)):
         return saved
     m, p = 0, 0
@@ -400,73 +386,6 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
             dst[j, 1] = 255 if v1 >= 255.0 else np.uint8(v1)
             dst[j, 2] = 255 if v2 >= 255.0 else np.uint8(v2)
     return saved
-
-
-@njit(cache=True, inline="always")
-def _to_bytes(light, bg, noise, noise_gain) -> None:
-    """Background + light (+ noise), rounded and saturated into ``bg``, as in
-    :func:`paint_spans`."""
-    if noise_gain != 0.0:
-        for q in range(light.shape[0]):
-            v = abs((bg[q] + light[q]) + noise_gain * noise[q]) + 0.5  # as cv2.convertScaleAbs
-            bg[q] = 255 if v >= 255.0 else np.uint8(v)
-    else:
-        for q in range(light.shape[0]):
-            v = abs(bg[q] + light[q]) + 0.5
-            bg[q] = 255 if v >= 255.0 else np.uint8(v)
-
-
-@njit(cache=True)
-def _paint_plain(frame, clean, spans, light, sub, k0, k1, k2, noise, noise_key, noise_gain,
-                 saved) -> bool:
-    """:func:`paint_spans`' pixel loop for a plain line (no speckle, gain map or bloom) as long
-    passes over the band's bytes gathered from its spans, which the compiler vectorises (every
-    index counts up from 0 in a view: numba's negative-index handling would stop it): the
-    same arithmetic in the same order, hence the same bytes, 2-3x faster. ``False``, nothing
-    written, where a pixel lies outside the lens's field: the general loop paints that band."""
-    n_px = saved.shape[0]
-    lit = np.empty(3 * n_px)
-    totals = light if sub == 1 else np.empty(n_px)
-    if sub > 1:
-        for p in range(n_px):
-            px, total = light[p * sub:(p + 1) * sub], 0.0
-            for k in range(sub):
-                total += px[k]
-            totals[p] = total / sub
-    outside = False
-    for p in range(n_px):
-        outside |= not totals[p] == totals[p]
-    if outside:
-        return False
-    for p in range(n_px):  # 0.0 + x and x / 1 are x: the general loop's sum and mean
-        total = totals[p]
-        lit[3 * p], lit[3 * p + 1], lit[3 * p + 2] = total * k0, total * k1, total * k2
-    width = frame.shape[1]
-    src, dst, keep = clean.reshape(-1), frame.reshape(-1), saved.reshape(-1)
-    bg = np.empty(3 * n_px, np.uint8)
-    o = 0
-    for i in range(spans.shape[0]):  # gather the background, save the frame's pixels
-        a = 3 * (spans[i, 0] * width + spans[i, 1])
-        n = 3 * (spans[i, 2] - spans[i, 1])
-        d, s, k, b = dst[a:a + n], src[a:a + n], keep[o:o + n], bg[o:o + n]
-        for q in range(n):
-            k[q], b[q] = d[q], s[q]
-        o += n
-    # The bank is read in order from noise_key, round its end.
-    size = noise.shape[0]
-    start = noise_key & (size - 1)
-    head = min(3 * n_px, size - start)
-    _to_bytes(lit[:head], bg[:head], noise[start:start + head], noise_gain)
-    _to_bytes(lit[head:], bg[head:], noise[:3 * n_px - head], noise_gain)
-    o = 0
-    for i in range(spans.shape[0]):  # scatter
-        a = 3 * (spans[i, 0] * width + spans[i, 1])
-        n = 3 * (spans[i, 2] - spans[i, 1])
-        d, b = dst[a:a + n], bg[o:o + n]
-        for q in range(n):
-            d[q] = b[q]
-        o += n
-    return True
 
 
 #: The band holds the line out to this many sheet sigmas (0.2 % of its peak, under 1 DN).

@@ -21,7 +21,7 @@ import numpy as np
 from ..sensing.camera import OcamCamera
 from ..sensing.geometry import rot_x, rot_y
 from ..sensing.lens_kernels import cam2world_vector, world2cam_vector
-from . import jpeg, noise, raster, realistic
+from . import band_bytes, jpeg, noise, raster, realistic
 from . import realism as rz
 from .noise import add_noise
 from .realism import Realism
@@ -356,7 +356,7 @@ class FrameRenderer:
         power = options.laser_power * options.laser_power_scale if options.laser_on else 0.0
         last = self._spans
         if power <= 0:
-            raster.restore_spans(self._frame, self._saved, self._spans)
+            band_bytes.restore_spans(self._frame, self._saved, self._spans)
             self._spans, self._saved = _NO_SPANS, _NO_PIXELS
             return self._compressed(real, last)
         # The band's noise starts at a random offset of its bank (the frame's own stream; the
