@@ -46,8 +46,8 @@ def paint_plain_band(frame, clean, spans, light, sub, k0, k1, k2, noise, noise_k
                      saved) -> bool:
     """``raster.paint_spans``' pixel loop for a plain line (no speckle, gain map or bloom), as
     long passes over the band's bytes gathered from its spans: the same arithmetic in the same
-    order, hence the same bytes, 2-3x faster. ``False``, nothing
-    written, where a pixel lies outside the lens's field: the general loop paints that band."""
+    order, hence the same bytes, 2-3x faster. ``False``, nothing written, where a pixel lies
+    outside the lens's field: the general loop paints that band."""
     n_px = saved.shape[0]
     lit = np.empty(3 * n_px)
     totals = light if sub == 1 else np.empty(n_px)
