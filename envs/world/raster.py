@@ -227,7 +227,9 @@ def _sample_points(spans, sub, centre_rc):
     return rows, cols
 
 
-@njit(cache=True)
+# error_model="numpy": no zero test on each division (which would raise, and stops the
+# vectoriser); the quotients are the same, and a ray with qa = 0 gives NaN or inf, no error.
+@njit(cache=True, error_model="numpy")
 def laser_irradiance(rows, cols, lens, ss, proj, params, arcs, seam):
     """Laser irradiance (1 at the sheet's centre) at image points: the pixel's ray through the
     lens, its hit on the pipe's wall, a Gaussian in the hit's distance to the sheet.
