@@ -52,36 +52,53 @@ DCT = _dct_matrix()  # orthonormal: X = C^T F C
 DCT_T = np.ascontiguousarray(DCT.T)
 
 
+#: Blocks transformed side by side: a tile's (64, TILE) float32 and its buffer stay in L1.
+TILE = 64
+
+
 @njit(cache=True, inline="always")
-def _mul(a, b, out):
-    """out = a @ b for 8 x 8 float32: a row's 8 sums held in registers, over k in order."""
+def _left(a, x, out):
+    """out = a @ x for a tile of 8 x 8 float32 blocks laid out (64, blocks): each sum over k in
+    order from 0, the blocks side by side (views indexed from 0: the loop vectorises). Rows
+    8 i .. 8 i + 7 of a tile are contiguous, so each (i, k) is one pass."""
+    span = 8 * x.shape[1]
+    xf, of = x.reshape(-1), out.reshape(-1)
     for i in range(8):
-        o0 = o1 = o2 = o3 = o4 = o5 = o6 = o7 = np.float32(0.0)
+        o = of[i * span:(i + 1) * span]
+        o[:] = np.float32(0.0)
         for k in range(8):
-            f, r = a[i, k], b[k]
-            o0 += f * r[0]
-            o1 += f * r[1]
-            o2 += f * r[2]
-            o3 += f * r[3]
-            o4 += f * r[4]
-            o5 += f * r[5]
-            o6 += f * r[6]
-            o7 += f * r[7]
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = o0, o1, o2, o3
-        out[i, 4], out[i, 5], out[i, 6], out[i, 7] = o4, o5, o6, o7
+            f, r = a[i, k], xf[k * span:(k + 1) * span]
+            for q in range(span):
+                o[q] += f * r[q]
 
 
 @njit(cache=True, inline="always")
-def _quantise_block(x, c, ct, q, qinv, tmp, out):
-    """``x`` (8 x 8, level-shifted) -> DCT (C x C^T) -> quantised with ``q`` (``qinv`` its
-    reciprocal) -> inverse DCT (C^T F C), into ``out``; ``ct`` is C^T."""
-    _mul(c, x, tmp)
-    _mul(tmp, ct, out)
+def _right(x, a, out):
+    """out = x @ a for a batch of blocks laid out as in :func:`_left`."""
+    for i in range(8):
+        for j in range(8):
+            o = out[8 * i + j]
+            o[:] = np.float32(0.0)
+            for k in range(8):
+                f, r = a[k, j], x[8 * i + k]
+                for b in range(o.shape[0]):
+                    o[b] += f * r[b]
+
+
+@njit(cache=True)
+def _quantise_blocks(x, c, ct, q, tmp):
+    """Each block of ``x`` ((64, blocks), level-shifted) -> DCT (C x C^T) -> quantised with
+    ``q`` -> inverse DCT (C^T F C), in place; ``ct`` is C^T, ``tmp`` a buffer like ``x``."""
+    qinv = (np.float32(1.0) / q).astype(np.float32)
+    _left(c, x, tmp)
+    _right(tmp, ct, x)
     for i in range(8):
         for j in range(8):  # round half up, without floor's call (|coefficient / q| < 2048)
-            out[i, j] = np.float32(np.int32(out[i, j] * qinv[i, j] + np.float32(4096.5)) - 4096) * q[i, j]
-    _mul(ct, out, tmp)
-    _mul(tmp, c, out)
+            o, qi, qq = x[8 * i + j], qinv[i, j], q[i, j]
+            for b in range(o.shape[0]):
+                o[b] = np.float32(np.int32(o[b] * qi + np.float32(4096.5)) - 4096) * qq
+    _left(ct, x, tmp)
+    _right(tmp, c, x)
 
 
 @njit(cache=True, inline="always")
@@ -93,60 +110,68 @@ def _put(dst, r, c, ch, val):
 def compress_mcus(src, dst, flags, quant, c, ct):
     """JPEG-compress (and decode) every 16 x 16 block ``(i, j)`` with ``flags[i, j]`` of the RGB
     uint8 ``src`` into ``dst``; ``quant``: :func:`quant_tables`, ``c``, ``ct``: the DCT matrix
-    and its transpose. Blocks past the frame's edge are padded by replication, as encoders do."""
+    and its transpose. Blocks past the frame's edge are padded by replication, as encoders do.
+    The flagged blocks' 8 x 8 DCTs are taken side by side (the loop over blocks vectorises)."""
     h, w = src.shape[0], src.shape[1]
+    where = np.argwhere(flags)
+    n = where.shape[0]
+    # Block g sits in tile g // TILE, lane g % TILE: luma block 4 m + 2 by + bx of MCU m,
+    # chroma Cb of MCU m at m and its Cr at n + m. Zeros: the last tile's unused lanes.
+    luma = np.zeros(((4 * n + TILE - 1) // TILE, 64, TILE), np.float32)
+    chroma = np.zeros(((2 * n + TILE - 1) // TILE, 64, TILE), np.float32)
     ycc = np.empty((3, 16, 16), np.float32)
-    blk = np.empty((8, 8), np.float32)
-    tmp = np.empty((8, 8), np.float32)
-    res = np.empty((8, 8), np.float32)
-    luma = np.empty((16, 16), np.float32)
-    cb, cr = np.empty((8, 8), np.float32), np.empty((8, 8), np.float32)
-    qinv = (np.float32(1.0) / quant).astype(np.float32)
-    for bi in range(flags.shape[0]):
-        for bj in range(flags.shape[1]):
-            if not flags[bi, bj]:
-                continue
-            r0, c0 = bi * 16, bj * 16
-            for y in range(16):
-                rr = min(r0 + y, h - 1)
-                for x in range(16):
-                    cc = min(c0 + x, w - 1)
-                    R = np.float32(src[rr, cc, 0])
-                    G = np.float32(src[rr, cc, 1])
-                    B = np.float32(src[rr, cc, 2])
-                    ycc[0, y, x] = (np.float32(0.299) * R + np.float32(0.587) * G
-                                    + np.float32(0.114) * B - np.float32(128.0))
-                    ycc[1, y, x] = (np.float32(-0.168736) * R - np.float32(0.331264) * G
-                                    + np.float32(0.5) * B)
-                    ycc[2, y, x] = (np.float32(0.5) * R - np.float32(0.418688) * G
-                                    - np.float32(0.081312) * B)
-            for by in range(2):
-                for bx in range(2):
-                    for y in range(8):
-                        for x in range(8):
-                            blk[y, x] = ycc[0, 8 * by + y, 8 * bx + x]
-                    _quantise_block(blk, c, ct, quant[0], qinv[0], tmp, res)
-                    for y in range(8):
-                        for x in range(8):
-                            luma[8 * by + y, 8 * bx + x] = res[y, x]
-            for ch in range(1, 3):
+    for m in range(n):
+        r0, c0 = where[m, 0] * 16, where[m, 1] * 16
+        for y in range(16):
+            rr = min(r0 + y, h - 1)
+            for x in range(16):
+                cc = min(c0 + x, w - 1)
+                R = np.float32(src[rr, cc, 0])
+                G = np.float32(src[rr, cc, 1])
+                B = np.float32(src[rr, cc, 2])
+                ycc[0, y, x] = (np.float32(0.299) * R + np.float32(0.587) * G
+                                + np.float32(0.114) * B - np.float32(128.0))
+                ycc[1, y, x] = (np.float32(-0.168736) * R - np.float32(0.331264) * G
+                                + np.float32(0.5) * B)
+                ycc[2, y, x] = (np.float32(0.5) * R - np.float32(0.418688) * G
+                                - np.float32(0.081312) * B)
+        for by in range(2):
+            for bx in range(2):
+                g = 4 * m + 2 * by + bx
+                tile, lane = luma[g // TILE], g % TILE
                 for y in range(8):
                     for x in range(8):
-                        blk[y, x] = np.float32(0.25) * (
-                            ycc[ch, 2 * y, 2 * x] + ycc[ch, 2 * y, 2 * x + 1]
-                            + ycc[ch, 2 * y + 1, 2 * x] + ycc[ch, 2 * y + 1, 2 * x + 1])
-                _quantise_block(blk, c, ct, quant[1], qinv[1], tmp, res)
-                if ch == 1:
-                    cb[:] = res
-                else:
-                    cr[:] = res
-            for y in range(min(16, h - r0)):
-                for x in range(min(16, w - c0)):
-                    yy = luma[y, x] + np.float32(128.5)  # + 0.5: rounding
-                    u, v = cb[y // 2, x // 2], cr[y // 2, x // 2]
-                    _put(dst, r0 + y, c0 + x, 0, yy + np.float32(1.402) * v)
-                    _put(dst, r0 + y, c0 + x, 1, yy - np.float32(0.344136) * u - np.float32(0.714136) * v)
-                    _put(dst, r0 + y, c0 + x, 2, yy + np.float32(1.772) * u)
+                        tile[8 * y + x, lane] = ycc[0, 8 * by + y, 8 * bx + x]
+        for ch in range(1, 3):
+            g = m if ch == 1 else n + m
+            tile, lane = chroma[g // TILE], g % TILE
+            for y in range(8):
+                for x in range(8):
+                    tile[8 * y + x, lane] = np.float32(0.25) * (
+                        ycc[ch, 2 * y, 2 * x] + ycc[ch, 2 * y, 2 * x + 1]
+                        + ycc[ch, 2 * y + 1, 2 * x] + ycc[ch, 2 * y + 1, 2 * x + 1])
+    tmp = np.empty((64, TILE), np.float32)
+    for t in range(luma.shape[0]):
+        _quantise_blocks(luma[t], c, ct, quant[0], tmp)
+    for t in range(chroma.shape[0]):
+        _quantise_blocks(chroma[t], c, ct, quant[1], tmp)
+    for m in range(n):
+        r0, c0 = where[m, 0] * 16, where[m, 1] * 16
+        cb, cb_lane = chroma[m // TILE], m % TILE
+        cr, cr_lane = chroma[(n + m) // TILE], (n + m) % TILE
+        for by in range(2):
+            for bx in range(2):
+                g = 4 * m + 2 * by + bx
+                tile, lane = luma[g // TILE], g % TILE
+                for y in range(min(8, h - r0 - 8 * by)):
+                    for x in range(min(8, w - c0 - 8 * bx)):
+                        yy = tile[8 * y + x, lane] + np.float32(128.5)  # + 0.5: rounding
+                        p = 8 * (4 * by + y // 2) + 4 * bx + x // 2
+                        u, v = cb[p, cb_lane], cr[p, cr_lane]
+                        r, c = r0 + 8 * by + y, c0 + 8 * bx + x
+                        _put(dst, r, c, 0, yy + np.float32(1.402) * v)
+                        _put(dst, r, c, 1, yy - np.float32(0.344136) * u - np.float32(0.714136) * v)
+                        _put(dst, r, c, 2, yy + np.float32(1.772) * u)
 
 
 @njit(cache=True)
