@@ -97,6 +97,55 @@ def test_jpeg_loses_about_what_libjpeg_loses(cam):
     assert abs(psnr(jpeg.compress(img, 85)) - psnr(ref)) < 1.0
 
 
+def _jpeg_reference(img: np.ndarray, quality: int) -> np.ndarray:
+    """JPEG's lossy steps in float32 numpy, one rounding per operation in the documented order
+    (each matrix product summed over k from 0), blocks side by side along axis 0."""
+    f = np.float32
+    q, c, ct = jpeg.quant_tables(quality), jpeg.DCT, jpeg.DCT_T
+    h, w = img.shape[:2]
+    pad = np.pad(img, ((0, -h % 16), (0, -w % 16), (0, 0)), mode="edge").astype(f)
+    R, G, B = pad[..., 0], pad[..., 1], pad[..., 2]
+    y = f(0.299) * R + f(0.587) * G + f(0.114) * B - f(128.0)
+    cb = f(-0.168736) * R - f(0.331264) * G + f(0.5) * B
+    cr = f(0.5) * R - f(0.418688) * G - f(0.081312) * B
+    half = [f(0.25) * (((p[0::2, 0::2] + p[0::2, 1::2]) + p[1::2, 0::2]) + p[1::2, 1::2])
+            for p in (cb, cr)]
+
+    def mul(a, b):  # a, b: (8, 8) or (n, 8, 8)
+        out = np.zeros(np.broadcast_shapes(np.shape(a), np.shape(b)), f)
+        for i in range(8):
+            for j in range(8):
+                acc = np.zeros(out.shape[:-2], f)
+                for k in range(8):
+                    acc = acc + a[..., i, k] * b[..., k, j]
+                out[..., i, j] = acc
+        return out
+
+    def lossy(plane, table):
+        H, W = plane.shape
+        blocks = plane.reshape(H // 8, 8, W // 8, 8).swapaxes(1, 2).reshape(-1, 8, 8)
+        coef = mul(mul(c, blocks), ct)
+        coef = (np.trunc(coef * (f(1.0) / table).astype(f) + f(4096.5)).astype(np.int32)
+                - 4096).astype(f) * table
+        back = mul(mul(ct, coef), c)
+        return back.reshape(H // 8, W // 8, 8, 8).swapaxes(1, 2).reshape(H, W)
+
+    yy = lossy(y, q[0]) + f(128.5)
+    u, v = (np.repeat(np.repeat(lossy(p, q[1]), 2, 0), 2, 1) for p in half)
+    rgb = np.stack([yy + f(1.402) * v, yy - f(0.344136) * u - f(0.714136) * v, yy + f(1.772) * u], -1)
+    return np.where(rgb <= 0, 0, np.where(rgb >= 255, 255, np.trunc(rgb))).astype(np.uint8)[:h, :w]
+
+
+@pytest.mark.parametrize("quality", [30, 85])
+def test_jpeg_is_its_steps_to_the_byte(quality):
+    """The compiled JPEG (blocks transformed side by side, in tiles) gives the bytes of its
+    steps taken one by one in float32, past a tile's worth of blocks and at a ragged edge."""
+    rng = np.random.default_rng(quality)
+    img = np.clip(rng.normal(120, 60, (72, 90, 3)), 0, 255).astype(np.uint8)
+    img[:, 40:] = np.linspace(0, 255, 50)[None, :, None].astype(np.uint8)  # smooth part
+    assert np.array_equal(jpeg.compress(img, quality), _jpeg_reference(img, quality))
+
+
 def test_saturation_clips_the_core_and_blooms_into_the_other_colours(cam):
     plain = FrameRenderer(cam).render(SCENE, RenderOptions(), 1).astype(int)  # the same renderer
     hot = frame(cam, Realism(saturation=2.0)).astype(int)
