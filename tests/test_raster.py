@@ -263,3 +263,7 @@ def test_plain_band_pixels_are_the_formula(sub, key, gain):
     again = frame.copy()
     assert not band_bytes.paint_plain_band(again, clean, spans, light, sub, *colour, noise, key, gain, saved)
     assert np.array_equal(again, frame)
+    light[5 * sub] = 0.5  # a band that needs the bank more than once round: the general loop's
+    assert not band_bytes.paint_plain_band(again, clean, spans, light, sub, *colour, noise[:64],
+                                           key, gain, saved)
+    assert np.array_equal(again, frame)

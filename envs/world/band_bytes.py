@@ -14,7 +14,8 @@ from numba import njit
 
 @njit(cache=True)
 def restore_spans(frame, saved, spans):
-    """Put the pixels of ``spans`` back to the values ``raster.paint_spans`` found there."""
+    """Put the pixels of ``spans`` back to the values ``raster.paint_spans`` found there
+    (``frame`` C-contiguous, as the renderer's is)."""
     width = frame.shape[1]
     dst, src = frame.reshape(-1), saved.reshape(-1)
     o = 0
@@ -47,8 +48,11 @@ def paint_plain_band(frame, clean, spans, light, sub, k0, k1, k2, noise, noise_k
     """``raster.paint_spans``' pixel loop for a plain line (no speckle, gain map or bloom), as
     long passes over the band's bytes gathered from its spans: the same arithmetic in the same
     order, hence the same bytes, 2-3x faster. ``False``, nothing written, where a pixel lies
-    outside the lens's field: the general loop paints that band."""
+    outside the lens's field or the band needs more noise than the bank holds: the general
+    loop paints that band. The frame and background must be C-contiguous (the renderer's are)."""
     n_px = saved.shape[0]
+    if 3 * n_px > noise.shape[0]:  # the band reads the bank round more than once
+        return False
     lit = np.empty(3 * n_px)
     totals = light if sub == 1 else np.empty(n_px)
     if sub > 1:

@@ -228,7 +228,8 @@ def _sample_points(spans, sub, centre_rc):
 
 
 # error_model="numpy": no zero test on each division (which would raise, and stops the
-# vectoriser); the quotients are the same, and a ray with qa = 0 gives NaN or inf, no error.
+# vectoriser). The quotients are the same; a ray along the pipe's axis (qa = 0, only the exact
+# principal point) now gets no light instead of raising ZeroDivisionError.
 @njit(cache=True, error_model="numpy")
 def laser_irradiance(rows, cols, lens, ss, proj, params, arcs, seam):
     """Laser irradiance (1 at the sheet's centre) at image points: the pixel's ray through the
