@@ -86,12 +86,5 @@ def paint_plain_band(frame, clean, spans, light, sub, k0, k1, k2, noise, noise_k
     head = min(3 * n_px, size - start)
     _to_bytes(lit[:head], bg[:head], noise[start:start + head], noise_gain)
     _to_bytes(lit[head:], bg[head:], noise[:3 * n_px - head], noise_gain)
-    o = 0
-    for i in range(spans.shape[0]):  # scatter
-        a = 3 * (spans[i, 0] * width + spans[i, 1])
-        n = 3 * (spans[i, 2] - spans[i, 1])
-        d, b = dst[a:a + n], bg[o:o + n]
-        for q in range(n):
-            d[q] = b[q]
-        o += n
+    restore_spans(frame, bg.reshape((n_px, 3)), spans)  # scattered back: the same copy
     return True
