@@ -348,7 +348,7 @@ def paint_spans(frame, clean, spans, lens, ss, sub, proj, params, arcs, colour, 
     k0, k1, k2 = colour[0], colour[1], colour[2]
     if (smask < 0 and not mapped and not spill > 0.0
             and paint_plain_band(frame, clean, spans, light, sub, k0, k1, k2, noise, noise_key,
-                             noise_gain, saved)):
+                                 noise_gain, saved)):
         return saved
     m, p = 0, 0
     for i in range(spans.shape[0]):
