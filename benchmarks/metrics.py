@@ -67,9 +67,14 @@ def tracking(t, error, windows, band: float) -> tuple[float, float, float]:
     return float(np.sqrt(np.mean(x * x))), float(x.max()), float(np.mean(x <= band))
 
 
+SATURATED = 0.99  # a command this share of the limit or more is at the limit
+
+
 def saturation_share(commands, speed_limit: float | None) -> float:
     """Share of steps with either axis's command at the speed limit (NaN without a limit): how
-    much of an episode the task is decided by the limit rather than by the controller.
+    much of an episode the task is decided by the limit rather than by the controller. "At" is
+    within 1 % of it: an MPC's solution lands a solver's tolerance short of the limit (99.999
+    mm/s), and an exact test would count its steps by their last bits.
 
     The limit is the nominal one, the action limit every controller is given: under a plant
     mismatch a true drive slower than nominal also cuts commands below it, which this share
@@ -79,7 +84,7 @@ def saturation_share(commands, speed_limit: float | None) -> float:
     u = np.abs(np.asarray(commands, float))
     if u.size == 0:
         return math.nan
-    return float(np.mean(np.max(u, axis=1) >= speed_limit * (1 - 1e-9)))
+    return float(np.mean(np.max(u, axis=1) >= SATURATED * speed_limit))
 
 
 def travel_margin_mm(lunette_xy, travel_limit: float | None) -> float:

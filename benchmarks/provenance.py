@@ -1,5 +1,11 @@
 """Where a result came from: the commit, whether the tree was clean, the command, the versions.
 
+``numerics`` records what the numbers depend on beyond the code and the versions: the BLAS
+libraries loaded, their versions and core types (threadpoolctl), the CPU's model and SIMD
+flags, torch's CPU capability and BLAS, and the environment variables that steer them. Two runs
+that differ there agree within the stated tolerances, not to the bit (``benchmarks/tolerances``);
+``pipealign compare`` warns when they differ.
+
 Taken when a run *starts* (``pipealign bench``, ``pipealign train``), so a run's own outputs
 cannot make it look dirty. ``git_dirty`` is whether ``git status --porcelain`` lists any change
 outside ``results/`` (tracked edits and untracked files), with ``results/models/`` counted: the
@@ -12,6 +18,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import subprocess
 import sys
 from importlib import metadata
@@ -49,8 +56,73 @@ def git_state() -> dict:
     return {"git_commit": commit, "git_dirty": bool(dirty), "git_dirty_paths": dirty[:20]}
 
 
+_SIMD = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512bw", "avx512vl",
+         "avx512_vnni", "avx512_bf16", "amx_tile", "asimd", "sve")
+NUMERICS_ENV = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE", "OPENBLAS_NUM_THREADS",
+                "NPY_DISABLE_CPU_FEATURES", "ATEN_CPU_CAPABILITY", "MKL_CBWR", "NUMBA_CPU_NAME")
+
+
+def _cpu() -> dict:
+    model, flags = platform.processor() or platform.machine(), set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and value.strip():
+                model = value.strip()
+            elif key.strip() in ("flags", "Features"):
+                flags = set(value.split())
+            if flags and model:
+                break
+    except OSError:  # not Linux: numpy's own detection
+        from numpy._core._multiarray_umath import __cpu_features__
+
+        flags = {k.lower() for k, on in __cpu_features__.items() if on}
+    return {"model": model, "simd": [f for f in _SIMD if f in flags]}
+
+
+def _torch() -> dict | None:
+    try:
+        import torch
+    except ImportError:
+        return None
+    blas = re.search(r"BLAS_INFO=(\w+)", torch.__config__.show())
+    mkl = re.search(r"Math Kernel Library Version ([\w.]+)", torch.__config__.show())
+    return {"cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "blas": blas.group(1) if blas else None, "mkl_version": mkl.group(1) if mkl else None}
+
+
+def numerics() -> dict:
+    """The BLAS libraries (numpy's and scipy's), the CPU, torch's kernels and the steering
+    environment variables: what can change a last bit between two machines."""
+    import scipy.linalg  # noqa: F401 - loads scipy's own BLAS, so threadpoolctl sees it
+    from threadpoolctl import threadpool_info
+
+    blas = [{"library": i.get("internal_api"), "file": Path(i.get("filepath", "")).name,
+             "version": i.get("version"), "core_type": i.get("architecture")}
+            for i in threadpool_info() if i.get("user_api") == "blas"]
+    return {"blas": blas, "cpu": _cpu(), "torch": _torch(),
+            "env": {k: os.environ[k] for k in NUMERICS_ENV if k in os.environ}}
+
+
+def numerics_differences(a: dict | None, b: dict | None) -> list[str]:
+    """What differs between two runs' ``numerics`` (threads and file names aside), one line each."""
+    if not a or not b:
+        return ["numerics not recorded"]
+    def blas(n):
+        return sorted((x["library"], x["version"], x["core_type"]) for x in n.get("blas", []))
+    out = []
+    for what, x, y in (("BLAS (library, version, core type)", blas(a), blas(b)),
+                       ("CPU", a.get("cpu", {}).get("model"), b.get("cpu", {}).get("model")),
+                       ("SIMD flags", a.get("cpu", {}).get("simd"), b.get("cpu", {}).get("simd")),
+                       ("torch", a.get("torch"), b.get("torch")),
+                       ("environment", a.get("env"), b.get("env"))):
+        if x != y:
+            out.append(f"{what}: {x} against {y}")
+    return out
+
+
 def provenance(argv: list[str]) -> dict:
-    """Commit and tree state, command line, package versions, machine."""
+    """Commit and tree state, command line, package versions, machine and its numerics."""
     def version(pkg):
         try:
             return metadata.version(pkg)
@@ -59,4 +131,22 @@ def provenance(argv: list[str]) -> dict:
     return {**git_state(), "command_line": argv,
             "versions": {p: version(p) for p in PACKAGES},
             "python": sys.version.split()[0], "machine": platform.platform(),
-            "cpus": os.cpu_count()}
+            "cpus": os.cpu_count(), "numerics": numerics()}
+
+
+def numerics_warnings(dirs: list[str]) -> list[str]:
+    """``pipealign compare``'s warnings: each results folder whose ``run.json`` numerics differ
+    from the first folder's (their numbers then agree within tolerances, not to the bit)."""
+    import json
+
+    def load(d):
+        path = Path(d) / "run.json"
+        return json.loads(path.read_text()).get("numerics") if path.is_file() else None
+
+    first, out = load(dirs[0]), []
+    for d in dirs[1:]:
+        diff = numerics_differences(first, load(d))
+        if diff:
+            out.append(f"warning: {dirs[0]} and {d} ran on different numerics, so they agree within "
+                       "the stated tolerances, not to the bit: " + "; ".join(diff))
+    return out

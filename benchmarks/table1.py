@@ -318,10 +318,10 @@ def _percent(d: dict) -> dict:
 
 
 def write(results: list[dict], out: Path, provenance: dict | None = None) -> list[Path]:
-    """table1.md, table1.csv (every trial), table1.json (the summaries) and fig5.png (the first
-    calibrated trial) under ``out``, each written atomically; the written paths. Another world
-    than the ideal one writes table1_<world>.md, .csv and .json (its summaries with the run's
-    ``provenance``), no figure."""
+    """table1.md, table1.csv (every trial), table1.json (the summaries with the run's
+    ``provenance``) and fig5.png (the first calibrated trial) under ``out``, each written
+    atomically; the written paths. Another world than the ideal one writes table1_<world>.md,
+    .csv and .json, no figure."""
     world = results[0]["summary"].get("world", "ideal")
     if world != "ideal":
         return _write_world(results, out, world, provenance)
@@ -331,7 +331,7 @@ def write(results: list[dict], out: Path, provenance: dict | None = None) -> lis
     first = results[0]["summary"]
     atomic_write(paths[0], markdown(results))
     atomic_write(paths[1], _csv(results))
-    atomic_write(paths[2], json.dumps([r["summary"] for r in results], indent=2) + "\n")
+    atomic_write(paths[2], _json(results, provenance))
     shown = next((r for r in rows if r["ok"]), None)
     if shown is None:  # nothing calibrated: no figure to draw
         paths[3].unlink(missing_ok=True)
@@ -339,6 +339,11 @@ def write(results: list[dict], out: Path, provenance: dict | None = None) -> lis
     atomic_write(paths[3], figure5(first["resolution"], first["seed"], shown["max_angle_deg"],
                               shown["trial"]))
     return paths
+
+
+def _json(results: list[dict], provenance: dict | None) -> str:
+    return json.dumps({"provenance": provenance, "tables": [r["summary"] for r in results]},
+                      indent=2) + "\n"
 
 
 def _csv(results: list[dict]) -> str:
@@ -357,8 +362,7 @@ def _write_world(results: list[dict], out: Path, world: str, provenance: dict | 
     paths = [out / f"table1_{world}.{ext}" for ext in ("md", "csv", "json")]
     atomic_write(paths[0], markdown(results))
     atomic_write(paths[1], _csv(results))
-    doc = {"provenance": provenance, "tables": [r["summary"] for r in results]}
-    atomic_write(paths[2], json.dumps(doc, indent=2) + "\n")
+    atomic_write(paths[2], _json(results, provenance))
     return paths
 
 

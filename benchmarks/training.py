@@ -25,7 +25,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from pipealign.benchmarks.train_config import TrainConfig
+from pipealign.benchmarks.train_config import TrainConfig, load_train_config
 from pipealign.controllers.ppo import PolicyInterface
 from pipealign.envs.world.conditions import training_scenario
 from pipealign.envs.world.scenario import Randomisation, Scenario
@@ -217,3 +217,21 @@ def plot_training_curve(out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out / "training_curve.png", dpi=110)
     plt.close(fig)
+
+
+def train_command(args) -> int:
+    """``pipealign train``: load the config (every error before training starts), train each seed."""
+    overrides = list(args.set or [])
+    if args.n_envs is not None:
+        overrides.append(f"train.n_envs={args.n_envs}")
+    cfg = load_train_config(args.config, overrides)  # every error before training starts
+    seeds = args.seed or cfg.train.seeds
+    if args.resume and len(seeds) != 1:
+        raise ValueError("--resume continues one run: give exactly one --seed")
+    out = Path(args.out or Path("runs") / "train" / cfg.name)
+    for seed in seeds:
+        rec = train(cfg, out / f"seed{seed}", seed, Path(args.resume) if args.resume else None,
+                    progress=not args.no_progress, argv=["pipealign", *args.argv])
+        print(f"seed {seed}: {rec['env_steps']} steps in {rec['wall_time_s']:.0f} s "
+              f"({rec['steps_per_s']:.0f} steps/s) -> {out / f'seed{seed}'}")
+    return 0

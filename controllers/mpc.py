@@ -5,10 +5,11 @@ Per axis, the exact zero-order-hold model of the speed loop and integrator,
 with a chain for the command delay: the lunette's state follows from the commands sent, so the
 model runs it forward. The measured centre is ``p + d``, ``d`` what moves the pipe by itself
 (offsets, disturbances); it is the one thing to estimate, by a steady-state Kalman filter on a
-random walk (python-control's ``dlqe``) fed with ``y_k - p_{k - m}``, ``m`` the measurement
-delay. (With ``p`` estimated too, ``p`` and ``d`` would be indistinguishable: an integrating
-plant cannot tell its own offset from an output disturbance.) Because ``d`` is estimated and
-predicted constant, a step disturbance leaves no steady-state error.
+random walk (its closed form, :func:`random_walk_kalman_gain`; python-control's ``dlqe`` agrees
+to an ulp) fed with ``y_k - p_{k - m}``, ``m`` the measurement delay. (With ``p`` estimated
+too, ``p`` and ``d`` would be indistinguishable: an integrating plant cannot tell its own offset
+from an output disturbance.) Because ``d`` is estimated and predicted constant, a step
+disturbance leaves no steady-state error.
 
 Each step solves, per axis, the condensed QP over ``horizon`` commands
 
@@ -23,6 +24,10 @@ to a saturated proportional law on the estimate and the step is flagged (``flags
 the model is its ideal integrator with the server's move time (``LunetteConfig.move_time_s``:
 a command moves the rig for 1/60 s while the clock advances 0.01 s), and the default horizon of
 20 steps is 0.2 s, twice the time the loop's one-step delay and its unlimited speed need.
+
+Every product is taken by :mod:`.fixed_order`, never by ``@``: BLAS kernels sum in different
+orders, and the loop turns that last bit into different commands on another machine. OSQP
+does its own linear algebra, in a fixed order.
 """
 
 from __future__ import annotations
@@ -30,13 +35,13 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import control as ct
 import numpy as np
 import osqp
 import scipy.sparse as sp
 from pydantic import Field
 
 from .base import Controller, ControllerConfig, register, saturate
+from .fixed_order import matmul, matvec
 
 
 class MPCConfig(ControllerConfig):
@@ -67,6 +72,14 @@ class MPCConfig(ControllerConfig):
                    r_delta=trial.suggest_float("r_delta", 1e-7, 1e-2, log=True),
                    process_noise_disturbance_mm=trial.suggest_float(
                        "process_noise_disturbance_mm", 0.05, 20.0, log=True))
+
+
+def random_walk_kalman_gain(process_noise: float, measurement_noise: float) -> float:
+    """The steady-state Kalman gain of a random walk measured directly: the predicted variance
+    solves ``P^2 = Q (P + R)`` (the scalar Riccati equation), and the gain is ``P / (P + R)``."""
+    q, r = process_noise**2, measurement_noise**2
+    p = (q + math.sqrt(q * q + 4 * q * r)) / 2
+    return p / (p + r)
 
 
 def axis_model(dt: float, tau: float, cmd_delay: int, move_time_s: float | None = None):
@@ -122,17 +135,15 @@ class MPC(Controller):
         self.A, self.B, self.iP, self.iV, self.iApplied = axis_model(
             rig.dt_s, self.tau, lun.command_delay_steps, lun.move_time_s)
         A, B, n, N = self.A, self.B, self.A.shape[0], cfg.horizon
-        kf, _, _ = ct.dlqe(np.eye(1), np.eye(1), np.eye(1),
-                           np.array([[cfg.process_noise_disturbance_mm**2]]),
-                           np.array([[cfg.measurement_noise_mm**2]]))
-        self.kalman_gain = float(np.asarray(kf).ravel()[0])
+        self.kalman_gain = random_walk_kalman_gain(cfg.process_noise_disturbance_mm,
+                                                   cfg.measurement_noise_mm)
         # Prediction: x_k = Phi_k x0 + Gam_k U for k = 1..N.
         Phi, Gam = np.zeros((N, n, n)), np.zeros((N, n, N))
         xk, gk = np.eye(n), np.zeros((n, N))
         for k in range(N):
-            gk = A @ gk
+            gk = matmul(A, gk)
             gk[:, k] += B[:, 0]
-            xk = A @ xk
+            xk = matmul(A, xk)
             Phi[k], Gam[k] = xk, gk
         # Constraint rows at step k use the state before the step (x0 for k = 0).
         prev_phi = np.concatenate([np.eye(n)[None], Phi[:-1]])
@@ -144,8 +155,10 @@ class MPC(Controller):
             self.Fa, self.Ga = prev_phi[:, self.iApplied, :], prev_gam[:, self.iApplied, :]
         self.Fv, self.Gv = prev_phi[:, self.iV, :], prev_gam[:, self.iV, :]
         self.Dm = np.eye(N) - np.eye(N, k=-1)
-        H = 2 * (cfg.q * self.Gp.T @ self.Gp + cfg.r * np.eye(N)
-                 + cfg.r_delta * self.Dm.T @ self.Dm)
+        self.GpT = np.ascontiguousarray(self.Gp.T)
+        self.DmT = np.ascontiguousarray(self.Dm.T)
+        H = 2 * (cfg.q * matmul(self.GpT, self.Gp) + cfg.r * np.eye(N)
+                 + cfg.r_delta * matmul(self.DmT, self.Dm))
         rows = [np.eye(N)]
         self.has_accel = lun.accel_limit_mm_s2 is not None and self.tau > 0
         if self.has_accel:
@@ -177,11 +190,11 @@ class MPC(Controller):
         lo, hi = [np.full(N, -vmax)], [np.full(N, vmax)]
         if self.has_accel:
             slack = lun.accel_limit_mm_s2 * self.tau
-            off = (self.Fa - self.Fv) @ x0
+            off = matvec(self.Fa - self.Fv, x0)
             lo.append(-slack - off)
             hi.append(slack - off)
         if self.has_travel:
-            off = self.Fp @ x0
+            off = matvec(self.Fp, x0)
             lo.append(-lun.travel_limit_mm - off)
             hi.append(lun.travel_limit_mm - off)
         return np.concatenate(lo), np.concatenate(hi)
@@ -189,7 +202,7 @@ class MPC(Controller):
     def _estimate(self, y: np.ndarray | None) -> None:
         """Advance the lunette model with the last command; correct d with the measured centre."""
         if self.initialised:
-            self.x = self.A @ self.x + self.B @ self.u_prev[None, :]
+            self.x = matmul(self.A, self.x) + self.B * self.u_prev[None, :]
         elif y is not None:
             # At rest, the first offset taken as the lunette's own position (so the travel
             # limit applies to it); whatever moves the pipe later goes into d.
@@ -216,8 +229,8 @@ class MPC(Controller):
             x0 = self.x[:, axis]
             e1 = np.zeros(cfg.horizon)
             e1[0] = self.u_prev[axis]
-            target = self.Fp @ x0 + self.d[axis]  # predicted centre with no further command
-            q = 2 * (cfg.q * self.Gp.T @ target - cfg.r_delta * self.Dm.T @ e1)
+            target = matvec(self.Fp, x0) + self.d[axis]  # predicted centre with no further command
+            q = 2 * (cfg.q * matvec(self.GpT, target) - cfg.r_delta * matvec(self.DmT, e1))
             lo, hi = self._bounds(x0)
             solver = self.solvers[axis]
             solver.update(q=q, l=lo, u=hi)

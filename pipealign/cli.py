@@ -11,20 +11,20 @@ from collections.abc import Sequence
 _NUMBER_PAIR = re.compile(r"^-?\d")
 
 
-def _pair(text: str) -> tuple[float, float]:
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected two numbers 'X,Y', got {text!r}") from None
-    return x, y
+def _numbers(n: int, names: str):
+    """An argparse type: ``n`` comma-separated numbers (``names`` shows the form, e.g. 'X,Y')."""
+    def parse(text: str) -> tuple[float, ...]:
+        values = text.split(",")
+        try:
+            if len(values) == n:
+                return tuple(float(v) for v in values)
+        except ValueError:
+            pass
+        raise argparse.ArgumentTypeError(f"expected {n} numbers '{names}', got {text!r}")
+    return parse
 
 
-def _triple(text: str) -> tuple[float, float, float]:
-    try:
-        a, b, c = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected three numbers 'A,B,C', got {text!r}") from None
-    return a, b, c
+_pair, _triple = _numbers(2, "X,Y"), _numbers(3, "A,B,C")
 
 
 def _lens(name: str, resolution: int):
@@ -263,45 +263,28 @@ def cmd_index(args) -> int:
     return 0
 
 
-def cmd_train(args) -> int:
-    from pathlib import Path
-
-    from pipealign.benchmarks.train_config import load_train_config
-
-    overrides = list(args.set or [])
-    if args.n_envs is not None:
-        overrides.append(f"train.n_envs={args.n_envs}")
-    cfg = load_train_config(args.config, overrides)  # every error before training starts
-    seeds = args.seed or cfg.train.seeds
-    if args.resume and len(seeds) != 1:
-        raise ValueError("--resume continues one run: give exactly one --seed")
-    from pipealign.benchmarks.training import train
-
-    out = Path(args.out or Path("runs") / "train" / cfg.name)
-    for seed in seeds:
-        rec = train(cfg, out / f"seed{seed}", seed, Path(args.resume) if args.resume else None,
-                    progress=not args.no_progress, argv=["pipealign", *args.argv])
-        print(f"seed {seed}: {rec['env_steps']} steps in {rec['wall_time_s']:.0f} s "
-              f"({rec['steps_per_s']:.0f} steps/s) -> {out / f'seed{seed}'}")
-    return 0
-
-
 def cmd_compare(args) -> int:
     from pathlib import Path
 
+    from pipealign.benchmarks.provenance import numerics_warnings
     from pipealign.benchmarks.summary import compare_table
 
     text = compare_table(args.dirs, args.metric)
     print(text)
+    for line in numerics_warnings(args.dirs):
+        print(line, file=sys.stderr)
     if args.out:
         Path(args.out).write_text(text)
     return 0
 
 
-def cmd_tune(args) -> int:
-    from pipealign.benchmarks.tune import tune_command
+def _job(module: str, function: str):
+    """A verb whose job lives in ``pipealign.benchmarks.<module>`` (imported when it runs)."""
+    def run(args) -> int:
+        from importlib import import_module
 
-    return tune_command(args)
+        return getattr(import_module(f"pipealign.benchmarks.{module}"), function)(args)
+    return run
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -384,7 +367,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=None, help="trials (default: the config's tuning.trials)")
     p.add_argument("--out", default=None, help="output (default tuned/<controller>.yaml beside CONFIG)")
     _run_arguments(p, "runs/tune", "studies (sqlite, by name)")
-    p.set_defaults(func=cmd_tune)
+    p.set_defaults(func=_job("tune", "tune_command"))
+
+    p = sub.add_parser("reproduce", help="list, check (within the stated tolerances) or rebuild the "
+                       "committed artefacts of results/manifest.yaml")
+    p.add_argument("names", nargs="*", help="artefacts (default: all; see --list)")
+    for flag, what in (("--list", "each artefact and whether it is stale"),
+                       ("--check", "regenerate into a temporary folder, compare with the committed"),
+                       ("--stale", "rebuild what is stale, in dependency order")):
+        p.add_argument(flag, action="store_true", help=what)
+    p.add_argument("--keep", default=None, help="with --check: regenerate into this folder instead")
+    p.add_argument("--manifest", default=None, help="default results/manifest.yaml")
+    p.set_defaults(func=_job("reproduce", "command"))
 
     p = sub.add_parser("train", help="train the PPO baseline (stable-baselines3) from a config")
     _config_arguments(p, "a training config, e.g. configs/ppo.yaml")
@@ -396,7 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", default=None, metavar="CHECKPOINT",
                    help="continue from a checkpoint (checkpoints/ppo_<N>_steps.zip), one seed")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_train)
+    p.set_defaults(func=_job("training", "train_command"))
 
     p = sub.add_parser("compare", help="side-by-side table of benchmark output folders")
     p.add_argument("dirs", nargs="+")

@@ -1,3 +1,4 @@
+import csv
 import json
 from pathlib import Path
 
@@ -6,6 +7,9 @@ import pytest
 
 from pipealign.benchmarks import runner
 from pipealign.benchmarks.config import apply_set, load_bench_config
+from pipealign.benchmarks.provenance import numerics, numerics_differences
+from pipealign.benchmarks.reproduce import bench_tolerance_context
+from pipealign.benchmarks.tolerances import compare_episode_rows, compare_trajectories, format_deviations
 from pipealign.cli import main
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -180,19 +184,21 @@ PAPER = Path(__file__).resolve().parents[1] / "results" / "paper"
 
 @pytest.mark.skipif(not (PAPER / "trajectories.npz").is_file(), reason="results/paper not generated")
 @pytest.mark.parametrize("controller, scenario, seed", [("pid_pbvs", "paper-noiseless", 0),
+                                                         ("mpc", "paper-noisy-03", 0),
                                                          ("ppo", "paper-noisy-03", 1)])
 def test_committed_paper_results_regenerate(controller, scenario, seed):
-    """Two episodes of the committed results/paper, rerun: the same trajectories, bit for bit."""
+    """Episodes of the committed results/paper, rerun: the same trajectories within the stated
+    tolerances (benchmarks/tolerances.py: 0.05 mm, one step either side)."""
     cfg = load_bench_config(CONFIGS / "paper.yaml")
     task = next(t for t in runner.tasks(cfg)
                 if t.key[1:] == (controller, scenario, seed))
     res = runner.run_episode(task)
     assert res["ok"], res.get("traceback")
     with np.load(PAPER / "trajectories.npz") as z:
-        for name in ("true_centre_mm", "measured_centre_mm", "command_mm_s", "valid"):
-            want = z[f"{controller}/{scenario}/{seed}/{name}"]
-            got = res["arrays"][name]
-            np.testing.assert_array_equal(got.astype(want.dtype), want)
+        want = {n: z[f"{controller}/{scenario}/{seed}/{n}"]
+                for n in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s", "valid")}
+    deviations = compare_trajectories(res["arrays"], want, f"{controller}/{scenario}/{seed}")
+    assert all(d.ok for d in deviations), format_deviations(deviations)
 
 
 def test_trajectories_first_keeps_one_scenario_and_the_same_hash(tiny, tmp_path):
@@ -209,24 +215,41 @@ def test_trajectories_first_keeps_one_scenario_and_the_same_hash(tiny, tmp_path)
 QUICK = Path(__file__).resolve().parents[1] / "results" / "quick"
 
 
+def _check_against_committed(config: str, out: Path, committed: Path) -> None:
+    """episodes.csv against the committed one, cell by cell within the stated tolerances, and to
+    the bit where this machine's numerics (BLAS kernels, CPU, torch) are those that made it."""
+    period, bounds = bench_tolerance_context(CONFIGS / config)
+    deviations = compare_episode_rows(_rows(out / "episodes.csv"), _rows(committed / "episodes.csv"),
+                                      period, bounds)
+    assert all(d.ok for d in deviations), format_deviations(deviations)
+    made_on = json.loads((committed / "run.json").read_text()).get("numerics")
+    if not numerics_differences(made_on, numerics()):
+        assert _strip_timing((out / "episodes.csv").read_text()) == _strip_timing(
+            (committed / "episodes.csv").read_text())
+
+
+def _rows(path: Path) -> list[dict]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
 @pytest.mark.skipif(not (QUICK / "episodes.csv").is_file(), reason="results/quick not generated")
 def test_the_quick_bench_regenerates_its_committed_cells(tmp_path):
     """``pipealign bench configs/quick.yaml`` from an empty store: the committed episodes.csv,
-    cell for cell (compute times aside)."""
+    cell for cell within the stated tolerances (compute times aside); on the machine and BLAS
+    kernel that made it, to the bit."""
     out = tmp_path / "o"
     assert main(["bench", str(CONFIGS / "quick.yaml"), "--store", str(tmp_path / "s"),
                  "--out", str(out), "--no-progress"]) == 0
-    assert _strip_timing((out / "episodes.csv").read_text()) == _strip_timing(
-        (QUICK / "episodes.csv").read_text())
+    _check_against_committed("quick.yaml", out, QUICK)
 
 
 @pytest.mark.slow
 def test_the_paper_bench_regenerates_every_committed_cell(tmp_path):
     """``pipealign bench configs/paper.yaml`` from an empty store (147 episodes at 1920 px,
-    about 2 minutes on 2 cores): the committed episodes.csv, cell for cell (compute times
-    aside)."""
+    about 2 minutes on 2 cores): the committed episodes.csv, cell for cell within the stated
+    tolerances (compute times aside)."""
     out = tmp_path / "o"
     assert main(["bench", str(CONFIGS / "paper.yaml"), "--store", str(tmp_path / "s"),
                  "--out", str(out), "--no-progress"]) == 0
-    assert _strip_timing((out / "episodes.csv").read_text()) == _strip_timing(
-        (PAPER / "episodes.csv").read_text())
+    _check_against_committed("paper.yaml", out, PAPER)

@@ -172,9 +172,17 @@ def test_table1_regenerates_its_committed_first_trial():
     row = table1.trial(0, seed=1, resolution=1920, max_angle_deg=float(first["max_angle_deg"]))
     # Cell for cell as the csv writes them: the ideal world is what it was before the lens
     # refinement and the built target arrived.
+    # Within benchmarks/tolerances.py's calibration tolerances: the least squares reach the same
+    # optimum along a path that depends on the BLAS kernel.
+    from pipealign.benchmarks.tolerances import compare_calibration, format_deviations
+
     row = {"max_angle_deg": float(first["max_angle_deg"]), **row}
-    assert {k: (f"{v:.6g}" if isinstance(v, float) else str(v)) for k, v in row.items()} == first
-    summary = json.loads((ROOT / "results" / "calibration" / "table1.json").read_text())[0]
+    got = {k: (f"{v:.6g}" if isinstance(v, float) else str(v)) for k, v in row.items()}
+    deviations = compare_calibration(got, first, "table1.csv[0]")
+    assert got.keys() == first.keys() and all(d.ok for d in deviations), format_deviations(deviations)
+    doc = json.loads((ROOT / "results" / "calibration" / "table1.json").read_text())
+    assert doc["provenance"]["git_commit"] and doc["provenance"]["git_dirty"] is False
+    summary = doc["tables"][0]
     assert summary["cal_diameter_error_mm"]["median"] <= 0.5
     assert summary["uncal_diameter_error_mm"]["median"] > 10 * summary["cal_diameter_error_mm"]["median"]
 

@@ -80,7 +80,8 @@ def test_tracking_saturation_and_travel_margin():
     assert all(math.isnan(v) for v in M.tracking(T, e, [(20.0, 30.0)], 1.0))
     u = np.zeros((10, 2))
     u[:3, 0] = 100.0
-    u[3, 1] = -100.0
+    u[3, 1] = -99.5  # within 1 % of the limit: at it (an MPC lands a solver's tolerance short)
+    u[4, 0] = 98.9  # not
     assert M.saturation_share(u, 100.0) == pytest.approx(0.4)
     assert math.isnan(M.saturation_share(u, None))
     assert M.travel_margin_mm(np.array([[10.0, -400.0], [0.0, 0.0]]), 450.0) == pytest.approx(50.0)

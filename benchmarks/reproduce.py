@@ -1,0 +1,369 @@
+"""``pipealign reproduce``: every committed artefact, the command that makes it, and a check.
+
+``results/manifest.yaml`` lists each committed artefact once: its path, the ``pipealign``
+command that makes it, its inputs (configs, tuned files, models) and how a regeneration is
+compared with it. Three jobs read it:
+
+- ``--list``: each artefact, whether it is *stale* (an input changed after the commit its own
+  provenance names, or an artefact it needs is stale) and why;
+- ``NAME... --check``: regenerate into a temporary folder from an empty store and compare with
+  the committed one under :mod:`.tolerances`, printing what agrees, what differs and by how much;
+- ``--stale``: rebuild what is stale in place, in dependency order (a model before the
+  benchmarks that use it).
+
+Artefacts whose regeneration cannot be compared cell by cell (a tuning study, a training run:
+an ulp changes the path of a search) say so in the manifest (``check: none``, with the reason);
+the benchmarks that use them are what is checked.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+from . import tolerances as T
+
+ROOT = Path(__file__).resolve().parents[1]
+MANIFEST = ROOT / "results" / "manifest.yaml"
+
+
+class Artefact(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str
+    path: str = Field(description="the committed output, a folder or a file, from the repository")
+    command: list[str] = Field(description="pipealign's arguments, output options left out")
+    inputs: list[str] = Field(description="files and folders the command reads")
+    provenance: list[str] = Field(description="the files naming the commit it was made at")
+    check: Literal["episodes", "calibration", "none"]
+    compare: list[str] = Field(default_factory=list, description="calibration: files to compare")
+    why_not_checked: str | None = None
+    out: str = Field("folder", description="what --out names: the output folder, or a file")
+
+
+class Manifest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    artefacts: list[Artefact]
+
+    def named(self, names: list[str]) -> list[Artefact]:
+        known = {a.name: a for a in self.artefacts}
+        bad = [n for n in names if n not in known]
+        if bad:
+            raise ValueError(f"unknown artefact {', '.join(bad)}; choose from {', '.join(known)}")
+        return [known[n] for n in names]
+
+
+def load_manifest(path: Path = MANIFEST) -> Manifest:
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+        return Manifest.model_validate(doc)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no manifest") from None
+    except Exception as exc:  # pydantic's message names the field
+        raise ValueError(f"{path}: {exc}") from exc
+
+
+# -- staleness ------------------------------------------------------------------------------
+
+def _git(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["git", *args], capture_output=True, text=True, cwd=ROOT, timeout=30)
+
+
+def _commits(doc) -> list[str]:
+    """Every ``git_commit`` in a provenance document, at any depth."""
+    if isinstance(doc, dict):
+        own = [doc["git_commit"]] if isinstance(doc.get("git_commit"), str) else []
+        return own + [c for v in doc.values() if isinstance(v, dict | list) for c in _commits(v)]
+    if isinstance(doc, list):
+        return [c for v in doc for c in _commits(v)]
+    return []
+
+
+def _glob(pattern: str) -> list[Path]:
+    """The files a pattern names, from the repository (or from the root, if absolute)."""
+    p = Path(pattern)
+    if p.is_absolute():
+        return sorted(Path(p.anchor).glob(str(p.relative_to(p.anchor))))
+    return sorted(ROOT.glob(pattern))
+
+
+def made_at(art: Artefact) -> list[str]:
+    """The commits an artefact's provenance files name (one per file, e.g. one per seed)."""
+    out = []
+    for pattern in art.provenance:
+        for path in _glob(pattern):
+            text = path.read_text()
+            doc = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+            out += _commits(doc)[:1]
+    return out
+
+
+def changed_inputs(art: Artefact) -> tuple[list[str], str]:
+    """(inputs changed since the artefact was made, or a reason it cannot tell)."""
+    commits = made_at(art)
+    if not commits:
+        return [], "no provenance"
+    if not art.inputs:  # it reads nothing but code
+        return [], ""
+    changed: list[str] = []
+    for commit in dict.fromkeys(commits):
+        res = _git("diff", "--name-only", commit, "--", *art.inputs)
+        if res.returncode != 0:
+            return [], f"commit {commit[:8]} not in this history"
+        changed += [p for p in res.stdout.split() if not _same_yaml(commit, p)]
+        untracked = _git("ls-files", "--others", "--exclude-standard", "--", *art.inputs)
+        changed += untracked.stdout.split()
+    return list(dict.fromkeys(changed)), ""
+
+
+_PROSE = {"purpose", "kept_because"}  # a task's words for the reader: no episode reads them
+
+
+def _content(doc):
+    if isinstance(doc, dict):
+        return {k: _content(v) for k, v in doc.items() if k not in _PROSE}
+    return [_content(v) for v in doc] if isinstance(doc, list) else doc
+
+
+def _same_yaml(commit: str, path: str) -> bool:
+    """Whether a YAML file says the same as at ``commit`` (comments, layout and prose aside)."""
+    if not path.endswith((".yaml", ".yml")) or not (ROOT / path).is_file():
+        return False
+    then = _git("show", f"{commit}:{path}")
+    try:
+        return then.returncode == 0 and _content(yaml.safe_load(then.stdout)) == _content(
+            yaml.safe_load((ROOT / path).read_text()))
+    except yaml.YAMLError:
+        return False
+
+
+def needs(art: Artefact, manifest: Manifest) -> list[str]:
+    """The artefacts whose output is among this one's inputs."""
+    def inside(inp: str, out: str) -> bool:
+        return inp == out or inp.startswith(out.rstrip("/") + "/") or out.startswith(inp.rstrip("/") + "/")
+    return [o.name for o in manifest.artefacts
+            if o.name != art.name and any(inside(i, o.path) for i in art.inputs)]
+
+
+def staleness(manifest: Manifest) -> dict[str, str]:
+    """Per artefact: "" when current, else why it is stale (or cannot be told)."""
+    own = {}
+    for art in manifest.artefacts:
+        changed, why = changed_inputs(art)
+        own[art.name] = why or (f"changed: {', '.join(changed[:3])}"
+                                + (f" and {len(changed) - 3} more" if len(changed) > 3 else "")
+                                if changed else "")
+    out = dict(own)
+    for art in order(manifest, [a.name for a in manifest.artefacts]):
+        late = [n for n in needs(art, manifest) if out.get(n)]
+        if late and not out[art.name]:
+            out[art.name] = f"needs stale {', '.join(late)}"
+    return out
+
+
+def order(manifest: Manifest, names: list[str]) -> list[Artefact]:
+    """``names`` in dependency order (what an artefact needs first); a cycle is an error."""
+    done: list[str] = []
+    visiting: set[str] = set()
+
+    def visit(name: str) -> None:
+        if name in done:
+            return
+        if name in visiting:
+            raise ValueError(f"{MANIFEST.name}: dependency cycle through {name}")
+        visiting.add(name)
+        for dep in needs(manifest.named([name])[0], manifest):
+            visit(dep)
+        visiting.discard(name)
+        done.append(name)
+
+    for n in names:
+        visit(n)
+    wanted = set(names)
+    return manifest.named([n for n in done if n in wanted])
+
+
+# -- regeneration ---------------------------------------------------------------------------
+
+def command_line(art: Artefact, out: Path, store: Path | None) -> list[str]:
+    """The artefact's command with its output (and, for benchmarks, an empty store) redirected."""
+    target = out if art.out == "folder" else out / Path(art.path).name
+    cmd = [*art.command, "--out", str(target)]
+    if store is not None and art.command[0] in ("bench", "tune"):
+        cmd += ["--store", str(store), "--no-progress"]
+    if art.command[0] == "train":
+        cmd += ["--no-progress"]
+    return cmd
+
+
+def run_pipealign(args: list[str]) -> None:
+    """``pipealign ARGS`` in a fresh process (its own pools, its own BLAS state), from the
+    repository, so the configs' relative paths resolve as in the manifest."""
+    res = subprocess.run([sys.executable, "-m", "pipealign.cli", *args], cwd=ROOT)
+    if res.returncode != 0:
+        raise RuntimeError(f"pipealign {' '.join(args)} exited {res.returncode}")
+
+
+def _read_csv(path: Path) -> list[dict]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _records(path: Path) -> list[dict]:
+    if path.suffix == ".csv":
+        return _read_csv(path)
+    doc = json.loads(path.read_text())
+    if isinstance(doc, dict):  # {"provenance": ..., "tables"|"rows": [...]}
+        doc = next(v for k, v in doc.items() if k != "provenance")
+    return doc
+
+
+def bench_tolerance_context(config_path: Path) -> tuple[float, dict]:
+    """(control period, per (variant, scenario) the last settling time of each segment) of a
+    benchmark config: what :func:`tolerances.compare_episode_rows` needs."""
+    from .config import load_bench_config
+    from .runner import variant_scenarios, variants
+
+    cfg = load_bench_config(config_path)
+    bounds = {}
+    for var in variants(cfg):
+        _, dt, steps, _ = cfg.variant_env(var).plant()
+        horizon = dt * steps
+        for sc in variant_scenarios(cfg, var):
+            starts = list(sc.segment_starts_s(horizon))
+            ends = [*starts[1:], horizon]
+            bounds[(var.label, sc.id)] = [e - s - cfg.metrics.dwell_s
+                                          for s, e in zip(starts, ends, strict=True)]
+        period = dt
+    return period, bounds
+
+
+def compare(art: Artefact, regenerated: Path) -> list[T.Deviation]:
+    """The regenerated output against the committed one."""
+    committed = ROOT / art.path
+    if art.check == "episodes":
+        period, bounds = bench_tolerance_context(ROOT / art.command[1])
+        return T.compare_episode_rows(_read_csv(regenerated / "episodes.csv"),
+                                      _read_csv(committed / "episodes.csv"), period, bounds)
+    if art.check == "calibration":
+        out = []
+        for name in art.compare:
+            got, want = _records(regenerated / name), _records(committed / name)
+            if len(got) != len(want):
+                out.append(T.Deviation(name, "(records)", len(got), len(want), "exact", False))
+            for i, (g, w) in enumerate(zip(got, want, strict=False)):
+                out += T.compare_calibration(g, w, f"{name}[{i}]")
+        return out
+    return []
+
+
+def check(art: Artefact, keep: Path | None = None) -> tuple[list[T.Deviation], float]:
+    """Regenerate ``art`` from an empty store into a temporary folder (or ``keep``) and compare;
+    (deviations, wall seconds)."""
+    if art.check == "none":
+        return [], 0.0
+    with tempfile.TemporaryDirectory(prefix=f"reproduce-{art.name}-") as tmp:
+        work = Path(keep) if keep else Path(tmp)
+        out = work / "out"
+        out.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        run_pipealign(command_line(art, out, work / "store"))
+        wall = time.perf_counter() - t0
+        return compare(art, out), wall
+
+
+def rebuild(art: Artefact) -> None:
+    """Regenerate ``art`` in place (its committed path)."""
+    target = ROOT / art.path
+    out = target if art.out == "folder" else target.parent
+    with tempfile.TemporaryDirectory(prefix=f"reproduce-{art.name}-store-") as store:
+        run_pipealign(command_line(art, out, Path(store)))  # an empty store: nothing reused
+
+
+# -- the verb -------------------------------------------------------------------------------
+
+def command(args) -> int:
+    manifest = load_manifest(Path(args.manifest) if args.manifest else MANIFEST)
+    names = args.names or [a.name for a in manifest.artefacts]
+    arts = order(manifest, names) if args.names else manifest.artefacts
+    if sum([args.list, args.check, args.stale]) != 1:
+        raise ValueError("say one of --list, --check or --stale")
+    if args.list:
+        stale = staleness(manifest)
+        width = max(len(a.name) for a in arts)
+        for a in arts:
+            state = f"stale ({stale[a.name]})" if stale[a.name] else "current"
+            checked = a.check if a.check != "none" else "not compared"
+            print(f"{a.name:<{width}}  {state:<40}  {checked:<12}  pipealign {' '.join(a.command)}")
+        return 0
+    if args.stale:
+        stale = staleness(manifest)
+        todo = [a for a in order(manifest, names) if stale[a.name]]
+        if not todo:
+            print("nothing is stale")
+        for a in todo:
+            print(f"rebuilding {a.name} ({stale[a.name]}): pipealign {' '.join(a.command)}", flush=True)
+            rebuild(a)
+        return 0
+    failed = 0
+    rows = []
+    for a in arts:
+        if a.check == "none":
+            rows.append((a.name, "not compared", a.why_not_checked or "", ""))
+            continue
+        print(f"regenerating {a.name}: pipealign {' '.join(a.command)}", flush=True)
+        devs, wall = check(a, Path(args.keep) / a.name if args.keep else None)
+        bad = [d for d in devs if not d.ok]
+        failed += bool(bad)
+        worst = T.max_deviations(devs)
+        largest = sorted(worst.items(), key=lambda kv: -_rank(kv[1]))[:4]
+        summary = ", ".join(f"{c} {v:.3g}" for c, v in largest)
+        rows.append((a.name, "DIFFERS" if bad else "agrees",
+                     f"{len(devs) - len(bad)} cells within tolerance, {len(bad)} beyond",
+                     f"{wall:.0f} s" + (f"; largest: {summary}" if summary else "")))
+        if bad:
+            print(T.format_deviations(devs))
+    print("\n| artefact | verdict | cells | wall time, largest deviations |\n|---|---|---|---|")
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+    return 1 if failed else 0
+
+
+def _rank(v: float) -> float:
+    return math.inf if not math.isfinite(v) else v
+
+
+def bench_inputs(config_path: Path) -> list[str]:
+    """What a benchmark config reads, from the repository: the file and its includes, the tuned
+    files of its ``params: tuned`` controllers and the model folders of its learned ones."""
+    from .config import load_bench_config
+
+    config_path = Path(config_path).resolve()
+    files, todo = [], [config_path]
+    while todo:
+        path = todo.pop()
+        if path in files:
+            continue
+        files.append(path)
+        doc = yaml.safe_load(path.read_text()) or {}
+        todo += [(path.parent / inc).resolve() for inc in doc.get("include", []) or []]
+    cfg = load_bench_config(config_path)
+    out = [str(p.relative_to(ROOT)) for p in files]
+    for c in cfg.controllers:
+        if c.tuned_from:
+            out.append(str((config_path.parent / c.tuned_from).resolve().relative_to(ROOT)))
+        models = (c.config or {}).get("models_dir") if c.name == "ppo" else None
+        if c.name == "ppo":
+            out.append(models or "results/models/ppo")
+    return list(dict.fromkeys(out))

@@ -1,0 +1,391 @@
+# Every committed artefact, listed once (`pipealign reproduce`, benchmarks/reproduce.py):
+# `command` is pipealign's arguments (the output and an empty store are added when it runs),
+# `inputs` what it reads (an artefact is stale when one changed after the commit its
+# `provenance` names, or when an artefact it reads is stale), `check` how a regeneration is
+# compared with the committed one under benchmarks/tolerances.py: `episodes` (episodes.csv,
+# cell by cell), `calibration` (the files in `compare`), or `none` with the reason.
+# Table 1 and the accuracy table read nothing but code: they have no inputs to go stale.
+artefacts:
+- name: models-ppo
+  path: results/models/ppo
+  command:
+  - train
+  - configs/ppo.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  - --seed
+  - '2'
+  inputs:
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/models/ppo/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (5-7
+    minutes a seed on 2 cores)'
+- name: models-ppo_fast
+  path: results/models/ppo_fast
+  command:
+  - train
+  - configs/ppo_fast.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  - --seed
+  - '2'
+  inputs:
+  - configs/ppo_fast.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/models/ppo_fast/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (5-7
+    minutes a seed on 2 cores)'
+- name: models-ppo_seed
+  path: results/models/ppo_seed
+  command:
+  - train
+  - configs/ppo_seed.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  - --seed
+  - '2'
+  inputs:
+  - configs/ppo_seed.yaml
+  - configs/ppo_fast.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/models/ppo_seed/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (5-7
+    minutes a seed on 2 cores)'
+- name: models-ppo_suite
+  path: results/models/ppo_suite
+  command:
+  - train
+  - configs/ppo_suite.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  - --seed
+  - '2'
+  inputs:
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/models/ppo_suite/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (5-7
+    minutes a seed on 2 cores)'
+- name: tuned-pid_pbvs
+  path: configs/tuned/pid_pbvs.yaml
+  command:
+  - tune
+  - configs/tune.yaml
+  - --controller
+  - pid_pbvs
+  out: file
+  inputs:
+  - configs/tune.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - configs/tuned/pid_pbvs.yaml
+  check: none
+  why_not_checked: 'a tuning study is a search: an ulp in one trial''s score changes the sampler''s next
+    choice, so another machine finds other (equally good) parameters; the benchmarks that read the tuned
+    file are what is checked, and `--stale` reruns the study (about an hour on 2 cores)'
+- name: tuned-ibvs
+  path: configs/tuned/ibvs.yaml
+  command:
+  - tune
+  - configs/tune.yaml
+  - --controller
+  - ibvs
+  out: file
+  inputs:
+  - configs/tune.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - configs/tuned/ibvs.yaml
+  check: none
+  why_not_checked: 'a tuning study is a search: an ulp in one trial''s score changes the sampler''s next
+    choice, so another machine finds other (equally good) parameters; the benchmarks that read the tuned
+    file are what is checked, and `--stale` reruns the study (about an hour on 2 cores)'
+- name: tuned-mpc
+  path: configs/tuned/mpc.yaml
+  command:
+  - tune
+  - configs/tune.yaml
+  - --controller
+  - mpc
+  out: file
+  inputs:
+  - configs/tune.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - configs/tuned/mpc.yaml
+  check: none
+  why_not_checked: 'a tuning study is a search: an ulp in one trial''s score changes the sampler''s next
+    choice, so another machine finds other (equally good) parameters; the benchmarks that read the tuned
+    file are what is checked, and `--stale` reruns the study (about an hour on 2 cores)'
+- name: tuned-suite-pid_pbvs
+  path: configs/tuned/suite/pid_pbvs.yaml
+  command:
+  - tune
+  - configs/tune_suite.yaml
+  - --controller
+  - pid_pbvs
+  out: file
+  inputs:
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - configs/tuned/suite/pid_pbvs.yaml
+  check: none
+  why_not_checked: 'a tuning study is a search: an ulp in one trial''s score changes the sampler''s next
+    choice, so another machine finds other (equally good) parameters; the benchmarks that read the tuned
+    file are what is checked, and `--stale` reruns the study (about an hour on 2 cores)'
+- name: tuned-suite-ibvs
+  path: configs/tuned/suite/ibvs.yaml
+  command:
+  - tune
+  - configs/tune_suite.yaml
+  - --controller
+  - ibvs
+  out: file
+  inputs:
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - configs/tuned/suite/ibvs.yaml
+  check: none
+  why_not_checked: 'a tuning study is a search: an ulp in one trial''s score changes the sampler''s next
+    choice, so another machine finds other (equally good) parameters; the benchmarks that read the tuned
+    file are what is checked, and `--stale` reruns the study (about an hour on 2 cores)'
+- name: tuned-suite-mpc
+  path: configs/tuned/suite/mpc.yaml
+  command:
+  - tune
+  - configs/tune_suite.yaml
+  - --controller
+  - mpc
+  out: file
+  inputs:
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - configs/tuned/suite/mpc.yaml
+  check: none
+  why_not_checked: 'a tuning study is a search: an ulp in one trial''s score changes the sampler''s next
+    choice, so another machine finds other (equally good) parameters; the benchmarks that read the tuned
+    file are what is checked, and `--stale` reruns the study (about an hour on 2 cores)'
+- name: quick
+  path: results/quick
+  command:
+  - bench
+  - configs/quick.yaml
+  inputs:
+  - configs/quick.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/quick/run.json
+  check: episodes
+- name: paper
+  path: results/paper
+  command:
+  - bench
+  - configs/paper.yaml
+  inputs:
+  - configs/paper.yaml
+  - configs/parts/controllers.yaml
+  - configs/parts/env_lunette.yaml
+  - results/models/ppo
+  provenance:
+  - results/paper/run.json
+  check: episodes
+- name: random
+  path: results/random
+  command:
+  - bench
+  - configs/random.yaml
+  inputs:
+  - configs/random.yaml
+  - configs/parts/controllers.yaml
+  - configs/parts/env_lunette.yaml
+  - results/models/ppo
+  provenance:
+  - results/random/run.json
+  check: episodes
+- name: robustness
+  path: results/robustness
+  command:
+  - bench
+  - configs/robustness.yaml
+  inputs:
+  - configs/robustness.yaml
+  - configs/parts/controllers.yaml
+  - configs/parts/env_lunette.yaml
+  - results/models/ppo
+  provenance:
+  - results/robustness/run.json
+  check: episodes
+- name: geometry
+  path: results/geometry
+  command:
+  - bench
+  - configs/geometry.yaml
+  inputs:
+  - configs/geometry.yaml
+  - configs/parts/controllers.yaml
+  - configs/parts/env_lunette.yaml
+  - results/models/ppo
+  provenance:
+  - results/geometry/run.json
+  check: episodes
+- name: calibrated_servoing
+  path: results/calibrated_servoing
+  command:
+  - bench
+  - configs/calibrated_servoing.yaml
+  inputs:
+  - configs/calibrated_servoing.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/calibrated_servoing/run.json
+  check: episodes
+- name: ibvs_interaction
+  path: results/ibvs_interaction
+  command:
+  - bench
+  - configs/ibvs_interaction.yaml
+  inputs:
+  - configs/ibvs_interaction.yaml
+  - configs/paper.yaml
+  - configs/parts/controllers.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/ibvs_interaction/run.json
+  check: episodes
+- name: seed_fig7
+  path: results/seed_fig7
+  command:
+  - bench
+  - configs/seed_fig7.yaml
+  inputs:
+  - configs/seed_fig7.yaml
+  - results/models/ppo_seed
+  provenance:
+  - results/seed_fig7/run.json
+  check: episodes
+- name: paper_tuned
+  path: results/paper_tuned
+  command:
+  - bench
+  - configs/paper_tuned.yaml
+  inputs:
+  - configs/paper_tuned.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tuned/pid_pbvs.yaml
+  - configs/tuned/ibvs.yaml
+  - configs/tuned/mpc.yaml
+  provenance:
+  - results/paper_tuned/run.json
+  check: episodes
+- name: random_tuned
+  path: results/random_tuned
+  command:
+  - bench
+  - configs/random_tuned.yaml
+  inputs:
+  - configs/random_tuned.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tuned/pid_pbvs.yaml
+  - configs/tuned/ibvs.yaml
+  - configs/tuned/mpc.yaml
+  provenance:
+  - results/random_tuned/run.json
+  check: episodes
+- name: random_ppo_fast
+  path: results/random_ppo_fast
+  command:
+  - bench
+  - configs/random_ppo_fast.yaml
+  inputs:
+  - configs/random_ppo_fast.yaml
+  - configs/random.yaml
+  - configs/parts/controllers.yaml
+  - configs/parts/env_lunette.yaml
+  - results/models/ppo
+  - results/models/ppo_fast
+  provenance:
+  - results/random_ppo_fast/run.json
+  check: episodes
+- name: suite
+  path: results/suite
+  command:
+  - bench
+  - configs/suite.yaml
+  inputs:
+  - configs/suite.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tuned/suite/pid_pbvs.yaml
+  - configs/tuned/suite/ibvs.yaml
+  - configs/tuned/suite/mpc.yaml
+  - results/models/ppo_suite
+  provenance:
+  - results/suite/run.json
+  check: episodes
+- name: table1
+  path: results/calibration
+  command:
+  - table1
+  inputs: []
+  provenance:
+  - results/calibration/table1.json
+  check: calibration
+  compare:
+  - table1.json
+  - table1.csv
+- name: table1-realistic
+  path: results/calibration
+  command:
+  - table1
+  - --world
+  - realistic
+  inputs: []
+  provenance:
+  - results/calibration/table1_realistic.json
+  check: calibration
+  compare:
+  - table1_realistic.json
+  - table1_realistic.csv
+- name: accuracy-realistic
+  path: results/accuracy
+  command:
+  - accuracy
+  - --world
+  - realistic
+  - --frames
+  - '20'
+  inputs: []
+  provenance:
+  - results/accuracy/accuracy_realistic.json
+  check: calibration
+  compare:
+  - accuracy_realistic.json

@@ -1,0 +1,214 @@
+"""Reproducible anywhere: the tolerances a regeneration is held to, the manifest of committed
+artefacts, their staleness, and a regeneration under another BLAS kernel."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from pipealign.benchmarks import reproduce as R
+from pipealign.benchmarks import tolerances as T
+from pipealign.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+ROW = {"variant": "base", "controller": "mpc", "scenario": "random-0000", "training_seed": "0",
+       "success": "True", "failed": "False", "failure": "", "settling_time_s": "2.400000",
+       "recovery_time_s": "2.100000", "steady_state_error_mm": "0.010000", "iae_mm_s": "500.0",
+       "score": "0.900000", "oracle_ratio": "1.100000", "invalid_frames": "0",
+       "compute_ms_median": "0.31"}
+
+
+def _compare(**changes):
+    got = {**ROW, **changes}
+    return T.compare_episode_rows([got], [ROW], 0.02, {("base", "random-0000"): [5.0, 5.0]})
+
+
+@pytest.mark.parametrize("changes, ok", [
+    ({"settling_time_s": "2.420000"}, True),            # one period
+    ({"settling_time_s": "2.440000"}, False),           # two
+    ({"steady_state_error_mm": "0.059"}, True),          # 0.049 mm
+    ({"steady_state_error_mm": "0.061"}, False),         # 0.051 mm
+    ({"iae_mm_s": "504.9"}, True), ({"iae_mm_s": "506"}, False),
+    ({"score": "0.909"}, True), ({"score": "0.93"}, False),
+    ({"invalid_frames": "1"}, False),
+    ({"compute_ms_median": "9.0"}, True),               # wall-clock: never compared
+])
+def test_each_column_is_held_to_its_stated_tolerance(changes, ok):
+    deviations = _compare(**changes)
+    assert all(d.ok for d in deviations) == ok and (ok or deviations)
+
+
+def test_a_ratio_may_move_by_what_one_period_of_its_time_implies():
+    # 0.05 s settling against a 0.03 s bound: one 0.01 s period moves the ratio by a fifth.
+    row = {**ROW, "settling_time_s": "0.050000", "oracle_ratio": "1.666667"}
+    got = {**row, "settling_time_s": "0.060000", "oracle_ratio": "2.000000"}
+    devs = T.compare_episode_rows([got], [row], 0.01, {})
+    assert devs and all(d.ok for d in devs)
+
+
+def test_a_success_flag_may_flip_only_where_a_time_sits_on_its_boundary():
+    # Settled 4.99 s into a segment that allows 5.0 s: one more period censors it.
+    near = T.compare_episode_rows(
+        [{**ROW, "success": "False", "recovery_time_s": "nan"}],
+        [{**ROW, "recovery_time_s": "4.990000"}], 0.02, {("base", "random-0000"): [5.0, 5.0]})
+    assert near and all(d.ok for d in near)
+    far = _compare(success="False", recovery_time_s="nan")
+    assert {d.column for d in far if not d.ok} == {"success", "recovery_time_s"}
+
+
+def test_a_failure_names_the_cell_both_values_and_the_tolerance():
+    text = T.format_deviations(_compare(steady_state_error_mm="0.2"))
+    assert "base/mpc/random-0000/0 steady_state_error_mm: 0.2 against 0.010000 committed" in text
+    assert "BEYOND 0.05" in text and "1 cells beyond tolerance" in text
+
+
+def test_a_missing_row_is_beyond_any_tolerance():
+    devs = T.compare_episode_rows([], [ROW], 0.02)
+    assert [(d.column, d.ok) for d in devs] == [("(row)", False)]
+
+
+def test_trajectories_compare_as_a_tube_one_step_wide():
+    t = np.arange(1, 101) * 0.02
+    x = np.stack([np.minimum(100 * t, 50.0), np.zeros_like(t)], axis=1)  # at 100 mm/s, then held
+    want = {"t_s": t, "true_centre_mm": x, "valid": np.ones(100, bool)}
+    shifted = {**want, "true_centre_mm": np.concatenate([x[:1], x[:-1]])}  # one frame late
+    assert all(d.ok for d in T.compare_trajectories(shifted, want, "e"))
+    off = {**want, "true_centre_mm": x + 0.1}
+    assert not all(d.ok for d in T.compare_trajectories(off, want, "e"))
+
+
+def test_calibration_tolerances_go_by_the_unit_of_the_field():
+    want = {"trials": 40, "err_camera_pitch_deg": {"median": -0.00029424},
+            "cal_diameter_error_mm": {"median": 0.11}, "rms_px": 0.13222}
+    close = {"trials": 40, "err_camera_pitch_deg": {"median": -0.000294231},
+             "cal_diameter_error_mm": {"median": 0.11005}, "rms_px": 0.13223}
+    assert all(d.ok for d in T.compare_calibration(close, want, "t"))
+    assert not all(d.ok for d in T.compare_calibration({**close, "trials": 39}, want, "t"))
+    far = {**close, "err_camera_pitch_deg": {"median": 0.001}}
+    assert [d.column for d in T.compare_calibration(far, want, "t") if not d.ok] == ["median"]
+
+
+# -- the manifest -------------------------------------------------------------------------
+
+MANIFEST = R.load_manifest()
+
+
+def test_every_committed_artefact_is_in_the_manifest_once():
+    names = [a.name for a in MANIFEST.artefacts]
+    assert len(names) == len(set(names))
+    paths = {a.path for a in MANIFEST.artefacts}
+    committed = {str(p.parent.relative_to(ROOT)) for p in (ROOT / "results").glob("*/run.json")}
+    committed |= {str(p.relative_to(ROOT)) for p in (ROOT / "results" / "models").iterdir()}
+    committed |= {str(p.relative_to(ROOT)) for p in (ROOT / "configs" / "tuned").rglob("*.yaml")}
+    assert committed <= paths, f"not in results/manifest.yaml: {sorted(committed - paths)}"
+    for a in MANIFEST.artefacts:
+        assert (ROOT / a.path).exists(), a.path
+        assert R._glob(a.provenance[0]), f"{a.name}: no provenance file {a.provenance}"
+        assert a.check != "none" or a.why_not_checked, f"{a.name}: says not why it is not compared"
+
+
+@pytest.mark.parametrize("art", [a for a in MANIFEST.artefacts if a.command[0] == "bench"],
+                         ids=lambda a: a.name)
+def test_a_benchmarks_declared_inputs_cover_what_its_config_reads(art):
+    missing = set(R.bench_inputs(ROOT / art.command[1])) - set(art.inputs)
+    assert not missing, f"{art.name}: inputs lack {sorted(missing)}"
+
+
+def test_models_and_tuned_files_come_before_the_benchmarks_that_read_them():
+    order = [a.name for a in R.order(MANIFEST, ["suite", "paper_tuned"])]
+    assert order == ["suite", "paper_tuned"]  # only what was asked, in dependency order
+    assert set(R.needs(MANIFEST.named(["suite"])[0], MANIFEST)) == {
+        "models-ppo_suite", "tuned-suite-pid_pbvs", "tuned-suite-ibvs", "tuned-suite-mpc"}
+    everything = [a.name for a in R.order(MANIFEST, ["suite", "models-ppo_suite"])]
+    assert everything.index("models-ppo_suite") < everything.index("suite")
+
+
+def _git(*args):
+    return subprocess.run(["git", *args], capture_output=True, text=True, cwd=ROOT).stdout.strip()
+
+
+@pytest.mark.skipif(_git("rev-parse", "--is-shallow-repository") != "false",
+                    reason="needs a full (not shallow) git clone")
+def test_an_artefact_is_stale_when_an_input_changed_after_its_commit(tmp_path):
+    first = _git("rev-list", "--max-parents=0", "HEAD").splitlines()[0]
+    for name, commit in (("old", first), ("new", _git("rev-parse", "HEAD"))):
+        (tmp_path / f"{name}.json").write_text(json.dumps({"git_commit": commit}))
+    manifest = R.Manifest(artefacts=[
+        R.Artefact(name="old", path="results/old", command=["bench", "x.yaml"],
+                   inputs=["pyproject.toml"], provenance=[str(tmp_path / "old.json")], check="none",
+                   why_not_checked="test"),
+        R.Artefact(name="reader", path="results/reader", command=["bench", "y.yaml"],
+                   inputs=["results/old"], provenance=[str(tmp_path / "new.json")], check="none",
+                   why_not_checked="test"),
+        R.Artefact(name="code-only", path="results/c", command=["table1"], inputs=[],
+                   provenance=[str(tmp_path / "old.json")], check="none", why_not_checked="test"),
+        R.Artefact(name="unmade", path="results/u", command=["table1"], inputs=["README.md"],
+                   provenance=[str(tmp_path / "none.json")], check="none", why_not_checked="test")])
+    stale = R.staleness(manifest)
+    assert stale["old"].startswith("changed: pyproject.toml")
+    assert stale["reader"] == "needs stale old"
+    assert stale["code-only"] == "" and stale["unmade"] == "no provenance"
+
+
+def test_the_shipped_artefacts_are_current(capsys):
+    """Nothing committed was made before a change to what it reads (comments and a task's prose
+    aside): ``pipealign reproduce --list`` says current for every artefact."""
+    if _git("rev-parse", "--is-shallow-repository") != "false":
+        pytest.skip("needs a full (not shallow) git clone")
+    stale = {k: v for k, v in R.staleness(MANIFEST).items() if v}
+    assert not stale
+    assert main(["reproduce", "--list"]) == 0
+    assert "quick" in capsys.readouterr().out
+
+
+def test_reproduce_refuses_bad_input(capsys):
+    assert main(["reproduce", "nonesuch", "--check"]) == 2
+    assert "unknown artefact nonesuch" in capsys.readouterr().err
+    assert main(["reproduce", "--list", "--check"]) == 2
+    assert "one of --list, --check or --stale" in capsys.readouterr().err
+
+
+def test_a_bad_manifest_names_the_field(tmp_path):
+    bad = tmp_path / "m.yaml"
+    bad.write_text(yaml.safe_dump({"artefacts": [{"name": "x", "path": "results/x"}]}))
+    with pytest.raises(ValueError, match="command"):
+        R.load_manifest(bad)
+
+
+# -- another BLAS kernel ------------------------------------------------------------------
+
+def _other_kernel() -> str | None:
+    """An OpenBLAS core type this CPU runs that numpy is not using now (None: no such choice)."""
+    from threadpoolctl import threadpool_info
+
+    from pipealign.benchmarks.provenance import numerics
+
+    now = {i.get("architecture") for i in threadpool_info() if i.get("internal_api") == "openblas"}
+    simd = set(numerics()["cpu"]["simd"])
+    for kernel, needs in (("Haswell", {"avx2", "fma"}), ("Sandybridge", {"avx"}), ("Nehalem", {"sse4_2"})):
+        if needs <= simd and kernel not in now:
+            return kernel
+    return None
+
+
+def test_the_quick_bench_regenerates_within_tolerance_under_another_blas_kernel(tmp_path):
+    """``pipealign reproduce quick --check`` with OpenBLAS forced onto another kernel (Haswell
+    runs on any AVX2 machine): the committed goldens must not carry the kernel that made them."""
+    kernel = _other_kernel()
+    if kernel is None:
+        pytest.skip("no other OpenBLAS kernel for this CPU")
+    env = {**os.environ, "OPENBLAS_CORETYPE": kernel}
+    res = subprocess.run([sys.executable, "-m", "pipealign.cli", "reproduce", "quick", "--check",
+                          "--keep", str(tmp_path)], capture_output=True, text=True, env=env,
+                         cwd=ROOT, timeout=600)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    assert "| quick | agrees |" in res.stdout
+    record = json.loads((tmp_path / "quick" / "out" / "run.json").read_text())
+    kernels = {b["core_type"] for b in record["numerics"]["blas"]}
+    assert kernels == {kernel}, kernels  # it really ran on the other kernel
