@@ -1,0 +1,198 @@
+"""The benchmark's process pool: workers start with forkserver (``runner.worker_context``), so a
+parent that has already run an image env does not hang them, and they are handed the parent's
+registry entries for controllers from outside pipealign. Each check runs in a fresh interpreter
+under a timeout: a hang fails the test instead of blocking the run."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+TINY = """
+name: tiny
+env: {preset: lunette, resolution: 640, sensing: fast, horizon_steps: 150}
+scenarios: {kind: random, n: 3, master_seed: 5, radius_mm: 60, step_radius_mm: 30}
+controllers:
+CONTROLLERS
+run: {workers: 2, baseline: BASELINE, bootstrap_samples: 200}
+"""
+
+# A controller in a user's module, outside the package: a P law with its own Config; its flags
+# name the process that ran the episode.
+USER_MODULE = '''
+import os
+
+import numpy as np
+
+from pipealign.controllers.base import Controller, ControllerConfig, register
+
+
+class HoldConfig(ControllerConfig):
+    gain: float = 3.0
+
+
+@register
+class UserP(Controller):
+    name = "user_p"
+    Config = HoldConfig
+
+    def _reset(self):
+        pass
+
+    def _act(self, observation):
+        if not observation["valid"][0]:
+            return np.zeros(2)
+        return -self.config.gain * np.asarray(observation["centre_mm"], float)
+
+    def flags(self):
+        return [f"pid={os.getpid()}"]
+'''
+
+
+def tiny(tmp_path, controllers=("pid_pbvs", "mpc"), name="tiny.yaml"):
+    text = (TINY.replace("CONTROLLERS", "\n".join(f"  - {{name: {c}}}" for c in controllers))
+            .replace("BASELINE", controllers[0]))
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def python(tmp_path, script: str, *, how: str = "file", timeout: float = 180) -> dict:
+    """Run ``script`` in a fresh interpreter, ``tmp_path`` on PYTHONPATH: from a file, ``-c``
+    (a ``__main__`` without a file, as in an interactive session) or stdin; its last stdout
+    line is JSON."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(tmp_path), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    script = textwrap.dedent(script)
+    argv, given = {"c": ([sys.executable, "-c", script], None),
+                   "stdin": ([sys.executable, "-"], script),
+                   "file": ([sys.executable, str(tmp_path / "job.py")], None)}[how]
+    if how == "file":
+        (tmp_path / "job.py").write_text(script)
+    # A session of its own: on a hang the whole group goes, the pool's workers too.
+    proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env,
+                            start_new_session=True)
+    try:
+        stdout, stderr = proc.communicate(given, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        _, stderr = proc.communicate()
+        raise AssertionError(f"hung for {timeout} s; stderr:\n{stderr[-3000:]}") from None
+    assert proc.returncode == 0, stderr[-3000:]
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
+def test_a_bench_after_an_image_env_finishes(tmp_path):
+    cfg = tiny(tmp_path)
+    doc = python(tmp_path, f"""
+        import json
+        from pipealign.benchmarks import runner
+        from pipealign.benchmarks.config import load_bench_config
+        from pipealign.envs.pipe_align_env import PipeAlignEnv
+
+        if __name__ == "__main__":
+            env = PipeAlignEnv(resolution=640, sensing="image")  # starts the libraries' threads
+            env.reset(seed=0)
+            cfg = load_bench_config({str(cfg)!r})
+            res = runner.run(cfg, {str(tmp_path / "store")!r}, workers=2, progress=False)
+            bounds = runner.oracle_bounds(cfg, workers=2)  # the bench's second pool
+            print(json.dumps({{"ok": [r["ok"] for r in res.values()], "bounds": len(bounds)}}))
+        """, timeout=120)
+    assert doc == {"ok": [True] * 6, "bounds": 3}
+
+
+def test_a_user_module_controller_reaches_the_workers(tmp_path):
+    (tmp_path / "user_ctl.py").write_text(USER_MODULE)
+    cfg = tiny(tmp_path, ("user_p",))
+    doc = python(tmp_path, f"""
+        import json, os
+        from pipealign.benchmarks import runner
+        from pipealign.benchmarks.config import load_bench_config
+
+        if __name__ == "__main__":
+            with runner.EpisodePool(2) as pool:  # its workers start before the registration
+                import user_ctl  # noqa: F401 - registers user_p
+                cfg = load_bench_config({str(cfg)!r})
+                mapped = pool.map(runner.tasks(cfg))
+            res = runner.run(cfg, {str(tmp_path / "store")!r}, workers=2, progress=False)
+            runs = [*mapped, *res.values()]
+            print(json.dumps({{"ok": [r["ok"] for r in runs], "parent": os.getpid(),
+                               "errors": [r.get("traceback", "") for r in runs],
+                               "pids": sorted({{f for r in runs for f in r.get("flags", [])}})}}))
+        """)
+    assert doc["ok"] == [True] * 6, doc["errors"]
+    assert doc["pids"] and f"pid={doc['parent']}" not in doc["pids"]  # run by the workers
+
+
+def test_a_controller_no_worker_can_import_is_a_clear_error(tmp_path):
+    ghost = tmp_path / "hidden" / "ghost_ctl.py"  # not on PYTHONPATH
+    ghost.parent.mkdir()
+    ghost.write_text(USER_MODULE.replace('"user_p"', '"ghost"'))
+    store = tmp_path / "store"
+    doc = python(tmp_path, f"""
+        import importlib.util, json, pathlib, sys
+        import numpy as np
+        from pipealign.benchmarks import runner
+        from pipealign.benchmarks.config import load_bench_config
+        from pipealign.controllers.base import Controller, register
+
+        @register
+        class Typed(Controller):  # in an interactive session: no module a worker can import
+            name = "typed"
+            def _reset(self):
+                pass
+            def _act(self, observation):
+                return np.zeros(2)
+
+        def local():
+            @register
+            class Inner(Typed):
+                name = "inner"
+        local()
+
+        # A module loaded from a file under a name that no worker can import.
+        spec = importlib.util.spec_from_file_location("ghost_ctl", {str(ghost)!r})
+        sys.modules["ghost_ctl"] = module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+
+        out = {{}}
+        for name in ("typed", "inner", "ghost"):
+            cfg = load_bench_config({str(tiny(tmp_path, ("pid_pbvs",)))!r},
+                                    ["controllers.0.name=" + name, "run.baseline=" + name])
+            try:
+                runner.run(cfg, {str(store)!r}, workers=2, progress=False)
+                out[name] = "no error"
+            except ValueError as exc:
+                out[name] = str(exc)
+        # the others still run, beside the unusable registrations
+        cfg = load_bench_config({str(tiny(tmp_path, ("pid_pbvs",)))!r}, ["scenarios.n=2"])
+        res = runner.run(cfg, {str(tmp_path / "store2")!r}, workers=2, progress=False)
+        out["others"] = [r["ok"] for r in res.values()]
+        out["stored"] = [p.name for p in pathlib.Path({str(store)!r}).rglob("*.*")]
+        print(json.dumps(out))
+        """, how="c")
+    assert "controller 'typed' (__main__.Typed)" in doc["typed"]
+    assert "interactive session" in doc["typed"] and "1 worker" in doc["typed"]
+    assert "controller 'inner'" in doc["inner"] and "inside a function" in doc["inner"]
+    assert "controller 'ghost' (ghost_ctl.UserP) cannot be imported in a benchmark worker" in doc["ghost"]
+    assert "No module named 'ghost_ctl'" in doc["ghost"]
+    assert doc["others"] == [True, True]
+    assert doc["stored"] == []  # a setup error is no episode result
+
+
+def test_a_script_read_from_stdin_is_a_clear_error(tmp_path):
+    doc = python(tmp_path, f"""
+        import json
+        from pipealign.benchmarks import runner
+        from pipealign.benchmarks.config import load_bench_config
+
+        try:
+            runner.run(load_bench_config({str(tiny(tmp_path))!r}), {str(tmp_path / "s")!r},
+                       workers=2, progress=False)
+        except ValueError as exc:
+            print(json.dumps({{"error": str(exc)}}))
+        """, how="stdin", timeout=60)
+    assert "the main script '<stdin>' is no file" in doc["error"]
