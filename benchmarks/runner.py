@@ -7,23 +7,19 @@ temporary name, then renamed: an interrupted run leaves no half-written file), a
 skips them. An exception inside an episode is stored as a failed episode with its traceback
 (``.failed.json``); the others complete.
 
-Workers are started by ``worker_context()`` (forkserver, never fork) and are handed the
-parent's controller registry (``_registry_handover``): a controller that a user's module or
-script registers runs in the workers too.
+Workers are started by ``workers.worker_context()`` (forkserver, never fork) and are handed
+the parent's controller registry (``workers.registry_handover``): a controller that a user's
+module or script registers runs in the workers too.
 """
 
 from __future__ import annotations
 
-import importlib
 import io
 import json
 import math
-import multiprocessing
-import os
 import pickle
-import sys
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,13 +27,20 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from pipealign.controllers import REGISTRY, ControllerConfig, controller_class, make_controller
+from pipealign.controllers import ControllerConfig, controller_class, make_controller
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.files import atomic_write
 from pipealign.envs.world.conditions import apply_conditions
 from pipealign.envs.world.scenario import Scenario, random_scenarios
 
 from .config import BenchConfig, ControllerSpec, Variant
+from .workers import (
+    HANDOVER_ERRORS,
+    WorkerSetupError,
+    init_worker,
+    process_pool,
+    registry_handover,
+)
 
 
 @dataclass(frozen=True)
@@ -125,103 +128,12 @@ def _env(cfg: EnvConfig):
     return _ENVS[key]
 
 
-# Workers start with forkserver, never fork: forked from a parent that has run an image env
-# (OpenCV/numba/OpenBLAS pools started), children inherit locks no thread releases and hang. The
-# server is a fresh interpreter that only imports this module (the preload; it runs nothing, so
-# no pool is busy) and forks each worker from it. Measured, 2 workers on 2 cores: a pool starts
-# in 3.2-4.2 s with spawn, every time; forkserver with the preload 2.2-3.3 s the first time,
-# 0.1 s after (a bench starts two pools, tune more); `pipealign bench configs/quick.yaml`,
-# median of 3: fork 12.6 s, spawn 19.0 s, forkserver 15.1 s (17.3 s without the preload).
-# Workers import the main script themselves (not preloaded), as with spawn.
-_PRELOAD = ["pipealign.benchmarks.runner"]
-
-
-def worker_context() -> multiprocessing.context.BaseContext:
-    """The start method of every process pool of the benchmarks (forkserver; spawn where the
-    platform has none)."""
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("spawn")
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(_PRELOAD)  # only read when the server starts
-    return ctx
-
-
-class WorkerSetupError(RuntimeError):
-    """A worker could not set up a task's controller (raised in the parent, never stored)."""
-
-
-def _unreachable(cls: type) -> str | None:
-    """Why a worker could not import ``cls`` by its module and qualified name (None: it can)."""
-    module, qualname = cls.__module__, cls.__qualname__
-    if "<locals>" in qualname:
-        return "it is defined inside a function"
-    mod = sys.modules.get(module)
-    if mod is None:
-        return f"its module {module!r} is not imported"
-    if module == "__main__" and not getattr(mod, "__file__", None):
-        return "it is defined in an interactive session (__main__ has no file to import)"
-    obj = mod
-    for part in qualname.split("."):
-        obj = getattr(obj, part, None)
-    if obj is not cls:
-        return f"{module}.{qualname} is another object (the class was redefined or renamed)"
-    return None
-
-
-def _cannot(name: str, cls: type, reason: str) -> str:
-    return (f"controller {name!r} ({cls.__module__}.{cls.__qualname__}) cannot run in the "
-            f"benchmark's worker processes: {reason}. A worker imports a registered controller "
-            "by its module and name: define the class at the top level of an importable module "
-            "(a script's own classes need `if __name__ == \"__main__\":` around its run), or "
-            "run with 1 worker")
-
-
-def _registry_handover(needed=()) -> tuple[tuple[str, str, str], ...]:
-    """``(name, module, qualname)`` of every registered controller, for the workers to import
-    and register: a worker has pipealign's own from its imports, not those a user's module or
-    script registered (a forked worker had them only because it was forked). ValueError naming
-    the controller if one of ``needed`` cannot reach a worker; others that cannot are left out."""
-    out = []
-    for name, cls in REGISTRY.items():
-        reason = _unreachable(cls)
-        if reason is None:
-            out.append((name, cls.__module__, cls.__qualname__))
-        elif name in needed:
-            raise ValueError(_cannot(name, cls, reason))
-    return tuple(out)
-
-
-_HANDOVER_ERRORS: dict[str, str] = {}  # in a worker: controllers its registry lacks, and why
-
-
-def _init_worker(handover: tuple[tuple[str, str, str], ...] = ()) -> None:
-    """One thread per worker: OpenBLAS and OpenCV pools would otherwise spin against the other
-    workers on the same cores. Then the parent's controllers (``_registry_handover``): one
-    that fails to import here fails the tasks that use it (``_pool_episode``), not the pool."""
-    import cv2
-    from threadpoolctl import threadpool_limits
-
-    cv2.setNumThreads(1)
-    threadpool_limits(1)
-    for name, module, qualname in handover:
-        try:
-            obj = importlib.import_module(module)
-            for part in qualname.split("."):
-                obj = getattr(obj, part)
-        except BaseException as exc:  # noqa: BLE001 - reported by the tasks that need it
-            _HANDOVER_ERRORS[name] = (f"controller {name!r} ({module}.{qualname}) cannot be "
-                                      f"imported in a benchmark worker process: "
-                                      f"{type(exc).__name__}: {exc}")
-        else:
-            REGISTRY[name] = obj
-
-
 def _pool_episode(name: str, blob: bytes) -> dict:
     """``run_episode`` in a pool worker, on a task pickled by the parent (``_submission``): a
     controller the worker could not import raises WorkerSetupError in the parent, instead of
     a failed episode stored, or a worker that dies reading its task."""
-    if name in _HANDOVER_ERRORS:
-        raise WorkerSetupError(_HANDOVER_ERRORS[name])
+    if name in HANDOVER_ERRORS:
+        raise WorkerSetupError(HANDOVER_ERRORS[name])
     try:
         task = pickle.loads(blob)
     except Exception as exc:  # noqa: BLE001
@@ -233,17 +145,6 @@ def _pool_episode(name: str, blob: bytes) -> dict:
 
 def _submission(task: Task) -> tuple[str, bytes]:
     return task.controller.name, pickle.dumps(task, pickle.HIGHEST_PROTOCOL)
-
-
-def _process_pool(workers: int, handover=()) -> ProcessPoolExecutor:
-    main = sys.modules["__main__"]
-    path = getattr(main, "__file__", None)
-    if getattr(main, "__spec__", None) is None and path is not None and not os.path.isfile(
-            os.path.join(multiprocessing.process.ORIGINAL_DIR or "", path)):
-        raise ValueError(f"the main script {path!r} is no file: the benchmark's worker processes "
-                         "import it (forkserver): run it from a file, or with 1 worker")
-    return ProcessPoolExecutor(max_workers=workers, mp_context=worker_context(),
-                               initializer=_init_worker, initargs=(handover,))
 
 
 def run_episode(task: Task) -> dict:
@@ -314,7 +215,7 @@ def _done(path: Path) -> bool:
 
 
 def _ray_episode(task: Task) -> dict:
-    _init_worker()
+    init_worker()
     return run_episode(task)
 
 
@@ -365,10 +266,10 @@ class EpisodePool:
                 self._started_ray = True
             self._remote = ray.remote(num_cpus=1)(_ray_episode)
         elif workers > 1:
-            self._handover = _registry_handover()
-            self._pool = _process_pool(workers, self._handover)
+            self._handover = registry_handover()
+            self._pool = process_pool(workers, self._handover)
         else:
-            _init_worker()
+            init_worker()
 
     def map(self, todo: list[Task]) -> list[dict]:
         if self._remote is not None:
@@ -378,10 +279,10 @@ class EpisodePool:
         if self._pool is not None:
             if not todo:
                 return []
-            handover = _registry_handover({t.controller.name for t in todo})  # or ValueError
+            handover = registry_handover({t.controller.name for t in todo})  # or ValueError
             if set(handover) - set(self._handover):  # registered since the workers started
                 self._pool.shutdown()
-                self._pool, self._handover = _process_pool(self.workers, handover), handover
+                self._pool, self._handover = process_pool(self.workers, handover), handover
             try:
                 names, blobs = zip(*map(_submission, todo), strict=True)
                 return list(self._pool.map(_pool_episode, names, blobs))
@@ -438,12 +339,12 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
         if backend == "ray":
             _run_ray(todo, address, workers, done)
         elif workers == 1:
-            _init_worker()
+            init_worker()
             for t in todo:
                 done(t, run_episode(t))
         else:
-            handover = _registry_handover({t.controller.name for t in todo})
-            with _process_pool(workers, handover) as pool:
+            handover = registry_handover({t.controller.name for t in todo})
+            with process_pool(workers, handover) as pool:
                 futures = {pool.submit(_pool_episode, *_submission(t)): t for t in todo}
                 try:
                     for fut in as_completed(futures):
@@ -485,7 +386,7 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], l
     results = {}
     items = list(unique)
     if workers > 1:
-        with _process_pool(workers) as pool:
+        with process_pool(workers) as pool:
             for jk, val in zip(items, pool.map(_bound, [jobs[unique[jk][0]] for jk in items]),
                                strict=True):
                 results[jk] = val

@@ -69,6 +69,8 @@ COLUMN_TOLERANCES: dict[str, Tolerance] = {
 }
 """``episodes.csv``'s columns. A column not listed is compared exactly."""
 
+FLIPPABLE = {"success"}  # the flag that a time on its boundary may flip
+
 # The ratio columns and the time each divides.
 _RATIO_OF = {"oracle_ratio": "settling_time_s", "recovery_oracle_ratio": "recovery_time_s",
              "score": "settling_time_s"}
@@ -133,7 +135,7 @@ def _within(column: str, tol: Tolerance, got, want, period_s: float, row_got: Ma
         return True
     g, w = _float(got), _float(want)
     if tol.kind == "exact" or g is None or w is None:
-        return near_boundary and tol is _EXACT and str(got).lower() in ("true", "false")
+        return near_boundary and column in FLIPPABLE
     if math.isnan(g) or math.isnan(w):  # censored in one run only: a boundary case
         return near_boundary
     if tol.kind == "absolute":
@@ -148,9 +150,11 @@ def _within(column: str, tol: Tolerance, got, want, period_s: float, row_got: Ma
         # bound / T with T one period longer or shorter: the ratio moves by about r * dt / T.
         times = [_float(r.get(_RATIO_OF.get(column, ""), math.nan))
                  for r in (row_got, row_want)]
-        times = [t for t in times if t is not None and math.isfinite(t) and t > period_s]
+        if any(t is None or not math.isfinite(t) for t in times) or g == 0 or w == 0:
+            return near_boundary  # censored in one run (a score is 0 then)
+        times = [t for t in times if t > period_s]
         if not times:
-            return near_boundary
+            return False
         return abs(g - w) <= max(abs(g), abs(w)) * period_s / (min(times) - period_s) + 1e-12
     raise ValueError(f"unknown tolerance kind {tol.kind!r}")
 

@@ -55,11 +55,12 @@ def test_a_ratio_may_move_by_what_one_period_of_its_time_implies():
 def test_a_success_flag_may_flip_only_where_a_time_sits_on_its_boundary():
     # Settled 4.99 s into a segment that allows 5.0 s: one more period censors it.
     near = T.compare_episode_rows(
-        [{**ROW, "success": "False", "recovery_time_s": "nan"}],
+        [{**ROW, "success": "False", "recovery_time_s": "nan", "score": "0.000000"}],
         [{**ROW, "recovery_time_s": "4.990000"}], 0.02, {("base", "random-0000"): [5.0, 5.0]})
     assert near and all(d.ok for d in near)
     far = _compare(success="False", recovery_time_s="nan")
     assert {d.column for d in far if not d.ok} == {"success", "recovery_time_s"}
+    assert not all(d.ok for d in _compare(failed="True"))  # a crash is never a boundary case
 
 
 def test_a_failure_names_the_cell_both_values_and_the_tolerance():

@@ -1,4 +1,4 @@
-"""The benchmark's process pool: workers start with forkserver (``runner.worker_context``), so a
+"""The benchmark's process pool: workers start with forkserver (``workers.worker_context``), so a
 parent that has already run an image env does not hang them, and they are handed the parent's
 registry entries for controllers from outside pipealign. Each check runs in a fresh interpreter
 under a timeout: a hang fails the test instead of blocking the run."""
