@@ -213,3 +213,19 @@ def test_the_quick_bench_regenerates_within_tolerance_under_another_blas_kernel(
     record = json.loads((tmp_path / "quick" / "out" / "run.json").read_text())
     kernels = {b["core_type"] for b in record["numerics"]["blas"]}
     assert kernels == {kernel}, kernels  # it really ran on the other kernel
+
+
+def test_the_lock_file_pins_every_dependency_of_the_package():
+    """``requirements.lock`` (pip-tools) pins an exact version of everything pyproject.toml asks
+    for, the dev and distributed extras included: what CI installs with it as constraints."""
+    import re
+
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    wanted = [*project["dependencies"], *project["optional-dependencies"]["dev"],
+              *project["optional-dependencies"]["distributed"]]
+    pins = dict(re.findall(r"^([A-Za-z0-9_.-]+)==(\S+)", (ROOT / "requirements.lock").read_text(), re.M))
+    pins = {k.lower().replace("_", "-"): v for k, v in pins.items()}
+    names = [re.split(r"[<>=!~\[; ]", w, maxsplit=1)[0].lower().replace("_", "-") for w in wanted]
+    assert not [n for n in names if n not in pins], "unpinned in requirements.lock"
+    assert pins["torch"] == "2.13.0"  # the CPU build the machines carry
