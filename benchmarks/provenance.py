@@ -58,8 +58,8 @@ def git_state() -> dict:
 
 _SIMD = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512bw", "avx512vl",
          "avx512_vnni", "avx512_bf16", "amx_tile", "asimd", "sve")
-NUMERICS_ENV = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE", "OPENBLAS_NUM_THREADS",
-                "NPY_DISABLE_CPU_FEATURES", "ATEN_CPU_CAPABILITY", "MKL_CBWR", "NUMBA_CPU_NAME")
+NUMERICS_ENV = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE", "NPY_DISABLE_CPU_FEATURES",
+                "ATEN_CPU_CAPABILITY", "MKL_CBWR", "NUMBA_CPU_NAME")
 
 
 def _cpu() -> dict:
@@ -74,8 +74,10 @@ def _cpu() -> dict:
             if flags and model:
                 break
     except OSError:  # not Linux: numpy's own detection
-        from numpy._core._multiarray_umath import __cpu_features__
-
+        try:
+            from numpy._core._multiarray_umath import __cpu_features__
+        except ImportError:  # numpy 1
+            from numpy.core._multiarray_umath import __cpu_features__
         flags = {k.lower() for k, on in __cpu_features__.items() if on}
     return {"model": model, "simd": [f for f in _SIMD if f in flags]}
 
@@ -105,9 +107,9 @@ def numerics() -> dict:
 
 
 def numerics_differences(a: dict | None, b: dict | None) -> list[str]:
-    """What differs between two runs' ``numerics`` (threads and file names aside), one line each."""
+    """What differs between two runs' ``numerics`` (library file names aside), one line each."""
     if not a or not b:
-        return ["numerics not recorded"]
+        return ["one of them records no numerics (made before run.json recorded them)"]
     def blas(n):
         return sorted((x["library"], x["version"], x["core_type"]) for x in n.get("blas", []))
     out = []
@@ -147,6 +149,6 @@ def numerics_warnings(dirs: list[str]) -> list[str]:
     for d in dirs[1:]:
         diff = numerics_differences(first, load(d))
         if diff:
-            out.append(f"warning: {dirs[0]} and {d} ran on different numerics, so they agree within "
-                       "the stated tolerances, not to the bit: " + "; ".join(diff))
+            out.append(f"warning: {dirs[0]} and {d} may not share their numerics, so they agree "
+                       "within the stated tolerances, not to the bit: " + "; ".join(diff))
     return out

@@ -21,10 +21,12 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
@@ -33,8 +35,22 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from . import tolerances as T
 
-ROOT = Path(__file__).resolve().parents[1]
-MANIFEST = ROOT / "results" / "manifest.yaml"
+
+@lru_cache(maxsize=1)
+def repo_root() -> Path:
+    """The checkout whose artefacts these are: the one this package was installed from
+    (editable), else the one the working directory is in; ValueError outside any."""
+    for where in (Path(__file__).resolve().parents[1], Path.cwd()):
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True,
+                             text=True, cwd=where, timeout=30).stdout.strip()
+        if top and (Path(top) / "results" / "manifest.yaml").is_file():
+            return Path(top)
+    raise ValueError("pipealign reproduce works in a git checkout of pipealign (it reads "
+                     "results/manifest.yaml and the history); none here or where it is installed")
+
+
+def default_manifest() -> Path:
+    return repo_root() / "results" / "manifest.yaml"
 
 
 class Artefact(BaseModel):
@@ -44,11 +60,14 @@ class Artefact(BaseModel):
     path: str = Field(description="the committed output, a folder or a file, from the repository")
     command: list[str] = Field(description="pipealign's arguments, output options left out")
     inputs: list[str] = Field(description="files and folders the command reads")
-    provenance: list[str] = Field(description="the files naming the commit it was made at")
+    provenance: list[str] = Field(description="the files naming the commit it was made at; none "
+                                              "for a page derived from other artefacts only")
     check: Literal["episodes", "calibration", "none"]
     compare: list[str] = Field(default_factory=list, description="calibration: files to compare")
     why_not_checked: str | None = None
-    out: str = Field("folder", description="what --out names: the output folder, or a file")
+    out: Literal["folder", "file", "none"] = Field(
+        "folder", description="what --out names: the output folder, a file, or none (the "
+                              "command writes in place)")
 
 
 class Manifest(BaseModel):
@@ -64,7 +83,8 @@ class Manifest(BaseModel):
         return [known[n] for n in names]
 
 
-def load_manifest(path: Path = MANIFEST) -> Manifest:
+def load_manifest(path: Path | None = None) -> Manifest:
+    path = path or default_manifest()
     try:
         doc = yaml.safe_load(Path(path).read_text())
         return Manifest.model_validate(doc)
@@ -77,17 +97,8 @@ def load_manifest(path: Path = MANIFEST) -> Manifest:
 # -- staleness ------------------------------------------------------------------------------
 
 def _git(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["git", *args], capture_output=True, text=True, cwd=ROOT, timeout=30)
-
-
-def _commits(doc) -> list[str]:
-    """Every ``git_commit`` in a provenance document, at any depth."""
-    if isinstance(doc, dict):
-        own = [doc["git_commit"]] if isinstance(doc.get("git_commit"), str) else []
-        return own + [c for v in doc.values() if isinstance(v, dict | list) for c in _commits(v)]
-    if isinstance(doc, list):
-        return [c for v in doc for c in _commits(v)]
-    return []
+    return subprocess.run(["git", *args], capture_output=True, text=True, cwd=repo_root(),
+                          timeout=30)
 
 
 def _glob(pattern: str) -> list[Path]:
@@ -95,32 +106,56 @@ def _glob(pattern: str) -> list[Path]:
     p = Path(pattern)
     if p.is_absolute():
         return sorted(Path(p.anchor).glob(str(p.relative_to(p.anchor))))
-    return sorted(ROOT.glob(pattern))
+    return sorted(repo_root().glob(pattern))
 
 
-def made_at(art: Artefact) -> list[str]:
-    """The commits an artefact's provenance files name (one per file, e.g. one per seed)."""
+def _provenances(art: Artefact) -> list[dict]:
+    """The provenance records of an artefact's files (one per file, e.g. one per seed): each the
+    first record naming a commit."""
     out = []
     for pattern in art.provenance:
         for path in _glob(pattern):
             text = path.read_text()
             doc = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
-            out += _commits(doc)[:1]
+            out += _records_with_commit(doc)[:1]
     return out
 
 
+def _records_with_commit(doc) -> list[dict]:
+    if isinstance(doc, dict):
+        own = [doc] if isinstance(doc.get("git_commit"), str) else []
+        return own + [r for v in doc.values() if isinstance(v, dict | list)
+                      for r in _records_with_commit(v)]
+    if isinstance(doc, list):
+        return [r for v in doc for r in _records_with_commit(v)]
+    return []
+
+
+def made_at(art: Artefact) -> list[str]:
+    """The commits an artefact's provenance files name."""
+    return [r["git_commit"] for r in _provenances(art)]
+
+
+UNKNOWN = "unknown: "  # a reason that says staleness cannot be told (never rebuilt for it)
+
+
 def changed_inputs(art: Artefact) -> tuple[list[str], str]:
-    """(inputs changed since the artefact was made, or a reason it cannot tell)."""
-    commits = made_at(art)
-    if not commits:
-        return [], "no provenance"
+    """(inputs changed since the artefact was made, or why it is stale or cannot be told)."""
+    if not art.provenance:  # derived from other artefacts: as current as they are
+        return [], ""
+    records = _provenances(art)
+    if not records:
+        return [], UNKNOWN + "no provenance"
+    if any(r.get("git_dirty") for r in records):
+        return [], "made from a dirty tree: " + ", ".join(
+            list(dict.fromkeys(p for r in records for p in r.get("git_dirty_paths", [])))[:3])
     if not art.inputs:  # it reads nothing but code
         return [], ""
     changed: list[str] = []
-    for commit in dict.fromkeys(commits):
+    for commit in dict.fromkeys(r["git_commit"] for r in records):
         res = _git("diff", "--name-only", commit, "--", *art.inputs)
         if res.returncode != 0:
-            return [], f"commit {commit[:8]} not in this history"
+            return [], UNKNOWN + f"commit {commit[:8]} is not in this history (a shallow clone?)"
         changed += [p for p in res.stdout.split() if not _same_yaml(commit, p)]
         untracked = _git("ls-files", "--others", "--exclude-standard", "--", *art.inputs)
         changed += untracked.stdout.split()
@@ -138,12 +173,12 @@ def _content(doc):
 
 def _same_yaml(commit: str, path: str) -> bool:
     """Whether a YAML file says the same as at ``commit`` (comments, layout and prose aside)."""
-    if not path.endswith((".yaml", ".yml")) or not (ROOT / path).is_file():
+    if not path.endswith((".yaml", ".yml")) or not (repo_root() / path).is_file():
         return False
     then = _git("show", f"{commit}:{path}")
     try:
         return then.returncode == 0 and _content(yaml.safe_load(then.stdout)) == _content(
-            yaml.safe_load((ROOT / path).read_text()))
+            yaml.safe_load((repo_root() / path).read_text()))
     except yaml.YAMLError:
         return False
 
@@ -166,9 +201,21 @@ def staleness(manifest: Manifest) -> dict[str, str]:
                                 if changed else "")
     out = dict(own)
     for art in order(manifest, [a.name for a in manifest.artefacts]):
-        late = [n for n in needs(art, manifest) if out.get(n)]
+        late = [n for n in needs(art, manifest) if out.get(n) and not out[n].startswith(UNKNOWN)]
         if late and not out[art.name]:
             out[art.name] = f"needs stale {', '.join(late)}"
+    return out
+
+
+def with_needs(manifest: Manifest, names: list[str]) -> list[str]:
+    """``names`` and, transitively, every artefact they read."""
+    out: list[str] = []
+    todo = list(names)
+    while todo:
+        n = todo.pop()
+        if n not in out:
+            out.append(n)
+            todo += needs(manifest.named([n])[0], manifest)
     return out
 
 
@@ -181,7 +228,7 @@ def order(manifest: Manifest, names: list[str]) -> list[Artefact]:
         if name in done:
             return
         if name in visiting:
-            raise ValueError(f"{MANIFEST.name}: dependency cycle through {name}")
+            raise ValueError(f"manifest: dependency cycle through {name}")
         visiting.add(name)
         for dep in needs(manifest.named([name])[0], manifest):
             visit(dep)
@@ -198,6 +245,8 @@ def order(manifest: Manifest, names: list[str]) -> list[Artefact]:
 
 def command_line(art: Artefact, out: Path, store: Path | None) -> list[str]:
     """The artefact's command with its output (and, for benchmarks, an empty store) redirected."""
+    if art.out == "none":
+        return list(art.command)
     target = out if art.out == "folder" else out / Path(art.path).name
     cmd = [*art.command, "--out", str(target)]
     if store is not None and art.command[0] in ("bench", "tune"):
@@ -209,8 +258,10 @@ def command_line(art: Artefact, out: Path, store: Path | None) -> list[str]:
 
 def run_pipealign(args: list[str]) -> None:
     """``pipealign ARGS`` in a fresh process (its own pools, its own BLAS state), from the
-    repository, so the configs' relative paths resolve as in the manifest."""
-    res = subprocess.run([sys.executable, "-m", "pipealign.cli", *args], cwd=ROOT)
+    repository, so the configs' relative paths resolve as in the manifest (``-P``: the
+    checkout's own ``pipealign/`` folder must not shadow an installed package)."""
+    safe_path = ["-P"] if sys.version_info >= (3, 11) else []
+    res = subprocess.run([sys.executable, *safe_path, "-m", "pipealign.cli", *args], cwd=repo_root())
     if res.returncode != 0:
         raise RuntimeError(f"pipealign {' '.join(args)} exited {res.returncode}")
 
@@ -229,33 +280,34 @@ def _records(path: Path) -> list[dict]:
     return doc
 
 
-def bench_tolerance_context(config_path: Path) -> tuple[float, dict]:
-    """(control period, per (variant, scenario) the last settling time of each segment) of a
-    benchmark config: what :func:`tolerances.compare_episode_rows` needs."""
+def bench_tolerance_context(config_path: Path) -> dict:
+    """What :func:`tolerances.compare_episode_rows` needs of a benchmark config: the control
+    period per variant, per (variant, scenario) the last settling time each segment allows, and
+    the variants scored on tracking (as keyword arguments)."""
     from .config import load_bench_config
     from .runner import variant_scenarios, variants
 
     cfg = load_bench_config(config_path)
-    bounds = {}
+    periods, bounds = {}, {}
     for var in variants(cfg):
         _, dt, steps, _ = cfg.variant_env(var).plant()
-        horizon = dt * steps
+        periods[var.label], horizon = dt, dt * steps
         for sc in variant_scenarios(cfg, var):
             starts = list(sc.segment_starts_s(horizon))
             ends = [*starts[1:], horizon]
             bounds[(var.label, sc.id)] = [e - s - cfg.metrics.dwell_s
                                           for s, e in zip(starts, ends, strict=True)]
-        period = dt
-    return period, bounds
+    return {"period_s": periods, "boundaries_s": bounds,
+            "tracking_variants": {v.label for v in variants(cfg) if v.score == "tracking"}}
 
 
 def compare(art: Artefact, regenerated: Path) -> list[T.Deviation]:
     """The regenerated output against the committed one."""
-    committed = ROOT / art.path
+    committed = repo_root() / art.path
     if art.check == "episodes":
-        period, bounds = bench_tolerance_context(ROOT / art.command[1])
         return T.compare_episode_rows(_read_csv(regenerated / "episodes.csv"),
-                                      _read_csv(committed / "episodes.csv"), period, bounds)
+                                      _read_csv(committed / "episodes.csv"),
+                                      **bench_tolerance_context(repo_root() / art.command[1]))
     if art.check == "calibration":
         out = []
         for name in art.compare:
@@ -274,9 +326,11 @@ def check(art: Artefact, keep: Path | None = None) -> tuple[list[T.Deviation], f
     if art.check == "none":
         return [], 0.0
     with tempfile.TemporaryDirectory(prefix=f"reproduce-{art.name}-") as tmp:
-        work = Path(keep) if keep else Path(tmp)
+        work = Path(keep).resolve() if keep else Path(tmp)
+        for old in (work / "out", work / "store"):  # from an empty store, into an empty folder
+            shutil.rmtree(old, ignore_errors=True)
         out = work / "out"
-        out.mkdir(parents=True, exist_ok=True)
+        out.mkdir(parents=True)
         t0 = time.perf_counter()
         run_pipealign(command_line(art, out, work / "store"))
         wall = time.perf_counter() - t0
@@ -285,7 +339,7 @@ def check(art: Artefact, keep: Path | None = None) -> tuple[list[T.Deviation], f
 
 def rebuild(art: Artefact) -> None:
     """Regenerate ``art`` in place (its committed path)."""
-    target = ROOT / art.path
+    target = repo_root() / art.path
     out = target if art.out == "folder" else target.parent
     with tempfile.TemporaryDirectory(prefix=f"reproduce-{art.name}-store-") as store:
         run_pipealign(command_line(art, out, Path(store)))  # an empty store: nothing reused
@@ -294,7 +348,7 @@ def rebuild(art: Artefact) -> None:
 # -- the verb -------------------------------------------------------------------------------
 
 def command(args) -> int:
-    manifest = load_manifest(Path(args.manifest) if args.manifest else MANIFEST)
+    manifest = load_manifest(Path(args.manifest) if args.manifest else None)
     names = args.names or [a.name for a in manifest.artefacts]
     arts = order(manifest, names) if args.names else manifest.artefacts
     if sum([args.list, args.check, args.stale]) != 1:
@@ -308,14 +362,7 @@ def command(args) -> int:
             print(f"{a.name:<{width}}  {state:<40}  {checked:<12}  pipealign {' '.join(a.command)}")
         return 0
     if args.stale:
-        stale = staleness(manifest)
-        todo = [a for a in order(manifest, names) if stale[a.name]]
-        if not todo:
-            print("nothing is stale")
-        for a in todo:
-            print(f"rebuilding {a.name} ({stale[a.name]}): pipealign {' '.join(a.command)}", flush=True)
-            rebuild(a)
-        return 0
+        return rebuild_stale(manifest, names if args.names else None)
     failed = 0
     rows = []
     for a in arts:
@@ -340,6 +387,36 @@ def command(args) -> int:
     return 1 if failed else 0
 
 
+def rebuild_stale(manifest: Manifest, names: list[str] | None) -> int:
+    """Rebuild, in dependency order, the stale artefacts (of ``names`` and what they read) whose
+    inputs are all current. An artefact that reads a stale one waits: it must be made from the
+    rebuilt one once that is committed (results come from a clean tree), so it is named for the
+    next round. Refuses a dirty tree, whose outputs could not say where they came from."""
+    from .provenance import git_state
+
+    state = git_state()
+    if state["git_dirty"]:
+        raise ValueError("--stale rebuilds from a clean tree (its outputs record the commit): "
+                         f"commit or stash {', '.join(state['git_dirty_paths'][:5])} first")
+    stale = staleness(manifest)
+    wanted = with_needs(manifest, names) if names else [a.name for a in manifest.artefacts]
+    todo = [a for a in order(manifest, wanted) if stale[a.name]]
+    unknown = [a for a in todo if stale[a.name].startswith(UNKNOWN)]
+    ready = [a for a in todo if a not in unknown and not stale[a.name].startswith("needs stale")]
+    waiting = [a for a in todo if stale[a.name].startswith("needs stale")]
+    if not todo:
+        print("nothing is stale")
+    for a in ready:
+        print(f"rebuilding {a.name} ({stale[a.name]}): pipealign {' '.join(a.command)}", flush=True)
+        rebuild(a)
+    for a in unknown:
+        print(f"not rebuilt: {a.name} ({stale[a.name][len(UNKNOWN):]})")
+    if waiting:
+        print("commit what was rebuilt, then run --stale again for: "
+              + ", ".join(f"{a.name} ({stale[a.name]})" for a in waiting))
+    return 0
+
+
 def _rank(v: float) -> float:
     return math.inf if not math.isfinite(v) else v
 
@@ -349,6 +426,7 @@ def bench_inputs(config_path: Path) -> list[str]:
     files of its ``params: tuned`` controllers and the model folders of its learned ones."""
     from .config import load_bench_config
 
+    root = repo_root()
     config_path = Path(config_path).resolve()
     files, todo = [], [config_path]
     while todo:
@@ -359,10 +437,10 @@ def bench_inputs(config_path: Path) -> list[str]:
         doc = yaml.safe_load(path.read_text()) or {}
         todo += [(path.parent / inc).resolve() for inc in doc.get("include", []) or []]
     cfg = load_bench_config(config_path)
-    out = [str(p.relative_to(ROOT)) for p in files]
+    out = [str(p.relative_to(root)) for p in files]
     for c in cfg.controllers:
         if c.tuned_from:
-            out.append(str((config_path.parent / c.tuned_from).resolve().relative_to(ROOT)))
+            out.append(str((config_path.parent / c.tuned_from).resolve().relative_to(root)))
         models = (c.config or {}).get("models_dir") if c.name == "ppo" else None
         if c.name == "ppo":
             out.append(models or "results/models/ppo")

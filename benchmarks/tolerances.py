@@ -47,8 +47,8 @@ _EXACT = Tolerance("exact", reason="identity, counts and flags: exact (a success
 _LEN = Tolerance("absolute", LENGTH_MM, "a length: a twentieth of the band")
 _TIME = Tolerance("period", 1.0, "a time: within one control period (the closed loop turns a last "
                                  "bit into a frame sooner or later)")
-_RATIO = Tolerance("ratio", SCORE, "a ratio to a time: within 0.01, or what one period of that "
-                                   "time implies")
+_RATIO = Tolerance("ratio", SCORE, "a ratio of times: within 0.01, or what its times make it "
+                                   "(they are held to a period)")
 _SHARE = Tolerance("absolute", SCORE, "a share of samples or a score: within 0.01")
 _REL = Tolerance("relative", RELATIVE, "an integral or a path: within 1 %")
 
@@ -70,10 +70,13 @@ COLUMN_TOLERANCES: dict[str, Tolerance] = {
 """``episodes.csv``'s columns. A column not listed is compared exactly."""
 
 FLIPPABLE = {"success"}  # the flag that a time on its boundary may flip
+CENSORABLE = {c for c, t in COLUMN_TOLERANCES.items() if t in (_TIME, _RATIO)}  # NaN when censored
 
-# The ratio columns and the time each divides.
-_RATIO_OF = {"oracle_ratio": "settling_time_s", "recovery_oracle_ratio": "recovery_time_s",
-             "score": "settling_time_s"}
+# The ratio columns: (settling column, bound column) of each segment they divide.
+_RATIO_OF = {"oracle_ratio": [("settling_time_s", "oracle_settling_s")],
+             "recovery_oracle_ratio": [("recovery_time_s", "oracle_recovery_s")],
+             "score": [("settling_time_s", "oracle_settling_s"),
+                       ("recovery_time_s", "oracle_recovery_s")]}
 
 CALIBRATION_TOLERANCES: dict[str, Tolerance] = {
     "deg": Tolerance("absolute", 1e-5, "a calibrated angle's error: the least squares converge to "
@@ -82,8 +85,12 @@ CALIBRATION_TOLERANCES: dict[str, Tolerance] = {
                                        "trials"),
     "mm": Tolerance("absolute", 1e-4, "a calibrated length's error: the same optimum, 1e-4 mm"),
     "px": Tolerance("absolute", 1e-4, "a reprojection residual: the same optimum, 1e-4 px"),
+    "scale": Tolerance("relative", 1e-6, "a lens scale (dimensionless): the same optimum"),
+    "2sd": Tolerance("absolute", 0.05, "a share of trials within two standard deviations: a trial "
+                                      "whose error sits on that line may cross it (2 of 40)"),
 }
-"""Table 1's numbers, by the unit their name ends in; anything else exact."""
+"""Table 1's and the accuracy table's numbers, by the unit their name (or its parent's) ends in;
+anything else exactly."""
 
 
 @dataclass(frozen=True)
@@ -123,77 +130,107 @@ def _describe(tol: Tolerance, period_s: float) -> str:
     if tol.kind == "relative":
         return f"{tol.value:.0%}"
     if tol.kind == "ratio":
-        return f"{tol.value:g} or one period's worth"
+        return f"{tol.value:g}, or what its times make it"
     if tol.kind == "absolute":
         return f"{tol.value:g}"
     return tol.kind
 
 
-def _within(column: str, tol: Tolerance, got, want, period_s: float, row_got: Mapping, row_want: Mapping,
-            near_boundary: bool) -> bool:
+def _segment_ratio(column: str, settle: float, bound: float) -> float:
+    if column == "score":  # aggregate.segment_score: bound / settling, capped at 1
+        return 1.0 if settle <= 0 else min(bound / settle, 1.0)
+    return settle / bound
+
+
+def _ratio_of_times(column: str, row: Mapping) -> float | None:
+    """A ratio column recomputed from its row's own times (None where one is censored)."""
+    parts = []
+    for settle_col, bound_col in _RATIO_OF[column]:
+        t, b = _float(row.get(settle_col)), _float(row.get(bound_col))
+        if b is None or not math.isfinite(b):
+            continue  # no bound for this segment: not part of the score
+        if t is None or not math.isfinite(t) or b <= 0:
+            return None
+        parts.append(_segment_ratio(column, t, b))
+    if not parts:
+        return None
+    return float(np.mean(parts)) if column == "score" else parts[0]
+
+
+def _within(column: str, tol: Tolerance, got, want, period_s: float, row_got: Mapping,
+            row_want: Mapping, flips: bool, tracking: bool) -> bool:
     if tol.kind == "ignored" or _same(got, want):
         return True
     g, w = _float(got), _float(want)
     if tol.kind == "exact" or g is None or w is None:
-        return near_boundary and column in FLIPPABLE
+        return flips and column in FLIPPABLE
     if math.isnan(g) or math.isnan(w):  # censored in one run only: a boundary case
-        return near_boundary
+        return flips and column in CENSORABLE
+    if tol.kind == "ratio" and tracking and column == "score":
+        tol = _SHARE  # a tracking task's score is a share of the motion rejected
     if tol.kind == "absolute":
         return abs(g - w) <= tol.value + 1e-12
     if tol.kind == "relative":
-        return abs(g - w) <= tol.value * max(abs(g), abs(w)) + 1e-12
+        return abs(g - w) <= tol.value * max(abs(g), abs(w)) + 1e-9
     if tol.kind == "period":
         return abs(g - w) <= period_s * tol.value + 1e-9
     if tol.kind == "ratio":
         if abs(g - w) <= tol.value + 1e-12:
             return True
-        # bound / T with T one period longer or shorter: the ratio moves by about r * dt / T.
-        times = [_float(r.get(_RATIO_OF.get(column, ""), math.nan))
-                 for r in (row_got, row_want)]
-        if any(t is None or not math.isfinite(t) for t in times) or g == 0 or w == 0:
-            return near_boundary  # censored in one run (a score is 0 then)
-        times = [t for t in times if t > period_s]
-        if not times:
-            return False
-        return abs(g - w) <= max(abs(g), abs(w)) * period_s / (min(times) - period_s) + 1e-12
+        if (g == 0) != (w == 0):  # a score of 0: censored in one run only
+            return flips
+        # Beyond 0.01, a ratio may move only as its times do (each held to a period, as its
+        # own cell): it must be what both rows' times make it, to the csv's six decimals.
+        return all(r is not None and abs(v - r) <= 2e-6 for v, r in
+                   ((g, _ratio_of_times(column, row_got)), (w, _ratio_of_times(column, row_want))))
     raise ValueError(f"unknown tolerance kind {tol.kind!r}")
 
 
-def _near_boundary(row_got: Mapping, row_want: Mapping, period_s: float,
-                   boundaries_s: Iterable[float]) -> bool:
-    """Whether either row's settling or recovery time sits within one period of a boundary (the
-    last time its segment could still settle: its end less the dwell), or is censored in one row
-    and within a period of that boundary in the other: there a success flag may flip."""
-    bounds = list(boundaries_s)
-    for col, bound in zip(("settling_time_s", "recovery_time_s"), bounds, strict=False):
+def _flips(row_got: Mapping, row_want: Mapping, period_s: float,
+           boundaries_s: Iterable[float]) -> bool:
+    """Whether the rows differ in a segment's censoring where the run that settled did so
+    within one period of that segment's last chance (its end less the dwell): only there may a
+    success flag (and the censored times and scores) differ."""
+    for col, bound in zip(("settling_time_s", "recovery_time_s"), boundaries_s, strict=False):
         g, w = _float(row_got.get(col)), _float(row_want.get(col))
-        if g is None or w is None or (math.isnan(g) and math.isnan(w)):
+        if g is None or w is None or math.isnan(g) == math.isnan(w):
             continue
-        for t in (g, w):
-            if math.isfinite(t) and abs(t - bound) <= period_s + 1e-9:
-                return True
+        settled = w if math.isnan(g) else g
+        if abs(settled - bound) <= period_s + 1e-9:
+            return True
     return False
 
 
-def compare_episode_rows(got: list[Mapping], want: list[Mapping], period_s: float,
-                         boundaries_s: Mapping[tuple[str, str], list[float]] | None = None
-                         ) -> list[Deviation]:
+def compare_episode_rows(got: list[Mapping], want: list[Mapping],
+                         period_s: float | Mapping[str, float],
+                         boundaries_s: Mapping[tuple[str, str], list[float]] | None = None,
+                         tracking_variants: Iterable[str] = ()) -> list[Deviation]:
     """Every differing cell of two ``episodes.csv`` tables (rows as dicts), as :class:`Deviation`;
     ``ok`` says whether it lies within :data:`COLUMN_TOLERANCES`. Rows are matched on (variant,
-    controller, scenario, training seed); a row in one table only is a deviation beyond any
-    tolerance. ``period_s``: the control period; ``boundaries_s``: per (variant, scenario) the
-    last settling time each segment allows (its length less the dwell), for the flags' rule."""
+    controller, scenario, training seed); a row in one table only, or twice in one, is a
+    deviation beyond any tolerance. ``period_s``: the control period (or one per variant);
+    ``boundaries_s``: per (variant, scenario) the last settling time each segment allows (its
+    length less the dwell), for the flags' rule; ``tracking_variants``: those scored on tracking."""
     def key(r):
         return f"{r['variant']}/{r['controller']}/{r['scenario']}/{r['training_seed']}"
 
-    g_rows, w_rows = {key(r): r for r in got}, {key(r): r for r in want}
-    out = [Deviation(k, "(row)", "present" if k in g_rows else "missing",
-                     "present" if k in w_rows else "missing", "exact", False)
-           for k in sorted(set(g_rows) ^ set(w_rows))]
+    out = []
+    tables = []
+    for rows in (got, want):
+        keys = [key(r) for r in rows]
+        out += [Deviation(k, "(row)", "twice", "once", "exact", False)
+                for k in sorted({k for k in keys if keys.count(k) > 1})]
+        tables.append({key(r): r for r in rows})
+    g_rows, w_rows = tables
+    out += [Deviation(k, "(row)", "present" if k in g_rows else "missing",
+                      "present" if k in w_rows else "missing", "exact", False)
+            for k in sorted(set(g_rows) ^ set(w_rows))]
+    tracking = set(tracking_variants)
     for k in [k for k in w_rows if k in g_rows]:
         rg, rw = g_rows[k], w_rows[k]
+        period = period_s.get(rw["variant"], math.nan) if isinstance(period_s, Mapping) else period_s
         bounds = (boundaries_s or {}).get((rw["variant"], rw["scenario"]), [])
-        near = _near_boundary(rg, rw, period_s, bounds)
+        flips = _flips(rg, rw, period, bounds)
         for col in dict.fromkeys([*rw, *rg]):
             a, b = rg.get(col, ""), rw.get(col, "")
             if _same(a, b):
@@ -201,8 +238,8 @@ def compare_episode_rows(got: list[Mapping], want: list[Mapping], period_s: floa
             tol = COLUMN_TOLERANCES.get(col, _EXACT)
             if tol.kind == "ignored":
                 continue
-            ok = _within(col, tol, a, b, period_s, rg, rw, near)
-            out.append(Deviation(k, col, a, b, _describe(tol, period_s), ok))
+            ok = _within(col, tol, a, b, period, rg, rw, flips, rw["variant"] in tracking)
+            out.append(Deviation(k, col, a, b, _describe(tol, period), ok))
     return out
 
 
@@ -210,11 +247,17 @@ def compare_trajectories(got: Mapping[str, np.ndarray], want: Mapping[str, np.nd
                          where: str) -> list[Deviation]:
     """One episode's stored trajectory against the committed one, as a tube in time: each sample
     within :data:`LENGTH_MM` (commands: the speed that moves the pipe that far in one period) of
-    the committed samples at the same step or one step either side; ``valid`` exactly."""
+    the committed samples at the same step or one step either side (a NaN matches a NaN);
+    ``valid`` exactly."""
     out = []
     dt = float(np.median(np.diff(want["t_s"]))) if len(want.get("t_s", [])) > 1 else 1.0
+    if "valid" in want and not np.array_equal(np.asarray(got["valid"], bool),
+                                              np.asarray(want["valid"], bool)):
+        n = int(np.sum(np.asarray(got["valid"], bool) != np.asarray(want["valid"], bool))) \
+            if np.shape(got["valid"]) == np.shape(want["valid"]) else "all"
+        out.append(Deviation(where, "valid", f"{n} frames differ", "0", "exact", False))
     for name, tol in (("true_centre_mm", LENGTH_MM), ("measured_centre_mm", LENGTH_MM),
-                      ("command_mm_s", LENGTH_MM / dt), ("valid", 0.0)):
+                      ("command_mm_s", LENGTH_MM / dt)):
         if name not in want:
             continue
         w = np.asarray(want[name], float)
@@ -233,16 +276,18 @@ def compare_trajectories(got: Mapping[str, np.ndarray], want: Mapping[str, np.nd
 def _tube_error(g: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Per sample of ``g``, its distance to the nearest of ``w``'s samples one step either side."""
     g2, w2 = g.reshape(len(g), -1), w.reshape(len(w), -1)
-    best = np.abs(g2 - w2)
-    for shift in (-1, 1):
-        sh = np.full_like(w2, np.nan)
+    best = np.full(g2.shape, np.inf)
+    for shift in (-1, 0, 1):
+        sh = np.full_like(w2, np.inf)  # no neighbour beyond the ends
         if shift < 0:
             sh[1:] = w2[:-1]
-        else:
+        elif shift > 0:
             sh[:-1] = w2[1:]
-        best = np.fmin(best, np.abs(g2 - sh))
-    both_nan = np.isnan(g2) & np.isnan(w2)
-    best[both_nan] = 0.0
+        else:
+            sh = w2
+        d = np.abs(g2 - sh)
+        d[np.isnan(g2) & np.isnan(sh)] = 0.0  # an invalid frame where the other run has one
+        best = np.fmin(best, d)
     return np.where(np.isnan(best), np.inf, best).max(axis=1)
 
 
@@ -254,7 +299,8 @@ def compare_calibration(got: Mapping, want: Mapping, where: str, unit: str | Non
     out = []
     for k in dict.fromkeys([*want, *got]):
         a, b = got.get(k), want.get(k)
-        u = next((u for u in CALIBRATION_TOLERANCES if str(k).endswith(f"_{u}")), unit)
+        u = next((u for u in CALIBRATION_TOLERANCES
+                  if str(k).endswith(f"_{u}") or f"_{u}_" in str(k)), unit)
         if isinstance(a, Mapping) and isinstance(b, Mapping):
             out += compare_calibration(a, b, f"{where}/{k}", u)
             continue
@@ -265,21 +311,20 @@ def compare_calibration(got: Mapping, want: Mapping, where: str, unit: str | Non
             out.append(Deviation(where, str(k), a, b, "exact", False))
             continue
         tol = CALIBRATION_TOLERANCES[u]
+        limit = tol.value * (max(abs(fa), abs(fb)) if tol.kind == "relative" else 1.0)
         out.append(Deviation(where, str(k), a, b, f"{tol.value:g} {u}",
-                             abs(fa - fb) <= tol.value + 1e-12))
+                             abs(fa - fb) <= limit + 1e-12))
     return out
 
 
 def max_deviations(deviations: Iterable[Deviation]) -> dict[str, float]:
-    """The largest absolute difference per column among numeric deviations (for the tables that
-    compare two kernels)."""
+    """The largest absolute difference per column among deviations between two finite numbers
+    (flags and censored cells are counted by :func:`format_deviations`, not sized here)."""
     worst: dict[str, float] = {}
     for d in deviations:
         a, b = _float(d.got), _float(d.want)
-        if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)):
-            worst[d.column] = math.inf if d.column not in worst else worst[d.column]
-            continue
-        worst[d.column] = max(worst.get(d.column, 0.0), abs(a - b))
+        if a is not None and b is not None and math.isfinite(a) and math.isfinite(b):
+            worst[d.column] = max(worst.get(d.column, 0.0), abs(a - b))
     return worst
 
 

@@ -389,3 +389,26 @@ artefacts:
   check: calibration
   compare:
   - accuracy_realistic.json
+- name: index
+  path: results/index.html
+  command:
+  - index
+  - results
+  inputs:
+  - results/quick
+  - results/paper
+  - results/random
+  - results/robustness
+  - results/geometry
+  - results/calibrated_servoing
+  - results/ibvs_interaction
+  - results/seed_fig7
+  - results/paper_tuned
+  - results/random_tuned
+  - results/random_ppo_fast
+  - results/suite
+  provenance: []
+  check: none
+  out: none
+  why_not_checked: 'a page ranking the controllers across the results folders, built from their aggregate.csv
+    files (every bench into results/ rebuilds it): the folders are what is checked'

@@ -218,11 +218,11 @@ QUICK = Path(__file__).resolve().parents[1] / "results" / "quick"
 def _check_against_committed(config: str, out: Path, committed: Path) -> None:
     """episodes.csv against the committed one, cell by cell within the stated tolerances, and to
     the bit where this machine's numerics (BLAS kernels, CPU, torch) are those that made it."""
-    period, bounds = bench_tolerance_context(CONFIGS / config)
     deviations = compare_episode_rows(_rows(out / "episodes.csv"), _rows(committed / "episodes.csv"),
-                                      period, bounds)
+                                      **bench_tolerance_context(CONFIGS / config))
     assert all(d.ok for d in deviations), format_deviations(deviations)
     made_on = json.loads((committed / "run.json").read_text()).get("numerics")
+    assert made_on, f"{committed}/run.json records no numerics"
     if not numerics_differences(made_on, numerics()):
         assert _strip_timing((out / "episodes.csv").read_text()) == _strip_timing(
             (committed / "episodes.csv").read_text())

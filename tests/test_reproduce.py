@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 ROW = {"variant": "base", "controller": "mpc", "scenario": "random-0000", "training_seed": "0",
        "success": "True", "failed": "False", "failure": "", "settling_time_s": "2.400000",
        "recovery_time_s": "2.100000", "steady_state_error_mm": "0.010000", "iae_mm_s": "500.0",
-       "score": "0.900000", "oracle_ratio": "1.100000", "invalid_frames": "0",
+       "oracle_settling_s": "2.160000", "oracle_recovery_s": "1.890000",
+       "score": "0.900000", "oracle_ratio": "1.111111", "invalid_frames": "0",
        "compute_ms_median": "0.31"}
 
 
@@ -44,12 +45,32 @@ def test_each_column_is_held_to_its_stated_tolerance(changes, ok):
     assert all(d.ok for d in deviations) == ok and (ok or deviations)
 
 
-def test_a_ratio_may_move_by_what_one_period_of_its_time_implies():
+def test_a_ratio_may_move_as_far_as_its_times_do_and_no_further():
     # 0.05 s settling against a 0.03 s bound: one 0.01 s period moves the ratio by a fifth.
-    row = {**ROW, "settling_time_s": "0.050000", "oracle_ratio": "1.666667"}
-    got = {**row, "settling_time_s": "0.060000", "oracle_ratio": "2.000000"}
+    row = {**ROW, "settling_time_s": "0.050000", "oracle_settling_s": "0.030000",
+           "oracle_ratio": "1.666667", "score": "0.750000"}  # (0.6 + 0.9) / 2
+    got = {**row, "settling_time_s": "0.060000", "oracle_ratio": "2.000000", "score": "0.700000"}
     devs = T.compare_episode_rows([got], [row], 0.01, {})
-    assert devs and all(d.ok for d in devs)
+    assert {d.column for d in devs} == {"settling_time_s", "oracle_ratio", "score"}
+    assert all(d.ok for d in devs)
+    # The same times and another ratio: a real difference, whatever a period would allow.
+    wrong = {**row, "oracle_ratio": "2.000000"}
+    assert not any(d.ok for d in T.compare_episode_rows([wrong], [row], 0.01, {}))
+    # A tracking task's score is a share: 0.01.
+    tracked = T.compare_episode_rows([{**ROW, "score": "0.95"}], [ROW], 0.02, {}, {"base"})
+    assert not all(d.ok for d in tracked)
+
+
+def test_a_censored_cell_is_excused_only_in_times_and_ratios():
+    bounds = {("base", "random-0000"): [5.0, 5.0]}
+    censored = {**ROW, "success": "False", "recovery_time_s": "nan", "iae_mm_s": "nan"}
+    devs = T.compare_episode_rows([censored], [{**ROW, "recovery_time_s": "4.990000"}], 0.02, bounds)
+    assert {d.column for d in devs if not d.ok} == {"iae_mm_s"}
+
+
+def test_a_row_twice_in_a_table_is_a_deviation():
+    devs = T.compare_episode_rows([ROW, ROW], [ROW], 0.02)
+    assert [(d.column, d.got, d.ok) for d in devs] == [("(row)", "twice", False)]
 
 
 def test_a_success_flag_may_flip_only_where_a_time_sits_on_its_boundary():
@@ -82,6 +103,13 @@ def test_trajectories_compare_as_a_tube_one_step_wide():
     assert all(d.ok for d in T.compare_trajectories(shifted, want, "e"))
     off = {**want, "true_centre_mm": x + 0.1}
     assert not all(d.ok for d in T.compare_trajectories(off, want, "e"))
+    lost = {**want, "valid": np.concatenate([[False], np.ones(99, bool)])}  # validity: exact
+    assert [(d.column, d.ok) for d in T.compare_trajectories(lost, want, "e")] == [("valid", False)]
+    gap = want["true_centre_mm"].copy()
+    gap[50] = np.nan
+    nan_want = {**want, "true_centre_mm": gap}
+    late_gap = {**want, "true_centre_mm": np.concatenate([gap[:1], gap[:-1]])}  # a NaN a frame late
+    assert all(d.ok for d in T.compare_trajectories(late_gap, nan_want, "e"))
 
 
 def test_calibration_tolerances_go_by_the_unit_of_the_field():
@@ -93,6 +121,13 @@ def test_calibration_tolerances_go_by_the_unit_of_the_field():
     assert not all(d.ok for d in T.compare_calibration({**close, "trials": 39}, want, "t"))
     far = {**close, "err_camera_pitch_deg": {"median": 0.001}}
     assert [d.column for d in T.compare_calibration(far, want, "t") if not d.ok] == ["median"]
+    # Dimensionless least-squares outputs relatively; a share of trials within 2 sd by 2 of 40.
+    lens = {"est_lens_scale": 1.000123, "lens_scale_error": {"median": 8.3697e-05},
+            "within_2sd": {"camera_roll": 0.275}}
+    near = {"est_lens_scale": 1.0001235, "lens_scale_error": {"median": 8.36970001e-05},
+            "within_2sd": {"camera_roll": 0.3}}
+    assert all(d.ok for d in T.compare_calibration(near, lens, "t"))
+    assert not all(d.ok for d in T.compare_calibration({**near, "est_lens_scale": 1.001}, lens, "t"))
 
 
 # -- the manifest -------------------------------------------------------------------------
@@ -103,14 +138,15 @@ MANIFEST = R.load_manifest()
 def test_every_committed_artefact_is_in_the_manifest_once():
     names = [a.name for a in MANIFEST.artefacts]
     assert len(names) == len(set(names))
-    paths = {a.path for a in MANIFEST.artefacts}
-    committed = {str(p.parent.relative_to(ROOT)) for p in (ROOT / "results").glob("*/run.json")}
-    committed |= {str(p.relative_to(ROOT)) for p in (ROOT / "results" / "models").iterdir()}
-    committed |= {str(p.relative_to(ROOT)) for p in (ROOT / "configs" / "tuned").rglob("*.yaml")}
-    assert committed <= paths, f"not in results/manifest.yaml: {sorted(committed - paths)}"
+    paths = [a.path for a in MANIFEST.artefacts]
+    tracked = _git("ls-files", "results", "configs/tuned").splitlines()
+    assert tracked, "git ls-files found nothing"
+    orphans = [f for f in tracked if f != "results/manifest.yaml"
+               and not any(f == p or f.startswith(p.rstrip("/") + "/") for p in paths)]
+    assert not orphans, f"committed but in no artefact of results/manifest.yaml: {orphans[:10]}"
     for a in MANIFEST.artefacts:
         assert (ROOT / a.path).exists(), a.path
-        assert R._glob(a.provenance[0]), f"{a.name}: no provenance file {a.provenance}"
+        assert not a.provenance or R._glob(a.provenance[0]), f"{a.name}: no file {a.provenance}"
         assert a.check != "none" or a.why_not_checked, f"{a.name}: says not why it is not compared"
 
 
@@ -154,7 +190,7 @@ def test_an_artefact_is_stale_when_an_input_changed_after_its_commit(tmp_path):
     stale = R.staleness(manifest)
     assert stale["old"].startswith("changed: pyproject.toml")
     assert stale["reader"] == "needs stale old"
-    assert stale["code-only"] == "" and stale["unmade"] == "no provenance"
+    assert stale["code-only"] == "" and stale["unmade"] == "unknown: no provenance"
 
 
 def test_the_shipped_artefacts_are_current(capsys):
@@ -191,6 +227,8 @@ def _other_kernel() -> str | None:
     from pipealign.benchmarks.provenance import numerics
 
     now = {i.get("architecture") for i in threadpool_info() if i.get("internal_api") == "openblas"}
+    if not now:  # numpy is not on OpenBLAS here: OPENBLAS_CORETYPE would change nothing
+        return None
     simd = set(numerics()["cpu"]["simd"])
     for kernel, needs in (("Haswell", {"avx2", "fma"}), ("Sandybridge", {"avx"}), ("Nehalem", {"sse4_2"})):
         if needs <= simd and kernel not in now:
@@ -229,3 +267,31 @@ def test_the_lock_file_pins_every_dependency_of_the_package():
     names = [re.split(r"[<>=!~\[; ]", w, maxsplit=1)[0].lower().replace("_", "-") for w in wanted]
     assert not [n for n in names if n not in pins], "unpinned in requirements.lock"
     assert pins["torch"] == "2.13.0"  # the CPU build the machines carry
+
+
+@pytest.mark.skipif(_git("rev-parse", "--is-shallow-repository") != "false",
+                    reason="needs a full (not shallow) git clone")
+def test_stale_rebuilds_from_a_clean_tree_what_reads_nothing_stale(tmp_path, monkeypatch, capsys):
+    """A model before the benchmark that reads it, and the benchmark only once the rebuilt model
+    is committed (results come from a clean tree); never from a dirty one."""
+    from pipealign.benchmarks import provenance
+
+    (tmp_path / "old.json").write_text(json.dumps(
+        {"git_commit": _git("rev-list", "--max-parents=0", "HEAD").splitlines()[0]}))
+    (tmp_path / "new.json").write_text(json.dumps({"git_commit": _git("rev-parse", "HEAD")}))
+    manifest = R.Manifest(artefacts=[
+        R.Artefact(name="reader", path="results/reader", command=["bench", "y.yaml"],
+                   inputs=["results/model"], provenance=[str(tmp_path / "new.json")],
+                   check="none", why_not_checked="test"),
+        R.Artefact(name="model", path="results/model", command=["train", "x.yaml"],
+                   inputs=["pyproject.toml"], provenance=[str(tmp_path / "old.json")],
+                   check="none", why_not_checked="test")])
+    built = []
+    monkeypatch.setattr(R, "rebuild", lambda art: built.append(art.name))
+    monkeypatch.setattr(provenance, "git_state", lambda: {"git_dirty": True, "git_dirty_paths": ["x.py"]})
+    with pytest.raises(ValueError, match="clean tree.*x.py"):
+        R.rebuild_stale(manifest, ["reader"])
+    monkeypatch.setattr(provenance, "git_state", lambda: {"git_dirty": False, "git_dirty_paths": []})
+    assert R.rebuild_stale(manifest, ["reader"]) == 0
+    assert built == ["model"]  # reader's stale input pulled in, reader itself left for later
+    assert "run --stale again for: reader (needs stale model)" in capsys.readouterr().out
