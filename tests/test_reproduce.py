@@ -295,3 +295,20 @@ def test_stale_rebuilds_from_a_clean_tree_what_reads_nothing_stale(tmp_path, mon
     assert R.rebuild_stale(manifest, ["reader"]) == 0
     assert built == ["model"]  # reader's stale input pulled in, reader itself left for later
     assert "run --stale again for: reader (needs stale model)" in capsys.readouterr().out
+
+
+def test_compare_warns_when_two_runs_numerics_differ(tmp_path):
+    from pipealign.benchmarks.provenance import numerics, numerics_warnings
+
+    here = numerics()
+    assert here["blas"] and here["cpu"]["model"] and "env" in here
+    other = json.loads(json.dumps(here))
+    other["blas"][0]["core_type"] = "Haswell"
+    for name, doc in (("a", here), ("b", here), ("c", other), ("d", None)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "run.json").write_text(json.dumps({"numerics": doc} if doc else {}))
+    folders = [str(tmp_path / n) for n in "abcd"]
+    warnings = numerics_warnings(folders)
+    assert len(warnings) == 2  # b is a's twin
+    assert "c may not share their numerics" in warnings[0] and "Haswell" in warnings[0]
+    assert "records no numerics" in warnings[1]
