@@ -94,14 +94,18 @@ def _torch() -> dict | None:
 
 
 def numerics() -> dict:
-    """The BLAS libraries (numpy's and scipy's), the CPU, torch's kernels and the steering
+    """The BLAS libraries (numpy's, scipy's, OpenCV's), the CPU, torch's kernels and the steering
     environment variables: what can change a last bit between two machines."""
-    import scipy.linalg  # noqa: F401 - loads scipy's own BLAS, so threadpoolctl sees it
+    # Load every BLAS the runs use (numpy's, scipy's, OpenCV's own OpenBLAS), so the record does
+    # not depend on what happened to be imported before it was taken.
+    import cv2  # noqa: F401
+    import scipy.linalg  # noqa: F401
     from threadpoolctl import threadpool_info
 
     blas = [{"library": i.get("internal_api"), "file": Path(i.get("filepath", "")).name,
              "version": i.get("version"), "core_type": i.get("architecture")}
             for i in threadpool_info() if i.get("user_api") == "blas"]
+    blas.sort(key=lambda b: b["file"])
     return {"blas": blas, "cpu": _cpu(), "torch": _torch(),
             "env": {k: os.environ[k] for k in NUMERICS_ENV if k in os.environ}}
 
