@@ -303,12 +303,12 @@ def test_compare_warns_when_two_runs_numerics_differ(tmp_path):
     here = numerics()
     assert here["blas"] and here["cpu"]["model"] and "env" in here
     other = json.loads(json.dumps(here))
-    other["blas"][0]["core_type"] = "Haswell"
+    other["blas"][0]["core_type"] = "SomeOtherCore"
     for name, doc in (("a", here), ("b", here), ("c", other), ("d", None)):
         (tmp_path / name).mkdir()
         (tmp_path / name / "run.json").write_text(json.dumps({"numerics": doc} if doc else {}))
     folders = [str(tmp_path / n) for n in "abcd"]
     warnings = numerics_warnings(folders)
     assert len(warnings) == 2  # b is a's twin
-    assert "c may not share their numerics" in warnings[0] and "Haswell" in warnings[0]
+    assert "c may not share their numerics" in warnings[0] and "SomeOtherCore" in warnings[0]
     assert "records no numerics" in warnings[1]
