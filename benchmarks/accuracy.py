@@ -16,13 +16,12 @@ alone and all together: ``pipealign accuracy --world realistic``.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from pipealign.envs.files import atomic_write
+from pipealign.envs.files import atomic_write, strict_json
 from pipealign.envs.sensing.camera import OcamCamera
 from pipealign.envs.sensing.perception import measure
 from pipealign.envs.world.lens import TruthLens, truth_camera
@@ -153,12 +152,11 @@ def format_realistic(rows: list[dict]) -> str:
 
 
 def write_realistic(rows: list[dict], out, provenance: dict | None = None) -> None:
-    """``accuracy_realistic.md`` and ``.json`` (the rows and the run's provenance) under
-    ``out``, atomically."""
+    """``accuracy_realistic.md`` and ``.json`` (the rows and the run's provenance; strict JSON,
+    an undefined number null) under ``out``, atomically."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write(out / "accuracy_realistic.json",
-                 json.dumps({"provenance": provenance, "rows": rows}, indent=2) + "\n")
+    atomic_write(out / "accuracy_realistic.json", strict_json({"provenance": provenance, "rows": rows}))
     atomic_write(out / "accuracy_realistic.md",
                  "# The measurement under the realism factors\n\n"
                  "`pipealign accuracy --world realistic --out results/accuracy` (nominal geometry, "

@@ -29,13 +29,12 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from pipealign.envs.files import atomic_write
+from pipealign.envs.files import atomic_write, strict_json
 from pipealign.envs.sensing.calibration import CalibrationError, calibrate
 from pipealign.envs.sensing.camera import OcamCamera
 from pipealign.envs.sensing.circlefit import algebraic_fit
@@ -342,8 +341,7 @@ def write(results: list[dict], out: Path, provenance: dict | None = None) -> lis
 
 
 def _json(results: list[dict], provenance: dict | None) -> str:
-    return json.dumps({"provenance": provenance, "tables": [r["summary"] for r in results]},
-                      indent=2) + "\n"
+    return strict_json({"provenance": provenance, "tables": [r["summary"] for r in results]})
 
 
 def _csv(results: list[dict]) -> str:

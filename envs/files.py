@@ -16,3 +16,21 @@ def atomic_write(path: str | Path, data: bytes | str) -> None:
         f.flush()
         os.fsync(f.fileno())  # on disk before the rename: a power cut leaves old or new
     os.replace(tmp, path)
+
+
+def strict_json(doc, indent: int | None = 2) -> str:
+    """``doc`` as strict JSON text, NaN and infinities written as null (Python's ``json`` writes
+    ``NaN``, which jq, browsers and most parsers refuse), with a final newline."""
+    import json
+    import math
+
+    def clean(x):
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [clean(v) for v in x]
+        return x
+
+    return json.dumps(clean(doc), indent=indent, allow_nan=False) + "\n"

@@ -312,3 +312,18 @@ def test_compare_warns_when_two_runs_numerics_differ(tmp_path):
     assert len(warnings) == 2  # b is a's twin
     assert "c may not share their numerics" in warnings[0] and "SomeOtherCore" in warnings[0]
     assert "records no numerics" in warnings[1]
+
+
+def test_every_committed_json_is_strict_json():
+    """No NaN or Infinity in a committed JSON file (jq and browsers refuse them): writers use
+    ``envs.files.strict_json``, which writes null."""
+    from pipealign.envs.files import strict_json
+
+    text = strict_json({"x": float("nan"), "y": [float("-inf"), 1.5]})
+    assert json.loads(text) == {"x": None, "y": [None, 1.5]}
+
+    def refuse(name):
+        raise ValueError(name)
+
+    for path in _git("ls-files", "*.json").splitlines():
+        json.loads((ROOT / path).read_text(), parse_constant=refuse)  # raises on NaN, Infinity
