@@ -4,7 +4,7 @@
 # 1920 px; one noiseless and 5 noisy runs. The seed's PID as its MATLAB loop computes it is
 # compared with the digitized figure; every other controller is designed for this rig from its
 # model, PPO trained on it (configs/ppo_seed.yaml, results/models/ppo_seed/). Metric windows:
-# the seed rig's (benchmarks/config.py RIG_METRICS: 0.1 s dwell and steady-state window on its
+# the seed rig's (benchmarks/spec/config.py RIG_METRICS: 0.1 s dwell and steady-state window on its
 # 0.5 s segments).
 env:
   preset: seed

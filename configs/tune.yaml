@@ -1,4 +1,4 @@
-# pipealign tune's split (benchmarks/tune.py): each classical controller is tuned on the same
+# pipealign tune's split (benchmarks/jobs/tune.py): each classical controller is tuned on the same
 # budget, 60 trials x 30 random scenarios (offsets within 300 mm, steps within 200 mm) drawn
 # from master seed 1717, fast sensing at 640 px; the evaluation split below is random.yaml's
 # (master seed 2027), which the tuning split must not share.

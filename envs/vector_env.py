@@ -9,7 +9,7 @@ two front ends: the step runs the single env's own compiled functions (``vector_
 * Autoreset: gymnasium 1.x's next-step mode by default (the step after an episode's end resets
   that sub-env, ignores its action and returns its first observation, reward 0);
   ``autoreset_mode="same-step"`` resets at once and puts the last observation in
-  ``info["final_obs"]`` (what SB3 expects: ``benchmarks/sb3_vec.py``).
+  ``info["final_obs"]`` (what SB3 expects: ``benchmarks/jobs/sb3_vec.py``).
 * Scenarios: each sub-env picks its own as the single env does (the configured one, or
   ``"random"`` from its own generator), ``reset(options={"scenario": [s0, s1, ...]})`` per env
   (one scenario for all is allowed), or ``scenario_stream(index, episode) -> Scenario``.
@@ -30,7 +30,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector.utils import batch_space
 
-from .config import EnvConfig, load_env_config
+from pipealign.benchmarks.spec.config import EnvConfig, load_env_config
+
 from .pipe_align_env import PipeAlignEnv
 from .sensors import FAST_NOISE_BANK, FastSensing
 from .vector_kernel import (

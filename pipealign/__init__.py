@@ -27,9 +27,9 @@ _PUBLIC = {
     "EnvConfig": "pipealign.envs.config",
     "RigModel": "pipealign.envs.rig",
     "make_controller": "pipealign.controllers.base",
-    "BenchConfig": "pipealign.benchmarks.config",
-    "load_bench_config": "pipealign.benchmarks.config",
-    "load_train_config": "pipealign.benchmarks.train_config",
+    "BenchConfig": "pipealign.benchmarks.spec.config",
+    "load_bench_config": "pipealign.benchmarks.spec.config",
+    "load_train_config": "pipealign.benchmarks.spec.train_config",
 }
 
 if "PipeAlign-v0" not in gymnasium.registry:

@@ -134,8 +134,8 @@ def cmd_calibrate(args) -> int:
 def cmd_table1(args) -> int:
     from pathlib import Path
 
-    from pipealign.benchmarks import table1
-    from pipealign.benchmarks.provenance import provenance
+    from pipealign.benchmarks.jobs import table1
+    from pipealign.benchmarks.running.provenance import provenance
 
     prov = provenance(["pipealign", *args.argv])  # before the run writes anything
     results = table1.run_all(args.trials, args.seed, args.resolution, args.max_angle, args.world)
@@ -198,14 +198,14 @@ def cmd_replay(args) -> int:
 
 
 def cmd_perf(args) -> int:
-    from pipealign.benchmarks import perf
+    from pipealign.benchmarks.jobs import perf
     results = perf.run(repeats=args.repeats, long=args.long)
     print(json.dumps(results, indent=2) if args.json else perf.format_table(results))
     return 0
 
 
 def cmd_accuracy(args) -> int:
-    from pipealign.benchmarks import accuracy
+    from pipealign.benchmarks.jobs import accuracy
 
     lens = accuracy.parse_truth_lens(args.truth_lens) if args.truth_lens else None
     if args.world == "realistic":
@@ -224,11 +224,12 @@ def cmd_accuracy(args) -> int:
 def cmd_bench(args) -> int:
     from pathlib import Path
 
-    from pipealign.benchmarks import report, runner
-    from pipealign.benchmarks.config import load_bench_config
-    from pipealign.benchmarks.html_report import write_index
-    from pipealign.benchmarks.provenance import provenance
-    from pipealign.benchmarks.summary import markdown_table, replicates_of_one_scenario
+    from pipealign.benchmarks.analysis.summary import markdown_table, replicates_of_one_scenario
+    from pipealign.benchmarks.reports import report
+    from pipealign.benchmarks.reports.html_report import write_index
+    from pipealign.benchmarks.running import runner
+    from pipealign.benchmarks.running.provenance import provenance
+    from pipealign.benchmarks.spec.config import load_bench_config
     from pipealign.envs.world.scenario import ScenarioSet
 
     overrides = list(args.set or []) + ([f"run.workers={args.workers}"] if args.workers else [])
@@ -240,8 +241,7 @@ def cmd_bench(args) -> int:
                          backend=args.backend, address=args.address)
     bounds = runner.oracle_bounds(cfg, workers)
     sset = ScenarioSet(name=cfg.name, scenarios=tuple(runner.scenarios(cfg)))
-    _, summary = report.write_outputs(out, cfg, results, bounds, sset.content_hash,
-                                      origin["command_line"], origin)
+    _, summary = report.write_outputs(out, cfg, results, bounds, sset.content_hash, origin)
     print(markdown_table(summary, replicates_of_one_scenario(cfg)))
     failed = sum(not r["ok"] for r in results.values())
     # The index ranks every results folder: rebuilt only for a run written into results/.
@@ -254,7 +254,7 @@ def cmd_bench(args) -> int:
 def cmd_index(args) -> int:
     from pathlib import Path
 
-    from pipealign.benchmarks.html_report import write_index
+    from pipealign.benchmarks.reports.html_report import write_index
 
     index = write_index(Path(args.results))
     if index is None:
@@ -266,8 +266,8 @@ def cmd_index(args) -> int:
 def cmd_compare(args) -> int:
     from pathlib import Path
 
-    from pipealign.benchmarks.provenance import numerics_warnings
-    from pipealign.benchmarks.summary import compare_table
+    from pipealign.benchmarks.analysis.summary import compare_table
+    from pipealign.benchmarks.running.provenance import numerics_warnings
 
     text = compare_table(args.dirs, args.metric)
     print(text)

@@ -1,8 +1,8 @@
-# Every committed artefact, listed once (`pipealign reproduce`, benchmarks/reproduce.py):
+# Every committed artefact, listed once (`pipealign reproduce`, benchmarks/jobs/reproduce.py):
 # `command` is pipealign's arguments (the output and an empty store are added when it runs),
 # `inputs` what it reads (an artefact is stale when one changed after the commit its
 # `provenance` names, or when an artefact it reads is stale), `check` how a regeneration is
-# compared with the committed one under benchmarks/tolerances.py: `episodes` (episodes.csv,
+# compared with the committed one under benchmarks/analysis/tolerances.py: `episodes` (episodes.csv,
 # cell by cell), `calibration` (the files in `compare`), or `none` with the reason.
 # Table 1 and the accuracy table read nothing but code: they have no inputs to go stale.
 artefacts:

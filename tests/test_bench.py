@@ -5,11 +5,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipealign.benchmarks import runner
-from pipealign.benchmarks.config import apply_set, load_bench_config
-from pipealign.benchmarks.provenance import numerics, numerics_differences
-from pipealign.benchmarks.reproduce import bench_tolerance_context
-from pipealign.benchmarks.tolerances import compare_episode_rows, compare_trajectories, format_deviations
+from pipealign.benchmarks.analysis.tolerances import (
+    compare_episode_rows,
+    compare_trajectories,
+    format_deviations,
+)
+from pipealign.benchmarks.jobs.reproduce import bench_tolerance_context
+from pipealign.benchmarks.running import runner
+from pipealign.benchmarks.running.provenance import numerics, numerics_differences
+from pipealign.benchmarks.spec.config import apply_set, load_bench_config
+from pipealign.benchmarks.spec.scenarios import scenarios
 from pipealign.cli import main
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -43,7 +48,7 @@ def test_shipped_configs_load(name):
 def test_paper_config_is_the_paper():
     cfg = load_bench_config(CONFIGS / "paper.yaml")
     assert (cfg.env.resolution, cfg.env.sensing, cfg.env.preset) == (1920, "image", "lunette")
-    scs = runner.scenarios(cfg)
+    scs = scenarios(cfg)
     assert len(scs) == 21 and scs[0].noise_scale == 0.0
     assert all(s.initial_offset_mm == (-300.0, -250.0) for s in scs)
     assert len({s.noise_seed for s in scs[1:]}) == 20
@@ -188,7 +193,7 @@ PAPER = Path(__file__).resolve().parents[1] / "results" / "paper"
                                                          ("ppo", "paper-noisy-03", 1)])
 def test_committed_paper_results_regenerate(controller, scenario, seed):
     """Episodes of the committed results/paper, rerun: the same trajectories within the stated
-    tolerances (benchmarks/tolerances.py: 0.05 mm, one step either side)."""
+    tolerances (benchmarks/analysis/tolerances.py: 0.05 mm, one step either side)."""
     cfg = load_bench_config(CONFIGS / "paper.yaml")
     task = next(t for t in runner.tasks(cfg)
                 if t.key[1:] == (controller, scenario, seed))

@@ -164,7 +164,7 @@ def test_snapshot_calibration_in_the_env_measures_against_the_true_axis():
 
 
 def test_table1_regenerates_its_committed_first_trial():
-    from pipealign.benchmarks import table1
+    from pipealign.benchmarks.jobs import table1
 
     path = ROOT / "results" / "calibration" / "table1.csv"
     rows = list(csv.DictReader(path.open()))
@@ -172,9 +172,9 @@ def test_table1_regenerates_its_committed_first_trial():
     row = table1.trial(0, seed=1, resolution=1920, max_angle_deg=float(first["max_angle_deg"]))
     # Cell for cell as the csv writes them: the ideal world is what it was before the lens
     # refinement and the built target arrived.
-    # Within benchmarks/tolerances.py's calibration tolerances: the least squares reach the same
+    # Within benchmarks/analysis/tolerances.py's calibration tolerances: the least squares reach the same
     # optimum along a path that depends on the BLAS kernel.
-    from pipealign.benchmarks.tolerances import compare_calibration, format_deviations
+    from pipealign.benchmarks.analysis.tolerances import compare_calibration, format_deviations
 
     row = {"max_angle_deg": float(first["max_angle_deg"]), **row}
     got = {k: (f"{v:.6g}" if isinstance(v, float) else str(v)) for k, v in row.items()}

@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-from pipealign.benchmarks.perf import sensing_benchmark
+from pipealign.benchmarks.jobs.perf import sensing_benchmark
 from pipealign.cli import main
 from pipealign.envs.sensing.camera import OcamCamera
 
@@ -78,7 +78,7 @@ def test_perf_figures_have_the_documented_shape():
 
 
 def test_perf_table_puts_each_workload_beside_its_target():
-    from pipealign.benchmarks.perf import env_benchmark, format_table
+    from pipealign.benchmarks.jobs.perf import env_benchmark, format_table
 
     fig = {"640x640": {"env_step_image": env_benchmark(640, "fast")},
            "workloads": {"paper_bench": {"wall_s": 71.5, "on": "2 workers"},
@@ -91,7 +91,7 @@ def test_perf_table_puts_each_workload_beside_its_target():
 
 
 def test_image_steps_split_into_their_parts():
-    from pipealign.benchmarks.perf import env_benchmark, format_table
+    from pipealign.benchmarks.jobs.perf import env_benchmark, format_table
     from pipealign.envs.world import raster
 
     paint = raster.paint_ring
@@ -115,7 +115,7 @@ def test_a_failing_workload_is_a_clear_error(tmp_path, monkeypatch):
 
 
 def test_env_step_figures_cover_whole_episodes():
-    from pipealign.benchmarks.perf import env_benchmark
+    from pipealign.benchmarks.jobs.perf import env_benchmark
 
     fig = env_benchmark(640, "fast")
     assert {"median_ms", "p90_ms", "steps_per_s", "median_steps_per_s"} <= set(fig)

@@ -6,9 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from pipealign.benchmarks.config import BenchConfig
-from pipealign.benchmarks.episodes import tracking_score
-from pipealign.benchmarks.runner import oracle_bounds, tracking_references, variant_scenarios
+from pipealign.benchmarks.analysis.episodes import tracking_references, tracking_score
+from pipealign.benchmarks.running.runner import oracle_bounds
+from pipealign.benchmarks.spec.config import BenchConfig
+from pipealign.benchmarks.spec.scenarios import variant_scenarios
 from pipealign.envs.rig import LunetteConfig
 from pipealign.envs.world.conditions import (
     Conditions,

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from pipealign.benchmarks.metrics import settling_time
+from pipealign.benchmarks.analysis.metrics import settling_time
 from pipealign.controllers.base import REGISTRY, make_controller
 from pipealign.controllers.ibvs import analytic_interaction, model_features, numeric_interaction
 from pipealign.controllers.oracle import min_settling_steps

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from pipealign.benchmarks import table1
+from pipealign.benchmarks.jobs import table1
 from pipealign.cli import main
 from pipealign.envs.pipe_align_env import PipeAlignEnv
 from pipealign.envs.sensing.calibration import (

@@ -4,9 +4,9 @@ import control as ct
 import numpy as np
 import pytest
 
-from pipealign.benchmarks import aggregate as A
-from pipealign.benchmarks import metrics as M
-from pipealign.benchmarks import stats as S
+from pipealign.benchmarks.analysis import aggregate as A
+from pipealign.benchmarks.analysis import metrics as M
+from pipealign.benchmarks.analysis import stats as S
 
 DT = 0.02
 T = np.arange(1, 501) * DT

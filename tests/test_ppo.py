@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipealign.benchmarks.config import load_bench_config
-from pipealign.benchmarks.train_config import TrainConfig, load_train_config
-from pipealign.benchmarks.training import ScenarioStream, evaluation_env, train, training_envs
+from pipealign.benchmarks.jobs.training import ScenarioStream, evaluation_env, train, training_envs
+from pipealign.benchmarks.running.provenance import provenance
+from pipealign.benchmarks.spec.config import load_bench_config
+from pipealign.benchmarks.spec.train_config import TrainConfig, load_train_config
 from pipealign.controllers.base import make_controller
 from pipealign.controllers.ppo import PPOController, check_model_dir, policy_features
 from pipealign.envs.pipe_align_env import PipeAlignEnv
@@ -167,7 +168,8 @@ def test_train_config_errors_name_the_field(tmp_path):
 
 @pytest.mark.skipif(not (SHIPPED / "seed2" / "model.zip").is_file(), reason="no shipped model")
 def test_bench_runs_every_training_seed_and_reports_their_spread(tmp_path):
-    from pipealign.benchmarks import report, runner
+    from pipealign.benchmarks.reports import report
+    from pipealign.benchmarks.running import runner
 
     path = tmp_path / "b.yaml"
     path.write_text("""
@@ -187,7 +189,7 @@ run: {workers: 1, baseline: pid_pbvs, bootstrap_samples: 200}
     assert len(list((tmp_path / "store").rglob("seed2/*.npz"))) == 2
     oracle = next(r for k, r in results.items() if k[1] == "time_optimal_oracle")
     assert oracle["ok"] and not oracle["arrays"]["valid"].any()  # the oracle never sensed
-    rows, summary = report.write_outputs(tmp_path / "out", cfg, results, {}, "h", ["test"])
+    rows, summary = report.write_outputs(tmp_path / "out", cfg, results, {}, "h", provenance(["test"]))
     assert sorted(r["training_seed"] for r in rows if r["controller"] == "ppo") == [0, 0, 1, 1, 2, 2]
     ppo = next(s for s in summary if s["controller"] == "ppo")
     assert ppo["training_seeds"] == 3 and ppo["episodes"] == 6

@@ -1,5 +1,5 @@
 """Where shipped results come from: every committed ``run.json`` names a commit of this
-repository's history and a clean tree (``benchmarks/provenance.py`` says what counts)."""
+repository's history and a clean tree (``benchmarks/running/provenance.py`` says what counts)."""
 
 import json
 import subprocess
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pipealign.benchmarks import provenance
+from pipealign.benchmarks.running import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = sorted((ROOT / "results").rglob("run.json"))

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pipealign.benchmarks.accuracy import random_offsets, realistic_run
+from pipealign.benchmarks.jobs.accuracy import random_offsets, realistic_run
 from pipealign.envs.config import load_env_config
 from pipealign.envs.sensing.camera import OcamCamera
 from pipealign.envs.sensing.geometry import SensorGeometry
@@ -223,7 +223,7 @@ def test_the_env_runs_with_every_factor_and_repeats_itself():
 
 
 def _saturated_trial(monkeypatch, k):
-    from pipealign.benchmarks import table1
+    from pipealign.benchmarks.jobs import table1
 
     monkeypatch.setattr(table1, "world_render_options",
                         lambda world, seed=0: RenderOptions(realism=Realism(saturation=1.0)))
@@ -244,7 +244,7 @@ def test_a_bloomed_trace_still_calibrates(monkeypatch):
 
 
 def test_the_measured_box_sets_the_calibrations_scale():
-    from pipealign.benchmarks import table1
+    from pipealign.benchmarks.jobs import table1
     from pipealign.envs.sensing.target_model import CalibrationTarget
 
     cam = OcamCamera.seed_default(640)

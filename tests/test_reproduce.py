@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
-from pipealign.benchmarks import reproduce as R
-from pipealign.benchmarks import tolerances as T
+from pipealign.benchmarks.analysis import tolerances as T
+from pipealign.benchmarks.jobs import reproduce as R
 from pipealign.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -224,7 +224,7 @@ def _other_kernel() -> str | None:
     """An OpenBLAS core type this CPU runs that numpy is not using now (None: no such choice)."""
     from threadpoolctl import threadpool_info
 
-    from pipealign.benchmarks.provenance import numerics
+    from pipealign.benchmarks.running.provenance import numerics
 
     now = {i.get("architecture") for i in threadpool_info() if i.get("internal_api") == "openblas"}
     if not now:  # numpy is not on OpenBLAS here: OPENBLAS_CORETYPE would change nothing
@@ -274,7 +274,7 @@ def test_the_lock_file_pins_every_dependency_of_the_package():
 def test_stale_rebuilds_from_a_clean_tree_what_reads_nothing_stale(tmp_path, monkeypatch, capsys):
     """A model before the benchmark that reads it, and the benchmark only once the rebuilt model
     is committed (results come from a clean tree); never from a dirty one."""
-    from pipealign.benchmarks import provenance
+    from pipealign.benchmarks.running import provenance
 
     (tmp_path / "old.json").write_text(json.dumps(
         {"git_commit": _git("rev-list", "--max-parents=0", "HEAD").splitlines()[0]}))
@@ -298,7 +298,7 @@ def test_stale_rebuilds_from_a_clean_tree_what_reads_nothing_stale(tmp_path, mon
 
 
 def test_compare_warns_when_two_runs_numerics_differ(tmp_path):
-    from pipealign.benchmarks.provenance import numerics, numerics_warnings
+    from pipealign.benchmarks.running.provenance import numerics, numerics_warnings
 
     here = numerics()
     assert here["blas"] and here["cpu"]["model"] and "env" in here

@@ -5,9 +5,9 @@ the rig, the metric windows per rig, and the same curve through the seed's proto
 import numpy as np
 import pytest
 
-from pipealign.benchmarks import fig7
-from pipealign.benchmarks.config import RIG_METRICS, BenchConfig, load_bench_config
-from pipealign.benchmarks.metrics import settling_time, steady_state
+from pipealign.benchmarks.analysis.metrics import settling_time, steady_state
+from pipealign.benchmarks.reports import fig7
+from pipealign.benchmarks.spec.config import RIG_METRICS, BenchConfig, load_bench_config
 from pipealign.controllers.base import make_controller
 from pipealign.controllers.oracle import min_settling_steps
 from pipealign.controllers.pid_pbvs import PIDPBVS, PIDConfig

@@ -5,9 +5,16 @@ import csv
 import numpy as np
 import pytest
 
-from pipealign.benchmarks import report, runner
-from pipealign.benchmarks.config import BenchConfig
-from pipealign.benchmarks.suite import ALPHA, bootstrap_p, discrimination_rows, paired_score_difference
+from pipealign.benchmarks.analysis.suite import (
+    ALPHA,
+    bootstrap_p,
+    discrimination_rows,
+    paired_score_difference,
+)
+from pipealign.benchmarks.reports import report
+from pipealign.benchmarks.running import runner
+from pipealign.benchmarks.running.provenance import provenance
+from pipealign.benchmarks.spec.config import BenchConfig
 from pipealign.envs.world.conditions import Conditions, apply_conditions
 from pipealign.envs.world.scenario import random_scenarios
 
@@ -83,7 +90,8 @@ def test_a_suite_writes_its_tables(tmp_path):
            "run": {"report": "suite", "baseline": "pid_pbvs", "bootstrap_samples": 200}}
     cfg = BenchConfig.model_validate(doc)
     results = runner.run(cfg, tmp_path / "store", progress=False)
-    report.write_outputs(tmp_path / "out", cfg, results, runner.oracle_bounds(cfg), "h", ["t"])
+    report.write_outputs(tmp_path / "out", cfg, results, runner.oracle_bounds(cfg), "h",
+                         provenance(["t"]))
     summary = list(csv.DictReader((tmp_path / "out" / "summary.csv").open()))
     lead = ["task", "controller", "score", "score_ci_low", "score_ci_high", "settled_share"]
     assert list(summary[0])[:6] == lead
@@ -102,8 +110,8 @@ def test_a_suite_writes_its_tables(tmp_path):
 
 
 def test_tuning_on_a_subset_of_tasks_names_unknown_ones_and_reads_its_set(tmp_path):
-    from pipealign.benchmarks.config import load_bench_config
-    from pipealign.benchmarks.tune import split_config
+    from pipealign.benchmarks.jobs.tune import split_config
+    from pipealign.benchmarks.spec.config import load_bench_config
 
     doc = {"name": "t", "env": {"sensing": "image", "resolution": 640},
            "scenarios": {"kind": "random", "n": 2, "master_seed": 5},

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from pipealign.benchmarks import runner
-from pipealign.benchmarks.config import load_bench_config
+from pipealign.benchmarks.running import runner
+from pipealign.benchmarks.spec.config import load_bench_config
 from pipealign.envs.pipe_align_env import PipeAlignEnv
 from pipealign.envs.sensing.camera import OcamCamera
 from pipealign.envs.sensing.perception import RingPixels, measure_ring, ring_harmonics

@@ -1,4 +1,4 @@
-"""pipealign tune (benchmarks/tune.py): tiny studies on a short horizon with fast sensing."""
+"""pipealign tune (benchmarks/jobs/tune.py): tiny studies on a short horizon with fast sensing."""
 
 import csv
 from pathlib import Path
@@ -7,8 +7,8 @@ import optuna
 import pytest
 import yaml
 
-from pipealign.benchmarks import tune as T
-from pipealign.benchmarks.config import load_bench_config
+from pipealign.benchmarks.jobs import tune as T
+from pipealign.benchmarks.spec.config import load_bench_config
 from pipealign.cli import main
 from pipealign.controllers import REGISTRY
 

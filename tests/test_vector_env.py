@@ -159,7 +159,7 @@ def test_render_call_and_get_attr():
 def test_sb3_adapter_steps_and_reports_episode_ends():
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from pipealign.benchmarks.sb3_vec import BatchedPolicyVecEnv
+    from pipealign.benchmarks.jobs.sb3_vec import BatchedPolicyVecEnv
     from pipealign.controllers.ppo_features import N_FEATURES
 
     venv = VecMonitor(BatchedPolicyVecEnv(PipeAlignVectorEnv(

@@ -89,8 +89,8 @@ def test_a_bench_after_an_image_env_finishes(tmp_path):
     cfg = tiny(tmp_path)
     doc = python(tmp_path, f"""
         import json
-        from pipealign.benchmarks import runner
-        from pipealign.benchmarks.config import load_bench_config
+        from pipealign.benchmarks.running import runner
+        from pipealign.benchmarks.spec.config import load_bench_config
         from pipealign.envs.pipe_align_env import PipeAlignEnv
 
         if __name__ == "__main__":
@@ -109,8 +109,8 @@ def test_a_user_module_controller_reaches_the_workers(tmp_path):
     cfg = tiny(tmp_path, ("user_p",))
     doc = python(tmp_path, f"""
         import json, os
-        from pipealign.benchmarks import runner
-        from pipealign.benchmarks.config import load_bench_config
+        from pipealign.benchmarks.running import runner
+        from pipealign.benchmarks.spec.config import load_bench_config
 
         if __name__ == "__main__":
             with runner.EpisodePool(2) as pool:  # its workers start before the registration
@@ -135,8 +135,8 @@ def test_a_controller_no_worker_can_import_is_a_clear_error(tmp_path):
     doc = python(tmp_path, f"""
         import importlib.util, json, pathlib, sys
         import numpy as np
-        from pipealign.benchmarks import runner
-        from pipealign.benchmarks.config import load_bench_config
+        from pipealign.benchmarks.running import runner
+        from pipealign.benchmarks.spec.config import load_bench_config
         from pipealign.controllers.base import Controller, register
 
         @register
@@ -186,8 +186,8 @@ def test_a_controller_no_worker_can_import_is_a_clear_error(tmp_path):
 def test_a_script_read_from_stdin_is_a_clear_error(tmp_path):
     doc = python(tmp_path, f"""
         import json
-        from pipealign.benchmarks import runner
-        from pipealign.benchmarks.config import load_bench_config
+        from pipealign.benchmarks.running import runner
+        from pipealign.benchmarks.spec.config import load_bench_config
 
         try:
             runner.run(load_bench_config({str(tiny(tmp_path))!r}), {str(tmp_path / "s")!r},

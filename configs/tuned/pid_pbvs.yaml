@@ -1,5 +1,5 @@
 # pipealign tune's output for pid_pbvs: `params` is what a benchmark's `params: tuned`
-# reads (benchmarks/config.py); `search` the search's choices; `study` its provenance.
+# reads (benchmarks/spec/config.py); `search` the search's choices; `study` its provenance.
 controller: pid_pbvs
 params:
   gains: manual

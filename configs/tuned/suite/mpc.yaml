@@ -1,5 +1,5 @@
 # pipealign tune's output for mpc: `params` is what a benchmark's `params: tuned`
-# reads (benchmarks/config.py); `search` the search's choices; `study` its provenance.
+# reads (benchmarks/spec/config.py); `search` the search's choices; `study` its provenance.
 controller: mpc
 params:
   horizon: 26

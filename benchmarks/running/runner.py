@@ -14,7 +14,6 @@ module or script registers runs in the workers too.
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import pickle
@@ -27,20 +26,25 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from pipealign.controllers import ControllerConfig, controller_class, make_controller
-from pipealign.envs.config import EnvConfig
-from pipealign.envs.files import atomic_write
-from pipealign.envs.world.conditions import apply_conditions
-from pipealign.envs.world.scenario import Scenario, random_scenarios
-
-from .config import BenchConfig, ControllerSpec, Variant
-from .workers import (
+from pipealign.benchmarks.running.store import (
+    clear_partial_writes,
+    episode_path,
+    is_stored,
+    load_episode,
+    store_episode,
+)
+from pipealign.benchmarks.running.workers import (
     HANDOVER_ERRORS,
     WorkerSetupError,
     init_worker,
     process_pool,
     registry_handover,
 )
+from pipealign.benchmarks.spec.config import BenchConfig, ControllerSpec
+from pipealign.benchmarks.spec.scenarios import variant_scenarios, variants
+from pipealign.controllers import ControllerConfig, controller_class, make_controller
+from pipealign.envs.config import EnvConfig
+from pipealign.envs.world.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -56,49 +60,6 @@ class Task:
     def key(self) -> tuple[str, str, str, int]:
         """(variant, controller label, scenario id, training seed: 0 for untrained ones)."""
         return (self.variant, self.controller.key, self.scenario.id, self.training_seed)
-
-
-def horizon_s(cfg: BenchConfig) -> float:
-    _, dt, steps, _ = cfg.env.plant()
-    return dt * steps
-
-
-def scenarios(cfg: BenchConfig) -> list[Scenario]:
-    """The frozen scenario list of a config (before variants add their faults)."""
-    spec, h = cfg.scenarios, horizon_s(cfg)
-    if spec.kind == "paper":
-        base = cfg.env.paper_scenario()
-        out = [base.model_copy(update={"id": "paper-noiseless", "noise_scale": 0.0})]
-        seeds = np.random.SeedSequence(spec.master_seed).generate_state(2 * spec.noisy_runs)
-        for i in range(spec.noisy_runs):
-            out.append(base.model_copy(update={"id": f"paper-noisy-{i:02d}",
-                                               "noise_seed": int(seeds[2 * i]) % 2**31,
-                                               "plant_seed": int(seeds[2 * i + 1]) % 2**31}))
-        return out
-    return list(random_scenarios(spec.n, spec.master_seed, h, spec.radius_mm,
-                                 spec.step_radius_mm).scenarios)
-
-
-def variants(cfg: BenchConfig) -> list[Variant]:
-    return cfg.variants or [Variant(label="base")]
-
-
-def variant_scenarios(cfg: BenchConfig, var: Variant) -> list[Scenario]:
-    """The scenarios a variant (a task) runs: the config's, with the variant's faults and truth
-    lens added and its conditions drawn per scenario (keyed by the split's master seed and the
-    scenario's index: another split draws other conditions from the same ranges)."""
-    out = []
-    for i, sc in enumerate(scenarios(cfg)):
-        if var.faults:
-            sc = Scenario.model_validate({**sc.model_dump(mode="json"),
-                                          "faults": [*sc.model_dump(mode="json")["faults"],
-                                                     *var.faults]})
-        if var.truth_lens is not None:
-            sc = sc.model_copy(update={"truth_lens": var.truth_lens})
-        if var.conditions is not None:
-            sc = apply_conditions(var.conditions, sc, [cfg.scenarios.master_seed, i], horizon_s(cfg))
-        out.append(sc)
-    return out
 
 
 def tasks(cfg: BenchConfig) -> list[Task]:
@@ -181,37 +142,6 @@ def run_episode(task: Task) -> dict:
                 "flags": [f for f in ctl.flags() if f]}
     except Exception:  # noqa: BLE001 - one bad episode must not stop the others
         return {"ok": False, "traceback": traceback.format_exc()}
-
-
-def _path(out: Path, cfg_hash: str, key: tuple[str, str, str, int]) -> Path:
-    folder = out / "episodes" / cfg_hash / key[0] / key[1]
-    return (folder / f"seed{key[3]}" if key[3] else folder) / key[2]
-
-
-def _store(path: Path, result: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if result["ok"]:
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **result["arrays"], failure=np.asarray(result["failure"]),
-                            flags=np.asarray(json.dumps(result["flags"])))
-        atomic_write(path.with_suffix(".npz"), buf.getvalue())
-    else:
-        atomic_write(path.with_suffix(".failed.json"), json.dumps({"traceback": result["traceback"]}))
-
-
-def load_episode(path: Path) -> dict:
-    """A stored episode: ``{"ok": True, "arrays": ..., "failure": ...}`` or the failure."""
-    if path.with_suffix(".npz").exists():
-        with np.load(path.with_suffix(".npz")) as z:
-            arrays = {k: z[k] for k in z.files if k not in ("failure", "flags")}
-            return {"ok": True, "arrays": arrays, "failure": str(z["failure"]),
-                    "flags": json.loads(str(z["flags"]))}
-    doc = json.loads(path.with_suffix(".failed.json").read_text())
-    return {"ok": False, "traceback": doc["traceback"]}
-
-
-def _done(path: Path) -> bool:
-    return path.with_suffix(".npz").exists() or path.with_suffix(".failed.json").exists()
 
 
 def _ray_episode(task: Task) -> dict:
@@ -320,17 +250,16 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     out = Path(out)
     workers = workers or cfg.run.workers
-    for stale in (out / "episodes" / cfg.config_hash).rglob(".*.tmp"):
-        stale.unlink()  # a write that a killed run never finished (its episode is rerun)
+    clear_partial_writes(out, cfg.config_hash)
     all_tasks = tasks(cfg)
-    todo = [t for t in all_tasks if not _done(_path(out, cfg.config_hash, t.key))]
+    todo = [t for t in all_tasks if not is_stored(episode_path(out, cfg.config_hash, t.key))]
     bar = tqdm(total=len(all_tasks), initial=len(all_tasks) - len(todo), disable=not progress,
                desc=cfg.name, unit="episode", dynamic_ncols=True)
     failures = 0
 
     def done(task: Task, res: dict) -> None:
         nonlocal failures
-        _store(_path(out, cfg.config_hash, task.key), res)
+        store_episode(episode_path(out, cfg.config_hash, task.key), res)
         failures += not res["ok"]
         bar.update()
         bar.set_postfix(failed=failures)
@@ -357,7 +286,7 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
                     raise ValueError(str(exc)) from None
     finally:
         bar.close()
-    return {t.key: load_episode(_path(out, cfg.config_hash, t.key)) for t in all_tasks}
+    return {t.key: load_episode(episode_path(out, cfg.config_hash, t.key)) for t in all_tasks}
 
 
 def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], list[float]]:
@@ -394,29 +323,6 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], l
         for jk in items:
             results[jk] = _bound(jobs[unique[jk][0]])
     return {key: results[jk] for jk, keys in unique.items() for key in keys}
-
-
-def tracking_references(cfg: BenchConfig) -> dict[tuple[str, str], float]:
-    """Per (variant, scenario id) of a tracking-scored variant: the RMS of the disturbance about
-    its mean over the tracking windows (each segment after ``metrics.transient_s``), at the
-    control times: the error of holding the best fixed position, what a tracking score of 0
-    means (``episodes.tracking_score``)."""
-    out = {}
-    for var in variants(cfg):
-        if var.score != "tracking":
-            continue
-        _, dt, steps, _ = cfg.variant_env(var).plant()
-        t = dt * np.arange(1, steps + 1)
-        for sc in variant_scenarios(cfg, var):
-            starts = sc.segment_starts_s(dt * steps)
-            ends = [*starts[1:], dt * steps + 1e-9]
-            mask = np.zeros(t.shape, bool)
-            for s0, s1 in zip(starts, ends, strict=True):
-                mask |= (t >= s0 + cfg.metrics.transient_s) & (t < s1)
-            d = np.array([sc.disturbance_mm(x) for x in t[mask]]).reshape(-1, 2)
-            out[(var.label, sc.id)] = (float(np.sqrt(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1))))
-                                       if len(d) else math.nan)
-    return out
 
 
 def _job_key(job) -> str:

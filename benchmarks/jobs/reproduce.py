@@ -33,7 +33,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
-from . import tolerances as T
+from pipealign.benchmarks.analysis import tolerances as T
 
 
 @lru_cache(maxsize=1)
@@ -284,8 +284,8 @@ def bench_tolerance_context(config_path: Path) -> dict:
     """What :func:`tolerances.compare_episode_rows` needs of a benchmark config: the control
     period per variant, per (variant, scenario) the last settling time each segment allows, and
     the variants scored on tracking (as keyword arguments)."""
-    from .config import load_bench_config
-    from .runner import variant_scenarios, variants
+    from pipealign.benchmarks.spec.config import load_bench_config
+    from pipealign.benchmarks.spec.scenarios import variant_scenarios, variants
 
     cfg = load_bench_config(config_path)
     periods, bounds = {}, {}
@@ -392,7 +392,7 @@ def rebuild_stale(manifest: Manifest, names: list[str] | None) -> int:
     inputs are all current. An artefact that reads a stale one waits: it must be made from the
     rebuilt one once that is committed (results come from a clean tree), so it is named for the
     next round. Refuses a dirty tree, whose outputs could not say where they came from."""
-    from .provenance import git_state
+    from pipealign.benchmarks.running.provenance import git_state
 
     state = git_state()
     if state["git_dirty"]:
@@ -424,7 +424,7 @@ def _rank(v: float) -> float:
 def bench_inputs(config_path: Path) -> list[str]:
     """What a benchmark config reads, from the repository: the file and its includes, the tuned
     files of its ``params: tuned`` controllers and the model folders of its learned ones."""
-    from .config import load_bench_config
+    from pipealign.benchmarks.spec.config import load_bench_config
 
     root = repo_root()
     config_path = Path(config_path).resolve()

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .aggregate import score_grids
+from pipealign.benchmarks.analysis.aggregate import score_grids
 
 ALPHA = 0.05
 LEADERBOARD_NOTE = (

@@ -8,10 +8,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from pipealign.benchmarks.spec.config import load_validated
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.world.conditions import TrainingRandomisation
-
-from .config import load_validated
 
 
 class _Strict(BaseModel):

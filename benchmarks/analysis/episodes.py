@@ -15,9 +15,10 @@ import math
 
 import numpy as np
 
-from . import metrics as M
-from .aggregate import episode_score
-from .config import BenchConfig
+from pipealign.benchmarks.analysis import metrics as M
+from pipealign.benchmarks.analysis.aggregate import episode_score
+from pipealign.benchmarks.spec.config import BenchConfig
+from pipealign.benchmarks.spec.scenarios import variant_scenarios, variants
 
 COLUMNS = ["variant", "controller", "scenario", "training_seed", "success", "failed",
            "failure", "settling_time_s", "recovery_time_s", "settling_time_2pct_s",
@@ -41,10 +42,42 @@ def tracking_score(tracking_rms_mm: float, reference_mm: float) -> float:
     return float(min(max(1.0 - tracking_rms_mm / reference_mm, 0.0), 1.0))
 
 
+def tracking_references(cfg: BenchConfig) -> dict[tuple[str, str], float]:
+    """Per (variant, scenario id) of a tracking-scored variant: the RMS of the disturbance about
+    its mean over the tracking windows (each segment after ``metrics.transient_s``), at the
+    control times: the error of holding the best fixed position, what a tracking score of 0
+    means (``episodes.tracking_score``)."""
+    out = {}
+    for var in variants(cfg):
+        if var.score != "tracking":
+            continue
+        _, dt, steps, _ = cfg.variant_env(var).plant()
+        t = dt * np.arange(1, steps + 1)
+        for sc in variant_scenarios(cfg, var):
+            starts = sc.segment_starts_s(dt * steps)
+            ends = [*starts[1:], dt * steps + 1e-9]
+            mask = np.zeros(t.shape, bool)
+            for s0, s1 in zip(starts, ends, strict=True):
+                mask |= (t >= s0 + cfg.metrics.transient_s) & (t < s1)
+            d = np.array([sc.disturbance_mm(x) for x in t[mask]]).reshape(-1, 2)
+            out[(var.label, sc.id)] = (float(np.sqrt(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1))))
+                                       if len(d) else math.nan)
+    return out
+
+
+def lunette_limits(cfg: BenchConfig) -> dict:
+    """``{variant: (speed limit, travel limit)}`` of each variant's lunette (None: no limit)."""
+    out = {}
+    for v in variants(cfg):
+        lunette = cfg.variant_env(v).plant()[0]
+        out[v.label] = (lunette.speed_limit_mm_s, lunette.travel_limit_mm)
+    return out
+
+
 def episode_row(key, result, bounds, cfg: BenchConfig, limits: dict,
                 references: dict | None = None) -> dict:
     """``limits``: ``{variant: (speed limit, travel limit)}`` of the variant's lunette;
-    ``references``: :func:`~pipealign.benchmarks.runner.tracking_references`, for the variants
+    ``references``: :func:`tracking_references`, for the variants
     scored on tracking (their ``score`` is :func:`tracking_score`; failed episodes score 0)."""
     variant, controller, scenario, training_seed = key
     row = dict.fromkeys(COLUMNS, math.nan)

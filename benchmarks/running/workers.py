@@ -26,7 +26,7 @@ from pipealign.controllers import REGISTRY
 # 0.1 s after (a bench starts two pools, tune more); `pipealign bench configs/quick.yaml`,
 # median of 3: fork 12.6 s, spawn 19.0 s, forkserver 15.1 s (17.3 s without the preload).
 # Workers import the main script themselves (not preloaded), as with spawn.
-_PRELOAD = ["pipealign.benchmarks.runner"]
+_PRELOAD = ["pipealign.benchmarks.running.runner"]
 
 
 def worker_context() -> multiprocessing.context.BaseContext:

@@ -20,8 +20,16 @@ import math
 
 import numpy as np
 
-from .config import BenchConfig
-from .stats import censored, grid, hierarchical_bootstrap, holm, iqm, median, paired_comparison
+from pipealign.benchmarks.analysis.stats import (
+    censored,
+    grid,
+    hierarchical_bootstrap,
+    holm,
+    iqm,
+    median,
+    paired_comparison,
+)
+from pipealign.benchmarks.spec.config import BenchConfig
 
 REPLICATES_NOTE = ("The scenarios are noise replicates of one scenario: each interval is the "
                    "within-scenario spread (a bootstrap over replicates), not uncertainty over "

@@ -47,7 +47,7 @@ class ControllerSpec(_Strict):
 
     ``params``: ``designed`` (the controller's own defaults and ``config``) or ``tuned``: the
     parameters of ``tuned/<name>.yaml`` beside the config file (``pipealign tune``'s output,
-    ``benchmarks/tune.py``), with ``config`` on top; the row's label defaults to
+    ``benchmarks/jobs/tune.py``), with ``config`` on top; the row's label defaults to
     ``<name>.tuned``. ``load_bench_config`` resolves them and sets ``tuned_from`` (that file,
     relative to the config's folder), so a row always says where its parameters came from."""
 
@@ -93,7 +93,7 @@ class Variant(_Strict):
 
 
 class MetricsSpec(_Strict):
-    """How episodes are scored (``benchmarks/episodes.py``): the settling band; how long the
+    """How episodes are scored (``benchmarks/analysis/episodes.py``): the settling band; how long the
     error must then stay in it (``dwell_s``: otherwise censored); the steady-state window at a
     segment's end; the transient left out of the tracking metrics after each segment's start.
     The defaults are the ``lunette`` rig's; a rig with other segments has its own
@@ -114,7 +114,7 @@ RIG_METRICS: dict[str, dict] = {"seed": {"dwell_s": 0.1, "steady_window_s": 0.1,
 
 class Fig7Spec(_Strict):
     """Compare a controller's noiseless run of the paper's scenario with the paper's Fig. 7,
-    digitized (``docs/fig7_digitized.csv``; ``benchmarks/fig7.py``): the measured centre per
+    digitized (``docs/fig7_digitized.csv``; ``benchmarks/reports/fig7.py``): the measured centre per
     axis, the RMS difference over the digitized samples outside ``left_out_s``, where the
     figure's steep line right after each jump was read tens of mm off (``docs/seed.md``)."""
 
@@ -134,17 +134,17 @@ class RunSpec(_Strict):
     bootstrap_samples: int = Field(2000, ge=100)
     seed: int = Field(0, ge=0, description="statistics' bootstrap stream")
     report: Literal["standard", "suite"] = Field("standard", description="suite: the variants "
-                                                 "are tasks (benchmarks/suite.py's tables)")
+                                                 "are tasks (benchmarks/analysis/suite.py's tables)")
 
 
 class TuningSpec(_Strict):
-    """The tuning split of ``pipealign tune`` (``benchmarks/tune.py``): ``scenarios`` random
+    """The tuning split of ``pipealign tune`` (``benchmarks/jobs/tune.py``): ``scenarios`` random
     offsets and steps drawn from ``master_seed``, which must differ from the evaluation split's
     (``scenarios.master_seed``) so no evaluation scenario is tuned on; run in batches of
     ``batch`` scenarios, the running objective reported after each (the median pruner's steps).
     ``trials`` x ``scenarios`` is the episode budget, the same for every controller.
     ``sampler_seed`` seeds the TPE sampler, ``startup_trials`` of which are random. The
-    objective (``benchmarks/tune.py``) is the IQM of the episodes' normalized scores, as the
+    objective (``benchmarks/jobs/tune.py``) is the IQM of the episodes' normalized scores, as the
     aggregate's, or their mean (``objective: mean``), under which a censored episode can never
     fall in the trimmed quarter."""
 

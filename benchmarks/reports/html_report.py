@@ -19,9 +19,8 @@ import numpy as np
 from jinja2 import Environment, select_autoescape
 from scipy import stats
 
+from pipealign.benchmarks.analysis.summary import cell, replicates_of_one_scenario, table_columns
 from pipealign.envs.files import atomic_write
-
-from .summary import cell, replicates_of_one_scenario, table_columns
 
 _ENV = Environment(autoescape=select_autoescape(default=True), trim_blocks=True, lstrip_blocks=True)
 

@@ -8,7 +8,7 @@ with hierarchical intervals and Holm-corrected paired comparisons (``summary.py`
 probability of improvement over the baseline (``aggregate.py``); ``trajectories.npz``
 ``<controller>/<scenario>/<training_seed>/<name>`` arrays (the variant prefixes the controller
 when there are several; with ``run.trajectories: first`` only the first scenario's);
-``run.json`` the resolved config, scenario hash and provenance (``provenance.py``); PNG plots;
+``run.json`` the resolved config, scenario hash and provenance (``running/provenance.py``); PNG plots;
 ``report.html``, everything above in one self-contained page (``html_report.py``).
 """
 
@@ -21,22 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from pipealign.envs.files import atomic_write
-
-from .aggregate import aggregate_rows
-from .config import BenchConfig
-from .episodes import COLUMNS, episode_row
-from .fig7 import report as fig7_report
-from .provenance import provenance
-from .runner import tracking_references
-from .suite import (
+from pipealign.benchmarks.analysis.aggregate import aggregate_rows
+from pipealign.benchmarks.analysis.episodes import COLUMNS, episode_row, lunette_limits, tracking_references
+from pipealign.benchmarks.analysis.suite import (
     DISCRIMINATION_COLUMNS,
     LEADERBOARD_NOTE,
     discrimination_rows,
     leaderboard,
     suite_summary_rows,
 )
-from .summary import (
+from pipealign.benchmarks.analysis.summary import (
     REPLICATES_NOTE,
     fmt,
     fmt_p,
@@ -44,6 +38,9 @@ from .summary import (
     replicates_of_one_scenario,
     summary_rows,
 )
+from pipealign.benchmarks.reports.fig7 import report as fig7_report
+from pipealign.benchmarks.spec.config import BenchConfig
+from pipealign.envs.files import atomic_write
 
 AGGREGATE_COLUMNS = ["controller", "variants", "episodes", "score_iqm", "score_ci_low",
                      "score_ci_high", "poi_vs_baseline", "poi_ci_low", "poi_ci_high"]
@@ -62,17 +59,6 @@ def csv_text(rows: list[dict], columns: list[str]) -> str:
 def run_record(cfg: BenchConfig, scenario_hash: str, origin: dict) -> dict:
     return {"config": cfg.record(), "config_hash": cfg.config_hash,
             "scenario_hash": scenario_hash, **origin}
-
-
-def lunette_limits(cfg: BenchConfig) -> dict:
-    """``{variant: (speed limit, travel limit)}`` of each variant's lunette (None: no limit)."""
-    from .runner import variants
-
-    out = {}
-    for v in variants(cfg):
-        lunette = cfg.variant_env(v).plant()[0]
-        out[v.label] = (lunette.speed_limit_mm_s, lunette.travel_limit_mm)
-    return out
 
 
 def summary_note(cfg: BenchConfig) -> str:
@@ -107,10 +93,10 @@ def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: lis
 
 
 def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scenario_hash: str,
-                  argv: list[str], origin: dict | None = None) -> tuple[list[dict], list[dict]]:
-    """Every output of a run; ``origin``: its :func:`provenance`, taken when it started (now
-    when not given)."""
-    origin = provenance(argv) if origin is None else origin
+                  origin: dict) -> tuple[list[dict], list[dict]]:
+    """Every output of a run, from its stored episodes (``results``: ``{task key: episode}``)
+    and segment bounds; ``origin``: the run's provenance (``running.provenance``), taken when it
+    started. Nothing here runs an episode: ``pipealign report`` rebuilds a folder with it."""
     out.mkdir(parents=True, exist_ok=True)
     keys = sorted(results)
     limits = lunette_limits(cfg)
@@ -146,8 +132,8 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     atomic_write(out / "trajectories.npz", buf.getvalue())
     record = run_record(cfg, scenario_hash, origin)
     atomic_write(out / "run.json", json.dumps(record, indent=1) + "\n")
-    from .html_report import write_report
-    from .plots import plot_all
+    from pipealign.benchmarks.reports.html_report import write_report
+    from pipealign.benchmarks.reports.plots import plot_all
 
     plot_all(out, cfg, results, rows, summary)
     write_report(out, cfg, summary, aggregate, record, summary_note(cfg))

@@ -84,7 +84,7 @@ def settled_share(path: Path, rows: list[dict]) -> None:
 
 def profiles(path: Path, rows: list[dict]) -> None:
     """Performance profiles (rliable): the share of episodes whose normalized score exceeds tau."""
-    from .aggregate import TAUS, performance_profile, score_grids
+    from pipealign.benchmarks.analysis.aggregate import TAUS, performance_profile, score_grids
 
     fig, ax = plt.subplots(figsize=(6, 3.8))
     for c in dict.fromkeys(r["controller"] for r in rows):

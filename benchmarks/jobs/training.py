@@ -25,7 +25,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from pipealign.benchmarks.train_config import TrainConfig, load_train_config
+from pipealign.benchmarks.spec.train_config import TrainConfig, load_train_config
 from pipealign.controllers.ppo import PolicyInterface
 from pipealign.envs.world.conditions import training_scenario
 from pipealign.envs.world.scenario import Randomisation, Scenario
@@ -80,9 +80,8 @@ def batched_training_env(cfg: TrainConfig):
     ``i``'s episode ``k`` is scenario ``i + n_envs * k``, as with single envs."""
     from stable_baselines3.common.vec_env import VecMonitor
 
+    from pipealign.benchmarks.jobs.sb3_vec import BatchedPolicyVecEnv
     from pipealign.envs.vector_env import PipeAlignVectorEnv
-
-    from .sb3_vec import BatchedPolicyVecEnv
 
     n, spec, seed = cfg.train.n_envs, cfg.randomisation, cfg.split.train_seed
     venv = PipeAlignVectorEnv(n, config=cfg.env, autoreset_mode="same-step")
@@ -113,10 +112,9 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from pipealign.benchmarks.running.provenance import provenance
     from pipealign.controllers.ppo_policy import SymmetricPolicy
     from pipealign.envs.files import atomic_write
-
-    from .provenance import provenance
 
     if resume is not None and not Path(resume).is_file():  # before any environment is built
         raise ValueError(f"--resume: {resume} not found")

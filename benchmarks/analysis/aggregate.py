@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .stats import grid, hierarchical_bootstrap, iqm
+from pipealign.benchmarks.analysis.stats import grid, hierarchical_bootstrap, iqm
 
 TAUS = np.linspace(0.0, 1.0, 101)
 

@@ -167,7 +167,7 @@ def write_realistic(rows: list[dict], out, provenance: dict | None = None) -> No
 def realistic_main(frames: int, factors: tuple[str, ...], out, argv: list[str]) -> list[dict]:
     """``pipealign accuracy --world realistic``: run, and write under ``out`` when given, with
     the provenance taken before the run."""
-    from pipealign.benchmarks.provenance import provenance
+    from pipealign.benchmarks.running.provenance import provenance
 
     prov = provenance(["pipealign", *argv])
     rows = realistic_run(frames=frames, factors=factors or None)

@@ -37,15 +37,14 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
+from pipealign.benchmarks.analysis.episodes import episode_row, lunette_limits, tracking_references
+from pipealign.benchmarks.analysis.stats import iqm
+from pipealign.benchmarks.running.provenance import provenance
+from pipealign.benchmarks.running.runner import EpisodePool, oracle_bounds, tasks
+from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
+from pipealign.benchmarks.spec.scenarios import scenarios
 from pipealign.controllers import ControllerConfig, controller_class
 from pipealign.envs.files import atomic_write
-
-from .config import BenchConfig, load_bench_config
-from .episodes import episode_row
-from .provenance import provenance
-from .report import lunette_limits
-from .runner import EpisodePool, oracle_bounds, scenarios, tasks, tracking_references
-from .stats import iqm
 
 
 def tunable(name: str) -> type:
@@ -243,7 +242,7 @@ def tune(cfg: BenchConfig, name: str, store: Path, out: Path, workers: int = 1,
 
 
 _HEADER = ("# pipealign tune's output for {name}: `params` is what a benchmark's `params: tuned`\n"
-           "# reads (benchmarks/config.py); `search` the search's choices; `study` its provenance.\n")
+           "# reads (benchmarks/spec/config.py); `search` the search's choices; `study` its provenance.\n")
 
 
 def settled_share(rows: list[dict]) -> float:
