@@ -50,15 +50,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pipealign.benchmarks.spec.config import (
-    EnvConfig,
-    RenderConfig,
-    RewardConfig,
-    UnityConfig,
-    load_env_config,
-    step_reward,
-)
-
+from .config import EnvConfig, RenderConfig, RewardConfig, UnityConfig, load_env_config, step_reward
 from .rig import RigModel
 from .seed_protocol.client import SeedClient
 from .seed_protocol.remote import ServedWorld

@@ -30,8 +30,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector.utils import batch_space
 
-from pipealign.benchmarks.spec.config import EnvConfig, load_env_config
-
+from .config import EnvConfig, load_env_config
 from .pipe_align_env import PipeAlignEnv
 from .sensors import FAST_NOISE_BANK, FastSensing
 from .vector_kernel import (

@@ -22,8 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from pipealign.benchmarks.spec.config import step_reward
-
+from .config import step_reward
 from .sensors import fast_noise_start
 from .world.fast_sensor import FAST_POINTS, fit_is_valid, measure_projected_ring, ring_at
 from .world.lunette import limit_command, move_axes

@@ -9,7 +9,7 @@ import importlib
 
 import gymnasium
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # the one place the version is written (pyproject.toml reads it)
 
 _PUBLIC = {
     "OcamCamera": "pipealign.envs.sensing.camera",

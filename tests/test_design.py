@@ -73,6 +73,9 @@ def test_no_package_file_is_over_500_lines():
             if (n := len(p.read_text().splitlines())) > 500}
     assert not long, long
     assert len((ROOT / "envs" / "pipe_align_env.py").read_text().splitlines()) <= 320
+    cli = {p.name: n for p in (ROOT / "pipealign" / "cli").glob("*.py")
+           if (n := len(p.read_text().splitlines())) > 300}
+    assert not cli, f"a CLI module over about 300 lines: {cli}"
 
 
 def test_importing_a_controller_loads_no_world_env_or_protocol():
@@ -86,24 +89,16 @@ def test_importing_a_controller_loads_no_world_env_or_protocol():
     assert "pipealign.envs.rig" in loaded
 
 
-def test_the_old_flat_module_paths_still_import_as_their_new_homes():
-    from pipealign.envs.sensing import camera
-    from pipealign.envs.world import render
-
-    with pytest.warns(DeprecationWarning, match="moved to pipealign.envs.world.render"):
-        from pipealign.envs import render as old_render  # noqa: F401
-    import pipealign.envs.render
-
-    assert pipealign.envs.render is render
-    with pytest.warns(DeprecationWarning):
-        from pipealign.envs.geometry import LaserPlane, Pipe, Scene  # the old module's names
-    from pipealign.envs.sensing.geometry import LaserPlane as new_plane
-    from pipealign.envs.world.scene import Scene as new_scene
-
-    assert LaserPlane is new_plane and Scene is new_scene and Pipe is not None
+def test_the_old_flat_module_paths_are_gone():
+    """0.2.0 removed the deprecated aliases (``pipealign.envs.camera`` and so on)."""
+    import pipealign.envs
     from pipealign.envs import OcamCamera
+    from pipealign.envs.sensing import camera
 
     assert OcamCamera is camera.OcamCamera
+    with pytest.raises(ModuleNotFoundError):
+        __import__("pipealign.envs.render")
+    assert not hasattr(pipealign.envs, "MOVED")
 
 
 # Paths that would only resolve beside this checkout (the seed's folder and its files).

@@ -1,0 +1,168 @@
+"""``pipealign bench`` and ``pipealign report``: a config run into a results folder, what a run
+would do (``--dry-run``), and a results folder rebuilt from the episode store.
+
+A results folder is a pure function of its config's stored episodes (the runner stores them,
+``reports.report.write_outputs`` writes the tables, report and plots from them), so ``report``
+rebuilds one without running an episode: after a change to a metric, a table or a plot, or
+when the tables were deleted.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+from pipealign.benchmarks.analysis.summary import markdown_table, replicates_of_one_scenario
+from pipealign.benchmarks.reports.html_report import write_index
+from pipealign.benchmarks.reports.report import write_outputs
+from pipealign.benchmarks.running import runner
+from pipealign.benchmarks.running.provenance import provenance
+from pipealign.benchmarks.running.store import episode_path, is_stored, load_episode
+from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
+from pipealign.benchmarks.spec.scenarios import scenarios
+from pipealign.envs.world.scenario import ScenarioSet
+
+#: Seconds an env step costs a worker, by sensing, as ``pipealign perf`` measured them on the
+#: project's 2-core AMD EPYC (README's speed table): image sensing ``a + b * (side / 1920)^2``
+#: (1.6 ms at 1920 px, 0.53 at 640), with every realism factor ``1.0 + 17`` ms the same way,
+#: fast sensing and a ground-truth controller's blind env 0.06 ms. A controller adds its own
+#: step (MPC's OSQP solves 0.3 ms, PPO's policy 0.05 ms); each episode costs 0.05 s to set up.
+STEP_S = {"image": (0.4e-3, 1.2e-3), "realistic": (1.0e-3, 17e-3), "fast": (6e-5, 0.0),
+          "none": (6e-5, 0.0)}
+CONTROLLER_STEP_S = {"mpc": 3e-4, "ppo": 5e-5}
+EPISODE_S = 0.05
+#: What a run costs besides its episodes: the workers' start and the report (seconds).
+RUN_S = 5.0
+
+
+def _step_s(env, controller: str, oracle: bool) -> float:
+    sensing = "none" if oracle else env.sensing
+    if sensing == "image" and env.render.realism is not None and env.render.realism.any:
+        sensing = "realistic"
+    a, b = STEP_S.get(sensing, STEP_S["image"])
+    return a + b * (env.resolution / 1920) ** 2 + CONTROLLER_STEP_S.get(controller, 2e-5)
+
+
+def plan(cfg: BenchConfig, store: Path, workers: int) -> dict:
+    """What a run of ``cfg`` would do: its episodes per task and controller, how many the store
+    already holds, the episode rows and summary cells it writes, and its expected time."""
+    from pipealign.controllers import controller_class
+
+    todo = runner.tasks(cfg)
+    per, stored, cpu_s = Counter(), 0, 0.0
+    for t in todo:
+        per[(t.variant, t.controller.key)] += 1
+        if is_stored(episode_path(store, cfg.config_hash, t.key)):
+            stored += 1
+            continue
+        _, _, steps, _ = t.env.plant()
+        oracle = controller_class(t.controller.name).uses_ground_truth
+        cpu_s += EPISODE_S + steps * _step_s(t.env, t.controller.name, oracle)
+    remote = cfg.env.backend == "unity" or any(t.env.backend == "unity" for t in todo)
+    return {"name": cfg.name, "config_hash": cfg.config_hash, "episodes": len(todo),
+            "stored": stored, "to_run": len(todo) - stored,
+            "scenarios": len(scenarios(cfg)), "tasks": len({t.variant for t in todo}),
+            "controllers": [c.key for c in cfg.controllers],
+            "cells": [{"variant": v, "controller": c, "episodes": n} for (v, c), n in per.items()],
+            "workers": workers, "expected_cpu_s": None if remote else round(cpu_s, 1),
+            "expected_s": None if remote else round(
+                RUN_S + cpu_s / max(min(workers, len(todo)), 1), 1)}
+
+
+def format_plan(p: dict, out: Path) -> str:
+    lines = [f"{p['name']} (config {p['config_hash']}): {p['episodes']} episodes = "
+             f"{p['tasks']} task(s) x {p['scenarios']} scenarios x the controllers' runs "
+             f"({', '.join(p['controllers'])})",
+             f"  in the store: {p['stored']}; to run: {p['to_run']}",
+             f"  writes {out}/: episodes.csv ({p['episodes']} rows), summary.csv "
+             f"({len(p['cells'])} cells), aggregate.csv, run.json, report.html, plots"]
+    if p["expected_s"] is None:
+        lines.append("  expected time: not estimated (a served simulator sets its own pace)")
+    else:
+        lines.append(f"  expected time: about {_duration(p['expected_s'])} on {p['workers']} "
+                     f"worker(s), {_duration(p['expected_cpu_s'])} of episodes' CPU (from the "
+                     "per-step costs pipealign perf measures on a 2-core EPYC; within a factor "
+                     "of two on a machine like it)")
+    width = max(len(c["variant"]) for c in p["cells"])
+    lines += ["", f"  {'task':<{width}}  controller: episodes"]
+    for variant in dict.fromkeys(c["variant"] for c in p["cells"]):
+        row = [f"{c['controller']}: {c['episodes']}" for c in p["cells"] if c["variant"] == variant]
+        lines.append(f"  {variant:<{width}}  " + ", ".join(row))
+    return "\n".join(lines)
+
+
+def _duration(s: float) -> str:
+    return f"{s:.0f} s" if s < 120 else f"{s / 60:.1f} min" if s < 7200 else f"{s / 3600:.1f} h"
+
+
+def bench_command(args) -> int:
+    overrides = list(args.set or []) + ([f"run.workers={args.workers}"] if args.workers else [])
+    cfg = load_bench_config(args.config, overrides)  # every error before any episode
+    out = Path(args.out or Path("results") / cfg.name)
+    workers = args.workers or cfg.run.workers
+    if args.dry_run:
+        p = plan(cfg, Path(args.store), workers)
+        print(json.dumps(p, indent=1) if args.json else format_plan(p, out))
+        return 0
+    origin = provenance(["pipealign", *args.argv])  # before any output is written
+    results = runner.run(cfg, Path(args.store), workers, progress=not args.no_progress,
+                         backend=args.backend, address=args.address)
+    summary = _write(out, cfg, results, workers, origin)
+    print(markdown_table(summary, replicates_of_one_scenario(cfg)))
+    failed = sum(not r["ok"] for r in results.values())
+    index = _index(out)
+    print(f"\nwrote {out}/ ({len(results)} episodes, {failed} failed; report.html)"
+          + (f", {index}" if index else ""))
+    return 0
+
+
+def _write(out: Path, cfg: BenchConfig, results: dict, workers: int, origin: dict) -> list[dict]:
+    bounds = runner.oracle_bounds(cfg, workers)
+    sset = ScenarioSet(name=cfg.name, scenarios=tuple(scenarios(cfg)))
+    return write_outputs(out, cfg, results, bounds, sset.content_hash, origin)[1]
+
+
+def _index(out: Path) -> Path | None:
+    """The index ranks every results folder: rebuilt only for a folder inside results/."""
+    return write_index(out.parent) if out.parent.resolve() == Path("results").resolve() else None
+
+
+RUN_KEYS = ("config", "config_hash", "scenario_hash")
+
+
+def report_command(args) -> int:
+    folder = Path(args.dir)
+    try:
+        record = json.loads((folder / "run.json").read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{folder}: no run.json (not a results folder of pipealign bench)") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{folder / 'run.json'}: not JSON ({exc})") from None
+    try:
+        cfg = BenchConfig.model_validate(record["config"])
+    except (KeyError, ValueError) as exc:
+        raise ValueError(f"{folder / 'run.json'}: its config does not load here ({exc})") from None
+    if cfg.config_hash != record.get("config_hash"):
+        raise ValueError(f"{folder / 'run.json'}: its config hashes to {cfg.config_hash} here, "
+                         f"{record.get('config_hash')} when it ran (another version's episodes): "
+                         "rerun pipealign bench")
+    store = Path(args.store)
+    keys = [t.key for t in runner.tasks(cfg)]
+    missing = [k for k in keys if not is_stored(episode_path(store, cfg.config_hash, k))]
+    if missing:
+        raise ValueError(f"{store}: {len(missing)} of {len(keys)} episodes of {cfg.name!r} (config "
+                         f"{cfg.config_hash}) are not stored (first: {'/'.join(map(str, missing[0]))});"
+                         " pipealign bench with this --store runs only those")
+    results = {k: load_episode(episode_path(store, cfg.config_hash, k)) for k in keys}
+    origin = {k: v for k, v in record.items() if k not in RUN_KEYS}
+    origin["report_rebuilt"] = {k: v for k, v in provenance(["pipealign", *args.argv]).items()
+                                if k in ("command_line", "git_commit", "git_dirty")}
+    out = Path(args.out) if args.out else folder
+    _write(out, cfg, results, args.workers or cfg.run.workers, origin)
+    index = _index(out)
+    failed = sum(not r["ok"] for r in results.values())
+    print(f"rebuilt {out}/ from {len(results)} stored episodes ({failed} failed; none run)"
+          + (f", {index}" if index else ""))
+    return 0
+

@@ -1,0 +1,64 @@
+"""The ``pipealign`` command line: one verb per job, the verbs in groups, one module a group
+(``run``, ``learning``, ``sensing``, ``seed_protocol``, ``performance``), each declaring its
+``VERBS``; ``arguments`` holds what they share. A verb's work lives in the layers below
+(mostly ``pipealign.benchmarks.jobs``), imported only when the verb runs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import textwrap
+from collections.abc import Sequence
+
+from pipealign.cli import learning, performance, run, seed_protocol, sensing
+from pipealign.cli.arguments import join_negative_values
+
+GROUPS = (run, learning, sensing, seed_protocol, performance)
+
+
+def _version() -> str:
+    from pipealign import __version__
+
+    return __version__
+
+
+def _grouped_verbs() -> str:
+    width = max(len(v.name) for g in GROUPS for v in g.VERBS) + 2
+    out = []
+    for group in GROUPS:
+        out.append(f"{group.GROUP}:")
+        for v in group.VERBS:
+            lines = textwrap.wrap(v.help, 96 - width) or [""]
+            out += [f"  {v.name:<{width}}{lines[0]}", *(" " * (width + 2) + x for x in lines[1:])]
+        out.append("")
+    return "\n".join(out) + "'pipealign VERB --help' shows a verb's arguments."
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pipealign", usage="pipealign [-h] [--version] VERB ...",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Benchmark suite for vision-based pipe alignment: a fisheye camera on the pipe's "
+                    "axis, a laser ring on its wall, a lunette that moves it.",
+        epilog=_grouped_verbs())
+    parser.add_argument("--version", action="version", version=f"pipealign {_version()}")
+    # The verbs are listed by group in the epilog, not in argparse's one flat list.
+    sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB", help=argparse.SUPPRESS)
+    for group in GROUPS:
+        for verb in group.VERBS:
+            p = sub.add_parser(verb.name, help=verb.help, description=verb.help)
+            verb.arguments(p)
+            p.set_defaults(func=verb.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(join_negative_values(argv))
+    args.argv = argv  # recorded in run.json as given
+    try:
+        return args.func(args)
+    except ValueError as exc:  # bad input: one clear line, no traceback
+        print(f"pipealign {args.verb}: error: {exc}", file=sys.stderr)
+        return 2

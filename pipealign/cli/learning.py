@@ -1,0 +1,38 @@
+"""Tuning and training: a controller's parameters tuned on a config's tuning split (Optuna),
+and the learned baseline trained from a config (stable-baselines3)."""
+
+from __future__ import annotations
+
+import argparse
+
+from pipealign.cli.arguments import Verb, config_arguments, job, run_arguments
+
+GROUP = "tune and train"
+
+
+def tune_arguments(p: argparse.ArgumentParser) -> None:
+    config_arguments(p, "a YAML config with a tuning split, e.g. configs/tune.yaml")
+    p.add_argument("--controller", required=True, help="the controller to tune: pid_pbvs, ibvs, mpc")
+    p.add_argument("--trials", type=int, default=None, help="trials (default: the config's tuning.trials)")
+    p.add_argument("--out", default=None, help="output (default tuned/<controller>.yaml beside CONFIG)")
+    run_arguments(p, "runs/tune", "studies (sqlite, by name)")
+
+
+def train_arguments(p: argparse.ArgumentParser) -> None:
+    config_arguments(p, "a training config, e.g. configs/ppo.yaml")
+    p.add_argument("--out", default=None,
+                   help="run folder (default runs/train/<config name>); each seed in seed<N>/")
+    p.add_argument("--seed", type=int, action="append", default=None,
+                   help="training seed (repeatable; default: the config's train.seeds)")
+    p.add_argument("--n-envs", type=int, default=None, help="parallel environments (default: the config's)")
+    p.add_argument("--resume", default=None, metavar="CHECKPOINT",
+                   help="continue from a checkpoint (checkpoints/ppo_<N>_steps.zip), one seed")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+VERBS = (
+    Verb('tune', "tune a controller's parameters on a config's tuning split (Optuna)",
+         tune_arguments, job("jobs.tune", "tune_command")),
+    Verb('train', "train the PPO baseline (stable-baselines3) from a config",
+         train_arguments, job("jobs.training", "train_command")),
+)
