@@ -18,7 +18,7 @@ def atomic_write(path: str | Path, data: bytes | str) -> None:
     os.replace(tmp, path)
 
 
-def strict_json(doc, indent: int | None = 2) -> str:
+def strict_json(doc, indent: int | None = 2, sort_keys: bool = False) -> str:
     """``doc`` as strict JSON text, NaN and infinities written as null (Python's ``json`` writes
     ``NaN``, which jq, browsers and most parsers refuse), with a final newline."""
     import json
@@ -33,4 +33,4 @@ def strict_json(doc, indent: int | None = 2) -> str:
             return [clean(v) for v in x]
         return x
 
-    return json.dumps(clean(doc), indent=indent, allow_nan=False) + "\n"
+    return json.dumps(clean(doc), indent=indent, sort_keys=sort_keys, allow_nan=False) + "\n"

@@ -105,7 +105,7 @@ def test_image_steps_split_into_their_parts():
 
 
 def test_a_failing_workload_is_a_clear_error(tmp_path, monkeypatch):
-    import pipealign.benchmarks.perf as perf
+    import pipealign.benchmarks.jobs.perf as perf
 
     real = perf.subprocess.run
     monkeypatch.setattr(perf.subprocess, "run", lambda argv, **kw: real(

@@ -112,3 +112,32 @@ def test_no_reference_points_outside_the_repository():
     hits = [f"{p.relative_to(ROOT)}:{i}" for p in files if p.resolve() != me
             for i, line in enumerate(p.read_text().splitlines(), 1) if OUTSIDE.search(line)]
     assert not hits, hits
+
+
+@pytest.mark.parametrize("module, line, contract", [
+    ("benchmarks/reports/plots.py", "from pipealign.benchmarks.running import runner",
+     "benchmarks: the jobs above reports and running"),
+    ("benchmarks/analysis/metrics.py", "from pipealign.benchmarks.reports import report",
+     "benchmarks: the jobs above reports and running"),
+    ("benchmarks/spec/config.py", "from pipealign.benchmarks.analysis import stats",
+     "benchmarks: the jobs above reports and running"),
+    ("pipealign/cli/sensing.py", "from pipealign.cli import run",
+     "the CLI's verbs share only its argument helpers"),
+])
+def test_the_import_contracts_catch_a_room_that_reaches_up(tmp_path, module, line, contract):
+    """.ci/lint-imports on a copy of the tree with one forbidden import added fails, naming the
+    contract; the tree as it is passes."""
+    import shutil
+
+    if shutil.which("lint-imports") is None:
+        pytest.skip("import-linter is not installed (pip install -e '.[dev]')")
+    for name in (*PACKAGE_DIRS, ".ci"):
+        shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    ok = subprocess.run([str(tmp_path / ".ci" / "lint-imports")], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stdout[-2000:]
+    path = tmp_path / module
+    path.write_text(path.read_text() + f"\n{line}  # noqa: E402\n")
+    bad = subprocess.run([str(tmp_path / ".ci" / "lint-imports")], capture_output=True, text=True)
+    assert bad.returncode != 0
+    assert f"{contract}" in bad.stdout.replace("\n", " ") and "BROKEN" in bad.stdout, bad.stdout[-2000:]

@@ -79,6 +79,9 @@ def accuracy_benchmark(resolution: int, frames: int = 40, max_offset_mm: float =
         "diameter_error_rms_mm": round(float(np.sqrt(np.mean(de**2))), 4),
         "diameter_error_max_mm": round(float(np.abs(de).max()), 4),
         "target_centre_rms_mm": target[0], "target_diameter_rms_mm": target[1],
+        **({} if not math.isnan(target[0]) else {"target_reason": (
+            "no target: the frames are rendered through a lens the sensor does not assume"
+            if truth_lens is not None else f"no target is set at {resolution} px")}),
     }
 
 

@@ -21,6 +21,7 @@ from pipealign.benchmarks.running.provenance import provenance
 from pipealign.benchmarks.running.store import episode_path, is_stored, load_episode
 from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
 from pipealign.benchmarks.spec.scenarios import scenarios
+from pipealign.envs.files import strict_json
 from pipealign.envs.world.scenario import ScenarioSet
 
 #: Seconds an env step costs a worker, by sensing, as ``pipealign perf`` measured them on the
@@ -103,18 +104,30 @@ def bench_command(args) -> int:
     workers = args.workers or cfg.run.workers
     if args.dry_run:
         p = plan(cfg, Path(args.store), workers)
-        print(json.dumps(p, indent=1) if args.json else format_plan(p, out))
+        print(strict_json(p, indent=1) if args.json else format_plan(p, out), end="" if args.json else "\n")
         return 0
-    origin = provenance(["pipealign", *args.argv])  # before any output is written
-    results = runner.run(cfg, Path(args.store), workers, progress=not args.no_progress,
-                         backend=args.backend, address=args.address)
-    summary = _write(out, cfg, results, workers, origin)
+    results, summary = run_bench(cfg, out, Path(args.store), workers, progress=not args.no_progress,
+                                 backend=args.backend, address=args.address,
+                                 argv=["pipealign", *args.argv])
     print(markdown_table(summary, replicates_of_one_scenario(cfg)))
     failed = sum(not r["ok"] for r in results.values())
     index = _index(out)
     print(f"\nwrote {out}/ ({len(results)} episodes, {failed} failed; report.html)"
           + (f", {index}" if index else ""))
     return 0
+
+
+def run_bench(cfg: BenchConfig, out: Path, store: Path, workers: int | None = None,
+              progress: bool = True, backend: str = "local", address: str | None = None,
+              argv: list[str] | None = None) -> tuple[dict, list[dict]]:
+    """Run (or resume from ``store``) every episode of ``cfg`` and write the results folder
+    ``out``; returns the stored episodes and the summary rows. What ``pipealign bench`` does,
+    for a script (a controller the script registers takes part: see docs/evaluate.md)."""
+    workers = workers or cfg.run.workers
+    origin = provenance(argv or ["run_bench", cfg.name])  # before any output is written
+    results = runner.run(cfg, Path(store), workers, progress=progress, backend=backend,
+                         address=address)
+    return results, _write(Path(out), cfg, results, workers, origin)
 
 
 def _write(out: Path, cfg: BenchConfig, results: dict, workers: int, origin: dict) -> list[dict]:

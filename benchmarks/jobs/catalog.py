@@ -11,6 +11,8 @@ from pathlib import Path
 
 import yaml
 
+from pipealign.envs.files import strict_json
+
 
 def _first_line(text: str | None) -> str:
     return " ".join((text or "").strip().split("\n\n")[0].split())
@@ -80,7 +82,7 @@ def list_command(args) -> int:
     if args.what != "all":
         what = {args.what: what[args.what]}
     if args.json:
-        print(json.dumps(what, indent=1))
+        print(strict_json(what, indent=1), end="")
         return 0
     if "controllers" in what:
         print("controllers (controllers: [{name: ..., config: {field: value}}]):")

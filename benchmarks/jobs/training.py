@@ -18,7 +18,6 @@ environment steps, steps per second), ``progress.csv`` and the TensorBoard event
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -114,7 +113,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
 
     from pipealign.benchmarks.running.provenance import provenance
     from pipealign.controllers.ppo_policy import SymmetricPolicy
-    from pipealign.envs.files import atomic_write
+    from pipealign.envs.files import atomic_write, strict_json
 
     if resume is not None and not Path(resume).is_file():  # before any environment is built
         raise ValueError(f"--resume: {resume} not found")
@@ -151,7 +150,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
                      eval_freq=max(cfg.train.eval_freq // n, 1), log_path=str(out / "eval"),
                      deterministic=True, verbose=0),
     ])
-    atomic_write(out / "config.json", json.dumps(cfg.model_dump(mode="json"), indent=1) + "\n")
+    atomic_write(out / "config.json", strict_json(cfg.model_dump(mode="json"), indent=1))
     t0 = time.perf_counter()
     start_steps = model.num_timesteps
     model.learn(cfg.train.total_timesteps - start_steps if resume else cfg.train.total_timesteps,
@@ -166,7 +165,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
               "resumed_from": str(resume) if resume else None, "wall_time_s": round(wall, 1),
               "env_steps": int(steps), "steps_per_s": round(steps / wall, 1),
               "total_timesteps": int(model.num_timesteps), **origin}
-    atomic_write(out / "run.json", json.dumps(record, indent=1) + "\n")
+    atomic_write(out / "run.json", strict_json(record, indent=1))
     plot_training_curve(out)
     return record
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +39,7 @@ from pipealign.benchmarks.analysis.summary import (
 )
 from pipealign.benchmarks.reports.fig7 import report as fig7_report
 from pipealign.benchmarks.spec.config import BenchConfig
-from pipealign.envs.files import atomic_write
+from pipealign.envs.files import atomic_write, strict_json
 
 AGGREGATE_COLUMNS = ["controller", "variants", "episodes", "score_iqm", "score_ci_low",
                      "score_ci_high", "poi_vs_baseline", "poi_ci_low", "poi_ci_high"]
@@ -131,7 +130,7 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     np.savez_compressed(buf, **arrays)
     atomic_write(out / "trajectories.npz", buf.getvalue())
     record = run_record(cfg, scenario_hash, origin)
-    atomic_write(out / "run.json", json.dumps(record, indent=1) + "\n")
+    atomic_write(out / "run.json", strict_json(record, indent=1))
     from pipealign.benchmarks.reports.html_report import write_report
     from pipealign.benchmarks.reports.plots import plot_all
 

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
 
-from ..files import atomic_write
+from ..files import atomic_write, strict_json
 from .camera import OcamCamera
 from .geometry import OCAM_TO_RIG, LaserPlane, SensorGeometry, rotation_zyx
 from .lens_fit import LENS_PARAMETERS, LensPrior, corrected_camera, corrected_rays
@@ -248,7 +248,7 @@ class CalibrationResult:
 
     def save(self, path: str | Path) -> None:
         """Write the calibration file (JSON) atomically."""
-        atomic_write(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
+        atomic_write(Path(path), strict_json(self.to_dict()))
 
 
 def _geometry(p: np.ndarray) -> SensorGeometry:

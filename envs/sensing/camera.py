@@ -20,7 +20,6 @@ returned as they are; bounds are the caller's business (``in_image``).
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
@@ -29,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..files import atomic_write
+from ..files import atomic_write, strict_json
 from .camera_files import calib_results_text, read_calib_results
 
 #: The seed simulator's 1920 x 1920 lens (``docs/seed.md``), OCamCalib's MATLAB values.
@@ -449,7 +448,7 @@ class OcamCamera:
         if path.suffix.lower() in (".yaml", ".yml"):
             text = yaml.safe_dump(self.to_dict(), sort_keys=False)
         else:
-            text = json.dumps(self.to_dict(), indent=2) + "\n"
+            text = strict_json(self.to_dict())
         atomic_write(path, text)
 
     @classmethod

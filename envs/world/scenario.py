@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..files import atomic_write
+from ..files import atomic_write, strict_json
 from ..rig import LunetteConfig
 from .lens import TruthLens
 
@@ -360,7 +360,7 @@ class ScenarioSet(_Frozen):
         path = Path(path)
         doc = self.model_dump(mode="json")
         doc["content_hash"] = self.content_hash
-        atomic_write(path, json.dumps(doc, indent=1, sort_keys=True) + "\n")
+        atomic_write(path, strict_json(doc, indent=1, sort_keys=True))
 
     @classmethod
     def load(cls, path: str | Path) -> ScenarioSet:

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from pipealign.cli.arguments import Verb
+from pipealign.envs.files import strict_json
 
 GROUP = "performance"
 
@@ -13,7 +13,7 @@ GROUP = "performance"
 def cmd_perf(args) -> int:
     from pipealign.benchmarks.jobs import perf
     results = perf.run(repeats=args.repeats, long=args.long)
-    print(json.dumps(results, indent=2) if args.json else perf.format_table(results))
+    print(strict_json(results) if args.json else perf.format_table(results) + "\n", end="")
     return 0
 
 

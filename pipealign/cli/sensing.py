@@ -4,10 +4,10 @@ image, the paper's Table 1, the measurement's accuracy."""
 from __future__ import annotations
 
 import argparse
-import json
 import re
 
 from pipealign.cli.arguments import Verb, pair, triple
+from pipealign.envs.files import strict_json
 
 GROUP = "sensing and calibration"
 
@@ -102,7 +102,7 @@ def cmd_measure(args) -> int:
     options = PerceptionOptions(expected_diameter_mm=args.pipe_diameter)
     m, _ = measure(image, camera, geometry, options)
     if args.json:
-        print(json.dumps(m.to_dict()))
+        print(strict_json(m.to_dict(), indent=None), end="")
     else:
         cx, cy = m.centre_mm
         print(f"valid: {m.valid}{'' if m.valid else '  (' + m.reason + ')'}")
@@ -198,12 +198,12 @@ def cmd_accuracy(args) -> int:
         if lens is not None:
             raise ValueError("--truth-lens: with --world ideal (realism is measured on the sensor's lens)")
         rows = accuracy.realistic_main(args.frames, tuple(args.factor), args.out, args.argv)
-        print(json.dumps(rows, indent=2) if args.json else accuracy.format_realistic(rows))
+        print(strict_json(rows) if args.json else accuracy.format_realistic(rows) + "\n", end="")
         return 0
     if args.factor:
         raise ValueError("--factor: only with --world realistic")
     results = accuracy.run(frames=args.frames, truth_lens=lens)
-    print(json.dumps(results, indent=2) if args.json else accuracy.format_table(results))
+    print(strict_json(results) if args.json else accuracy.format_table(results) + "\n", end="")
     return 0
 
 
