@@ -141,3 +141,20 @@ def test_the_import_contracts_catch_a_room_that_reaches_up(tmp_path, module, lin
     bad = subprocess.run([str(tmp_path / ".ci" / "lint-imports")], capture_output=True, text=True)
     assert bad.returncode != 0
     assert f"{contract}" in bad.stdout.replace("\n", " ") and "BROKEN" in bad.stdout, bad.stdout[-2000:]
+
+
+def test_the_map_names_every_module_of_the_harness_and_the_cli():
+    """docs/design.md finds a module's room in one step: each module of ``benchmarks/``'s
+    rooms and of ``pipealign/cli/`` is named on its room's row."""
+    rows = {line.split("|")[1].strip(" `"): line for line in
+            (ROOT / "docs" / "design.md").read_text().splitlines() if line.startswith("| `")}
+    missing = []
+    for room in ("spec", "analysis", "running", "reports", "jobs"):
+        row = rows.get(f"benchmarks/{room}/", "")
+        missing += [f"benchmarks/{room}/{p.name}" for p in sorted((ROOT / "benchmarks" / room).glob("*.py"))
+                    if p.name != "__init__.py" and f"`{p.name}`" not in row]
+    cli = rows.get("pipealign/cli/", "")
+    missing += [f"pipealign/cli/{p.name}" for p in sorted((ROOT / "pipealign" / "cli").glob("*.py"))
+                if p.stem not in ("__init__", "__main__") and f"`{p.stem}`" not in cli
+                and f"`{p.name}`" not in cli]
+    assert not missing, f"docs/design.md does not place: {missing}"

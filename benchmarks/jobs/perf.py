@@ -215,7 +215,7 @@ def workload_benchmark(root: Path) -> dict:
     ``pipealign train configs/ppo_fast.yaml --seed 0`` (800k steps on the batched env), each in a
     fresh process writing under ``root``. The PPO seed's success and steady-state error are
     ``results/random_ppo_fast/``'s evaluation, not rerun here."""
-    repo = Path(__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     jobs = {"paper_bench": ["bench", str(repo / "configs/paper.yaml"), "--out", str(root / "paper"),
                             "--store", str(root / "store"), "--no-progress"],
             "ppo_fast_seed": ["train", str(repo / "configs/ppo_fast.yaml"), "--seed", "0",

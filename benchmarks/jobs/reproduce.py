@@ -40,7 +40,7 @@ from pipealign.benchmarks.analysis import tolerances as T
 def repo_root() -> Path:
     """The checkout whose artefacts these are: the one this package was installed from
     (editable), else the one the working directory is in; ValueError outside any."""
-    for where in (Path(__file__).resolve().parents[1], Path.cwd()):
+    for where in (Path(__file__).resolve().parents[2], Path.cwd()):
         top = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True,
                              text=True, cwd=where, timeout=30).stdout.strip()
         if top and (Path(top) / "results" / "manifest.yaml").is_file():

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-DIGITIZED = Path(__file__).resolve().parents[1] / "docs" / "fig7_digitized.csv"
+DIGITIZED = Path(__file__).resolve().parents[2] / "docs" / "fig7_digitized.csv"
 
 
 def load_digitized(path: str | Path = DIGITIZED) -> dict[str, np.ndarray]:
