@@ -1,7 +1,7 @@
 """Training the RL baseline: stable-baselines3 PPO on ``PipeAlign-v0`` (``pipealign train``).
 
 Each training environment draws its episodes from the domain randomisation
-(:class:`~pipealign.envs.scenario.Randomisation`): scenario ``k`` of environment ``i`` is
+(:class:`~pipealign.envs.world.scenario.Randomisation`): scenario ``k`` of environment ``i`` is
 ``training_scenario(spec, split.train_seed, i + n_envs * k)``, a pure function of those
 numbers, so a run is reproducible and no two environments share an episode. The held-out
 evaluation scenarios come from ``split.eval_seed`` (a different master seed: the split is
