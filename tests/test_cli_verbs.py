@@ -107,7 +107,13 @@ def test_report_rebuilds_a_folder_from_the_store_to_the_byte(tiny, tmp_path, cap
     for name in ("summary.csv", "summary.md", "aggregate.csv", "episodes.csv"):
         (out / name).unlink()
     capsys.readouterr()
-    assert main(["report", str(out), "--store", str(store)]) == 0
+
+    def no_episode(task):
+        raise AssertionError("report ran an episode")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(runner, "run_episode", no_episode)
+        assert main(["report", str(out), "--store", str(store)]) == 0
     assert "from 9 stored episodes" in capsys.readouterr().out
     again = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".csv", ".md", ".npz")}
     assert again == written
@@ -121,8 +127,24 @@ def test_report_rebuilds_a_folder_from_the_store_to_the_byte(tiny, tmp_path, cap
 def test_report_names_what_is_missing(tiny, tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "no run.json" in capsys.readouterr().err
+    for text, message in (("[1, 2]", "no config object"), ("{not json", "not JSON"),
+                          ('{"config": {"name": "x"}, "config_hash": "a", "scenario_hash": "b"}',
+                           "config.controllers")):
+        (tmp_path / "run.json").write_text(text)
+        assert main(["report", str(tmp_path)]) == 2
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err and len(err.splitlines()) == 1, err
     store, out = tmp_path / "store", tmp_path / "out"
     assert main(["bench", str(tiny), "--store", str(store), "--out", str(out), "--no-progress"]) == 0
+    record = json.loads((out / "run.json").read_text())
+    (out / "run.json").write_text(json.dumps({**record, "config_hash": "0123456789abcdef"}))
+    capsys.readouterr()
+    assert main(["report", str(out), "--store", str(store)]) == 2
+    assert "another version's episodes" in capsys.readouterr().err
+    (out / "run.json").write_text(json.dumps({**record, "scenario_hash": "0123456789abcdef"}))
+    assert main(["report", str(out), "--store", str(store)]) == 2
+    assert "draws other scenarios" in capsys.readouterr().err
+    (out / "run.json").write_text(json.dumps(record))
     victim = next(store.rglob("*.npz"))
     victim.unlink()
     capsys.readouterr()
@@ -138,3 +160,12 @@ def test_every_json_output_is_strict(capsys):
     assert doc["640x640"]["target_centre_rms_mm"] is None
     assert "lens the sensor does not assume" in doc["640x640"]["target_reason"]
     assert main(["measure", "/nonexistent.png", "--json"]) == 2  # an error is a line, not JSON
+    assert capsys.readouterr().out == ""
+
+
+def test_options_that_would_be_ignored_are_refused(tiny, tmp_path, capsys):
+    assert main(["bench", str(tiny), "--json", "--store", str(tmp_path / "s")]) == 2
+    assert "only with --dry-run" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()
+    assert main(["list", "configs", "--configs", str(tmp_path / "none")]) == 2
+    assert "no configs" in capsys.readouterr().err

@@ -140,7 +140,9 @@ def test_the_import_contracts_catch_a_room_that_reaches_up(tmp_path, module, lin
     path.write_text(path.read_text() + f"\n{line}  # noqa: E402\n")
     bad = subprocess.run([str(tmp_path / ".ci" / "lint-imports")], capture_output=True, text=True)
     assert bad.returncode != 0
-    assert f"{contract}" in bad.stdout.replace("\n", " ") and "BROKEN" in bad.stdout, bad.stdout[-2000:]
+    verdicts = " ".join(bad.stdout.split())  # import-linter wraps long contract names
+    verdict = re.search(re.escape(contract) + r"(?:(?!KEPT|BROKEN).)*\b(KEPT|BROKEN)\b", verdicts)
+    assert verdict and verdict.group(1) == "BROKEN", bad.stdout[-2000:]
 
 
 def test_the_map_names_every_module_of_the_harness_and_the_cli():

@@ -33,6 +33,11 @@ def test_the_tested_pages_have_commands_and_the_fence_finds_them():
     for page in TESTED_PAGES:
         kinds = [k for k, _ in blocks(page)]
         assert "bash" in kinds and "python" in kinds, page
+        # Every fence is a known kind at the line's start: a block the pattern misses never runs.
+        fences = re.findall(r"^\s*```(.*)$", (ROOT / "docs" / page).read_text(), re.M)
+        opening = fences[::2]
+        assert all(f in ("bash", "python", "console", "text") for f in opening), (page, opening)
+        assert not re.search(r"^[ \t]+```", (ROOT / "docs" / page).read_text(), re.M), page
     assert _runnable_shell("python -m pip install x\npipealign list") == "pipealign list"
 
 

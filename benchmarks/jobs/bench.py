@@ -19,13 +19,13 @@ from pipealign.benchmarks.reports.report import write_outputs
 from pipealign.benchmarks.running import runner
 from pipealign.benchmarks.running.provenance import provenance
 from pipealign.benchmarks.running.store import episode_path, is_stored, load_episode
-from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
+from pipealign.benchmarks.spec.config import BenchConfig, first_error, load_bench_config
 from pipealign.benchmarks.spec.scenarios import scenarios
 from pipealign.envs.files import strict_json
 from pipealign.envs.world.scenario import ScenarioSet
 
 #: Seconds an env step costs a worker, by sensing, as ``pipealign perf`` measured them on the
-#: project's 2-core AMD EPYC (README's speed table): image sensing ``a + b * (side / 1920)^2``
+#: project's 2-core AMD EPYC (docs/performance.md): image sensing ``a + b * (side / 1920)^2``
 #: (1.6 ms at 1920 px, 0.53 at 640), with every realism factor ``1.0 + 17`` ms the same way,
 #: fast sensing and a ground-truth controller's blind env 0.06 ms. A controller adds its own
 #: step (MPC's OSQP solves 0.3 ms, PPO's policy 0.05 ms); each episode costs 0.05 s to set up.
@@ -68,7 +68,7 @@ def plan(cfg: BenchConfig, store: Path, workers: int) -> dict:
             "cells": [{"variant": v, "controller": c, "episodes": n} for (v, c), n in per.items()],
             "workers": workers, "expected_cpu_s": None if remote else round(cpu_s, 1),
             "expected_s": None if remote else round(
-                RUN_S + cpu_s / max(min(workers, len(todo)), 1), 1)}
+                RUN_S + cpu_s / max(min(workers, len(todo) - stored), 1), 1)}
 
 
 def format_plan(p: dict, out: Path) -> str:
@@ -102,6 +102,8 @@ def bench_command(args) -> int:
     cfg = load_bench_config(args.config, overrides)  # every error before any episode
     out = Path(args.out or Path("results") / cfg.name)
     workers = args.workers or cfg.run.workers
+    if args.json and not args.dry_run:
+        raise ValueError("--json: only with --dry-run (a run writes its tables to --out)")
     if args.dry_run:
         p = plan(cfg, Path(args.store), workers)
         print(strict_json(p, indent=1) if args.json else format_plan(p, out), end="" if args.json else "\n")
@@ -144,23 +146,53 @@ def _index(out: Path) -> Path | None:
 RUN_KEYS = ("config", "config_hash", "scenario_hash")
 
 
-def report_command(args) -> int:
-    folder = Path(args.dir)
+def read_run(folder: Path) -> tuple[BenchConfig, dict]:
+    """A results folder's config and its ``run.json`` record; ValueError naming what is wrong
+    when the folder is no results folder, or was made by a version whose episodes differ."""
+    from pydantic import ValidationError
+
+    path = Path(folder) / "run.json"
     try:
-        record = json.loads((folder / "run.json").read_text())
+        record = json.loads(path.read_text())
     except FileNotFoundError:
         raise ValueError(f"{folder}: no run.json (not a results folder of pipealign bench)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read it ({exc})") from None
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{folder / 'run.json'}: not JSON ({exc})") from None
+        raise ValueError(f"{path}: not JSON ({exc})") from None
+    if not isinstance(record, dict) or not isinstance(record.get("config"), dict):
+        raise ValueError(f"{path}: no config object in it (not a run.json of pipealign bench)")
+    for key in ("config_hash", "scenario_hash"):
+        if not isinstance(record.get(key), str):
+            raise ValueError(f"{path}: no {key} in it (not a run.json of pipealign bench)")
     try:
         cfg = BenchConfig.model_validate(record["config"])
-    except (KeyError, ValueError) as exc:
-        raise ValueError(f"{folder / 'run.json'}: its config does not load here ({exc})") from None
-    if cfg.config_hash != record.get("config_hash"):
-        raise ValueError(f"{folder / 'run.json'}: its config hashes to {cfg.config_hash} here, "
-                         f"{record.get('config_hash')} when it ran (another version's episodes): "
+    except ValidationError as exc:
+        raise ValueError(first_error(f"{path}: config", exc)) from None
+    except ValueError as exc:  # e.g. a controller this process has not registered
+        raise ValueError(f"{path}: config: {exc} (a controller a script registered must be "
+                         "registered again: call jobs.bench.rebuild from that script)") from None
+    if cfg.config_hash != record["config_hash"]:
+        raise ValueError(f"{path}: its config hashes to {cfg.config_hash} here, "
+                         f"{record['config_hash']} when it ran (another version's episodes): "
                          "rerun pipealign bench")
-    store = Path(args.store)
+    here = ScenarioSet(name=cfg.name, scenarios=tuple(scenarios(cfg))).content_hash
+    if here != record["scenario_hash"]:
+        raise ValueError(f"{path}: this version draws other scenarios from its config ({here}, "
+                         f"{record['scenario_hash']} when it ran): rerun pipealign bench")
+    return cfg, record
+
+
+def rebuild(folder: Path, store: Path, out: Path | None = None, workers: int | None = None,
+            argv: list[str] | None = None) -> dict:
+    """Rebuild a results folder's tables, report and plots from the episode store, running no
+    episode; the segments' time-optimal bounds and tracking references are recomputed from the
+    config (pure functions of it; the scenario hash check above proves the scenarios are the
+    ones the episodes ran). ``run.json`` keeps the run's provenance and records the rebuild
+    under ``report_rebuilt``; a rebuild from a dirty tree marks the folder dirty. Returns the
+    stored episodes."""
+    cfg, record = read_run(folder)
+    store = Path(store)
     keys = [t.key for t in runner.tasks(cfg)]
     missing = [k for k in keys if not is_stored(episode_path(store, cfg.config_hash, k))]
     if missing:
@@ -169,13 +201,21 @@ def report_command(args) -> int:
                          " pipealign bench with this --store runs only those")
     results = {k: load_episode(episode_path(store, cfg.config_hash, k)) for k in keys}
     origin = {k: v for k, v in record.items() if k not in RUN_KEYS}
-    origin["report_rebuilt"] = {k: v for k, v in provenance(["pipealign", *args.argv]).items()
-                                if k in ("command_line", "git_commit", "git_dirty")}
-    out = Path(args.out) if args.out else folder
-    _write(out, cfg, results, args.workers or cfg.run.workers, origin)
+    now = provenance(argv or ["rebuild", str(folder)])
+    origin["report_rebuilt"] = {k: now[k] for k in ("command_line", "git_commit", "git_dirty")}
+    if now["git_dirty"]:  # the tables come from uncommitted code: say so where it counts
+        origin["git_dirty"] = True
+        origin["git_dirty_paths"] = list(dict.fromkeys([*origin.get("git_dirty_paths", []),
+                                                        *now.get("git_dirty_paths", [])]))
+    _write(Path(out) if out else Path(folder), cfg, results, workers or cfg.run.workers, origin)
+    return results
+
+
+def report_command(args) -> int:
+    out = Path(args.out) if args.out else Path(args.dir)
+    results = rebuild(Path(args.dir), Path(args.store), out, args.workers, ["pipealign", *args.argv])
     index = _index(out)
     failed = sum(not r["ok"] for r in results.values())
     print(f"rebuilt {out}/ from {len(results)} stored episodes ({failed} failed; none run)"
           + (f", {index}" if index else ""))
     return 0
-

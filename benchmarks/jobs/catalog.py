@@ -56,8 +56,11 @@ def _type_name(annotation) -> str:
 def configs(folder: Path = Path("configs")) -> list[dict]:
     """The YAML configs in ``folder`` (not ``parts/`` and ``tuned/``, which configs include),
     with their kind (bench, train or tune, from their top-level keys) and purpose."""
+    paths = sorted(Path(folder).glob("*.yaml"))
+    if not paths:
+        raise ValueError(f"--configs {folder}: no configs (*.yaml) in it")
     out = []
-    for path in sorted(folder.glob("*.yaml")):
+    for path in paths:
         text = path.read_text()
         comment = []
         for line in text.splitlines():
@@ -78,9 +81,11 @@ def configs(folder: Path = Path("configs")) -> list[dict]:
 
 
 def list_command(args) -> int:
-    what = {"controllers": controllers(), "configs": configs(Path(args.configs))}
-    if args.what != "all":
-        what = {args.what: what[args.what]}
+    what = {}
+    if args.what in ("all", "controllers"):
+        what["controllers"] = controllers()
+    if args.what in ("all", "configs"):
+        what["configs"] = configs(Path(args.configs))
     if args.json:
         print(strict_json(what, indent=1), end="")
         return 0

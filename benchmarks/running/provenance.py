@@ -3,7 +3,7 @@
 ``numerics`` records what the numbers depend on beyond the code and the versions: the BLAS
 libraries loaded, their versions and core types (threadpoolctl), the CPU's model and SIMD
 flags, torch's CPU capability and BLAS, and the environment variables that steer them. Two runs
-that differ there agree within the stated tolerances, not to the bit (``benchmarks/tolerances``);
+that differ there agree within the stated tolerances, not to the bit (``benchmarks/analysis/tolerances.py``);
 ``pipealign compare`` warns when they differ.
 
 Taken when a run *starts* (``pipealign bench``, ``pipealign train``), so a run's own outputs

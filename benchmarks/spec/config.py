@@ -220,7 +220,7 @@ class BenchConfig(_Strict):
                 try:
                     typed.append((seed, cls.Config(**config)))
                 except ValidationError as exc:
-                    raise ValueError(_first_error(f"controllers.{i}.config", exc)) from None
+                    raise ValueError(first_error(f"controllers.{i}.config", exc)) from None
             c._typed = typed
         if len({v.label for v in self.variants}) != len(self.variants):
             raise ValueError(f"variants: labels must be unique, got {[v.label for v in self.variants]}")
@@ -229,7 +229,7 @@ class BenchConfig(_Strict):
             try:
                 self._variant_envs[v.label] = EnvConfig.model_validate({**base, **v.env})
             except ValidationError as exc:
-                raise ValueError(_first_error(f"variants.{i}.env", exc)) from None
+                raise ValueError(first_error(f"variants.{i}.env", exc)) from None
         unity = self.env.backend == "unity" or any(v.env.get("backend") == "unity"
                                                    for v in self.variants)
         if unity and self.run.workers > 1:
@@ -313,7 +313,8 @@ def _drop_unset_realism(doc) -> None:
             _drop_unset_realism(value)
 
 
-def _first_error(where: str, exc: ValidationError) -> str:
+def first_error(where: str, exc: ValidationError) -> str:
+    """The first of pydantic's errors as one line naming the field, prefixed by ``where``."""
     e = exc.errors()[0]
     loc = ".".join(map(str, e["loc"]))
     return f"{where}{'.' + loc if loc else ''}: {e['msg'].removeprefix('Value error, ')}"

@@ -33,5 +33,6 @@ def verbs_markdown() -> str:
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
     if page.file.src_uri == "cli.md" and MARKER in markdown:
-        return markdown.replace(MARKER, verbs_markdown())
+        return (markdown.replace(MARKER, verbs_markdown())
+                .replace("<!-- version -->", _help(["--version"]).strip()))
     return markdown
