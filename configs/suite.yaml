@@ -51,8 +51,9 @@ variants:
     purpose: camera and laser rotated (0.5 deg std per angle), the ideal geometry assumed; IBVS taught its desired features at the aligned pose
     conditions: {seed: 10, misalignment_deg: 0.5}
     kept_because: it is the uncalibrated baseline of rotated-rig-calibrated; a measurement bias that no position-based controller can see is the point
+    role: diagnostic  # decided by construction: only an entry taught at the true aligned pose can pass, which no other entry is offered
   - label: rotated-rig-calibrated
     purpose: the same rotated rigs after a snapshot calibration on the target
     env: {calibration: snapshot}
     conditions: {seed: 10, misalignment_deg: 0.5}
-run: {workers: 2, baseline: pid_pbvs, trajectories: first, report: suite, bootstrap_samples: 5000}
+run: {workers: 2, baseline: pid_pbvs, trajectories: inspect, report: suite, bootstrap_samples: 5000}

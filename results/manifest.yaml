@@ -290,6 +290,7 @@ artefacts:
   inputs:
   - configs/seed_fig7.yaml
   - results/models/ppo_seed
+  - docs/fig7_digitized.csv
   provenance:
   - results/seed_fig7/run.json
   check: episodes

@@ -63,7 +63,10 @@ def test_a_fresh_report_renders_with_every_row_and_image(tmp_path):
     assert 'data-images="0"' not in dom(out / "report.html")
     assert not (out.parent / "index.html").exists()  # bench rebuilds the index of results/ only
     assert main(["index", str(out.parent)]) == 0
-    check_page(out.parent / "index.html", controllers, tmp_path)
+    index = dom(out.parent / "index.html")
+    assert 'href="quick/report.html"' in index and "Other runs in this folder" in index
+    assert 'data-benchmark="quick"' not in index  # a smoke test is listed, never ranked
+    check_page(out.parent / "index.html", [], tmp_path)
 
 
 SHIPPED = sorted(p.parent for p in (ROOT / "results").glob("*/summary.csv"))
@@ -76,9 +79,43 @@ def test_every_shipped_report_renders(folder, tmp_path):
     check_page(folder / "report.html", controllers, tmp_path)
 
 
-def test_the_shipped_index_links_every_report(tmp_path):
+def test_the_shipped_index_links_every_report_and_leads_with_the_suite(tmp_path):
     index = ROOT / "results" / "index.html"
     html = dom(index)
     for folder in SHIPPED:
         assert f'href="{folder.name}/report.html"' in html
-    check_page(index, [], tmp_path)
+    with open(ROOT / "results" / "suite" / "leaderboard.csv") as f:
+        board = list(csv.DictReader(f))
+    assert html.index("Leaderboard: the task suite") < html.index("The other benchmarks")
+    for task in {r["task"] for r in board} - {"aggregate"}:
+        assert f'data-task="{task}"' in html, task
+    check_page(index, sorted({r["controller"] for r in board}), tmp_path)
+
+
+def test_the_suite_report_leads_with_its_leaderboard_and_tracking_tasks_show_tracking():
+    html = dom(ROOT / "results" / "suite" / "report.html")
+    assert html.index("<h2>Leaderboard</h2>") < html.index("<details>") < html.index("Across variants")
+    assert "hsl(" in html  # the cells are colour-scaled
+    vibration = html[html.index("<summary>vibration"):].split("</details>")[0]
+    assert "tracking RMS mm" in vibration and "not settled" not in vibration and "inf" not in vibration
+    # Every entry with an episode to inspect shows its worst one, and trajectories.npz holds it.
+    import json
+
+    import numpy as np
+
+    from pipealign.benchmarks.reports.report import inspected
+
+    cfg = json.loads((ROOT / "results" / "suite" / "run.json").read_text())["config"]
+    tracking = {v["label"] for v in cfg["variants"] if v.get("score") == "tracking"}
+    with open(ROOT / "results" / "suite" / "episodes.csv") as f:
+        rows = [{**r, "failed": r["failed"] == "True", "success": r["success"] == "True"}
+                for r in csv.DictReader(f)]
+    bad = [r for r in rows if inspected(r, tracking)]
+    assert bad, "the suite has failures to inspect"
+    with np.load(ROOT / "results" / "suite" / "trajectories.npz") as z:
+        stored = {k.rsplit("/", 1)[0] for k in z.files}
+    for c in sorted({r["controller"] for r in bad}):
+        assert f'alt="failure_{c}"' in html, c
+    missing = [r for r in bad if not r["failed"]
+               and f"{r['variant']}:{r['controller']}/{r['scenario']}/{r['training_seed']}" not in stored]
+    assert not missing, missing[:3]

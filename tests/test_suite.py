@@ -86,7 +86,9 @@ def test_a_suite_writes_its_tables(tmp_path):
            "controllers": [{"name": "pid_pbvs"}, {"name": "mpc"}],
            "variants": [{"label": "nominal", "purpose": "the plain task"},
                         {"label": "ramp", "score": "tracking", "kept_because": "drift is common",
-                         "conditions": {"ramp_mm_s": [5.0, 10.0]}}],
+                         "conditions": {"ramp_mm_s": [5.0, 10.0]}, "practical_difference": 0.05},
+                        {"label": "large", "role": "diagnostic",
+                         "conditions": {"offset_radius_mm": [200.0, 300.0]}}],
            "run": {"report": "suite", "baseline": "pid_pbvs", "bootstrap_samples": 200}}
     cfg = BenchConfig.model_validate(doc)
     results = runner.run(cfg, tmp_path / "store", progress=False)
@@ -95,17 +97,36 @@ def test_a_suite_writes_its_tables(tmp_path):
     summary = list(csv.DictReader((tmp_path / "out" / "summary.csv").open()))
     lead = ["task", "controller", "score", "score_ci_low", "score_ci_high", "settled_share"]
     assert list(summary[0])[:6] == lead
-    assert {r["task"] for r in summary} == {"nominal", "ramp"}
+    assert {r["task"] for r in summary} == {"nominal", "ramp", "large"}
     ramp = [float(r["score"]) for r in summary if r["task"] == "ramp" and r["controller"] == "mpc"]
     assert 0.5 < ramp[0] <= 1.0  # a ramp is tracked
     disc = list(csv.DictReader((tmp_path / "out" / "discrimination.csv").open()))
     assert [(r["task"], r["controller_a"], r["controller_b"]) for r in disc] == [
-        ("nominal", "pid_pbvs", "mpc"), ("ramp", "pid_pbvs", "mpc")]
+        ("nominal", "pid_pbvs", "mpc"), ("ramp", "pid_pbvs", "mpc"), ("large", "pid_pbvs", "mpc")]
+    assert [float(r["practical_difference"]) for r in disc] == [0.02, 0.05, 0.02]
+    for r in disc:  # the verdict follows from the row's own interval and margin
+        lo, hi, m = float(r["ci_low"]), float(r["ci_high"]), float(r["practical_difference"])
+        want = ("different" if r["significant"] == "True" and (lo > m or hi < -m)
+                else "equivalent" if -m <= lo and hi <= m else "undecided")
+        assert r["verdict"] == want
     board = (tmp_path / "out" / "leaderboard.md").read_text()
-    assert "all tasks (IQM)" in board and "P(better than pid_pbvs)" in board
-    # The hash ignores the words.
+    assert "**aggregate (2 tasks)**" in board and "P(better than pid_pbvs)" in board
+    assert "averages the 2 scored tasks (nominal, ramp)" in board and "| large |" in board
+    assert "Worst cases" in board and "left out" in board
+    # The aggregate is the mean of the scored tasks' IQMs, recomputed from episodes.csv.
+    from pipealign.benchmarks.analysis.stats import iqm
+
+    rows = list(csv.DictReader((tmp_path / "out" / "episodes.csv").open()))
+    agg = {r["controller"]: r for r in csv.DictReader((tmp_path / "out" / "aggregate.csv").open())}
+    for c in ("pid_pbvs", "mpc"):
+        per_task = [iqm([float(r["score"]) for r in rows if r["controller"] == c and r["variant"] == v])
+                    for v in ("nominal", "ramp")]
+        assert float(agg[c]["score_iqm"]) == pytest.approx(np.mean(per_task), abs=1e-6)
+        assert agg[c]["variants"] == "2"
+    # The hash ignores the words and what only the verdicts read.
     words = BenchConfig.model_validate({**doc, "variants": [{"label": "nominal"}, {
-        "label": "ramp", "score": "tracking", "conditions": {"ramp_mm_s": [5.0, 10.0]}}]})
+        "label": "ramp", "score": "tracking", "conditions": {"ramp_mm_s": [5.0, 10.0]}},
+        {"label": "large", "conditions": {"offset_radius_mm": [200.0, 300.0]}}]})
     assert words.config_hash == cfg.config_hash
 
 

@@ -12,8 +12,11 @@ scenarios:
   physical limit, capped there; 0 when censored); an episode's score is the mean over its segments, 0 for a
   failed episode; a tracking task's episodes score the share of the disturbance rejected
   instead (``episodes.tracking_score``): every statistic here reads the row's ``score``;
-* IQM: the mean of the middle 50 % of all episodes' scores (pooled over variants), the interval
-  from resampling scenarios (and seeds within them) inside each variant;
+* the aggregate score: the mean over the scored variants (tasks) of each one's IQM (the mean of
+  the middle 50 % of its episodes' scores), so that every task weighs the same; the interval
+  from resampling scenarios (and seeds within them) inside each task
+  (``stats.task_mean_bootstrap``). With one variant it is that variant's IQM. A variant whose
+  ``role`` is ``diagnostic`` is reported on its own and enters no aggregate;
 * probability of improvement ``P(X > Y)``, a *paired* variant of rliable's (which compares every
   run of X with every run of Y, a Mann-Whitney statistic): for each variant, the chance that a
   random scenario's score of X beats Y's on the same scenario (ties count half), averaged over
@@ -28,7 +31,7 @@ import math
 
 import numpy as np
 
-from pipealign.benchmarks.analysis.stats import grid, hierarchical_bootstrap, iqm
+from pipealign.benchmarks.analysis.stats import grid, iqm, task_mean_bootstrap
 
 TAUS = np.linspace(0.0, 1.0, 101)
 
@@ -100,14 +103,20 @@ def performance_profile(grids: list[np.ndarray], taus: np.ndarray = TAUS) -> np.
     return np.array([np.mean(scores > t) for t in taus])
 
 
-def aggregate_rows(rows: list[dict], baseline: str | None, samples: int, seed: int) -> list[dict]:
-    """Per controller: the IQM normalized score with its stratified interval, and the
-    probability of improvement over ``baseline``."""
+def aggregate_rows(rows: list[dict], baseline: str | None, samples: int, seed: int,
+                   tasks: list[str] | None = None) -> list[dict]:
+    """Per controller: the mean over ``tasks`` (default: every variant) of each task's IQM
+    normalized score, with its interval, and the probability of improvement over
+    ``baseline`` averaged over the same tasks."""
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    if tasks is not None:
+        rows = [r for r in rows if r["variant"] in set(tasks)]
     grids = {c: score_grids(rows, c) for c in controllers}
     out = []
     for k, c in enumerate(controllers):
-        est, lo, hi = hierarchical_bootstrap(grids[c], iqm, samples, seed + 31 * k)
+        if not grids[c]:
+            continue
+        est, lo, hi = task_mean_bootstrap(grids[c], iqm, samples, seed + 31 * k)
         row = {"controller": c, "variants": len(grids[c]),
                "episodes": int(sum(g.size for g in grids[c])),
                "score_iqm": est, "score_ci_low": lo, "score_ci_high": hi,

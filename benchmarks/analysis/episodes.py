@@ -65,18 +65,26 @@ def tracking_references(cfg: BenchConfig) -> dict[tuple[str, str], float]:
     return out
 
 
-def lunette_limits(cfg: BenchConfig) -> dict:
-    """``{variant: (speed limit, travel limit)}`` of each variant's lunette (None: no limit)."""
+def lunette_limits(cfg: BenchConfig) -> dict[tuple[str, str], tuple]:
+    """Per (variant, scenario id): ``(the command at which the drive saturates, the travel
+    limit)`` (None: no limit). The first is the nominal speed limit (the action's bound), or,
+    where the scenario's true drive is slower (a plant deviation: a lower speed limit or motor
+    gain), the command that drive reaches its own limit at: what ``saturation_share`` counts."""
     out = {}
     for v in variants(cfg):
-        lunette = cfg.variant_env(v).plant()[0]
-        out[v.label] = (lunette.speed_limit_mm_s, lunette.travel_limit_mm)
+        nominal = cfg.variant_env(v).plant()[0]
+        for sc in variant_scenarios(cfg, v):
+            limit = nominal.speed_limit_mm_s
+            if limit is not None and sc.plant is not None:
+                true = sc.plant.lunette(nominal).speed_limit_mm_s
+                limit = min(limit, true / sc.plant.motor_gain)
+            out[(v.label, sc.id)] = (limit, nominal.travel_limit_mm)
     return out
 
 
 def episode_row(key, result, bounds, cfg: BenchConfig, limits: dict,
                 references: dict | None = None) -> dict:
-    """``limits``: ``{variant: (speed limit, travel limit)}`` of the variant's lunette;
+    """``limits``: :func:`lunette_limits` (the drive's saturating command, the travel limit);
     ``references``: :func:`tracking_references`, for the variants
     scored on tracking (their ``score`` is :func:`tracking_score`; failed episodes score 0)."""
     variant, controller, scenario, training_seed = key
@@ -103,7 +111,7 @@ def episode_row(key, result, bounds, cfg: BenchConfig, limits: dict,
     ss_mean, ss_max = M.steady_state(t, e, starts[0], ends[0], window)
     track = M.tracking(t, e, [(s0 + m.transient_s, s1) for s0, s1 in zip(starts, ends, strict=True)],
                        band)
-    speed_limit, travel_limit = limits[variant]
+    speed_limit, travel_limit = limits[(variant, scenario)]
     row.update(
         failure=result["failure"],
         settling_time_s=settle[0],

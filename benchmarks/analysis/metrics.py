@@ -76,9 +76,10 @@ def saturation_share(commands, speed_limit: float | None) -> float:
     within 1 % of it: an MPC's solution lands a solver's tolerance short of the limit (99.999
     mm/s), and an exact test would count its steps by their last bits.
 
-    The limit is the nominal one, the action limit every controller is given: under a plant
-    mismatch a true drive slower than nominal also cuts commands below it, which this share
-    does not count (the true limit is the scenario's, which no controller knows)."""
+    ``speed_limit`` is the command at which the drive really saturates
+    (``episodes.lunette_limits``): the nominal limit every controller is given, or, under a plant
+    mismatch whose true drive is slower, the command that drive reaches its own limit at (the
+    scenario's truth, which no controller knows; the metric may read it)."""
     if speed_limit is None:
         return math.nan
     u = np.abs(np.asarray(commands, float))

@@ -99,6 +99,36 @@ def hierarchical_bootstrap(strata: list[np.ndarray], statistic, samples: int, se
     return float(est), float(lo), float(hi)
 
 
+def task_mean_bootstrap(strata: list[np.ndarray], statistic, samples: int, seed: int,
+                        level: float = 0.95) -> tuple[float, float, float]:
+    """(estimate, low, high) of the mean over strata (tasks) of ``statistic`` on each one's
+    episodes: every task weighs the same, however many episodes it has and however hard it is
+    (a pooled IQM would trim whole hard tasks). Resampled as :func:`hierarchical_bootstrap`
+    resamples, the same draws in the same order: with one stratum the two agree to the bit."""
+    rng = np.random.default_rng(seed)
+    est = float(np.mean([statistic(g.ravel()) for g in strata]))
+    values = np.zeros(samples)
+    for g in strata:
+        n_sc, n_sd = g.shape
+        sc = rng.integers(0, n_sc, (samples, n_sc)) if n_sc > 1 else np.zeros((samples, 1), int)
+        sd = rng.integers(0, n_sd, (samples, n_sc, n_sd))
+        values += np.asarray(statistic(g[sc[:, :, None], sd].reshape(samples, -1), axis=1), float)
+    values /= len(strata)
+    a = (1 - level) / 2
+    lo, hi = np.quantile(values, [a, 1 - a], method="inverted_cdf")
+    return est, float(lo), float(hi)
+
+
+def cvar(scores, share: float = 0.1) -> float:
+    """Conditional value at risk of a score (higher is better): the mean of the worst ``share``
+    of the values, at least one of them (safe-control-gym's worst-case figure); NaN when a value
+    is undefined or there is none."""
+    x = np.sort(np.asarray(scores, float).ravel())
+    if x.size == 0 or np.isnan(x).any():
+        return math.nan
+    return float(np.mean(x[:max(1, math.ceil(share * x.size - 1e-9))]))
+
+
 def holm(pvalues) -> np.ndarray:
     """Holm-Bonferroni adjusted p-values (NaN entries are left out and stay NaN)."""
     p = np.asarray(pvalues, float)

@@ -13,11 +13,14 @@ outputs it writes:
   controls the family-wise error over a task's pairs: ordered by bootstrap p-value, the
   ``i``-th pair's interval is at level ``1 - alpha / (m - i)`` (``m`` pairs), and a pair is
   significant only when its interval and every earlier pair's exclude 0; once one does not,
-  the later ones keep its level;
+  the later ones keep its level. Against the task's ``practical_difference`` the same interval
+  says whether the pair is practically different, equivalent or undecided (``verdicts.py``);
 * ``leaderboard.md`` / ``leaderboard.csv``: tasks x controllers, each cell the task's score
-  with its interval; the aggregate over all tasks (the IQM pooled over every task's episodes,
-  the interval stratified by task, ``aggregate.py``) and the probability of improvement over
-  the baseline; and each task's discrimination, with the reason it stays where no pair differs
+  with its interval, and per task its pairs practically different, equivalent and undecided
+  and whether the speed limit decides it (ceiling); the aggregate over the scored tasks (the
+  mean of the tasks' IQMs, ``aggregate.py``) and the probability of improvement over the
+  baseline; the diagnostic tasks apart; the worst 10 % of scenarios (CVaR) per task and entry;
+  the ranking with each task left out; and the reason a task stays where no pair differs
   (the task's ``kept_because``).
 """
 
@@ -29,6 +32,13 @@ import math
 import numpy as np
 
 from pipealign.benchmarks.analysis.aggregate import score_grids
+from pipealign.benchmarks.analysis.verdicts import (
+    CEILING_PERIODS,
+    ceiling_gaps,
+    leave_one_out,
+    pair_verdict,
+    worst_case,
+)
 
 ALPHA = 0.05
 LEADERBOARD_NOTE = (
@@ -36,13 +46,19 @@ LEADERBOARD_NOTE = (
     "interval (scenarios, then training seeds). A settling task scores each segment's "
     "time-optimal bound over its settling time (1 at the physical limit, 0 when censored or "
     "failed); a tracking task the share of the disturbance's motion rejected after the "
-    "transient (0: no better than holding the best fixed position). 'all tasks' pools every "
-    "task's episodes, the interval stratified by task; P(better than the baseline) is the "
-    "paired probability of improvement averaged over tasks. 'pairs differing': the pairs of "
-    "controllers whose median paired score difference excludes 0 under Holm's step-down "
-    "within the task (discrimination.csv).\n\n")
+    "transient (0: no better than holding the best fixed position). Per task, its pairs of "
+    "entries: 'different' when the median paired score difference is significant under Holm's "
+    "step-down within the task and its interval lies entirely beyond the task's practical "
+    "difference (default 0.02), 'equivalent' when the interval lies entirely within it, "
+    "'undecided' otherwise (discrimination.csv). 'ceiling': the best entry settles within "
+    f"{CEILING_PERIODS:g} control periods of the time-optimal bound, at the median (the speed "
+    "limit decides the task). The aggregate is the mean of the scored tasks' IQMs, every task "
+    "weighing the same, its interval resampling scenarios within each task; P(better than the "
+    "baseline) is the paired probability of improvement averaged over the same tasks. "
+    "Diagnostic tasks are reported apart and enter no aggregate.\n\n")
 DISCRIMINATION_COLUMNS = ["task", "controller_a", "controller_b", "median_difference", "ci_low",
-                          "ci_high", "ci_level", "p_bootstrap", "significant", "pairs"]
+                          "ci_high", "ci_level", "p_bootstrap", "significant", "pairs",
+                          "practical_difference", "verdict"]
 
 
 def suite_summary_rows(summary: list[dict]) -> list[dict]:
@@ -81,10 +97,13 @@ def bootstrap_p(draws: np.ndarray) -> float:
 
 
 def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
-                        seed: int) -> list[dict]:
-    """Every task's pairs of ``controllers`` (non-oracle labels), Holm step-down within a task."""
+                        seed: int, margins: dict[str, float] | None = None) -> list[dict]:
+    """Every task's pairs of ``controllers`` (non-oracle labels), Holm step-down within a task,
+    each pair's verdict against the task's practical difference (``margins``, default 0.02)."""
     out = []
-    for t, task in enumerate(dict.fromkeys(r["variant"] for r in rows)):
+    present = dict.fromkeys(r["variant"] for r in rows)
+    order = [v for v in (margins or {}) if v in present] + [v for v in present if v not in (margins or {})]
+    for t, task in enumerate(order):  # the config's order of tasks
         grids = {c: score_grids([r for r in rows if r["variant"] == task], c) for c in controllers}
         grids = {c: g[0] for c, g in grids.items() if g}
         ids = {c: sorted({r["scenario"] for r in rows if r["variant"] == task and r["controller"] == c})
@@ -111,6 +130,10 @@ def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
             holding = holding and bool(lo > 0 or hi < 0)
             p.update(ci_low=float(lo), ci_high=float(hi), ci_level=level,
                      significant=holding)
+        margin = (margins or {}).get(task, 0.02)
+        for p in pairs + undefined:
+            p.update(practical_difference=margin,
+                     verdict=pair_verdict(p["ci_low"], p["ci_high"], p["significant"], margin))
         out.extend(pairs + undefined)
     return out
 
@@ -119,48 +142,90 @@ def _cell(r: dict) -> str:
     return f"{r['score']:.2f} [{r['score_ci_low']:.2f}, {r['score_ci_high']:.2f}]"
 
 
+def _verdict_counts(discrimination: list[dict], task: str) -> dict[str, int]:
+    d = [x for x in discrimination if x["task"] == task]
+    return {v: sum(x["verdict"] == v for x in d) for v in ("different", "equivalent", "undecided")}
+
+
 def leaderboard(cfg, summary: list[dict], aggregate: list[dict], discrimination: list[dict],
-                controllers: list[str]) -> tuple[str, list[dict]]:
+                controllers: list[str], rows: list[dict]) -> tuple[str, list[dict]]:
     """(markdown, csv rows) of the leaderboard (the module's docstring)."""
-    tasks = list(dict.fromkeys(r["task"] for r in summary))
+    variants = {v.label: v for v in cfg.variants}
+    present = {r["task"] for r in summary}
+    tasks = [v.label for v in cfg.variants if v.label in present]  # the config's order
+    scored = [t for t in tasks if variants[t].role == "scored"]
+    diagnostic = [t for t in tasks if t not in scored]
     by = {(r["task"], r["controller"]): r for r in summary}
     agg = {r["controller"]: r for r in aggregate}
     order = sorted(controllers, key=lambda c: -agg[c]["score_iqm"])
-    head = "| task | " + " | ".join(order) + " | pairs differing |"
-    lines = [head, "|" + "---|" * (len(order) + 2)]
-    csv_rows = []
-    for task in tasks:
-        d = [x for x in discrimination if x["task"] == task]
-        n_sig = sum(x["significant"] for x in d)
-        cells = [_cell(by[(task, c)]) if (task, c) in by else "-" for c in order]
-        lines.append(f"| {task} | " + " | ".join(cells) + f" | {n_sig} of {len(d)} |")
-        for c in order:
-            if (task, c) in by:
-                r = by[(task, c)]
-                csv_rows.append({"task": task, "controller": c, "score": r["score"],
-                                 "score_ci_low": r["score_ci_low"], "score_ci_high": r["score_ci_high"],
-                                 "settled_share": r["settled_share"]})
-    lines.append("| **all tasks (IQM)** | " + " | ".join(
+    periods = {t: cfg.variant_env(variants[t]).plant()[1] for t in tasks}
+    gaps = ceiling_gaps(rows, controllers, periods, [t for t in tasks if variants[t].score == "settling"])
+    head = ("| task | " + " | ".join(order) + " | different | equivalent | undecided | ceiling |",
+            "|" + "---|" * (len(order) + 5))
+    csv_rows, blocks = [], {}
+    for role, group in (("scored", scored), ("diagnostic", diagnostic)):
+        lines = list(head)
+        for task in group:
+            n = _verdict_counts(discrimination, task)
+            ceiling = (f"yes ({gaps[task]:.1f} periods)" if gaps.get(task, math.inf) <= CEILING_PERIODS
+                       else "-")
+            cells = [_cell(by[(task, c)]) if (task, c) in by else "-" for c in order]
+            lines.append(f"| {task} | " + " | ".join(cells) + f" | {n['different']} | "
+                         f"{n['equivalent']} | {n['undecided']} | {ceiling} |")
+            for c in order:
+                if (task, c) in by:
+                    r = by[(task, c)]
+                    csv_rows.append({"task": task, "role": variants[task].role, "controller": c,
+                                     "score": r["score"], "score_ci_low": r["score_ci_low"],
+                                     "score_ci_high": r["score_ci_high"],
+                                     "settled_share": r["settled_share"],
+                                     "score_cvar10": worst_case(rows, task, c),
+                                     "ceiling_periods": gaps.get(task, math.nan)})
+        blocks[role] = lines
+    lines = blocks["scored"]
+    lines.append(f"| **aggregate ({len(scored)} tasks)** | " + " | ".join(
         f"**{agg[c]['score_iqm']:.2f}** [{agg[c]['score_ci_low']:.2f}, {agg[c]['score_ci_high']:.2f}]"
-        for c in order) + " | |")
+        for c in order) + " | | | | |")
     base = cfg.run.baseline
     lines.append(f"| P(better than {base}) | " + " | ".join(
         "-" if c == base or not math.isfinite(agg[c]["poi_vs_baseline"]) else
         f"{agg[c]['poi_vs_baseline']:.2f} [{agg[c]['poi_ci_low']:.2f}, {agg[c]['poi_ci_high']:.2f}]"
-        for c in order) + " | |")
+        for c in order) + " | | | | |")
     for c in order:
         a = agg[c]
-        csv_rows.append({"task": "all", "controller": c, "score": a["score_iqm"],
-                         "score_ci_low": a["score_ci_low"], "score_ci_high": a["score_ci_high"],
-                         "poi_vs_baseline": a["poi_vs_baseline"], "poi_ci_low": a["poi_ci_low"],
-                         "poi_ci_high": a["poi_ci_high"]})
-    notes = []
-    for v in cfg.variants:
-        d = [x for x in discrimination if x["task"] == v.label]
-        if d and not any(x["significant"] for x in d):
-            notes.append(f"- **{v.label}**: no pair of controllers differs. Kept because "
-                         f"{v.kept_because or 'no reason was given (kept_because)'}")
-    text = "\n".join(lines) + "\n"
+        csv_rows.append({"task": "aggregate", "role": "scored", "controller": c,
+                         "score": a["score_iqm"], "score_ci_low": a["score_ci_low"],
+                         "score_ci_high": a["score_ci_high"], "poi_vs_baseline": a["poi_vs_baseline"],
+                         "poi_ci_low": a["poi_ci_low"], "poi_ci_high": a["poi_ci_high"]})
+    text = "\n".join(lines) + "\n\n" + (
+        f"The aggregate averages the {len(scored)} scored tasks ({', '.join(scored)}).")
+    if diagnostic:
+        text += (" Diagnostic tasks, decided by construction for some entries and left out of "
+                 "every aggregate:\n\n" + "\n".join(blocks["diagnostic"]) + "\n")
+    text += "\n" + _worst_cases(order, tasks, rows) + "\n" + _left_out(by, scored, order)
+    notes = [f"- **{v.label}**: no pair of entries is practically different. Kept because "
+             f"{v.kept_because or 'no reason was given (kept_because)'}"
+             for v in cfg.variants if v.label in tasks
+             and not _verdict_counts(discrimination, v.label)["different"]]
     if notes:
-        text += "\nTasks that separate no pair:\n\n" + "\n".join(notes) + "\n"
+        text += "\nTasks on which no pair is practically different:\n\n" + "\n".join(notes) + "\n"
     return text, csv_rows
+
+
+def _worst_cases(order: list[str], tasks: list[str], rows: list[dict]) -> str:
+    lines = ["Worst cases: the mean score of each entry's worst 10 % of scenarios (CVaR) per "
+             "task.\n", "| task | " + " | ".join(order) + " |", "|" + "---|" * (len(order) + 1)]
+    for task in tasks:
+        lines.append(f"| {task} | " + " | ".join(f"{worst_case(rows, task, c):.2f}" for c in order) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _left_out(by: dict, scored: list[str], order: list[str]) -> str:
+    scores = {(t, c): by[(t, c)]["score"] for t in scored for c in order if (t, c) in by}
+    runs = leave_one_out(scores, scored, order)
+    changed = sum(r["leader"] != runs[0]["leader"] for r in runs[1:])
+    lines = [f"The ranking by the aggregate's point estimate, with every scored task and with each "
+             f"left out in turn: the leader changes in {changed} of {len(runs) - 1}.\n",
+             "| left out | leader | ranking |", "|---|---|---|"]
+    lines += [f"| {r['left_out'] or '(none)'} | {r['leader']} | {' > '.join(r['ranking'])} |" for r in runs]
+    return "\n".join(lines) + "\n"

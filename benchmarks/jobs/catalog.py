@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import inspect
 import json
-import re
 from pathlib import Path
 
 import yaml
 
+from pipealign.benchmarks.spec.purpose import config_purpose
 from pipealign.envs.files import strict_json
 
 
@@ -61,22 +61,14 @@ def configs(folder: Path = Path("configs")) -> list[dict]:
         raise ValueError(f"--configs {folder}: no configs (*.yaml) in it")
     out = []
     for path in paths:
-        text = path.read_text()
-        comment = []
-        for line in text.splitlines():
-            if not line.startswith("#"):
-                break
-            comment.append(line.lstrip("# ").rstrip())
         try:
-            doc = yaml.safe_load(text) or {}
+            doc = yaml.safe_load(path.read_text()) or {}
         except yaml.YAMLError as exc:
             raise ValueError(f"{path}: not YAML ({exc})") from None
         keys = set(doc) if isinstance(doc, dict) else set()
         kind = ("train" if keys & {"train", "ppo", "randomisation", "algorithm"}
                 else "tune" if "tuning" in keys else "bench")
-        purpose = re.split(r"\.\s+(?=[A-Z(])", _first_line("\n".join(comment)))[0].rstrip(".")
-        out.append({"config": str(path), "kind": kind,
-                    "purpose": purpose if len(purpose) <= 100 else purpose[:99] + "\u2026"})
+        out.append({"config": str(path), "kind": kind, "purpose": config_purpose(path)})
     return out
 
 

@@ -34,6 +34,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
 from pipealign.benchmarks.analysis import tolerances as T
+from pipealign.benchmarks.spec.config import VERDICT_FIELDS
 
 
 @lru_cache(maxsize=1)
@@ -156,29 +157,35 @@ def changed_inputs(art: Artefact) -> tuple[list[str], str]:
         res = _git("diff", "--name-only", commit, "--", *art.inputs)
         if res.returncode != 0:
             return [], UNKNOWN + f"commit {commit[:8]} is not in this history (a shallow clone?)"
-        changed += [p for p in res.stdout.split() if not _same_yaml(commit, p)]
+        ignore = _PROSE | (_NOT_TUNING if art.command[0] == "tune" else set())
+        changed += [p for p in res.stdout.split() if not _same_yaml(commit, p, ignore)]
         untracked = _git("ls-files", "--others", "--exclude-standard", "--", *art.inputs)
         changed += untracked.stdout.split()
     return list(dict.fromkeys(changed)), ""
 
 
-_PROSE = {"purpose", "kept_because"}  # a task's words for the reader: no episode reads them
+# A task's words for the reader and what only its verdicts read: no episode or tuning reads them.
+_PROSE = set(VERDICT_FIELDS)
+# How a benchmark's results are written (which trajectories, which tables): a tuning study,
+# which writes neither, does not read them.
+_NOT_TUNING = {"trajectories", "report"}
 
 
-def _content(doc):
+def _content(doc, ignore: set[str]):
     if isinstance(doc, dict):
-        return {k: _content(v) for k, v in doc.items() if k not in _PROSE}
-    return [_content(v) for v in doc] if isinstance(doc, list) else doc
+        return {k: _content(v, ignore) for k, v in doc.items() if k not in ignore}
+    return [_content(v, ignore) for v in doc] if isinstance(doc, list) else doc
 
 
-def _same_yaml(commit: str, path: str) -> bool:
-    """Whether a YAML file says the same as at ``commit`` (comments, layout and prose aside)."""
+def _same_yaml(commit: str, path: str, ignore: set[str] = _PROSE) -> bool:
+    """Whether a YAML file says the same as at ``commit``, comments, layout and the keys in
+    ``ignore`` aside."""
     if not path.endswith((".yaml", ".yml")) or not (repo_root() / path).is_file():
         return False
     then = _git("show", f"{commit}:{path}")
     try:
-        return then.returncode == 0 and _content(yaml.safe_load(then.stdout)) == _content(
-            yaml.safe_load((repo_root() / path).read_text()))
+        return then.returncode == 0 and _content(yaml.safe_load(then.stdout), ignore) == _content(
+            yaml.safe_load((repo_root() / path).read_text()), ignore)
     except yaml.YAMLError:
         return False
 
@@ -444,4 +451,6 @@ def bench_inputs(config_path: Path) -> list[str]:
         models = (c.config or {}).get("models_dir") if c.name == "ppo" else None
         if c.name == "ppo":
             out.append(models or "results/models/ppo")
+    if cfg.fig7 is not None:  # its report compares the run with the digitized figure
+        out.append("docs/fig7_digitized.csv")
     return list(dict.fromkeys(out))

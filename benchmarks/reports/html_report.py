@@ -1,5 +1,11 @@
 """Self-contained HTML pages (jinja2): ``report.html`` in each results folder and
-``results/index.html``, which ranks the controllers across every results folder.
+``results/index.html``, which leads with the task suite's leaderboard and lists the other
+shipped benchmarks with what each is for.
+
+A suite's report leads with its leaderboard: tasks x entries, each cell the task's IQM with its
+interval, coloured by score, with the task's purpose under its name and its pairs practically
+different, equivalent and undecided; then the aggregate's intervals, the per-task score
+distributions and the practically different pairs; the per-task detail tables follow, folded.
 
 A report holds the summary tables, the aggregate, every plot of its folder (embedded as data
 URIs: the page needs no network and no other file), the config and the provenance. On load a
@@ -15,9 +21,7 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 from jinja2 import Environment, select_autoescape
-from scipy import stats
 
 from pipealign.benchmarks.analysis.summary import cell, replicates_of_one_scenario, table_columns
 from pipealign.envs.files import atomic_write
@@ -32,6 +36,10 @@ th { background: #f0f0f0; } td:first-child, th:first-child { text-align: left; }
 img { max-width: 100%; border: 1px solid #eee; margin: 0.5em 0; }
 pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }
 .note { color: #555; max-width: 60em; }
+.purpose { display: block; color: #666; font-size: 0.85em; max-width: 28em; }
+td.score { text-align: center; white-space: nowrap; }
+tr.aggregate td { font-weight: bold; }
+details { margin: 0.4em 0; } summary { cursor: pointer; font-weight: 600; }
 """
 
 _SCRIPT = """
@@ -48,16 +56,31 @@ _REPORT = _ENV.from_string("""<!DOCTYPE html>
 <style>{{ style }}</style><script>{{ script | safe }}</script></head>
 <body data-report="{{ name }}">
 <h1>{{ name }}</h1>
+{% if board %}
+<h2>Leaderboard</h2>
+<p class="note">{{ board.note }}</p>
+{{ board.table | safe }}
+<h2>Practically different pairs</h2>
+<p class="note">Per task, the pairs whose paired score difference is significant (Holm) and
+whose interval lies beyond the task's practical difference ("A &gt; B": A scores higher), and
+how many pairs are equivalent (interval within it) or undecided.</p>
+<table class="pairs"><tr><th>task</th><th>practically different</th><th>equivalent</th><th>undecided</th></tr>
+{% for p in board.pairs %}<tr><td>{{ p.task }}</td><td>{{ p.different }}</td><td>{{ p.equivalent }}</td><td>{{ p.undecided }}</td></tr>
+{% endfor %}</table>
+{% endif %}
 <p class="note">{{ note }}</p>
-{% for variant, rows in variants %}
-{% if variants | length > 1 %}<h2>{{ variant }}</h2>{% endif %}
-<table class="summary"><tr>{% for _, h in columns %}<th>{{ h }}</th>{% endfor %}</tr>
+{% for variant, purpose, rows, cols in variants %}
+{% if board %}<details><summary>{{ variant }}{% if purpose %}: {{ purpose }}{% endif %}</summary>
+{% elif variants | length > 1 %}<h2>{{ variant }}</h2>{% endif %}
+<table class="summary"><tr>{% for _, h in cols %}<th>{{ h }}</th>{% endfor %}</tr>
 {% for r in rows %}<tr data-controller="{{ r.controller }}">{% for c in r.cells %}<td>{{ c }}</td>{% endfor %}</tr>
 {% endfor %}</table>
+{% if board %}</details>{% endif %}
 {% endfor %}
 <h2>Across variants</h2>
-<p class="note">IQM of the normalized score (time-optimal bound / settling time, 0 when
-censored) with its stratified 95 % interval, and the probability of improvement over the
+<p class="note">The mean over the scored variants of each one's IQM normalized score
+(time-optimal bound / settling time, 0 when censored; a tracking task's share of the
+disturbance rejected), with its 95 % interval, and the probability of improvement over the
 baseline{% if baseline %} ({{ baseline }}){% endif %}.</p>
 <table class="aggregate"><tr><th>controller</th><th>episodes</th><th>score IQM</th>
 <th>95 % CI</th><th>P(better than baseline)</th><th>95 % CI</th></tr>
@@ -79,21 +102,26 @@ _INDEX = _ENV.from_string("""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>pipealign results</title>
 <style>{{ style }}</style><script>{{ script | safe }}</script></head>
 <body data-report="index">
-<h1>pipealign: controllers across the shipped benchmarks</h1>
-<p class="note">Each cell: the IQM of the normalized score (time-optimal bound / settling time,
-0 when censored) with its 95 % interval, and the controller's rank among the N ranked in that
-benchmark ("#r/N", 1 best, ties sharing their mean rank; oracles, which read the ground truth,
-are shown but not ranked). The benchmarks field different controllers, so a mean rank compares
-like with like only over the same benchmarks: rows are ordered by how many benchmarks a
-controller ran in, then by its mean rank over them.</p>
-<table class="ranking"><tr><th>controller</th><th>mean rank</th>
-{% for name in names %}<th><a href="{{ name }}/report.html">{{ name }}</a></th>{% endfor %}</tr>
-{% for c in controllers %}<tr data-controller="{{ c.name }}"><td>{{ c.name }}</td><td>{{ c.mean_rank }}</td>
-{% for cell in c.cells %}<td>{{ cell }}</td>{% endfor %}</tr>
+<h1>pipealign: the shipped benchmarks</h1>
+{% if board %}
+<h2><a href="{{ board.name }}/report.html">Leaderboard: the task suite</a></h2>
+<p class="note">{{ board.note }}</p>
+{{ board.table | safe }}
+{% endif %}
+<h2>The other benchmarks</h2>
+<p class="note">Each answers its own question, so their scores are not ranked across them: the
+best entry is the one with the highest aggregate score (the mean of its variants' IQM
+normalized scores) in that benchmark.</p>
+<table class="benchmarks"><tr><th>benchmark</th><th>what it is for</th><th>entries</th><th>best entry (score, 95 % CI)</th></tr>
+{% for b in benchmarks %}<tr data-benchmark="{{ b.name }}"><td><a href="{{ b.name }}/report.html">{{ b.name }}</a></td>
+<td>{{ b.purpose }}</td><td>{{ b.entries }}</td><td>{{ b.best }}</td></tr>
 {% endfor %}</table>
-<ul>{% for name in names %}<li><a href="{{ name }}/report.html">{{ name }}</a></li>{% endfor %}</ul>
+{% if others %}<h2>Other runs in this folder</h2>
+<p class="note">Folders with no shipped config of their name (a user's runs), listed, not ranked.</p>
+<ul>{% for name in others %}<li><a href="{{ name }}/report.html">{{ name }}</a></li>{% endfor %}</ul>{% endif %}
 </body></html>
 """)
+
 
 
 def _data_uri(path: Path) -> str:
@@ -104,15 +132,102 @@ def _f(v, digits=3) -> str:
     return "nan" if not math.isfinite(v) else f"{v:.{digits}f}"
 
 
+TRACKING_HIDDEN = ("success_rate", "settling", "recovery", "oracle_ratio", "vs_baseline")
+
+
+def _columns(replicates: bool, tracking: bool) -> list[tuple[str, str]]:
+    """A variant's table columns; a tracking task never settles by design, so it shows its
+    tracking error instead of settling columns that would read 'not settled' and inf."""
+    cols = table_columns(replicates)
+    if not tracking:
+        return cols
+    keep = [(k, h) for k, h in cols if not k.startswith(TRACKING_HIDDEN)]
+    return keep[:1] + [("tracking_rms_median_mm", "tracking RMS mm")] + keep[1:]
+
+
+def _colour(score: float) -> str:
+    """A cell's background: red (0) through yellow to green (1)."""
+    if not math.isfinite(score):
+        return "#eeeeee"
+    return f"hsl({120 * min(max(score, 0.0), 1.0):.0f}, 60%, 82%)"
+
+
+def _read_csv(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def suite_board(folder: Path, cfg_record: dict) -> dict | None:
+    """The leaderboard of a suite's folder as an HTML table, from its leaderboard.csv and
+    discrimination.csv (None when the folder holds no suite)."""
+    if not (folder / "leaderboard.csv").is_file():
+        return None
+    board = _read_csv(folder / "leaderboard.csv")
+    disc = _read_csv(folder / "discrimination.csv") if (folder / "discrimination.csv").is_file() else []
+    variants = {v["label"]: v for v in cfg_record.get("variants", [])}
+    agg = {r["controller"]: r for r in board if r["task"] == "aggregate"}
+    entries = sorted(agg, key=lambda c: -float(agg[c]["score"]))
+    tasks = list(dict.fromkeys(r["task"] for r in board if r["task"] != "aggregate"))
+    cells = {(r["task"], r["controller"]): r for r in board}
+    counts = {t: {v: sum(1 for d in disc if d["task"] == t and d.get("verdict") == v)
+                  for v in ("different", "equivalent", "undecided")} for t in tasks}
+
+    def score_cell(r: dict | None) -> str:
+        if r is None:
+            return "<td>-</td>"
+        s = float(r["score"])
+        return (f'<td class="score" style="background:{_colour(s)}">{s:.2f} '
+                f'[{float(r["score_ci_low"]):.2f}, {float(r["score_ci_high"]):.2f}]</td>')
+
+    rows = ['<table class="leaderboard"><tr><th>task</th>'
+            + "".join(f'<th data-controller="{c}">{c}</th>' for c in entries)
+            + "<th>different</th><th>equivalent</th><th>undecided</th><th>ceiling</th></tr>"]
+    for role in ("scored", "diagnostic"):
+        mine = [t for t in tasks if cells[(t, entries[0])].get("role", "scored") == role]
+        if role == "diagnostic" and mine:
+            rows.append(f'<tr><th colspan="{len(entries) + 5}">diagnostics: decided by construction '
+                        "for some entries, in no aggregate</th></tr>")
+        for t in mine:
+            purpose = (variants.get(t) or {}).get("purpose") or ""
+            gap = cells[(t, entries[0])].get("ceiling_periods", "")
+            ceiling = "yes" if gap not in ("", "nan") and float(gap) <= 2.0 else "-"
+            rows.append(f'<tr data-task="{t}"><td>{t}<span class="purpose">{purpose}</span></td>'
+                        + "".join(score_cell(cells.get((t, c))) for c in entries)
+                        + "".join(f"<td>{counts[t][v]}</td>" for v in ("different", "equivalent", "undecided"))
+                        + f"<td>{ceiling}</td></tr>")
+        if role == "scored":
+            rows.append('<tr class="aggregate"><td>aggregate (scored tasks)</td>'
+                        + "".join(score_cell(agg[c]) for c in entries) + "<td></td>" * 4 + "</tr>")
+    rows.append("</table>")
+    pairs = []
+    for t in tasks:
+        diff = []
+        for d in disc:
+            if d["task"] == t and d.get("verdict") == "different":
+                a, b = d["controller_a"], d["controller_b"]
+                diff.append(f"{a} > {b}" if float(d["median_difference"]) > 0 else f"{b} > {a}")
+        pairs.append({"task": t, "different": ", ".join(diff) or "none", **{
+            k: counts[t][k] for k in ("equivalent", "undecided")}})
+    note = ("Each cell: the task's IQM score with its 95 % interval, red (0) to green (1); the "
+            "aggregate is the mean over the scored tasks. 'different', 'equivalent', 'undecided': "
+            "the task's pairs of entries against its practical difference; 'ceiling': the best "
+            "entry settles within two control periods of the time-optimal bound (leaderboard.md "
+            "says how each is counted).")
+    return {"name": folder.name, "table": "".join(rows), "pairs": pairs, "note": note}
+
+
 def write_report(out: Path, cfg, summary: list[dict], aggregate: list[dict], record: dict,
                  note: str) -> None:
     replicates = replicates_of_one_scenario(cfg)
-    columns = table_columns(replicates)
+    spec = {v.label: v for v in cfg.variants}
     variants = []
-    for variant in dict.fromkeys(r["variant"] for r in summary):
-        rows = [{"controller": r["controller"], "cells": [cell(k, r.get(k, "")) for k, _ in columns]}
+    present = dict.fromkeys(r["variant"] for r in summary)
+    for variant in [*(v for v in spec if v in present), *(v for v in present if v not in spec)]:
+        v = spec.get(variant)
+        cols = _columns(replicates, v is not None and v.score == "tracking")
+        rows = [{"controller": r["controller"], "cells": [cell(k, r.get(k, "")) for k, _ in cols]}
                 for r in summary if r["variant"] == variant]
-        variants.append((variant, rows))
+        variants.append((variant, v.purpose if v else None, rows, cols))
     agg = [{"controller": a["controller"], "episodes": a["episodes"], "score": _f(a["score_iqm"]),
             "score_ci": f"[{_f(a['score_ci_low'])}, {_f(a['score_ci_high'])}]",
             "poi": _f(a["poi_vs_baseline"]),
@@ -122,7 +237,8 @@ def write_report(out: Path, cfg, summary: list[dict], aggregate: list[dict], rec
             "machine", "cpus", "versions")
     prov = [(k, json.dumps(record.get(k)) if isinstance(record.get(k), dict | list)
              else str(record.get(k))) for k in keys]
-    html = _REPORT.render(name=cfg.name, note=note.strip(), variants=variants, columns=columns,
+    html = _REPORT.render(name=cfg.name, note=note.strip(), variants=variants,
+                          board=suite_board(out, record["config"]),
                           aggregate=agg, baseline=cfg.run.baseline,
                           images=images, provenance=prov, style=_STYLE, script=_SCRIPT,
                           config=json.dumps(record["config"], indent=1))
@@ -130,42 +246,38 @@ def write_report(out: Path, cfg, summary: list[dict], aggregate: list[dict], rec
 
 
 def write_index(results: Path) -> Path | None:
-    """``results/index.html`` from every ``results/<name>/aggregate.csv``; None when none."""
+    """``results/index.html``: the suite's leaderboard first, then every other folder whose name
+    is a shipped config's (``configs/<name>.yaml`` beside ``results/``; the smoke test aside)
+    with what it is for and its best entry; other folders (a user's runs) listed, not ranked.
+    None when no folder holds an aggregate.csv."""
+    from pipealign.benchmarks.spec.purpose import config_purpose
+
     folders = sorted(p.parent for p in results.glob("*/aggregate.csv"))
     if not folders:
         return None
-    table = {}
-    for f in folders:
-        with open(f / "aggregate.csv") as fh:
-            table[f.name] = {r["controller"]: r for r in csv.DictReader(fh)}
-    names = list(table)
-    ranks: dict[str, dict[str, float]] = {}
-    for name, rows in table.items():  # oracles read the truth: shown, not ranked
-        ranked = [c for c in rows if not c.endswith("_oracle")]
-        score = np.array([float(rows[c]["score_iqm"]) for c in ranked])
-        # Ties share their mean rank; an undefined score ranks last.
-        r = stats.rankdata(np.where(np.isnan(score), -np.inf, -score), method="average")
-        ranks[name] = {c: float(x) for c, x in zip(ranked, r, strict=True)}
-    controllers = []
-    for c in dict.fromkeys(c for rows in table.values() for c in rows):
-        cells, mine = [], []
-        for name in names:
-            r = table[name].get(c)
-            if r is None:
-                cells.append("")
-                continue
-            rank = ranks[name].get(c)
-            field = len(ranks[name])
-            if rank is not None:
-                mine.append(rank)
-            cells.append(f"{float(r['score_iqm']):.3f} [{float(r['score_ci_low']):.3f}, "
-                         f"{float(r['score_ci_high']):.3f}]"
-                         + (f" #{rank:g}/{field}" if rank is not None else " (oracle)"))
-        mean = sum(mine) / len(mine) if mine else math.inf
-        controllers.append({"name": c, "mean_rank": f"{mean:.2f} (over {len(mine)})" if mine else "-",
-                            "cells": cells, "_key": (-len(mine), mean)})
-    controllers.sort(key=lambda c: c["_key"])
+    configs = results.resolve().parent / "configs"
+    shipped = [f for f in folders if (configs / f"{f.name}.yaml").is_file() and f.name not in SMOKE]
+    board, benchmarks = None, []
+    for f in shipped:
+        record = json.loads((f / "run.json").read_text()) if (f / "run.json").is_file() else {}
+        if board is None and (f / "leaderboard.csv").is_file():
+            board = suite_board(f, record.get("config", {}))
+            continue
+        agg = [r for r in _read_csv(f / "aggregate.csv") if not r["controller"].endswith("_oracle")]
+        best = max(agg, key=lambda r: float(r["score_iqm"]) if math.isfinite(float(r["score_iqm"]))
+                   else -math.inf, default=None)
+        benchmarks.append({
+            "name": f.name, "purpose": config_purpose(configs / f"{f.name}.yaml"),
+            "entries": len(agg),
+            "best": "-" if best is None else (f"{best['controller']}: {float(best['score_iqm']):.3f} "
+                                              f"[{float(best['score_ci_low']):.3f}, "
+                                              f"{float(best['score_ci_high']):.3f}]")})
+    others = [f.name for f in folders if f not in shipped]
     path = results / "index.html"
-    atomic_write(path, _INDEX.render(names=names, controllers=controllers, style=_STYLE,
-                                     script=_SCRIPT))
+    atomic_write(path, _INDEX.render(board=board, benchmarks=benchmarks, others=others,
+                                     style=_STYLE, script=_SCRIPT))
     return path
+
+
+#: Results folders that are smoke tests, not benchmarks: the index lists them with a user's runs.
+SMOKE = {"quick"}

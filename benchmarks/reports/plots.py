@@ -96,7 +96,60 @@ def profiles(path: Path, rows: list[dict]) -> None:
     save_png(fig, path)
 
 
-def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict]) -> None:
+def failures(out: Path, results: dict, rows: list[dict], inspected: list[bool]) -> None:
+    """Per entry with any episode to inspect (``report.inspected``: failed, or unsettled on a
+    settling task), its worst one (the lowest score, then the first by key), as
+    ``failure_<entry>.png``: report.html shows them."""
+    worst: dict = {}
+    for r, bad in zip(rows, inspected, strict=True):
+        key = (r["variant"], r["controller"], r["scenario"], r["training_seed"])
+        if not bad or key not in results or not results[key]["ok"]:
+            continue
+        mine = (r["score"] if np.isfinite(r["score"]) else -1.0, key)
+        worst[r["controller"]] = min(worst.get(r["controller"], mine), mine)
+    for controller, (_, key) in sorted(worst.items()):
+        res = results[key]
+        why = res["failure"] or "a segment never settled"
+        fig7(out / f"failure_{controller}.png", f"{controller} on {key[0]}/{key[2]}"
+             + (f" seed {key[3]}" if key[3] else "") + f": {why}", res["arrays"])
+
+
+def suite_plots(out: Path, cfg, rows: list[dict], aggregate: list[dict]) -> None:
+    """A suite's aggregate as intervals (rliable's style: each entry's point estimate and 95 %
+    interval, ``aggregate.png``) and each task's distribution of episode scores per entry
+    (``task_scores.png``)."""
+    agg = sorted((a for a in aggregate if not a["controller"].endswith("_oracle")),
+                 key=lambda a: a["score_iqm"])
+    fig, ax = plt.subplots(figsize=(7, 0.45 * len(agg) + 1.2))
+    y = np.arange(len(agg))
+    est = np.array([a["score_iqm"] for a in agg])
+    lo, hi = np.array([a["score_ci_low"] for a in agg]), np.array([a["score_ci_high"] for a in agg])
+    ax.errorbar(est, y, xerr=[est - lo, hi - est], fmt="o", capsize=4, lw=2)
+    ax.set(yticks=y, yticklabels=[a["controller"] for a in agg], xlabel="aggregate score: the "
+           "mean of the scored tasks' IQMs (95 % interval)", title="the suite's aggregate")
+    ax.grid(axis="x", alpha=0.3)
+    fig.tight_layout()
+    save_png(fig, out / "aggregate.png")
+    tasks = [v.label for v in cfg.variants]
+    entries = [a["controller"] for a in reversed(agg)]
+    cols = 4
+    fig, axes = plt.subplots(-(-len(tasks) // cols), cols, figsize=(14, 2.6 * -(-len(tasks) // cols)),
+                             squeeze=False)
+    for ax, task in zip(axes.ravel(), tasks, strict=False):
+        data = [[r["score"] for r in rows if r["variant"] == task and r["controller"] == c
+                 and np.isfinite(r["score"])] or [np.nan] for c in entries]
+        ax.boxplot(data, tick_labels=entries, orientation="horizontal")
+        ax.set(title=task, xlim=(-0.02, 1.02))
+        ax.tick_params(labelsize=6)
+    for ax in axes.ravel()[len(tasks):]:
+        ax.axis("off")
+    fig.suptitle("episode scores per task and entry")
+    fig.tight_layout()
+    save_png(fig, out / "task_scores.png")
+
+
+def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict],
+             inspected: list[bool] | None = None, aggregate: list[dict] | None = None) -> None:
     keys = sorted(k for k, r in results.items() if r["ok"])
     if not keys:
         return
@@ -136,5 +189,8 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     save_png(fig, out / "boxplots.png")
     settled_share(out / "settled.png", rows)
     profiles(out / "profiles.png", rows)
+    failures(out, results, rows, inspected or [False] * len(rows))
+    if cfg.run.report == "suite" and aggregate:
+        suite_plots(out, cfg, rows, aggregate)
     if len({r["variant"] for r in summary}) > 1:
         sweep(out / "sweep.png", summary)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,7 @@ from pipealign.benchmarks.analysis.summary import (
 )
 from pipealign.benchmarks.reports.fig7 import report as fig7_report
 from pipealign.benchmarks.spec.config import BenchConfig
+from pipealign.benchmarks.spec.scenarios import variants
 from pipealign.envs.files import atomic_write, strict_json
 
 AGGREGATE_COLUMNS = ["controller", "variants", "episodes", "score_iqm", "score_ci_low",
@@ -84,11 +86,36 @@ def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: lis
     from pipealign.controllers import controller_class
 
     ctl = [c.key for c in cfg.controllers if not controller_class(c.name).uses_ground_truth]
-    disc = discrimination_rows(rows, ctl, cfg.run.bootstrap_samples, cfg.run.seed + 211)
+    margins = {v.label: v.practical_difference for v in cfg.variants}
+    disc = discrimination_rows(rows, ctl, cfg.run.bootstrap_samples, cfg.run.seed + 211, margins)
     atomic_write(out / "discrimination.csv", csv_text(disc, DISCRIMINATION_COLUMNS))
-    text, board = leaderboard(cfg, table, aggregate, disc, ctl)
+    text, board = leaderboard(cfg, table, aggregate, disc, ctl, rows)
     atomic_write(out / "leaderboard.md", f"# {cfg.name}: leaderboard\n\n" + LEADERBOARD_NOTE + text)
     atomic_write(out / "leaderboard.csv", csv_text(board, list(dict.fromkeys(k for r in board for k in r))))
+
+
+def inspected(row: dict, tracking: set[str]) -> bool:
+    """An episode a reader must be able to inspect: it failed (crashed or terminated), or, on
+    a settling task, left a segment unsettled (a tracking task never settles by design)."""
+    return bool(row["failed"] or row["failure"] or (row["variant"] not in tracking and not row["success"]))
+
+
+def kept_trajectories(mode: str, keys: list, rows: list[dict], tracking: set[str]) -> set:
+    """The episodes whose arrays trajectories.npz keeps (``RunSpec.trajectories``); ``rows``
+    are the episode rows in ``keys``' order."""
+    if mode == "all":
+        return set(keys)
+    first = min(k[2] for k in keys)
+    kept = {k for k in keys if k[2] == first}
+    if mode == "inspect":
+        kept |= {k for k, r in zip(keys, rows, strict=True) if inspected(r, tracking)}
+        cells: dict = {}
+        for k, r in zip(keys, rows, strict=True):
+            if math.isfinite(r["score"]):
+                cells.setdefault((k[0], k[1]), []).append((r["score"], k))
+        for scored in cells.values():
+            kept |= {min(scored)[1], max(scored)[1]}
+    return kept
 
 
 def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scenario_hash: str,
@@ -102,7 +129,9 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     references = tracking_references(cfg)
     rows = [episode_row(k, results[k], bounds, cfg, limits, references) for k in keys]
     summary = summary_rows(rows, cfg)
-    aggregate = aggregate_rows(rows, cfg.run.baseline, cfg.run.bootstrap_samples, cfg.run.seed + 101)
+    scored = [v.label for v in variants(cfg) if v.role == "scored"]
+    aggregate = aggregate_rows(rows, cfg.run.baseline, cfg.run.bootstrap_samples, cfg.run.seed + 101,
+                               scored)
     atomic_write(out / "episodes.csv", csv_text(rows, COLUMNS))
     table = suite_summary_rows(summary) if cfg.run.report == "suite" else summary
     atomic_write(out / "summary.csv", csv_text(table, list(dict.fromkeys(k for r in table for k in r))))
@@ -114,11 +143,12 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     atomic_write(out / "summary.md", f"# {cfg.name}: benchmark summary\n\n" + summary_note(cfg)
                  + markdown_table(summary, replicates) + "\n" + ("\n" + fig7 if fig7 else ""))
     several = len({k[0] for k in keys}) > 1
-    first = min(k[2] for k in keys) if cfg.run.trajectories == "first" else None
+    tracking = {v.label for v in variants(cfg) if v.score == "tracking"}
+    kept = kept_trajectories(cfg.run.trajectories, keys, rows, tracking)
     arrays = {}
     for k in keys:
         res = results[k]
-        if not res["ok"] or (first is not None and k[2] != first):
+        if not res["ok"] or k not in kept:
             continue
         prefix = f"{k[0]}:{k[1]}" if several else k[1]
         for name in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s", "valid",
@@ -134,6 +164,6 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     from pipealign.benchmarks.reports.html_report import write_report
     from pipealign.benchmarks.reports.plots import plot_all
 
-    plot_all(out, cfg, results, rows, summary)
+    plot_all(out, cfg, results, rows, summary, [inspected(r, tracking) for r in rows], aggregate)
     write_report(out, cfg, summary, aggregate, record, summary_note(cfg))
     return rows, summary

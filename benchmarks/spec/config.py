@@ -90,6 +90,22 @@ class Variant(_Strict):
     truth_lens: TruthLens | None = None
     conditions: Conditions | None = None
     score: Literal["settling", "tracking"] = "settling"
+    # What the verdicts read (the suite's tables); no episode depends on them.
+    role: Literal["scored", "diagnostic"] = Field(
+        "scored", description="diagnostic: reported, but left out of the aggregate (a task "
+        "decided by construction for some entries)")
+    practical_difference: float = Field(
+        0.02, gt=0.0, le=1.0, description="the smallest score difference that matters: a "
+        "significant pair is practically different only when its interval lies beyond it, "
+        "equivalent when its interval lies within it")
+    practical_difference_reason: str | None = Field(
+        None, description="why that margin (the suite's leaderboard)")
+
+
+#: A variant's fields that only the verdicts read: not in the config hash, not in the record
+#: when unset, and prose to ``pipealign reproduce``'s staleness (no episode or tuning reads them).
+VERDICT_FIELDS = {"purpose": None, "kept_because": None, "role": "scored",
+                  "practical_difference": 0.02, "practical_difference_reason": None}
 
 
 class MetricsSpec(_Strict):
@@ -126,10 +142,12 @@ class RunSpec(_Strict):
     """How to run and report (none of it changes an episode, so none of it enters the hash but
     the bootstrap settings). ``trajectories``: ``all`` episodes' arrays in trajectories.npz, or
     only the ``first`` scenario's (for sets of hundreds of episodes, whose full trajectories
-    stay in the episode store)."""
+    stay in the episode store), or ``inspect``: the first scenario's, every episode that failed
+    or left a segment unsettled, and each entry's best and worst episode on each task (what a
+    reader needs to inspect a headline failure)."""
 
     workers: int = Field(1, ge=1, le=64)
-    trajectories: Literal["all", "first"] = "all"
+    trajectories: Literal["all", "first", "inspect"] = "all"
     baseline: str | None = None
     bootstrap_samples: int = Field(2000, ge=100)
     seed: int = Field(0, ge=0, description="statistics' bootstrap stream")
@@ -273,7 +291,8 @@ class BenchConfig(_Strict):
                                                     "fig7": True, "tuning": True})
         _drop_designed(doc)
         for v in doc["variants"]:
-            del v["purpose"], v["kept_because"]  # words for the reader: no episode changes
+            for key in VERDICT_FIELDS:  # what the verdicts read: no episode changes
+                v.pop(key, None)
         _drop_unset_variant_fields(doc)
         _drop_unset_realism(doc)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
@@ -283,7 +302,7 @@ def _drop_unset_variant_fields(doc: dict) -> None:
     """Variants' unset newer fields, so a config without them records and hashes as before."""
     for v in doc["variants"]:
         for key, unset in (("truth_lens", None), ("conditions", None), ("score", "settling"),
-                           ("purpose", None), ("kept_because", None)):
+                           *VERDICT_FIELDS.items()):
             if key in v and v[key] == unset:
                 del v[key]
     if doc.get("run", {}).get("report") == "standard":
