@@ -15,6 +15,7 @@ tuning:
   scenarios: 6
   batch: 2
   trials: 60
+  budget: steps  # 60 full trials' env steps, pruned trials counted at what they ran
   sampler_seed: 0
   set: suite
   env: {sensing: fast}

@@ -156,3 +156,28 @@ def test_the_study_is_the_same_with_two_workers(folder):
     two = T.tune(cfg, "pid_pbvs", folder / "two", folder / "two.yaml", workers=2, progress=False)
     assert one["params"] == two["params"] and one["search"] == two["search"]
     assert Path(folder / "two.yaml").is_file()
+
+
+def test_a_steps_budget_is_spent_in_executed_steps_pruned_trials_at_their_cost(folder):
+    """``budget: steps``: trials run until the executed env steps reach trials x a full trial's
+    steps; a pruned trial counts what it ran, so pruning buys more trials, never more steps."""
+    text = (folder / "tinytune.yaml").read_text().replace("trials: 3,", "trials: 4, budget: steps,")
+    (folder / "steps.yaml").write_text(text.replace("name: tinytune", "name: steps"))
+    cfg = load_bench_config(folder / "steps.yaml")
+    assert T.study_name(cfg, "pid_pbvs") != T.study_name(load_bench_config(folder / "tinytune.yaml"),
+                                                       "pid_pbvs")
+    doc = T.tune(cfg, "pid_pbvs", folder / "s", folder / "steps_out.yaml", progress=False,
+                 config_folder=folder)["study"]
+    full = 2 * 150  # a full trial: 2 scenarios x 150 steps
+    assert doc["budget"] == "steps" and doc["steps_budget"] == 4 * full
+    assert doc["steps_budget"] <= doc["steps_run"] < doc["steps_budget"] + full
+    name = T.study_name(cfg, "pid_pbvs")
+    s = optuna.load_study(study_name=name, storage=f"sqlite:///{folder / 's' / (name + '.db')}")
+    done = [t for t in s.get_trials() if t.state.name in ("COMPLETE", "PRUNED")]
+    assert sum(t.user_attrs["steps"] for t in done) == doc["steps_run"]
+    assert all(t.user_attrs["steps"] <= full for t in done) and len(done) >= 4
+    # Without the last trial the budget was not yet spent: the study stopped as soon as it was.
+    assert sum(t.user_attrs["steps"] for t in done[:-1]) < doc["steps_budget"]
+    # The old default stays a cap on trials, its studies' names unchanged.
+    old = study(folder, "cap", out="cap.yaml")["study"]
+    assert "budget" not in old and old["trials_complete"] + old["trials_pruned"] == 3

@@ -148,7 +148,8 @@ def _verdict_counts(discrimination: list[dict], task: str) -> dict[str, int]:
 
 
 def leaderboard(cfg, summary: list[dict], aggregate: list[dict], discrimination: list[dict],
-                controllers: list[str], rows: list[dict]) -> tuple[str, list[dict]]:
+                controllers: list[str], rows: list[dict],
+                budgets: list[dict] | None = None) -> tuple[str, list[dict]]:
     """(markdown, csv rows) of the leaderboard (the module's docstring)."""
     variants = {v.label: v for v in cfg.variants}
     present = {r["task"] for r in summary}
@@ -203,6 +204,8 @@ def leaderboard(cfg, summary: list[dict], aggregate: list[dict], discrimination:
         text += (" Diagnostic tasks, decided by construction for some entries and left out of "
                  "every aggregate:\n\n" + "\n".join(blocks["diagnostic"]) + "\n")
     text += "\n" + _worst_cases(order, tasks, rows) + "\n" + _left_out(by, scored, order)
+    if budgets:
+        text += "\n" + _budgets(budgets)
     notes = [f"- **{v.label}**: no pair of entries is practically different. Kept because "
              f"{v.kept_because or 'no reason was given (kept_because)'}"
              for v in cfg.variants if v.label in tasks
@@ -217,6 +220,19 @@ def _worst_cases(order: list[str], tasks: list[str], rows: list[dict]) -> str:
              "task.\n", "| task | " + " | ".join(order) + " |", "|" + "---|" * (len(order) + 1)]
     for task in tasks:
         lines.append(f"| {task} | " + " | ".join(f"{worst_case(rows, task, c):.2f}" for c in order) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _budgets(budgets: list[dict]) -> str:
+    lines = ["What each tuned entry's study spent (its tuned file): trials finished (pruned among "
+             "them), executed env steps against the budget where the budget is in steps, episodes, "
+             "the trials' time.\n",
+             "| entry | tuned file | budget | trials (pruned) | env steps run / budget | episodes | time s |",
+             "|---|---|---|---|---|---|---|"]
+    for b in budgets:
+        steps = (f"{b['steps_run']:,} / {b['steps_budget']:,}" if b["steps_run"] is not None else "-")
+        lines.append(f"| {b['entry']} | {b['tuned_file']} | {b['budget']} | {b['trials']} "
+                     f"({b['trials_pruned']}) | {steps} | {b['episodes_run']} | {b['trials_time_s']} |")
     return "\n".join(lines) + "\n"
 
 

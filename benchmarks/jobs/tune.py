@@ -42,7 +42,7 @@ from pipealign.benchmarks.analysis.stats import iqm
 from pipealign.benchmarks.running.provenance import provenance
 from pipealign.benchmarks.running.runner import EpisodePool, oracle_bounds, tasks
 from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
-from pipealign.benchmarks.spec.scenarios import scenarios
+from pipealign.benchmarks.spec.scenarios import scenarios, variants
 from pipealign.controllers import ControllerConfig, controller_class
 from pipealign.envs.files import atomic_write
 
@@ -123,13 +123,21 @@ class Objective:
         self.bounds = oracle_bounds(split, workers)
         self.limits = lunette_limits(split)
         self.references = tracking_references(split)
-        self.episodes_run = 0
+        self.episodes_run = self.steps_run = 0
+        self.full_steps = {v.label: split.variant_env(v).plant()[2] for v in variants(split)}
+
+    def steps_per_trial(self) -> int:
+        """The env steps of a full trial: every task of the split run to its horizon."""
+        return sum(self.full_steps[t.variant] for t in self.tasks)
 
     def scores(self, config: ControllerConfig, batch: set[str]) -> list[dict]:
         todo = [dataclasses.replace(t, controller_config=config)
                 for t in self.tasks if t.scenario.id in batch]
         results = self.pool.map(todo)
         self.episodes_run += len(todo)
+        # What ran: a terminated episode its steps, a crashed one its whole horizon.
+        self.steps_run += sum(len(r["arrays"]["t_s"]) if r["ok"] else self.full_steps[t.variant]
+                              for t, r in zip(todo, results, strict=True))
         return [episode_row(t.key, r, self.bounds, self.split, self.limits, self.references)
                 for t, r in zip(todo, results, strict=True)]
 
@@ -160,7 +168,8 @@ def study_name(cfg: BenchConfig, name: str) -> str:
     value or the sampler's path, so a changed split starts a new study instead of resuming."""
     split = split_config(cfg, name)
     tuning = cfg.tuning.model_dump(mode="json", exclude={"trials"})
-    for key, unset in (("variants", None), ("env", {}), ("set", None)):  # a study as before them
+    for key, unset in (("variants", None), ("env", {}), ("set", None), ("budget", "trials")):
+        # a study as before them
         if tuning[key] == unset:
             del tuning[key]
     doc = {"split": split.config_hash, "tuning": tuning, "controller": name}
@@ -214,20 +223,30 @@ def tune(cfg: BenchConfig, name: str, store: Path, out: Path, workers: int = 1,
             study.set_user_attr("designed_value", value)
             study.set_user_attr("designed_settled_share", settled_share(rows))
         designed = study.user_attrs["designed_value"]
-        bar = tqdm(total=t.trials, initial=min(len(finished()), t.trials), disable=not progress,
-                   desc=f"tune {name}", unit="trial", dynamic_ncols=True)
+        budget = t.trials * objective.steps_per_trial()
+
+        def spent() -> int:  # trials finished, or env steps they ran
+            done = finished()
+            return len(done) if t.budget == "trials" else sum(tr.user_attrs.get("steps", 0) for tr in done)
+
+        total = t.trials if t.budget == "trials" else budget
+        bar = tqdm(total=total, initial=min(spent(), total), disable=not progress,
+                   desc=f"tune {name}", unit="trial" if t.budget == "trials" else "step",
+                   dynamic_ncols=True)
         try:
-            while len(finished()) < t.trials:
+            while spent() < total:
                 study = optuna.load_study(study_name=sname, storage=storage, pruner=pruner,
                                           sampler=_sampler(optuna, cfg, len(finished())))
                 trial = study.ask()
+                before = objective.steps_run
                 value, rows = objective(suggested_config(name, trial, base), t.objective, trial)
                 trial.set_user_attr("settled_share", settled_share(rows))
                 trial.set_user_attr("episodes", len(rows))
+                trial.set_user_attr("steps", objective.steps_run - before)
                 pruned = trial.should_prune()
                 study.tell(trial, None if pruned else value,
                            state=TrialState.PRUNED if pruned else TrialState.COMPLETE)
-                bar.update()
+                bar.update(1 if t.budget == "trials" else objective.steps_run - before)
                 bar.set_postfix(best=f"{study.best_value:.4f}", designed=f"{designed:.4f}")
         finally:
             bar.close()
@@ -235,7 +254,7 @@ def tune(cfg: BenchConfig, name: str, store: Path, out: Path, workers: int = 1,
     best_config = suggested_config(name, optuna.trial.FixedTrial(best.params), base)
     wall = time.perf_counter() - started
     doc = _document(cfg, name, study, best, best_config, objective.episodes_run, wall, origin,
-                    sname, store)
+                    sname, store, budget)
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out, _HEADER.format(name=name) + yaml.safe_dump(doc, sort_keys=False))
     return doc
@@ -250,7 +269,8 @@ def settled_share(rows: list[dict]) -> float:
     return float(np.mean([bool(r["success"]) for r in rows])) if rows else math.nan
 
 
-def _document(cfg, name, study, best, best_config, episodes_run, wall, origin, sname, store) -> dict:
+def _document(cfg, name, study, best, best_config, episodes_run, wall, origin, sname, store,
+              steps_budget: int) -> dict:
     from optuna.trial import TrialState
 
     t = cfg.tuning
@@ -285,6 +305,12 @@ def _document(cfg, name, study, best, best_config, episodes_run, wall, origin, s
             "episode_budget_note": f"{t.trials} trials x {t.scenarios} scenarios x {n_var} "
                                    "variant(s); pruned trials stop early",
             "episodes_run": int(sum(tr.user_attrs.get("episodes", 0) for tr in trials)),
+            **({} if t.budget == "trials" else {
+                "budget": "steps", "steps_budget": int(steps_budget),
+                "steps_run": int(sum(tr.user_attrs.get("steps", 0) for tr in trials
+                                     if tr.state in (TrialState.COMPLETE, TrialState.PRUNED))),
+                "budget_note": "trials run until the executed env steps reach the budget (the "
+                               "last trial finishes); a pruned trial counts what it ran"}),
             "episodes_run_this_session": episodes_run,
             "best_trial": best.number, "best_value": float(best.value),
             "best_settled_share": best.user_attrs["settled_share"],
@@ -310,8 +336,9 @@ def tune_command(args) -> int:
     check_split(cfg, folder)
     n_var = max(1, len(split_config(cfg, args.controller).variants))
     print(f"tune {args.controller}: budget {trials} trials x {cfg.tuning.scenarios} scenarios x "
-          f"{n_var} variant(s) = {trials * cfg.tuning.scenarios * n_var} episodes "
-          f"(tuning split master seed {cfg.tuning.master_seed})")
+          f"{n_var} variant(s) = {trials * cfg.tuning.scenarios * n_var} episodes"
+          + (" of executed env steps" if cfg.tuning.budget == "steps" else " (a cap on trials)")
+          + f" (tuning split master seed {cfg.tuning.master_seed})")
     doc = tune(cfg, args.controller, Path(args.store), out, args.workers or cfg.run.workers,
                args.backend, args.address, args.trials, not args.no_progress,
                ["pipealign", *args.argv], folder)

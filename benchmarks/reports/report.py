@@ -20,6 +20,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from pipealign.benchmarks.analysis.aggregate import aggregate_rows
 from pipealign.benchmarks.analysis.episodes import COLUMNS, episode_row, lunette_limits, tracking_references
@@ -80,6 +81,23 @@ def summary_note(cfg: BenchConfig) -> str:
     return note + "\n\n"
 
 
+def tuning_budgets(cfg: BenchConfig) -> list[dict]:
+    """What each tuned entry's study spent (its tuned file's ``study``): trials, executed env
+    steps where counted, episodes, time."""
+    out = []
+    for c in cfg.controllers:
+        path = cfg.tuned_file(c)
+        if path is None:
+            continue
+        s = (yaml.safe_load(path.read_text()) or {}).get("study", {})
+        out.append({"entry": c.key, "tuned_file": c.tuned_from, "budget": s.get("budget", "trials"),
+                    "trials": s.get("trials_complete", 0) + s.get("trials_pruned", 0),
+                    "trials_pruned": s.get("trials_pruned"), "episodes_run": s.get("episodes_run"),
+                    "steps_run": s.get("steps_run"), "steps_budget": s.get("steps_budget"),
+                    "trials_time_s": s.get("trials_time_s")})
+    return out
+
+
 def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: list[dict],
                        aggregate: list[dict]) -> None:
     """``discrimination.csv`` and the leaderboard of a suite (``suite.py``)."""
@@ -89,7 +107,7 @@ def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: lis
     margins = {v.label: v.practical_difference for v in cfg.variants}
     disc = discrimination_rows(rows, ctl, cfg.run.bootstrap_samples, cfg.run.seed + 211, margins)
     atomic_write(out / "discrimination.csv", csv_text(disc, DISCRIMINATION_COLUMNS))
-    text, board = leaderboard(cfg, table, aggregate, disc, ctl, rows)
+    text, board = leaderboard(cfg, table, aggregate, disc, ctl, rows, tuning_budgets(cfg))
     atomic_write(out / "leaderboard.md", f"# {cfg.name}: leaderboard\n\n" + LEADERBOARD_NOTE + text)
     atomic_write(out / "leaderboard.csv", csv_text(board, list(dict.fromkeys(k for r in board for k in r))))
 

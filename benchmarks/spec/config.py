@@ -160,7 +160,8 @@ class TuningSpec(_Strict):
     offsets and steps drawn from ``master_seed``, which must differ from the evaluation split's
     (``scenarios.master_seed``) so no evaluation scenario is tuned on; run in batches of
     ``batch`` scenarios, the running objective reported after each (the median pruner's steps).
-    ``trials`` x ``scenarios`` is the episode budget, the same for every controller.
+    ``trials`` x ``scenarios`` is the episode budget, the same for every controller: a cap on
+    finished trials (``budget: trials``) or, honestly, executed env steps (``budget: steps``).
     ``sampler_seed`` seeds the TPE sampler, ``startup_trials`` of which are random. The
     objective (``benchmarks/jobs/tune.py``) is the IQM of the episodes' normalized scores, as the
     aggregate's, or their mean (``objective: mean``), under which a censored episode can never
@@ -172,6 +173,10 @@ class TuningSpec(_Strict):
     radius_mm: float = Field(300.0, gt=0)
     step_radius_mm: float = Field(200.0, ge=0)
     trials: int = Field(40, ge=1)
+    budget: Literal["trials", "steps"] = Field(
+        "trials", description="trials: stop after `trials` finished trials, pruned ones having "
+        "stopped early (a cap); steps: run trials until the executed env steps reach `trials` "
+        "full trials' worth, a pruned trial counted at what it ran (the same budget for all)")
     sampler_seed: int = Field(0, ge=0)
     startup_trials: int = Field(10, ge=1)
     pruner_startup_trials: int = Field(5, ge=0, description="trials before any is pruned")
@@ -198,6 +203,15 @@ class BenchConfig(_Strict):
     fig7: Fig7Spec | None = None
     tuning: TuningSpec | None = None
     _variant_envs: dict[str, EnvConfig] = PrivateAttr(default_factory=dict)
+    _folder: Path | None = PrivateAttr(None)  # where it was loaded from: its tuned/ files
+
+    def tuned_file(self, spec: ControllerSpec) -> Path | None:
+        """The tuned file an entry's parameters came from (``tuned_from``, beside the config it
+        was loaded from; ``configs/`` for a config rebuilt from a run.json), if it is there."""
+        if spec.tuned_from is None:
+            return None
+        path = (self._folder or Path("configs")) / spec.tuned_from
+        return path if path.is_file() else None
 
     @model_validator(mode="before")
     @classmethod
@@ -407,7 +421,9 @@ def apply_set(doc: dict, assignment: str) -> dict:
 def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfig:
     """Read, compose, override and validate a benchmark config (ValueError naming the field);
     a controller with ``params: tuned`` gets the parameters of ``tuned/<name>.yaml`` beside it."""
-    return load_validated(BenchConfig, path, overrides, _resolve_tuned)
+    cfg = load_validated(BenchConfig, path, overrides, _resolve_tuned)
+    cfg._folder = Path(path).resolve().parent
+    return cfg
 
 
 def _resolve_tuned(doc: dict, folder: Path) -> dict:
