@@ -152,3 +152,23 @@ def test_tuning_on_a_subset_of_tasks_names_unknown_ones_and_reads_its_set(tmp_pa
     cfg = load_bench_config(tmp_path / "c.yaml")
     assert cfg.controllers[0].tuned_from == "tuned/s/pid_pbvs.yaml"
     assert cfg.controllers[0].typed_configs()[0][1].kp == 2.5
+
+
+def test_the_committed_aggregate_is_the_mean_of_the_scored_tasks_iqms():
+    """results/suite/aggregate.csv recomputed from its own episodes.csv: each entry's aggregate
+    is the mean over the scored tasks (the diagnostic ones left out) of the task's IQM."""
+    import json
+    from pathlib import Path
+
+    from pipealign.benchmarks.analysis.stats import iqm
+
+    folder = Path(__file__).resolve().parents[1] / "results" / "suite"
+    cfg = json.loads((folder / "run.json").read_text())["config"]
+    scored = [v["label"] for v in cfg["variants"] if v.get("role", "scored") == "scored"]
+    assert 0 < len(scored) < len(cfg["variants"])  # rotated-rig is a diagnostic
+    rows = list(csv.DictReader((folder / "episodes.csv").open()))
+    for a in csv.DictReader((folder / "aggregate.csv").open()):
+        per_task = [iqm([float(r["score"]) for r in rows
+                         if r["controller"] == a["controller"] and r["variant"] == t]) for t in scored]
+        assert float(a["score_iqm"]) == pytest.approx(np.mean(per_task), abs=1e-9), a["controller"]
+        assert int(a["variants"]) == len(scored)

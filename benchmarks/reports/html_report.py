@@ -165,10 +165,13 @@ def suite_board(folder: Path, cfg_record: dict) -> dict | None:
     board = _read_csv(folder / "leaderboard.csv")
     disc = _read_csv(folder / "discrimination.csv") if (folder / "discrimination.csv").is_file() else []
     variants = {v["label"]: v for v in cfg_record.get("variants", [])}
-    agg = {r["controller"]: r for r in board if r["task"] == "aggregate"}
+    agg = {r["controller"]: r for r in board if r["task"] in ("aggregate", "all")}  # "all": 0.1's
     entries = sorted(agg, key=lambda c: -float(agg[c]["score"]))
-    tasks = list(dict.fromkeys(r["task"] for r in board if r["task"] != "aggregate"))
+    tasks = list(dict.fromkeys(r["task"] for r in board if r["task"] not in ("aggregate", "all")))
+    if not entries or not tasks:
+        return None
     cells = {(r["task"], r["controller"]): r for r in board}
+    first = {r["task"]: r for r in reversed(board)}  # a row of each task: its role and ceiling
     counts = {t: {v: sum(1 for d in disc if d["task"] == t and d.get("verdict") == v)
                   for v in ("different", "equivalent", "undecided")} for t in tasks}
 
@@ -183,13 +186,13 @@ def suite_board(folder: Path, cfg_record: dict) -> dict | None:
             + "".join(f'<th data-controller="{c}">{c}</th>' for c in entries)
             + "<th>different</th><th>equivalent</th><th>undecided</th><th>ceiling</th></tr>"]
     for role in ("scored", "diagnostic"):
-        mine = [t for t in tasks if cells[(t, entries[0])].get("role", "scored") == role]
+        mine = [t for t in tasks if (first[t].get("role") or "scored") == role]
         if role == "diagnostic" and mine:
             rows.append(f'<tr><th colspan="{len(entries) + 5}">diagnostics: decided by construction '
                         "for some entries, in no aggregate</th></tr>")
         for t in mine:
             purpose = (variants.get(t) or {}).get("purpose") or ""
-            gap = cells[(t, entries[0])].get("ceiling_periods", "")
+            gap = first[t].get("ceiling_periods") or ""
             ceiling = "yes" if gap not in ("", "nan") and float(gap) <= 2.0 else "-"
             rows.append(f'<tr data-task="{t}"><td>{t}<span class="purpose">{purpose}</span></td>'
                         + "".join(score_cell(cells.get((t, c))) for c in entries)
