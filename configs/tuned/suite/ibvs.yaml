@@ -3,22 +3,23 @@
 controller: ibvs
 params:
   gain: adaptive
-  gain_zero: 6.430132593339081
-  gain_inf: 0.6285256694055158
-  gain_slope: 0.07235268986082571
+  gain_zero: 6.743913385658865
+  gain_inf: 1.1082543608581927
+  gain_slope: 0.09920619533839727
 search:
-  gain_zero: 6.430132593339081
-  gain_inf: 0.6285256694055158
-  gain_slope: 0.07235268986082571
+  gain_zero: 6.743913385658865
+  gain_inf: 1.1082543608581927
+  gain_slope: 0.09920619533839727
 study:
-  name: tune_suite-ibvs-da9a972bf6
-  storage: runs/tune/tune_suite-ibvs-da9a972bf6.db
+  name: tune_suite-ibvs-7f0585ddea
+  storage: runs/tune/tune_suite-ibvs-7f0585ddea.db
   sampler: TPE
   sampler_seed: 0
   startup_trials: 10
   pruner: median (after 5 trials, per batch of 2 scenarios)
-  objective: iqm of the normalized score (bound / settling time, 0 when censored or
-    failed) over the tuning split's episodes
+  objective: iqm of the normalized score (bound / settling time, or a tracking task's
+    share of the disturbance rejected; 0 when censored or failed) over the tuning
+    split's episodes
   tuning_split:
     master_seed: 1818
     scenarios: 6
@@ -29,23 +30,28 @@ study:
   config: tune_suite
   split_config_hash: df89480b51bd62ea
   trials: 60
-  trials_complete: 15
-  trials_pruned: 45
+  trials_complete: 30
+  trials_pruned: 90
   trials_failed: 0
   episode_budget: 2880
   episode_budget_note: 60 trials x 6 scenarios x 8 variant(s); pruned trials stop
     early
-  episodes_run: 1440
-  episodes_run_this_session: 0
-  best_trial: 51
-  best_value: 0.921238429576081
+  episodes_run: 2880
+  budget: steps
+  steps_budget: 1728000
+  steps_run: 1728000
+  budget_note: trials run until the executed env steps reach the budget (the last
+    trial finishes); a pruned trial counts what it ran
+  episodes_run_this_session: 2928
+  best_trial: 98
+  best_value: 0.9223212883038933
   best_settled_share: 0.7708333333333334
   designed_value: 0.864867932250735
   designed_settled_share: 0.7708333333333334
-  trials_time_s: 74.9
-  wall_time_this_session_s: 10.3
-  git_commit: 0271d27fd27d5ac350cdb8f4ddea3937117d501e
-  git_dirty: false
+  trials_time_s: 321.0
+  wall_time_this_session_s: 372.9
+  git_commit: b4f497e7a36616ef77533e3bca31880d75f1e060
+  git_dirty: true
   command_line:
   - pipealign
   - tune
@@ -55,6 +61,4 @@ study:
   - --workers
   - '2'
   - --no-progress
-  - --out
-  - /tmp/tuned_ibvs.yaml
   cpus: 2

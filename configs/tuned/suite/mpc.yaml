@@ -2,24 +2,25 @@
 # reads (benchmarks/spec/config.py); `search` the search's choices; `study` its provenance.
 controller: mpc
 params:
-  horizon: 26
-  r: 0.0022725601605614876
-  r_delta: 3.758174552424436e-05
-  process_noise_disturbance_mm: 10.236827553850656
+  horizon: 23
+  r: 0.0023010524295553263
+  r_delta: 7.017510553224558e-06
+  process_noise_disturbance_mm: 18.996779289231725
 search:
-  horizon: 26
-  r: 0.0022725601605614876
-  r_delta: 3.758174552424436e-05
-  process_noise_disturbance_mm: 10.236827553850656
+  horizon: 23
+  r: 0.0023010524295553263
+  r_delta: 7.017510553224558e-06
+  process_noise_disturbance_mm: 18.996779289231725
 study:
-  name: tune_suite-mpc-648025ccfb
-  storage: runs/tune/tune_suite-mpc-648025ccfb.db
+  name: tune_suite-mpc-07523c5f1d
+  storage: runs/tune/tune_suite-mpc-07523c5f1d.db
   sampler: TPE
   sampler_seed: 0
   startup_trials: 10
   pruner: median (after 5 trials, per batch of 2 scenarios)
-  objective: iqm of the normalized score (bound / settling time, 0 when censored or
-    failed) over the tuning split's episodes
+  objective: iqm of the normalized score (bound / settling time, or a tracking task's
+    share of the disturbance rejected; 0 when censored or failed) over the tuning
+    split's episodes
   tuning_split:
     master_seed: 1818
     scenarios: 6
@@ -30,23 +31,28 @@ study:
   config: tune_suite
   split_config_hash: 81e30ae4161cf665
   trials: 60
-  trials_complete: 36
-  trials_pruned: 24
+  trials_complete: 45
+  trials_pruned: 42
   trials_failed: 0
   episode_budget: 2880
   episode_budget_note: 60 trials x 6 scenarios x 8 variant(s); pruned trials stop
     early
-  episodes_run: 2128
-  episodes_run_this_session: 0
-  best_trial: 38
-  best_value: 0.9361306090107381
+  episodes_run: 2880
+  budget: steps
+  steps_budget: 1728000
+  steps_run: 1728000
+  budget_note: trials run until the executed env steps reach the budget (the last
+    trial finishes); a pruned trial counts what it ran
+  episodes_run_this_session: 2928
+  best_trial: 72
+  best_value: 0.9361190963440236
   best_settled_share: 0.7708333333333334
-  designed_value: 0.8669357834600447
+  designed_value: 0.8667660965930679
   designed_settled_share: 0.7708333333333334
-  trials_time_s: 478.0
-  wall_time_this_session_s: 11.3
-  git_commit: 0271d27fd27d5ac350cdb8f4ddea3937117d501e
-  git_dirty: false
+  trials_time_s: 951.7
+  wall_time_this_session_s: 989.8
+  git_commit: b4f497e7a36616ef77533e3bca31880d75f1e060
+  git_dirty: true
   command_line:
   - pipealign
   - tune
@@ -56,6 +62,4 @@ study:
   - --workers
   - '2'
   - --no-progress
-  - --out
-  - /tmp/tuned_mpc.yaml
   cpus: 2

@@ -3,19 +3,26 @@
 controller: pid_pbvs
 params:
   gains: manual
-  kp: 5.949260504140248
+  kp: 6.4629010704802266
+  ki: 0.43356886604550543
+  kd: 0.04650871512861553
+  derivative_filter_s: 0.047045307150934974
 search:
-  structure: P
-  kp: 5.949260504140248
+  structure: PID
+  kp: 6.4629010704802266
+  ki: 0.43356886604550543
+  kd: 0.04650871512861553
+  derivative_filter_s: 0.047045307150934974
 study:
-  name: tune_suite-pid_pbvs-cc80b75ba5
-  storage: runs/tune/tune_suite-pid_pbvs-cc80b75ba5.db
+  name: tune_suite-pid_pbvs-7500034cbc
+  storage: runs/tune/tune_suite-pid_pbvs-7500034cbc.db
   sampler: TPE
   sampler_seed: 0
   startup_trials: 10
   pruner: median (after 5 trials, per batch of 2 scenarios)
-  objective: iqm of the normalized score (bound / settling time, 0 when censored or
-    failed) over the tuning split's episodes
+  objective: iqm of the normalized score (bound / settling time, or a tracking task's
+    share of the disturbance rejected; 0 when censored or failed) over the tuning
+    split's episodes
   tuning_split:
     master_seed: 1818
     scenarios: 6
@@ -26,22 +33,27 @@ study:
   config: tune_suite
   split_config_hash: 0a82624e8323905c
   trials: 60
-  trials_complete: 28
-  trials_pruned: 32
+  trials_complete: 39
+  trials_pruned: 64
   trials_failed: 0
   episode_budget: 2880
   episode_budget_note: 60 trials x 6 scenarios x 8 variant(s); pruned trials stop
     early
-  episodes_run: 1856
-  episodes_run_this_session: 1904
-  best_trial: 59
-  best_value: 0.923490375268123
-  best_settled_share: 0.7708333333333334
+  episodes_run: 2896
+  budget: steps
+  steps_budget: 1728000
+  steps_run: 1737600
+  budget_note: trials run until the executed env steps reach the budget (the last
+    trial finishes); a pruned trial counts what it ran
+  episodes_run_this_session: 2944
+  best_trial: 71
+  best_value: 0.9344143232462055
+  best_settled_share: 0.8125
   designed_value: 0.7232024073453509
   designed_settled_share: 0.8333333333333334
-  trials_time_s: 56.9
-  wall_time_this_session_s: 70.2
-  git_commit: 0271d27fd27d5ac350cdb8f4ddea3937117d501e
+  trials_time_s: 323.1
+  wall_time_this_session_s: 412.0
+  git_commit: b4f497e7a36616ef77533e3bca31880d75f1e060
   git_dirty: false
   command_line:
   - pipealign
