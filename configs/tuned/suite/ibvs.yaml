@@ -42,16 +42,16 @@ study:
   steps_run: 1728000
   budget_note: trials run until the executed env steps reach the budget (the last
     trial finishes); a pruned trial counts what it ran
-  episodes_run_this_session: 2928
+  episodes_run_this_session: 0
   best_trial: 98
   best_value: 0.9223212883038933
   best_settled_share: 0.7708333333333334
   designed_value: 0.864867932250735
   designed_settled_share: 0.7708333333333334
   trials_time_s: 321.0
-  wall_time_this_session_s: 372.9
-  git_commit: b4f497e7a36616ef77533e3bca31880d75f1e060
-  git_dirty: true
+  wall_time_this_session_s: 58.7
+  git_commit: a9eddf8a4a20f260b60a1cb6131dbd487d8032a7
+  git_dirty: false
   command_line:
   - pipealign
   - tune
@@ -59,6 +59,8 @@ study:
   - --controller
   - ibvs
   - --workers
-  - '2'
+  - '1'
   - --no-progress
+  - --out
+  - /tmp/tuned_ibvs.yaml
   cpus: 2

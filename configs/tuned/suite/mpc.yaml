@@ -43,16 +43,16 @@ study:
   steps_run: 1728000
   budget_note: trials run until the executed env steps reach the budget (the last
     trial finishes); a pruned trial counts what it ran
-  episodes_run_this_session: 2928
+  episodes_run_this_session: 0
   best_trial: 72
   best_value: 0.9361190963440236
   best_settled_share: 0.7708333333333334
   designed_value: 0.8667660965930679
   designed_settled_share: 0.7708333333333334
   trials_time_s: 951.7
-  wall_time_this_session_s: 989.8
-  git_commit: b4f497e7a36616ef77533e3bca31880d75f1e060
-  git_dirty: true
+  wall_time_this_session_s: 62.9
+  git_commit: a9eddf8a4a20f260b60a1cb6131dbd487d8032a7
+  git_dirty: false
   command_line:
   - pipealign
   - tune
@@ -60,6 +60,8 @@ study:
   - --controller
   - mpc
   - --workers
-  - '2'
+  - '1'
   - --no-progress
+  - --out
+  - /tmp/tuned_mpc.yaml
   cpus: 2
