@@ -184,8 +184,11 @@ def _same_yaml(commit: str, path: str, ignore: set[str] = _PROSE) -> bool:
         return False
     then = _git("show", f"{commit}:{path}")
     try:
-        return then.returncode == 0 and _content(yaml.safe_load(then.stdout), ignore) == _content(
-            yaml.safe_load((repo_root() / path).read_text()), ignore)
+        old, new = yaml.safe_load(then.stdout), yaml.safe_load((repo_root() / path).read_text())
+        if "/tuned/" in path and isinstance(old, dict) and isinstance(new, dict):
+            # A benchmark reads a tuned file's controller and params; its study is provenance.
+            old, new = ({k: d.get(k) for k in ("controller", "params")} for d in (old, new))
+        return then.returncode == 0 and _content(old, ignore) == _content(new, ignore)
     except yaml.YAMLError:
         return False
 
