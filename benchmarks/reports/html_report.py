@@ -36,7 +36,9 @@ th { background: #f0f0f0; } td:first-child, th:first-child { text-align: left; }
 img { max-width: 100%; border: 1px solid #eee; margin: 0.5em 0; }
 pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }
 .note { color: #555; max-width: 60em; }
-.purpose { display: block; color: #666; font-size: 0.85em; max-width: 28em; }
+.purpose { display: block; color: #666; font-size: 0.8em; }
+table.leaderboard td:first-child { min-width: 18em; max-width: 26em; }
+table.leaderboard { font-size: 0.8em; }
 td.score { text-align: center; white-space: nowrap; }
 tr.aggregate td { font-weight: bold; }
 details { margin: 0.4em 0; } summary { cursor: pointer; font-weight: 600; }
