@@ -40,6 +40,7 @@ pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }
 table.leaderboard td:first-child { min-width: 18em; max-width: 26em; }
 table.leaderboard { font-size: 0.8em; }
 td.score { text-align: center; white-space: nowrap; }
+table.benchmarks td:nth-child(2) { text-align: left; }
 tr.aggregate td { font-weight: bold; }
 details { margin: 0.4em 0; } summary { cursor: pointer; font-weight: 600; }
 """
@@ -119,7 +120,8 @@ normalized scores) in that benchmark.</p>
 <td>{{ b.purpose }}</td><td>{{ b.entries }}</td><td>{{ b.best }}</td></tr>
 {% endfor %}</table>
 {% if others %}<h2>Other runs in this folder</h2>
-<p class="note">Folders with no shipped config of their name (a user's runs), listed, not ranked.</p>
+<p class="note">The smoke test and folders with no shipped config of their name (a user's runs):
+listed, not ranked.</p>
 <ul>{% for name in others %}<li><a href="{{ name }}/report.html">{{ name }}</a></li>{% endfor %}</ul>{% endif %}
 </body></html>
 """)
