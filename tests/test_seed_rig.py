@@ -48,8 +48,8 @@ def test_the_seed_loop_reproduces_fig7_and_the_frame_time_is_why():
     t, _, seen, segments = episode("pid_pbvs", SEED_LOOP)
     assert segments == [0.0, 0.505]  # the step after the frame of iteration 50
     r = against_fig7(t, seen, segments)
-    assert r["x_samples"] == 89 and r["y_samples"] == 24
-    assert r["x_mm"] <= 15.0 and r["y_mm"] <= 15.0, r
+    assert r["x_samples"] == 87 and r["y_samples"] == 24  # two misread samples are nan
+    assert r["x_mm"] <= 2.0 and r["y_mm"] <= 3.0, r  # about 1 mm in x, 2 in y
     assert r["largest_rebound_mm"] < 0.5 and r["path_deviation_mm"] < 1.0, r
     # The same loop on a plant that integrates over the 0.01 s period is twice as slow.
     lunette = LunetteConfig(**{**PRESETS["seed"]["lunette"], "move_time_s": None})
@@ -175,4 +175,4 @@ def test_the_same_curve_through_the_seeds_protocol():
     np.testing.assert_allclose(remote, local, atol=0.3)
     np.testing.assert_allclose(seen, seen_local, atol=0.3)
     r = against_fig7(t, seen, segments)
-    assert r["x_mm"] <= 15.0 and r["y_mm"] <= 15.0, r
+    assert r["x_mm"] <= 2.0 and r["y_mm"] <= 3.0, r

@@ -170,5 +170,6 @@ def test_the_committed_aggregate_is_the_mean_of_the_scored_tasks_iqms():
     for a in csv.DictReader((folder / "aggregate.csv").open()):
         per_task = [iqm([float(r["score"]) for r in rows
                          if r["controller"] == a["controller"] and r["variant"] == t]) for t in scored]
-        assert float(a["score_iqm"]) == pytest.approx(np.mean(per_task), abs=1e-9), a["controller"]
+        got = float(a["score_iqm"])  # the csv keeps 6 decimals
+        assert got == pytest.approx(np.mean(per_task), abs=1e-6), a["controller"]
         assert int(a["variants"]) == len(scored)
