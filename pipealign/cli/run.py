@@ -87,7 +87,7 @@ VERBS = (
     Verb("report", "rebuild a results folder's tables, report and plots from the episode store "
          "(runs nothing)", report_arguments, job("jobs.bench", "report_command")),
     Verb("compare", "side-by-side table of benchmark output folders", compare_arguments, cmd_compare),
-    Verb("index", "results/index.html: controllers ranked across every results folder",
+    Verb("index", "results/index.html: the suite's leaderboard, then every shipped benchmark",
          index_arguments, cmd_index),
     Verb("list", "the registered controllers with their config fields, and the configs with "
          "their purpose", list_arguments, job("jobs.catalog", "list_command")),
