@@ -112,6 +112,14 @@ def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: lis
     atomic_write(out / "leaderboard.csv", csv_text(board, list(dict.fromkeys(k for r in board for k in r))))
 
 
+def _stored_dtype(name: str, small: bool):
+    """float32 for a trajectory's samples (t_s stays float64), float16 for those of an episode
+    kept only for inspection (its times float32, its segment starts float32)."""
+    if small and name not in ("t_s", "segments_s"):
+        return np.float16
+    return np.float32
+
+
 def inspected(row: dict, tracking: set[str]) -> bool:
     """An episode a reader must be able to inspect: it failed (crashed or terminated), or, on
     a settling task, left a segment unsettled (a tracking task never settles by design)."""
@@ -164,16 +172,21 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     tracking = {v.label for v in variants(cfg) if v.score == "tracking"}
     kept = kept_trajectories(cfg.run.trajectories, keys, rows, tracking)
     arrays = {}
+    first = min(k[2] for k in keys)
     for k in keys:
         res = results[k]
         if not res["ok"] or k not in kept:
             continue
         prefix = f"{k[0]}:{k[1]}" if several else k[1]
+        # The episodes kept for inspection beyond the first scenario, in half precision (0.25 mm
+        # at 300 mm, finer near the axis: enough to see a failure; the store keeps every bit).
+        small = cfg.run.trajectories == "inspect" and k[2] != first
         for name in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s", "valid",
                      "segments_s"):
             a = res["arrays"][name]
-            arrays[f"{prefix}/{k[2]}/{k[3]}/{name}"] = (
-                a.astype(np.float32) if a.dtype == np.float64 and name != "t_s" else a)
+            if a.dtype == np.float64:
+                a = a.astype(_stored_dtype(name, small)) if (small or name != "t_s") else a
+            arrays[f"{prefix}/{k[2]}/{k[3]}/{name}"] = a
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     atomic_write(out / "trajectories.npz", buf.getvalue())
