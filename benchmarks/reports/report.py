@@ -114,8 +114,8 @@ def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: lis
 
 def _stored_dtype(name: str, small: bool):
     """float32 for a trajectory's samples (t_s stays float64), float16 for those of an episode
-    kept only for inspection (its times float32, its segment starts float32)."""
-    if small and name not in ("t_s", "segments_s"):
+    kept only for inspection (times within 4 ms, a fifth of a period; segment starts float32)."""
+    if small and name != "segments_s":
         return np.float16
     return np.float32
 
