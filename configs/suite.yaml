@@ -47,6 +47,19 @@ variants:
   - label: large-offsets
     purpose: offsets of 380-430 mm, near the 450 mm travel limit and the edge of the lens's view
     conditions: {seed: 9, offset_radius_mm: [380.0, 430.0]}
+  - label: heavy-pipe
+    purpose: a heavy pipe, its speed loop's time constant 1-3 s (the controllers' model 1.5 s) and the acceleration limited to 150 mm/s^2; a task the speed limit does not decide
+    env: {lunette: {tau_s: 1.5, accel_limit_mm_s2: 150.0}}
+    conditions: {seed: 11, tau_scale: [0.667, 2.0]}
+  - label: low-rate
+    purpose: the camera at 12.5 frames per second, the control period tied to it (80 ms, one frame of latency)
+    env: {dt_s: 0.08, horizon_steps: 150}
+  - label: precision
+    purpose: a 0.2 mm settling band instead of 1 mm, with the sensor's real noise (about 0.02 mm std at 640 px); the final approach decides
+    band_mm: 0.2
+  - label: hard-rig
+    purpose: several conditions at once, as a worn line poses them - a drive 1-3x slower and up to 30 % weaker than the model, 1-3 frames of latency, backlash, a deadband, dropped frames, an occluded arc, 2-4x the noise
+    conditions: {seed: 13, tau_scale: [1.0, 3.0], speed_limit_scale: [0.7, 1.0], motor_gain: [0.85, 1.15], latency_steps: [1, 3], backlash_mm: [0.5, 1.5], deadband_mm_s: [0.0, 1.0], dropped_bursts: [0, 2], occlusion_deg: [0.0, 120.0], noise_scale: [2.0, 4.0]}
   - label: rotated-rig
     purpose: camera and laser rotated (0.5 deg std per angle), the ideal geometry assumed; IBVS taught its desired features at the aligned pose
     conditions: {seed: 10, misalignment_deg: 0.5}

@@ -100,7 +100,7 @@ def episode_row(key, result, bounds, cfg: BenchConfig, limits: dict,
     t, xy = a["t_s"], a["true_centre_mm"]
     e = np.linalg.norm(xy, axis=1)
     m = cfg.metrics
-    band, window = m.band_mm, m.steady_window_s
+    band, window = cfg.band_mm(variant), m.steady_window_s
     starts = list(a["segments_s"])
     end = float(a["horizon_s"]) + 1e-9
     ends = [*starts[1:], end]

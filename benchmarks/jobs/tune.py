@@ -6,8 +6,8 @@ from a master seed that differs from every evaluation split's (the config's own
 metrics and variants. The search space is the controller's own (``Config.suggest(trial)``,
 beside its ``Config``, the designer's ranges in its docstring). A trial runs the split's
 scenarios in batches of ``tuning.batch``; after each batch it reports the running objective,
-the IQM (``objective: iqm``, the aggregate of ``aggregate.py``) or the mean of the episodes'
-normalized scores (bound / settling time, or a tracking task's share of the disturbance
+the mean over tasks of each task's IQM (``objective: iqm``, the suite's aggregate) or mean of
+the episodes' normalized scores (bound / settling time, or a tracking task's share of the disturbance
 rejected; 0 when censored or failed), and a median pruner
 stops trials that fall below the median of earlier trials at the same batch.
 
@@ -146,7 +146,7 @@ class Objective:
         value = math.nan
         for step, batch in enumerate(self.batches):
             rows += self.scores(config, batch)
-            value = aggregate_score([r["score"] for r in rows], kind)
+            value = aggregate_score(rows, kind)
             if trial is not None:
                 trial.report(value, step)
                 if trial.should_prune():
@@ -154,13 +154,20 @@ class Objective:
         return value, rows
 
 
-def aggregate_score(scores: list[float], kind: str) -> float:
-    """IQM or mean of the episodes' normalized scores (NaN: no bound, left out)."""
-    x = np.asarray(scores, float)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return 0.0
-    return float(iqm(x)) if kind == "iqm" else float(np.mean(x))
+def aggregate_score(rows: list[dict], kind: str) -> float:
+    """The mean over tasks of each task's IQM (or mean) of its episodes' normalized scores (NaN:
+    no bound, left out): every task weighs the same, as in the suite's aggregate, so a task
+    whose episodes all score low is not trimmed away as a pooled IQM would."""
+    per_task: dict[str, list[float]] = {}
+    for r in rows:
+        per_task.setdefault(r["variant"], []).append(r["score"])
+    values = []
+    for scores in per_task.values():
+        x = np.asarray(scores, float)
+        x = x[np.isfinite(x)]
+        if x.size:
+            values.append(float(iqm(x)) if kind == "iqm" else float(np.mean(x)))
+    return float(np.mean(values)) if values else 0.0
 
 
 def study_name(cfg: BenchConfig, name: str) -> str:

@@ -166,7 +166,7 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
         e = np.linalg.norm(a["true_centre_mm"], axis=1)
         ax[0].semilogy(a["t_s"], np.maximum(e, 1e-3), label=k[1], lw=1.1)
         ax[1].plot(a["true_centre_mm"][:, 0], a["true_centre_mm"][:, 1], label=k[1], lw=1.1)
-    ax[0].axhline(cfg.metrics.band_mm, color="k", ls="--", lw=0.8)
+    ax[0].axhline(cfg.band_mm(variant), color="k", ls="--", lw=0.8)
     ax[0].set(xlabel="t (s)", ylabel="true error (mm)", title=f"controllers on {scenario}")
     ax[1].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title="XY paths")
     ax[0].legend(fontsize=7)

@@ -75,7 +75,9 @@ def summary_note(cfg: BenchConfig) -> str:
             "scenarios, then training seeds within a scenario. 'vs baseline': median of the "
             "per-scenario differences in settling time (each scenario's value the median over "
             "training seeds), 'pairs' scenarios, Wilcoxon signed-rank p, Holm-corrected across "
-            "this table.")
+            "this table."
+            + "".join(f" {v.label}'s band is +-{v.band_mm:g} mm." for v in cfg.variants
+                      if v.band_mm is not None))
     if replicates_of_one_scenario(cfg):
         note += " " + REPLICATES_NOTE
     return note + "\n\n"

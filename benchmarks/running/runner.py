@@ -308,7 +308,7 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], l
                 else:  # aligned and at rest when the disturbance strikes
                     offset, lunette0 = sc.disturbance_mm(t0) - before, -before
                 segs.append((tuple(offset), tuple(lunette0), int(round((t1 - t0) / dt))))
-            jobs[(var.label, sc.id)] = (lunette, dt, segs, cfg.metrics.band_mm)
+            jobs[(var.label, sc.id)] = (lunette, dt, segs, cfg.band_mm(var.label))
     unique = {}
     for key, job in jobs.items():
         unique.setdefault(_job_key(job), []).append(key)

@@ -1,10 +1,5 @@
-"""Benchmark configs: one pydantic schema, composed from small YAML parts, validated on load.
-
-A config file may list ``include:`` parts (paths relative to it); they are deep-merged in
-order, then the file's own keys on top, then ``--set key.path=value`` overrides, each value
-parsed as a YAML scalar (``yaml.safe_load``; nothing is ever evaluated). The result is
-validated once; every error names the field (``env.pipe_diameter_mm: ...``).
-"""
+"""Benchmark configs: one pydantic schema (``BenchConfig``), read by ``loading.py`` from small
+YAML parts and validated on load; every error names the field."""
 
 from __future__ import annotations
 
@@ -20,6 +15,8 @@ from pipealign.controllers import REGISTRY, ControllerConfig
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.world.conditions import Conditions
 from pipealign.envs.world.lens import TruthLens
+
+from .loading import apply_set, first_error, load_validated  # noqa: F401 (the schema's API)
 
 
 class _Strict(BaseModel):
@@ -90,6 +87,8 @@ class Variant(_Strict):
     truth_lens: TruthLens | None = None
     conditions: Conditions | None = None
     score: Literal["settling", "tracking"] = "settling"
+    band_mm: float | None = Field(None, gt=0, description="this task's settling band (a precision "
+                                  "task's); None: metrics.band_mm")
     # What the verdicts read (the suite's tables); no episode depends on them.
     role: Literal["scored", "diagnostic"] = Field(
         "scored", description="diagnostic: reported, but left out of the aggregate (a task "
@@ -163,9 +162,9 @@ class TuningSpec(_Strict):
     ``trials`` x ``scenarios`` is the episode budget, the same for every controller: a cap on
     finished trials (``budget: trials``) or, honestly, executed env steps (``budget: steps``).
     ``sampler_seed`` seeds the TPE sampler, ``startup_trials`` of which are random. The
-    objective (``benchmarks/jobs/tune.py``) is the IQM of the episodes' normalized scores, as the
-    aggregate's, or their mean (``objective: mean``), under which a censored episode can never
-    fall in the trimmed quarter."""
+    objective (``benchmarks/jobs/tune.py``) is the mean over tasks of each task's IQM of the
+    episodes' normalized scores, as the suite's aggregate, or of their mean (``objective:
+    mean``), under which a censored episode can never fall in the trimmed quarter."""
 
     master_seed: int = Field(ge=0)
     scenarios: int = Field(24, ge=1)
@@ -180,8 +179,8 @@ class TuningSpec(_Strict):
     sampler_seed: int = Field(0, ge=0)
     startup_trials: int = Field(10, ge=1)
     pruner_startup_trials: int = Field(5, ge=0, description="trials before any is pruned")
-    objective: Literal["iqm", "mean"] = Field("iqm", description="iqm: the aggregate score of "
-                                              "aggregate.py; mean: every censoring counts")
+    objective: Literal["iqm", "mean"] = Field("iqm", description="iqm: the mean of the tasks' "
+                                              "IQMs, the suite's aggregate; mean: every censoring counts")
     variants: list[str] | None = Field(None, description="the labels of the variants (tasks) "
                                        "tuned on; None: all")
     env: dict = Field({}, description="overrides of the split's env, e.g. {sensing: fast}")
@@ -289,6 +288,11 @@ class BenchConfig(_Strict):
         """The env a variant runs: the bench's env with the variant's overrides, validated."""
         return self._variant_envs.get(variant.label, self.env) if self.variants else self.env
 
+    def band_mm(self, variant: str) -> float:
+        """The settling band of the task labelled ``variant`` (its own, else ``metrics.band_mm``)."""
+        own = next((v.band_mm for v in self.variants if v.label == variant), None)
+        return self.metrics.band_mm if own is None else own
+
     def record(self) -> dict:
         """The resolved config as run.json records it (without ``fig7``, ``tuning`` and a
         controller's ``params``/``tuned_from`` where unset, as before those fields)."""
@@ -316,7 +320,7 @@ def _drop_unset_variant_fields(doc: dict) -> None:
     """Variants' unset newer fields, so a config without them records and hashes as before."""
     for v in doc["variants"]:
         for key, unset in (("truth_lens", None), ("conditions", None), ("score", "settling"),
-                           *VERDICT_FIELDS.items()):
+                           ("band_mm", None), *VERDICT_FIELDS.items()):
             if key in v and v[key] == unset:
                 del v[key]
     if doc.get("run", {}).get("report") == "standard":
@@ -344,78 +348,6 @@ def _drop_unset_realism(doc) -> None:
     elif isinstance(doc, list):
         for value in doc:
             _drop_unset_realism(value)
-
-
-def first_error(where: str, exc: ValidationError) -> str:
-    """The first of pydantic's errors as one line naming the field, prefixed by ``where``."""
-    e = exc.errors()[0]
-    loc = ".".join(map(str, e["loc"]))
-    return f"{where}{'.' + loc if loc else ''}: {e['msg'].removeprefix('Value error, ')}"
-
-
-def _merge(base: dict, top: dict) -> dict:
-    out = dict(base)
-    for k, v in top.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
-def _read(path: Path, seen: tuple = ()) -> dict:
-    if path in seen:
-        raise ValueError(f"{path}: include cycle")
-    try:
-        doc = yaml.safe_load(path.read_text()) or {}
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read config ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: not valid YAML ({exc})") from None
-    if not isinstance(doc, dict):
-        raise ValueError(f"{path}: a config must be a mapping")
-    merged: dict = {}
-    for inc in doc.pop("include", []) or []:
-        merged = _merge(merged, _read((path.parent / inc).resolve(), (*seen, path)))
-    return _merge(merged, doc)
-
-
-def apply_set(doc: dict, assignment: str) -> dict:
-    """Apply one ``key.path=value`` override; the value is parsed as a YAML scalar."""
-    if "=" not in assignment:
-        raise ValueError(f"--set {assignment!r}: expected key.path=value")
-    key, raw = assignment.split("=", 1)
-    parts = [p for p in key.strip().split(".") if p]
-    if not parts:
-        raise ValueError(f"--set {assignment!r}: empty key")
-    try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError as exc:
-        raise ValueError(f"--set {assignment!r}: value is not valid YAML ({exc})") from None
-    out = dict(doc)
-    node = out
-    for i, p in enumerate(parts[:-1]):
-        child = node[int(p)] if isinstance(node, list) and p.isdigit() else (
-            node.get(p) if isinstance(node, dict) else None)
-        if isinstance(child, list):
-            child = list(child)
-        elif isinstance(child, dict):
-            child = dict(child)
-        else:
-            child = {}
-        if isinstance(node, list):
-            if not p.isdigit() or int(p) >= len(node):
-                raise ValueError(f"--set {assignment!r}: {'.'.join(parts[:i + 1])} is not an "
-                                 f"index of a list of {len(node)}")
-            node[int(p)] = child
-        else:
-            node[p] = child
-        node = child
-    last = parts[-1]
-    if isinstance(node, list):
-        if not last.isdigit() or int(last) >= len(node):
-            raise ValueError(f"--set {assignment!r}: {key} is not an index of a list of {len(node)}")
-        node[int(last)] = value
-    else:
-        node[last] = value
-    return out
 
 
 def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfig:
@@ -452,44 +384,3 @@ def _resolve_tuned(doc: dict, folder: Path) -> dict:
             c = {**c, "config": {**tuned["params"], **(c.get("config") or {})}, "tuned_from": rel}
         out.append(c)
     return {**doc, "controllers": out}
-
-
-def load_validated(model, path: str | Path, overrides: list[str] = (), resolve=None):
-    """Read, compose, override (``resolve``: a last pass over the document) and validate a
-    config file as ``model`` (ValueError naming the field)."""
-    doc = _read(Path(path).resolve())
-    for s in overrides:
-        doc = apply_set(doc, s)
-    if resolve is not None:
-        doc = resolve(doc, Path(path).resolve().parent)
-    doc.setdefault("name", Path(path).stem)
-    try:
-        return model.model_validate(doc)
-    except ValidationError as exc:
-        lines = []
-        for e in exc.errors():
-            loc = ".".join(str(p) for p in e["loc"]) or "config"
-            msg = e["msg"].removeprefix("Value error, ")
-            if e["type"] == "extra_forbidden":
-                allowed = _fields_at(model, e["loc"][:-1])
-                if allowed:
-                    msg = f"unknown key; allowed: {', '.join(allowed)}"
-            lines.append(msg if msg.split(":")[0].count(".") and ":" in msg else f"{loc}: {msg}")
-        raise ValueError(f"{path}: invalid config:\n  " + "\n  ".join(lines)) from None
-
-
-def _fields_at(model, loc) -> list[str]:
-    """The field names of the (nested) model that ``loc`` points into, for error messages."""
-    for part in loc:
-        if isinstance(part, int):
-            continue
-        field = model.model_fields.get(part)
-        if field is None:
-            return []
-        ann = field.annotation
-        candidates = [ann, *getattr(ann, "__args__", ())]
-        nested = [c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)]
-        if not nested:
-            return []
-        model = nested[0]
-    return list(model.model_fields)

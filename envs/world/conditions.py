@@ -30,6 +30,8 @@ stands for on a real rig:
   cable), at a random azimuth;
 * ``laser_power``: the laser's power scaled to that share for ``laser_drop_s`` (a dirty window,
   a failing diode);
+* ``noise_scale``: the scenario's noise scale (``Scenario.noise_scale``: the camera's pixel noise
+  and the drive's speed noise times that; a dim laser, a high-gain sensor, a worn drive);
 * ``misalignment_deg``: a rotated rig, the camera's three rotations and the laser's pitch and
   roll each normal with that standard deviation (what a calibration removes).
 """
@@ -94,6 +96,7 @@ class Conditions(BaseModel):
     laser_power: Range | None = None
     laser_drop_s: Range = (0.5, 2.0)
     misalignment_deg: float | None = Field(None, ge=0.0)
+    noise_scale: Range | None = None
 
     @model_validator(mode="after")
     def _ranges(self):
@@ -181,6 +184,8 @@ def apply_conditions(cond: Conditions, scenario: Scenario, key: Sequence[int],
         faults.append(Misalignment(camera_rotation_deg=tuple(float(v) for v in d[:3]),
                                    laser_pitch_deg=float(d[3]), laser_roll_deg=float(d[4])))
     update["faults"] = tuple(faults)
+    if cond.noise_scale is not None:
+        update["noise_scale"] = _pick(u[36], cond.noise_scale)
     if cond.replaces_disturbances:
         direction = 2 * math.pi * u[31]
         c, s = math.cos(direction), math.sin(direction)
