@@ -11,7 +11,6 @@ controllers:
   - {name: pid_pbvs}
   - {name: pid_pbvs, params: tuned, tuned_set: suite}
   - {name: ibvs, params: tuned, tuned_set: suite}
-  - {name: ibvs, params: tuned, tuned_set: suite, label: ibvs.tuned-taught, config: {desired: taught}}
   - {name: mpc, params: tuned, tuned_set: suite}
   - {name: ppo, label: ppo.suite, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_suite}}
 variants:
@@ -61,10 +60,10 @@ variants:
     purpose: several conditions at once, as a worn line poses them - a drive 1-3x slower and up to 30 % weaker than the model, 1-3 frames of latency, backlash, a deadband, dropped frames, an occluded arc, 2-4x the noise
     conditions: {seed: 13, tau_scale: [1.0, 3.0], speed_limit_scale: [0.7, 1.0], motor_gain: [0.85, 1.15], latency_steps: [1, 3], backlash_mm: [0.5, 1.5], deadband_mm_s: [0.0, 1.0], dropped_bursts: [0, 2], occlusion_deg: [0.0, 120.0], noise_scale: [2.0, 4.0]}
   - label: rotated-rig
-    purpose: camera and laser rotated (0.5 deg std per angle), the ideal geometry assumed; IBVS taught its desired features at the aligned pose
+    purpose: camera and laser rotated (0.5 deg std per angle), the ideal geometry assumed, no entry calibrated or taught
     conditions: {seed: 10, misalignment_deg: 0.5}
-    kept_because: it is the uncalibrated baseline of rotated-rig-calibrated; a measurement bias that no position-based controller can see is the point
-    role: diagnostic  # decided by construction: only an entry taught at the true aligned pose can pass, which no other entry is offered
+    kept_because: it is the uncalibrated baseline of rotated-rig-calibrated; configs/teaching.yaml teaches every classical entry on the same kind of rig
+    role: diagnostic  # decided by construction: a bias no entry is given the information to see
   - label: rotated-rig-calibrated
     purpose: the same rotated rigs after a snapshot calibration on the target
     env: {calibration: snapshot}

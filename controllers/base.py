@@ -77,6 +77,35 @@ class Controller(ABC):
     def _act(self, observation: dict, *info: Any) -> np.ndarray: ...
 
 
+SETPOINT_DESCRIPTION = (
+    "axis: drive the measured centre to the camera's axis; taught: to the centre measured at the "
+    "aligned pose before the episode (teach by showing), which cancels the bias a rotated rig "
+    "puts on the measurement at that pose")
+
+
+class TaughtSetpoint:
+    """For a position-based law whose config has ``setpoint`` (:data:`SETPOINT_DESCRIPTION`):
+    with ``taught``, the runner calls ``teach`` before the episode, and the law servoes
+    ``centre_mm - setpoint_mm`` to zero. The same information IBVS's taught ``s*`` gets."""
+
+    setpoint_mm = np.zeros(2)  # the axis until taught; teaching survives reset(), as IBVS's s*
+
+    @property
+    def wants_teaching(self) -> bool:
+        return self.config.setpoint == "taught"
+
+    def teach(self, aligned_observation: dict) -> None:
+        """Record the set-point from an observation taken at the aligned pose."""
+        c = np.asarray(aligned_observation["centre_mm"], float)
+        if not bool(aligned_observation["valid"][0]) or not np.all(np.isfinite(c)):
+            raise ValueError("teach: the aligned observation has no valid ring")
+        self.setpoint_mm = c
+
+    def centre_error_mm(self, observation: dict) -> np.ndarray:
+        """The measured centre relative to the set-point (what the law drives to zero)."""
+        return np.asarray(observation["centre_mm"], float) - self.setpoint_mm
+
+
 def register(cls: type[Controller]) -> type[Controller]:
     REGISTRY[cls.name] = cls
     return cls

@@ -34,13 +34,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Literal
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 from pydantic import Field
 
-from .base import Controller, ControllerConfig, register, saturate
+from .base import SETPOINT_DESCRIPTION, Controller, ControllerConfig, TaughtSetpoint, register, saturate
 from .fixed_order import matmul, matvec
 
 
@@ -55,6 +56,7 @@ class MPCConfig(ControllerConfig):
     max_iterations: int = Field(4000, ge=1)
     time_limit_s: float | None = Field(None, gt=0, description="breaks bit-reproducibility")
     max_invalid_steps: int = Field(25, ge=1)
+    setpoint: Literal["axis", "taught"] = Field("axis", description=SETPOINT_DESCRIPTION)
 
     @classmethod
     def suggest(cls, trial) -> MPCConfig:
@@ -107,7 +109,7 @@ def axis_model(dt: float, tau: float, cmd_delay: int, move_time_s: float | None 
 
 
 @register
-class MPC(Controller):
+class MPC(TaughtSetpoint, Controller):
     name = "mpc"
     Config = MPCConfig
 
@@ -214,7 +216,7 @@ class MPC(Controller):
             self.d = self.d + self.kalman_gain * (y - seen - self.d)
 
     def _act(self, observation: dict) -> np.ndarray:
-        y = np.asarray(observation["centre_mm"], float)
+        y = self.centre_error_mm(observation)
         valid = bool(observation["valid"][0]) and np.all(np.isfinite(y))
         self._estimate(y if valid else None)
         self.invalid_for = 0 if valid else self.invalid_for + 1

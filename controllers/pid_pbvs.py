@@ -35,7 +35,15 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from .base import Controller, ControllerConfig, InvalidHold, register, saturate
+from .base import (
+    SETPOINT_DESCRIPTION,
+    Controller,
+    ControllerConfig,
+    InvalidHold,
+    TaughtSetpoint,
+    register,
+    saturate,
+)
 from .loop_design import axis_plant, design, loop_delay_s
 
 __all__ = ["PIDPBVS", "PIDConfig", "axis_plant", "design", "loop_delay_s"]
@@ -51,6 +59,7 @@ class PIDConfig(ControllerConfig):
     hold_steps: int = Field(5, ge=0)
     seed_loop: bool = Field(False, description="gains: seed only: compute the PID as the "
                             "seed's MATLAB loop does (the module's docstring)")
+    setpoint: Literal["axis", "taught"] = Field("axis", description=SETPOINT_DESCRIPTION)
 
     @model_validator(mode="after")
     def _seed_loop_needs_the_seed_gains(self):
@@ -82,7 +91,7 @@ class PIDConfig(ControllerConfig):
 
 
 @register
-class PIDPBVS(Controller):
+class PIDPBVS(TaughtSetpoint, Controller):
     name = "pid_pbvs"
     Config = PIDConfig
 
@@ -108,7 +117,7 @@ class PIDPBVS(Controller):
 
     def _act(self, observation: dict) -> np.ndarray:
         valid = bool(observation["valid"][0])
-        p = np.asarray(observation["centre_mm"], float)
+        p = self.centre_error_mm(observation)
         if not valid or not np.all(np.isfinite(p)):
             return self.hold(False, None)
         dt, g = self.rig.dt_s, self.gains

@@ -352,6 +352,20 @@ artefacts:
   provenance:
   - results/suite/run.json
   check: episodes
+- name: teaching
+  path: results/teaching
+  command:
+  - bench
+  - configs/teaching.yaml
+  inputs:
+  - configs/teaching.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tuned/suite/pid_pbvs.yaml
+  - configs/tuned/suite/ibvs.yaml
+  - configs/tuned/suite/mpc.yaml
+  provenance:
+  - results/teaching/run.json
+  check: episodes
 - name: table1
   path: results/calibration
   command:

@@ -151,3 +151,29 @@ def test_batched_env_refuses_a_plant_deviation():
     sc = Scenario(id="p", initial_offset_mm=(10.0, 0.0), plant=PlantDeviation(tau_scale=2.0))
     with pytest.raises(ValueError, match="plant"):
         env.reset(options={"scenario": sc})
+
+
+def test_noise_scale_is_drawn_in_its_range_and_changes_no_other_draw():
+    cond = Conditions(seed=4, tau_scale=(0.5, 3.0))
+    noisy = cond.model_copy(update={"noise_scale": (3.0, 6.0)})
+    for i, sc in enumerate(BASE):
+        a, b = apply_conditions(cond, sc, [i], 12.0), apply_conditions(noisy, sc, [i], 12.0)
+        assert a.noise_scale == sc.noise_scale and 3.0 <= b.noise_scale <= 6.0
+        assert b.plant == a.plant and b.faults == a.faults
+
+
+def test_a_tasks_own_band_scores_its_settling_and_bounds_it():
+    doc = {"name": "t", "env": {"sensing": "fast", "resolution": 640},
+           "scenarios": {"kind": "random", "n": 2, "master_seed": 9},
+           "controllers": [{"name": "pid_pbvs"}],
+           "variants": [{"label": "nominal"}, {"label": "precision", "band_mm": 0.2}]}
+    cfg = BenchConfig.model_validate(doc)
+    assert cfg.band_mm("nominal") == 1.0 and cfg.band_mm("precision") == 0.2
+    b = oracle_bounds(cfg)
+    for sc in variant_scenarios(cfg, cfg.variants[0]):
+        assert b[("precision", sc.id)][0] > b[("nominal", sc.id)][0]  # a tighter band takes longer
+    # Unset, the field leaves the config's hash as it was before it existed.
+    plain = BenchConfig.model_validate({**doc, "variants": [{"label": "nominal"}]})
+    assert "band_mm" not in plain.record()["variants"][0]
+    with pytest.raises(ValueError, match="band_mm"):
+        BenchConfig.model_validate({**doc, "variants": [{"label": "p", "band_mm": 0}]})

@@ -170,6 +170,26 @@ def test_teach_by_showing_beats_a_wrong_model():
     assert info["true_error_mm"] < 0.5 < err_model[-1]
 
 
+@pytest.mark.parametrize("name", ["pid_pbvs", "mpc"])
+def test_a_taught_setpoint_cancels_a_rotated_rigs_bias(name):
+    """The same information IBVS's taught s* gets: the centre measured at the aligned pose."""
+    sc = paper_scenario(12.0).model_copy(
+        update={"faults": (Misalignment(laser_pitch_deg=3.0),), "disturbances": ()})
+    env = PipeAlignEnv(**FAST)
+    taught = make_controller(name, env.rig_model(), {"setpoint": "taught"})
+    assert taught.wants_teaching
+    obs, info = env.reset(seed=0, options={"scenario": sc})
+    taught.teach(env.aligned_observation())
+    taught.reset()  # teaching survives a reset, as IBVS's s* does
+    assert np.linalg.norm(taught.setpoint_mm) > 5  # the bias a 3-degree pitch puts on the centre
+    for _ in range(500):
+        obs, _, _, _, info = env.step(taught.act(obs))
+    _, err_axis, *_ = episode(name, {}, sc)
+    assert info["true_error_mm"] < 0.5 < err_axis[-1]
+    with pytest.raises(ValueError, match="no valid ring"):
+        taught.teach({**env.aligned_observation(), "valid": np.array([0], np.int8)})
+
+
 @pytest.mark.parametrize("name, config", CLASSICAL)
 def test_bad_observations_never_give_non_finite_commands(name, config):
     env = PipeAlignEnv(**FAST)

@@ -98,7 +98,8 @@ def test_the_suite_report_leads_with_its_leaderboard_and_tracking_tasks_show_tra
     assert "hsl(" in html  # the cells are colour-scaled
     vibration = html[html.index("<summary>vibration"):].split("</details>")[0]
     assert "tracking RMS mm" in vibration and "not settled" not in vibration and "inf" not in vibration
-    # Every entry with an episode to inspect shows its worst one, and trajectories.npz holds it.
+    # Every entry with an episode to inspect shows its worst one, and inspect.npz (or, for the
+    # first scenario, trajectories.npz) holds it.
     import json
 
     import numpy as np
@@ -112,8 +113,10 @@ def test_the_suite_report_leads_with_its_leaderboard_and_tracking_tasks_show_tra
                 for r in csv.DictReader(f)]
     bad = [r for r in rows if inspected(r, tracking)]
     assert bad, "the suite has failures to inspect"
-    with np.load(ROOT / "results" / "suite" / "trajectories.npz") as z:
-        stored = {k.rsplit("/", 1)[0] for k in z.files}
+    stored = set()
+    for name in ("trajectories.npz", "inspect.npz"):
+        with np.load(ROOT / "results" / "suite" / name) as z:
+            stored |= {k.rsplit("/", 1)[0] for k in z.files}
     for c in sorted({r["controller"] for r in bad}):
         assert f'alt="failure_{c}"' in html, c
     missing = [r for r in bad if not r["failed"]

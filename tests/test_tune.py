@@ -181,3 +181,11 @@ def test_a_steps_budget_is_spent_in_executed_steps_pruned_trials_at_their_cost(f
     # The old default stays a cap on trials, its studies' names unchanged.
     old = study(folder, "cap", out="cap.yaml")["study"]
     assert "budget" not in old and old["trials_complete"] + old["trials_pruned"] == 3
+
+
+def test_the_objective_weighs_every_task_the_same():
+    # A pooled IQM would trim the hard task's four zeros away and read 1.0.
+    rows = [{"variant": "easy", "score": 1.0}] * 12 + [{"variant": "hard", "score": 0.0}] * 4
+    assert T.aggregate_score(rows, "iqm") == pytest.approx(0.5)
+    assert T.aggregate_score(rows + [{"variant": "hard", "score": float("nan")}], "mean") == 0.5
+    assert T.aggregate_score([], "iqm") == 0.0

@@ -7,7 +7,9 @@ with hierarchical intervals and Holm-corrected paired comparisons (``summary.py`
 ``aggregate.csv`` per controller across the variants: the IQM normalized score and the
 probability of improvement over the baseline (``aggregate.py``); ``trajectories.npz``
 ``<controller>/<scenario>/<training_seed>/<name>`` arrays (the variant prefixes the controller
-when there are several; with ``run.trajectories: first`` only the first scenario's);
+when there are several; with ``run.trajectories: first`` or ``inspect`` only the first
+scenario's); ``inspect.npz`` (``run.trajectories: inspect``) the same for the other episodes a
+reader must be able to inspect (``kept_trajectories``), in half precision;
 ``run.json`` the resolved config, scenario hash and provenance (``running/provenance.py``); PNG plots;
 ``report.html``, everything above in one self-contained page (``html_report.py``).
 """
@@ -173,25 +175,32 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     several = len({k[0] for k in keys}) > 1
     tracking = {v.label for v in variants(cfg) if v.score == "tracking"}
     kept = kept_trajectories(cfg.run.trajectories, keys, rows, tracking)
-    arrays = {}
     first = min(k[2] for k in keys)
+    files: dict[str, dict] = {"trajectories.npz": {}}
+    if cfg.run.trajectories == "inspect":
+        files["inspect.npz"] = {}
     for k in keys:
         res = results[k]
         if not res["ok"] or k not in kept:
             continue
         prefix = f"{k[0]}:{k[1]}" if several else k[1]
-        # The episodes kept for inspection beyond the first scenario, in half precision (0.25 mm
-        # at 300 mm, finer near the axis: enough to see a failure; the store keeps every bit).
+        # The episodes kept for inspection beyond the first scenario go to inspect.npz, in half
+        # precision (0.25 mm at 300 mm, finer near the axis: enough to see a failure; the store
+        # keeps every bit), so that trajectories.npz stays the first scenario's, as elsewhere.
         small = cfg.run.trajectories == "inspect" and k[2] != first
+        arrays = files["inspect.npz" if small else "trajectories.npz"]
         for name in ("t_s", "true_centre_mm", "measured_centre_mm", "command_mm_s", "valid",
                      "segments_s"):
             a = res["arrays"][name]
             if a.dtype == np.float64:
                 a = a.astype(_stored_dtype(name, small)) if (small or name != "t_s") else a
             arrays[f"{prefix}/{k[2]}/{k[3]}/{name}"] = a
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    atomic_write(out / "trajectories.npz", buf.getvalue())
+    if "inspect.npz" not in files:
+        (out / "inspect.npz").unlink(missing_ok=True)  # an earlier inspect run's, now stale
+    for name, arrays in files.items():
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        atomic_write(out / name, buf.getvalue())
     record = run_record(cfg, scenario_hash, origin)
     atomic_write(out / "run.json", strict_json(record, indent=1))
     from pipealign.benchmarks.reports.html_report import write_report
