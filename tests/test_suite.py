@@ -109,6 +109,8 @@ def test_a_suite_writes_its_tables(tmp_path):
         want = ("different" if r["significant"] == "True" and (lo > m or hi < -m)
                 else "equivalent" if -m <= lo and hi <= m else "undecided")
         assert r["verdict"] == want
+        assert (r["practically_different"], r["equivalent"]) == (
+            str(want == "different"), str(want == "equivalent"))
     board = (tmp_path / "out" / "leaderboard.md").read_text()
     assert "**aggregate (2 tasks)**" in board and "P(better than pid_pbvs)" in board
     assert "averages the 2 scored tasks (nominal, ramp)" in board and "| large |" in board

@@ -58,7 +58,7 @@ LEADERBOARD_NOTE = (
     "Diagnostic tasks are reported apart and enter no aggregate.\n\n")
 DISCRIMINATION_COLUMNS = ["task", "controller_a", "controller_b", "median_difference", "ci_low",
                           "ci_high", "ci_level", "p_bootstrap", "significant", "pairs",
-                          "practical_difference", "verdict"]
+                          "practical_difference", "practically_different", "equivalent", "verdict"]
 
 
 def suite_summary_rows(summary: list[dict]) -> list[dict]:
@@ -132,8 +132,9 @@ def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
                      significant=holding)
         margin = (margins or {}).get(task, 0.02)
         for p in pairs + undefined:
-            p.update(practical_difference=margin,
-                     verdict=pair_verdict(p["ci_low"], p["ci_high"], p["significant"], margin))
+            verdict = pair_verdict(p["ci_low"], p["ci_high"], p["significant"], margin)
+            p.update(practical_difference=margin, practically_different=verdict == "different",
+                     equivalent=verdict == "equivalent", verdict=verdict)
         out.extend(pairs + undefined)
     return out
 
