@@ -298,9 +298,10 @@ def _document(cfg, name, study, best, best_config, episodes_run, wall, origin, s
             "sampler": "TPE", "sampler_seed": t.sampler_seed, "startup_trials": t.startup_trials,
             "pruner": f"median (after {t.pruner_startup_trials} trials, per batch of {t.batch} "
                       "scenarios)",
-            "objective": f"{t.objective} of the normalized score (bound / settling time, or a "
-                         "tracking task's share of the disturbance rejected; 0 when censored or "
-                         "failed) over the tuning split's episodes",
+            "objective": f"the mean over the tasks of each task's {t.objective} of the normalized "
+                         "score (bound / settling time, or a tracking task's share of the "
+                         "disturbance rejected; 0 when censored or failed) over its episodes "
+                         "of the tuning split",
             "tuning_split": {"master_seed": t.master_seed, "scenarios": t.scenarios,
                              "radius_mm": t.radius_mm, "step_radius_mm": t.step_radius_mm,
                              "variants": n_var,
@@ -338,7 +339,9 @@ def tune_command(args) -> int:
     tunable(args.controller)
     folder = Path(args.config).resolve().parent
     sub = cfg.tuning.set if cfg.tuning and cfg.tuning.set else ""
-    out = Path(args.out) if args.out else folder / "tuned" / sub / f"{args.controller}.yaml"
+    # A plugin's spec (module:Class, file.py:Class) writes under its class's name.
+    stem = tunable(args.controller).name if ":" in args.controller else args.controller
+    out = Path(args.out) if args.out else folder / "tuned" / sub / f"{stem}.yaml"
     trials = args.trials or (cfg.tuning.trials if cfg.tuning else None)
     check_split(cfg, folder)
     n_var = max(1, len(split_config(cfg, args.controller).variants))
