@@ -23,7 +23,7 @@ from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict
 
 from pipealign.envs.rig import RigModel
 
@@ -61,6 +61,10 @@ class Controller(ABC):
         u = np.asarray(u, float)
         return np.where(np.isfinite(u), u, 0.0)  # never a non-finite command
 
+    def raw_act(self, observation: dict) -> np.ndarray:
+        """What the law returns, neither timed nor made finite (``pipealign check`` reads it)."""
+        return self._act(observation)
+
     @property
     def wants_teaching(self) -> bool:
         """Whether ``teach(aligned_observation)`` must be called before the episode."""
@@ -75,6 +79,19 @@ class Controller(ABC):
 
     @abstractmethod
     def _act(self, observation: dict, *info: Any) -> np.ndarray: ...
+
+
+def refuse_inactive(config: BaseModel, mode: str, acting: dict[str, set[str]]) -> None:
+    """Refuse a field set by hand that the chosen ``mode`` ignores: ``acting`` maps each of the
+    mode field's values to the fields only it reads (``{name: pid_pbvs, config: {kp: 3}}``
+    would otherwise run the designed gains under the label ``pid_pbvs``)."""
+    chosen = getattr(config, mode)
+    for value, fields in acting.items():
+        if value == chosen:
+            continue
+        for name in sorted(fields & config.model_fields_set):
+            raise ValueError(f"{name}: acts only with {mode} {value!r}, and {mode} is {chosen!r}: "
+                             f"set {mode}: {value} or leave {name} out")
 
 
 SETPOINT_DESCRIPTION = (
@@ -109,31 +126,6 @@ class TaughtSetpoint:
 def register(cls: type[Controller]) -> type[Controller]:
     REGISTRY[cls.name] = cls
     return cls
-
-
-def controller_class(name: str) -> type[Controller]:
-    """The registered controller class of ``name``; ValueError listing the known ones."""
-    if name not in REGISTRY:
-        raise ValueError(f"controller: unknown {name!r}; choose one of {', '.join(sorted(REGISTRY))}")
-    return REGISTRY[name]
-
-
-def controller_config(name: str, config: ControllerConfig | dict | None = None) -> ControllerConfig:
-    """``config`` validated as controller ``name``'s ``Config``; errors name the field."""
-    cls = controller_class(name)
-    if isinstance(config, cls.Config):
-        return config
-    try:
-        return cls.Config(**(config or {}))
-    except ValidationError as exc:
-        lines = [f"{name}.{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors()]
-        raise ValueError("invalid controller config:\n  " + "\n  ".join(lines)) from None
-
-
-def make_controller(name: str, rig: RigModel, config: ControllerConfig | dict | None = None
-                    ) -> Controller:
-    """A registered controller by name; errors name the controller or the bad field."""
-    return controller_class(name)(rig, controller_config(name, config))
 
 
 def saturate(u: np.ndarray, limit: float) -> np.ndarray:

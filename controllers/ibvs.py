@@ -35,12 +35,12 @@ from collections import deque
 from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from pipealign.envs.sensing.geometry import SensorGeometry, round_pipe_ring
 from pipealign.envs.sensing.perception import ring_harmonics
 
-from .base import Controller, ControllerConfig, InvalidHold, register, saturate
+from .base import Controller, ControllerConfig, InvalidHold, refuse_inactive, register, saturate
 from .loop_design import design
 
 
@@ -91,6 +91,14 @@ class IBVSConfig(ControllerConfig):
     gain_inf: float = Field(3.0, gt=0, description="lambda at large error, 1/s")
     gain_slope: float = Field(0.3, gt=0, description="lambda'(0), 1/(s mm)")
     hold_steps: int = Field(5, ge=0)
+
+    @model_validator(mode="after")
+    def _fields_act_under_their_modes(self):
+        refuse_inactive(self, "gain", {"adaptive": {"gain_zero", "gain_inf", "gain_slope"},
+                                       "design": {"phase_margin_deg"}})
+        refuse_inactive(self, "interaction", {"broyden": {"broyden_start", "broyden_beta",
+                                                          "broyden_min_step_mm"}})
+        return self
 
     @classmethod
     def suggest(cls, trial) -> IBVSConfig:

@@ -41,6 +41,7 @@ from .base import (
     ControllerConfig,
     InvalidHold,
     TaughtSetpoint,
+    refuse_inactive,
     register,
     saturate,
 )
@@ -62,10 +63,11 @@ class PIDConfig(ControllerConfig):
     setpoint: Literal["axis", "taught"] = Field("axis", description=SETPOINT_DESCRIPTION)
 
     @model_validator(mode="after")
-    def _seed_loop_needs_the_seed_gains(self):
+    def _fields_act_under_their_gains(self):
         if self.seed_loop and self.gains != "seed":
             raise ValueError(f"seed_loop: the seed's loop runs the seed's gains: it needs "
                              f"gains 'seed', got {self.gains!r}")
+        refuse_inactive(self, "gains", {"manual": {"kp", "ki", "kd"}, "design": {"phase_margin_deg"}})
         return self
 
     @classmethod

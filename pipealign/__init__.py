@@ -26,10 +26,11 @@ _PUBLIC = {
     "PipeAlignEnv": "pipealign.envs.pipe_align_env",
     "EnvConfig": "pipealign.envs.config",
     "RigModel": "pipealign.envs.rig",
-    "make_controller": "pipealign.controllers.base",
+    "make_controller": "pipealign.controllers.registry",
     "BenchConfig": "pipealign.benchmarks.spec.config",
     "load_bench_config": "pipealign.benchmarks.spec.config",
     "load_train_config": "pipealign.benchmarks.spec.train_config",
+    "evaluate": "pipealign.benchmarks.jobs.evaluate",
 }
 
 if "PipeAlign-v0" not in gymnasium.registry:

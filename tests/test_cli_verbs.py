@@ -49,11 +49,12 @@ def test_version_and_grouped_help(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     out = capsys.readouterr().out
-    groups = ["run and compare:", "tune and train:", "sensing and calibration:",
+    groups = ["run and compare:", "your controller:", "tune and train:", "sensing and calibration:",
               "the seed's protocol:", "performance:"]
     assert [out.index(g) for g in groups] == sorted(out.index(g) for g in groups)
     for verb in ("bench", "report", "list", "reproduce", "tune", "train", "render", "measure",
-                 "calibrate", "table1", "accuracy", "serve", "replay", "perf", "compare", "index"):
+                 "calibrate", "table1", "accuracy", "serve", "replay", "perf", "compare", "index",
+                 "check", "evaluate", "leaderboard"):
         assert f"\n  {verb} " in out, verb
 
 
@@ -169,3 +170,14 @@ def test_options_that_would_be_ignored_are_refused(tiny, tmp_path, capsys):
     assert not (tmp_path / "s").exists()
     assert main(["list", "configs", "--configs", str(tmp_path / "none")]) == 2
     assert "no configs" in capsys.readouterr().err
+
+
+def test_compare_labels_each_cell_with_its_task(tmp_path, capsys):
+    for name, score in (("a", "0.5"), ("b", "0.7")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "summary.csv").write_text(
+            f"task,controller,score\nnominal,pid,{score}\nramp,pid,0.9\n")
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--metric", "score"]) == 0
+    out = capsys.readouterr().out
+    assert "| task | controller | a | b |" in out
+    assert "| nominal | pid | 0.5 | 0.7 |" in out and "| ramp | pid | 0.9 | 0.9 |" in out

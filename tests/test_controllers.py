@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pipealign.benchmarks.analysis.metrics import settling_time
-from pipealign.controllers.base import REGISTRY, make_controller
+from pipealign.controllers import REGISTRY, make_controller
 from pipealign.controllers.ibvs import analytic_interaction, model_features, numeric_interaction
 from pipealign.controllers.oracle import min_settling_steps
 from pipealign.controllers.pid_pbvs import PIDPBVS
@@ -254,3 +254,17 @@ def test_model_features_are_zero_when_aligned():
     np.testing.assert_allclose(model_features(rig)[:2], 0.0, atol=1e-12)
     assert model_features(rig)[2] == pytest.approx(math.atan2(610, 666))
     assert LaserPlane().distance_mm == 666
+
+
+@pytest.mark.parametrize("name, config, message", [
+    ("pid_pbvs", {"kp": 3}, "kp: acts only with gains 'manual', and gains is 'design'"),
+    ("pid_pbvs", {"gains": "manual", "phase_margin_deg": 50},
+     "phase_margin_deg: acts only with gains 'design'"),
+    ("ibvs", {"gain": "design", "gain_zero": 3}, "gain_zero: acts only with gain 'adaptive'"),
+    ("ibvs", {"broyden_beta": 0.5}, "broyden_beta: acts only with interaction 'broyden'"),
+])
+def test_a_field_the_chosen_mode_ignores_is_refused(name, config, message):
+    from pipealign.controllers import controller_config
+
+    with pytest.raises(ValueError, match=message):
+        controller_config(name, config)

@@ -11,7 +11,7 @@ from pipealign.benchmarks.jobs.training import ScenarioStream, evaluation_env, t
 from pipealign.benchmarks.running.provenance import provenance
 from pipealign.benchmarks.spec.config import load_bench_config
 from pipealign.benchmarks.spec.train_config import TrainConfig, load_train_config
-from pipealign.controllers.base import make_controller
+from pipealign.controllers import make_controller
 from pipealign.controllers.ppo import PPOController, check_model_dir, policy_features
 from pipealign.envs.pipe_align_env import PipeAlignEnv
 from pipealign.envs.world.scenario import Randomisation, randomised_scenario

@@ -8,7 +8,7 @@ import pytest
 from pipealign.benchmarks.analysis.metrics import settling_time, steady_state
 from pipealign.benchmarks.reports import fig7
 from pipealign.benchmarks.spec.config import RIG_METRICS, BenchConfig, load_bench_config
-from pipealign.controllers.base import make_controller
+from pipealign.controllers import make_controller
 from pipealign.controllers.oracle import min_settling_steps
 from pipealign.controllers.pid_pbvs import PIDPBVS, PIDConfig
 from pipealign.envs.pipe_align_env import PipeAlignEnv

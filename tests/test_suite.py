@@ -146,7 +146,8 @@ def test_tuning_on_a_subset_of_tasks_names_unknown_ones_and_reads_its_set(tmp_pa
     with pytest.raises(ValueError, match=r"tuning.variants: \['c'\]"):
         BenchConfig.model_validate({**doc, "tuning": {**doc["tuning"], "variants": ["c"]}})
     (tmp_path / "tuned" / "s").mkdir(parents=True)
-    (tmp_path / "tuned" / "s" / "pid_pbvs.yaml").write_text("controller: pid_pbvs\nparams: {kp: 2.5}\n")
+    (tmp_path / "tuned" / "s" / "pid_pbvs.yaml").write_text(
+        "controller: pid_pbvs\nparams: {gains: manual, kp: 2.5}\n")
     import yaml
 
     (tmp_path / "c.yaml").write_text(yaml.safe_dump({**doc, "controllers": [

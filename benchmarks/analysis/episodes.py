@@ -31,6 +31,30 @@ COLUMNS = ["variant", "controller", "scenario", "training_seed", "success", "fai
            "solver_flags"]
 
 
+_TEXT = {"variant", "controller", "scenario", "failure"}
+
+
+def rows_from_csv(records: list[dict[str, str]]) -> list[dict]:
+    """``episodes.csv``'s rows (``csv.DictReader``'s strings) typed as :func:`episode_row`
+    makes them: text, the training seed and solver flags as ints, ``success`` and ``failed`` as
+    bools, every metric a float (``inf`` and ``nan`` included), to the file's 6 decimals."""
+    out = []
+    for rec in records:
+        row: dict = {}
+        for k, v in rec.items():
+            if k in _TEXT:
+                row[k] = v
+            elif k in ("success", "failed"):
+                row[k] = v == "True"
+            elif k in ("training_seed", "solver_flags", "invalid_frames"):
+                f = float(v) if v != "" else math.nan
+                row[k] = int(f) if math.isfinite(f) else f  # NaN for a crashed episode
+            else:
+                row[k] = float(v) if v != "" else math.nan
+        out.append(row)
+    return out
+
+
 def tracking_score(tracking_rms_mm: float, reference_mm: float) -> float:
     """The share of the disturbance's motion rejected: ``1 - tracking RMS / reference``, the
     reference the RMS of the disturbance about its mean over the same windows (holding the best

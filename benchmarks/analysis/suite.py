@@ -97,9 +97,12 @@ def bootstrap_p(draws: np.ndarray) -> float:
 
 
 def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
-                        seed: int, margins: dict[str, float] | None = None) -> list[dict]:
+                        seed: int, margins: dict[str, float] | None = None,
+                        pairs_with: str | None = None) -> list[dict]:
     """Every task's pairs of ``controllers`` (non-oracle labels), Holm step-down within a task,
-    each pair's verdict against the task's practical difference (``margins``, default 0.02)."""
+    each pair's verdict against the task's practical difference (``margins``, default 0.02).
+    ``pairs_with``: only the pairs of that controller, one family per task (an entry evaluated
+    beside a suite's committed entries, whose own pairs keep their family)."""
     out = []
     present = dict.fromkeys(r["variant"] for r in rows)
     order = [v for v in (margins or {}) if v in present] + [v for v in present if v not in (margins or {})]
@@ -109,7 +112,9 @@ def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
         ids = {c: sorted({r["scenario"] for r in rows if r["variant"] == task and r["controller"] == c})
                for c in grids}
         pairs = []
-        for k, (a, b) in enumerate(itertools.combinations([c for c in controllers if c in grids], 2)):
+        combos = [(a, b) for a, b in itertools.combinations([c for c in controllers if c in grids], 2)
+                  if pairs_with is None or pairs_with in (a, b)]
+        for k, (a, b) in enumerate(combos):
             if ids[a] != ids[b]:
                 raise ValueError(f"{task}: {a} and {b} ran different scenarios; pairs need the same")
             est, draws = paired_score_difference(grids[a], grids[b], samples, seed + 1000 * t + k)

@@ -195,13 +195,18 @@ def compare_table(dirs: list[str], metric: str) -> str:
             raise ValueError(f"{d}: no summary.csv (not a benchmark output folder)")
         with path.open() as f:
             runs.append((Path(d).name, list(csv.DictReader(f))))
-    controllers = list(dict.fromkeys(r["controller"] for _, rows in runs for r in rows))
-    head = "| controller | " + " | ".join(name for name, _ in runs) + " |"
-    lines = [f"{metric} per run", "", head, "|" + "---|" * (len(runs) + 1)]
-    for c in controllers:
-        cells = []
+    def task(r: dict) -> str:
+        return r.get("task") or r.get("variant") or ""
+
+    cells = list(dict.fromkeys((task(r), r["controller"]) for _, rows in runs for r in rows))
+    several = len({t for t, _ in cells}) > 1  # one row per task and controller, each labelled
+    head = ("| task | controller | " if several else "| controller | ") + " | ".join(
+        name for name, _ in runs) + " |"
+    lines = [f"{metric} per run", "", head, "|" + "---|" * (len(runs) + 1 + several)]
+    for t, c in cells:
+        values = []
         for _, rows in runs:
-            vals = [r.get(metric, "") for r in rows if r["controller"] == c]
-            cells.append(", ".join(vals) if vals else "-")
-        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+            got = [r.get(metric, "") for r in rows if r["controller"] == c and task(r) == t]
+            values.append(got[0] if got and got[0] != "" else "-")
+        lines.append("| " + (f"{t} | " if several else "") + f"{c} | " + " | ".join(values) + " |")
     return "\n".join(lines) + "\n"

@@ -168,7 +168,7 @@ def vector_env_benchmark(num_envs: int, resolution: int = 1920, steps: int | Non
 
 def mpc_benchmark(episodes: int = 2) -> dict:
     """OSQP solve time per MPC step (both axes' QPs), on the paper's scenario, fast sensing."""
-    from pipealign.controllers.base import make_controller
+    from pipealign.controllers import make_controller
     from pipealign.envs.pipe_align_env import PipeAlignEnv
 
     env = PipeAlignEnv(resolution=640, sensing="fast")

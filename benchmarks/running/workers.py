@@ -17,6 +17,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 
 from pipealign.controllers import REGISTRY
+from pipealign.controllers.registry import LOADED, load_controller
 
 # Workers start with forkserver, never fork: forked from a parent that has run an image env
 # (OpenCV/numba/OpenBLAS pools started), children inherit locks no thread releases and hang. The
@@ -76,6 +77,9 @@ def registry_handover(needed=()) -> tuple[tuple[str, str, str], ...]:
     the controller if one of ``needed`` cannot reach a worker; others that cannot are left out."""
     out = []
     for name, cls in REGISTRY.items():
+        if name in LOADED:  # a plugin: the worker loads it by its spec, as this process did
+            out.append((name, "", ""))
+            continue
         reason = _unreachable(cls)
         if reason is None:
             out.append((name, cls.__module__, cls.__qualname__))
@@ -98,11 +102,15 @@ def init_worker(handover: tuple[tuple[str, str, str], ...] = ()) -> None:
     threadpool_limits(1)
     for name, module, qualname in handover:
         try:
+            if not module:
+                load_controller(name)
+                continue
             obj = importlib.import_module(module)
             for part in qualname.split("."):
                 obj = getattr(obj, part)
         except BaseException as exc:  # noqa: BLE001 - reported by the tasks that need it
-            HANDOVER_ERRORS[name] = (f"controller {name!r} ({module}.{qualname}) cannot be "
+            where = f"{module}.{qualname}" if module else "a plugin"
+            HANDOVER_ERRORS[name] = (f"controller {name!r} ({where}) cannot be "
                                       f"imported in a benchmark worker process: "
                                       f"{type(exc).__name__}: {exc}")
         else:

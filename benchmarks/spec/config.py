@@ -11,7 +11,8 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
-from pipealign.controllers import REGISTRY, ControllerConfig
+from pipealign.controllers import ControllerConfig, controller_class
+from pipealign.controllers.registry import is_spec
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.world.conditions import Conditions
 from pipealign.envs.world.lens import TruthLens
@@ -68,8 +69,15 @@ class ControllerSpec(_Strict):
         return self._typed
 
     @property
+    def short_name(self) -> str:
+        """The name a row, a label and a tuned file use: a plugin's spec stands for its class's
+        ``name`` (``controllers/registry.py``)."""
+        return controller_class(self.name).name if is_spec(self.name) else self.name
+
+    @property
     def key(self) -> str:
-        return self.label or (f"{self.name}.tuned" if self.params == "tuned" else self.name)
+        base = self.short_name
+        return self.label or (f"{base}.tuned" if self.params == "tuned" else base)
 
 
 class Variant(_Strict):
@@ -228,16 +236,18 @@ class BenchConfig(_Strict):
 
     @model_validator(mode="after")
     def _check(self):
-        keys = [c.key for c in self.controllers]
-        if not keys:
+        if not self.controllers:
             raise ValueError("controllers: at least one")
+        classes = []
+        for i, c in enumerate(self.controllers):
+            try:
+                classes.append(controller_class(c.name))
+            except ValueError as exc:
+                raise ValueError(f"controllers.{i}.name: {exc}") from None
+        keys = [c.key for c in self.controllers]
         if len(set(keys)) != len(keys):
             raise ValueError(f"controllers: labels must be unique, got {keys}")
-        for i, c in enumerate(self.controllers):
-            if c.name not in REGISTRY:
-                raise ValueError(f"controllers.{i}.name: unknown {c.name!r}; choose one of "
-                                 f"{', '.join(sorted(REGISTRY))}")
-            cls = REGISTRY[c.name]
+        for i, (c, cls) in enumerate(zip(self.controllers, classes, strict=True)):
             if c.params == "tuned" and c.tuned_from is None:
                 raise ValueError(f"controllers.{i}.params: tuned parameters are read by "
                                  "load_bench_config from tuned/<name>.yaml beside the config")
@@ -323,6 +333,8 @@ def _drop_unset_variant_fields(doc: dict) -> None:
                            ("band_mm", None), *VERDICT_FIELDS.items()):
             if key in v and v[key] == unset:
                 del v[key]
+        if isinstance(v.get("conditions"), dict) and v["conditions"].get("noise_scale", 0) is None:
+            del v["conditions"]["noise_scale"]  # newer than the configs that do not set it
     if doc.get("run", {}).get("report") == "standard":
         del doc["run"]["report"]
 
@@ -370,7 +382,13 @@ def _resolve_tuned(doc: dict, folder: Path) -> dict:
             if c.get("tuned_from") is not None:
                 raise ValueError(f"controllers.{i}.tuned_from: set by the loader from "
                                  "tuned/<name>.yaml, not by hand")
-            rel = f"tuned/{c['tuned_set'] + '/' if c.get('tuned_set') else ''}{c.get('name')}.yaml"
+            stem = c.get("name")
+            if isinstance(stem, str) and is_spec(stem):  # a plugin's file: its class's name
+                try:
+                    stem = controller_class(stem).name
+                except ValueError as exc:
+                    raise ValueError(f"controllers.{i}.name: {exc}") from None
+            rel = f"tuned/{c['tuned_set'] + '/' if c.get('tuned_set') else ''}{stem}.yaml"
             path = folder / rel
             try:
                 tuned = yaml.safe_load(path.read_text()) or {}

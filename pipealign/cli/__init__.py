@@ -1,5 +1,5 @@
 """The ``pipealign`` command line: one verb per job, the verbs in groups, one module a group
-(``run``, ``learning``, ``sensing``, ``seed_protocol``, ``performance``), each declaring its
+(``run``, ``entries``, ``learning``, ``sensing``, ``seed_protocol``, ``performance``), each declaring its
 ``VERBS``; ``arguments`` holds what they share. A verb's work lives in the layers below
 (mostly ``pipealign.benchmarks.jobs``), imported only when the verb runs."""
 
@@ -11,10 +11,10 @@ import sys
 import textwrap
 from collections.abc import Sequence
 
-from pipealign.cli import learning, performance, run, seed_protocol, sensing
+from pipealign.cli import entries, learning, performance, run, seed_protocol, sensing
 from pipealign.cli.arguments import join_negative_values
 
-GROUPS = (run, learning, sensing, seed_protocol, performance)
+GROUPS = (run, entries, learning, sensing, seed_protocol, performance)
 
 
 def _version() -> str:

@@ -12,7 +12,8 @@ GROUP = "tune and train"
 
 def tune_arguments(p: argparse.ArgumentParser) -> None:
     config_arguments(p, "a YAML config with a tuning split, e.g. configs/tune.yaml")
-    p.add_argument("--controller", required=True, help="the controller to tune: pid_pbvs, ibvs, mpc")
+    p.add_argument("--controller", required=True, help="the controller to tune: pid_pbvs, ibvs, mpc, "
+                   "or a plugin's package.module:Class, path/to/file.py:Class or entry point")
     p.add_argument("--trials", type=int, default=None, help="trials (default: the config's tuning.trials)")
     p.add_argument("--out", default=None, help="output (default tuned/<controller>.yaml beside CONFIG)")
     run_arguments(p, "runs/tune", "studies (sqlite, by name)")

@@ -1,0 +1,162 @@
+"""``pipealign check SPEC``: a controller's conformance run, before it enters a benchmark.
+
+Each check is one line, ``PASS`` or ``FAIL`` with what it found; the exit status is 0 only when
+all pass. On the ``lunette`` rig with fast sensing (the sensor's model; the checks are about the
+controller, not the frames), one scenario of a random offset and a step:
+
+* ``builds``: the spec resolves and the controller builds from the rig's model alone;
+* ``observations only``: it does not declare that it reads ground truth (an ``*_oracle`` cannot
+  enter a leaderboard);
+* ``finite commands`` and ``within the drive's limits``: what its law returns (before the base
+  class replaces a non-finite command by 0), every step of the episode;
+* ``reset restores it``: the same episode run twice, ``reset()`` between, gives the same
+  commands to the bit (a controller that keeps state across ``reset`` fails);
+* ``survives lost frames``: an episode with bursts of dropped frames and an occluded arc, then
+  30 observations flagged invalid fed directly (the held values, as the env gives them, and
+  NaN values, as a remote sensor may): no exception, every command finite;
+* ``compute time``: the 99th percentile of its time per step against the control period.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipealign.controllers import controller_class, make_controller
+
+RIG = {"preset": "lunette", "resolution": 640, "sensing": "fast", "horizon_steps": 300}
+
+
+@dataclass
+class Check:
+    name: str
+    ok: bool
+    detail: str
+
+    def line(self) -> str:
+        return f"{'PASS' if self.ok else 'FAIL'}  {self.name}: {self.detail}"
+
+
+def _scenarios():
+    from pipealign.envs.world.scenario import DroppedFrames, Occlusion, Scenario, Step
+
+    base = Scenario(id="check", initial_offset_mm=(180.0, -120.0), noise_seed=3, plant_seed=4,
+                    disturbances=(Step(t_s=3.0, delta_mm=(-60.0, 40.0)),))
+    faulty = base.model_copy(update={"id": "check-faults", "faults": (
+        DroppedFrames(t_s=1.0, duration_s=0.3), DroppedFrames(t_s=3.5, duration_s=0.2),
+        Occlusion(arc_deg=(30.0, 150.0)))})
+    return base, faulty
+
+
+def _episode(env, ctl, scenario) -> tuple[np.ndarray, list[float], np.ndarray]:
+    """The raw commands of the law, its times per step and the true final error."""
+    obs, _ = env.reset(seed=0, options={"scenario": scenario})
+    raw, times = [], []
+    while True:
+        t0 = time.perf_counter()
+        u = np.asarray(ctl.raw_act(obs), float).reshape(-1)  # the law's own output, unsanitised
+        times.append(time.perf_counter() - t0)
+        raw.append(u[:2] if u.size >= 2 else np.full(2, np.nan))
+        obs, _, term, trunc, info = env.step(np.where(np.isfinite(u[:2]), u[:2], 0.0)
+                                             if u.size >= 2 else np.zeros(2))
+        if term or trunc:
+            return np.array(raw), times, np.asarray(info["true_error_mm"])
+
+
+def run_checks(spec: str, config: dict | None = None) -> list[Check]:
+    """Every check of the module's docstring, in order; a check that cannot run fails."""
+    from pipealign.envs.pipe_align_env import PipeAlignEnv
+
+    out: list[Check] = []
+    try:
+        cls = controller_class(spec)
+        env = PipeAlignEnv(config=RIG)
+        rig = env.rig_model()
+        ctl = make_controller(spec, rig, config or {})
+    except Exception as exc:  # noqa: BLE001 - a check reports, it does not crash
+        return [Check("builds", False, _why(exc))]
+    out.append(Check("builds", True, f"{type(ctl).__name__} ({cls.name}) from the rig model"))
+    oracle = bool(getattr(cls, "uses_ground_truth", False))
+    out.append(Check("observations only", not oracle,
+                     "reads ground truth: an oracle cannot enter a leaderboard" if oracle
+                     else "declares no use of ground truth"))
+    base, faulty = _scenarios()
+    limit = rig.speed_limit
+    try:
+        ctl.reset()
+        first, times, err = _episode(env, ctl, base)
+    except Exception as exc:  # noqa: BLE001
+        out += [Check(n, False, "the episode raised: " + _why(exc))
+                for n in ("finite commands", "within the drive's limits", "reset restores it")]
+    else:
+        bad = np.flatnonzero(~np.isfinite(first).all(axis=1))
+        out.append(Check("finite commands", not bad.size, f"a non-finite command at step {bad[0]}"
+                         if bad.size else f"{len(first)} steps, every command finite"))
+        peak = float(np.nanmax(np.abs(first))) if np.isfinite(first).any() else math.nan
+        within = bool(np.isfinite(peak) and peak <= limit * (1 + 1e-9))
+        out.append(Check("within the drive's limits", within,
+                         f"peak {peak:.1f} mm/s against the {limit:g} mm/s limit"))
+        try:
+            ctl.reset()
+            second, _, _ = _episode(env, ctl, base)
+            same = first.shape == second.shape and np.array_equal(first, second, equal_nan=True)
+            where = "" if same else _first_difference(first, second)
+            out.append(Check("reset restores it", same, "the same episode twice gives the same "
+                             "commands" if same else f"after reset() the commands differ{where}"))
+        except Exception as exc:  # noqa: BLE001
+            out.append(Check("reset restores it", False, "the second episode raised: " + _why(exc)))
+        out.append(Check("compute time", *_timing(times, rig.dt_s)))
+        final = f"; final true error {float(err):.2f} mm" if np.isfinite(err) else ""
+        out[-1].detail += final
+    out.append(Check("survives lost frames", *_survives(env, ctl, faulty)))
+    return out
+
+
+def _survives(env, ctl, faulty) -> tuple[bool, str]:
+    try:
+        ctl.reset()
+        raw, _, _ = _episode(env, ctl, faulty)
+        obs, _ = env.reset(seed=0, options={"scenario": faulty})
+        ctl.reset()
+        ctl.act(obs)
+        bad = [{**obs, "valid": np.array([0], np.int8)},
+               {**obs, "centre_mm": np.full(2, np.nan, np.float32),
+                "ring_features": np.full(3, np.nan, np.float32), "valid": np.array([0], np.int8)}]
+        fed = [np.asarray(ctl.raw_act(o), float) for o in bad * 15]
+    except Exception as exc:  # noqa: BLE001
+        return False, "raised: " + _why(exc)
+    finite = np.isfinite(raw).all() and all(np.isfinite(u).all() for u in fed)
+    return bool(finite), ("dropped frames, an occluded arc and 30 invalid observations, every "
+                          "command finite" if finite else "a non-finite command on a lost frame")
+
+
+def _timing(times: list[float], dt: float) -> tuple[bool, str]:
+    p50, p99 = (float(np.percentile(times, q)) * 1e3 for q in (50, 99))
+    return p99 < dt * 1e3, (f"median {p50:.3f} ms, p99 {p99:.3f} ms per step against the "
+                            f"{dt * 1e3:g} ms period")
+
+
+def _first_difference(a: np.ndarray, b: np.ndarray) -> str:
+    n = min(len(a), len(b))
+    diff = np.flatnonzero(~np.isclose(a[:n], b[:n], rtol=0, atol=0, equal_nan=True).all(axis=1))
+    return f" from step {diff[0]}" if diff.size else " in length"
+
+
+def _why(exc: BaseException) -> str:
+    last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+    return last.replace("\n", " ")
+
+
+def check_command(args) -> int:
+    """``pipealign check``: print one line per check; 0 only when all pass."""
+    checks = run_checks(args.controller, args.config_json)
+    for c in checks:
+        print(c.line())
+    failed = [c.name for c in checks if not c.ok]
+    print(f"{args.controller}: " + ("every check passed" if not failed else
+                                    f"{len(failed)} failed ({', '.join(failed)})"))
+    return 0 if not failed else 1

@@ -1,0 +1,287 @@
+"""``pipealign evaluate`` and ``pipealign leaderboard``: one entry on a suite's frozen split,
+ranked beside the suite's committed entries, which are read from their results folder (its
+config and scenario hashes checked against the suite's config), never rerun.
+
+The entry's folder is a results folder of its own (``episodes.csv``, ``summary.*``,
+``report.html``, ``run.json``, whose ``entry`` section records the spec, a SHA-256 of its
+source file, its declared tuning, whether it reads ground truth and the suite it was ranked
+on), plus the merged tables:
+
+* ``merged_leaderboard.md`` / ``.csv``: the suite's leaderboard with the entry's column. The
+  committed entries' cells (IQMs, intervals, aggregate) are the committed ``summary.csv`` and
+  ``aggregate.csv`` as they are; the entry's come from its own episodes with the same
+  statistics, its P(better than the baseline) paired with the baseline's committed episodes.
+* ``merged_discrimination.csv``: the committed pairs as committed, and the entry's pairs with
+  every committed entry, Holm within each task over the entry's pairs (the committed pairs keep
+  their family), verdicts against the suite's practical differences.
+
+With ``--scenarios N`` (a quick look on the split's first N scenarios) nothing committed can be
+kept as it is: every cell and pair is recomputed from the committed episodes of those N
+scenarios, and the tables say so.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import inspect
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from pipealign.benchmarks.analysis.aggregate import aggregate_rows
+from pipealign.benchmarks.analysis.episodes import COLUMNS, rows_from_csv
+from pipealign.benchmarks.analysis.suite import (
+    DISCRIMINATION_COLUMNS,
+    LEADERBOARD_NOTE,
+    discrimination_rows,
+    leaderboard,
+    suite_summary_rows,
+)
+from pipealign.benchmarks.analysis.summary import summary_rows
+from pipealign.benchmarks.jobs.bench import read_run, run_bench
+from pipealign.benchmarks.reports.report import csv_text, tuning_budgets
+from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
+from pipealign.controllers import controller_class
+from pipealign.envs.files import atomic_write, strict_json
+
+
+@dataclass
+class Evaluation:
+    """What :func:`evaluate` returns: the entry's folder, its label, its episode rows (typed as
+    ``episodes.csv``'s) and the merged leaderboard's text."""
+
+    folder: Path
+    label: str
+    rows: list[dict]
+    leaderboard: str
+
+    def frame(self):
+        """The rows as a pandas DataFrame (pip install pandas)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Evaluation.frame needs pandas: pip install pandas") from None
+        return pd.DataFrame(self.rows, columns=COLUMNS)
+
+
+def _tuned_params(path: Path, suite: BenchConfig, spec: str) -> tuple[dict, dict]:
+    """A tuned file's params and its study's declared budget; ValueError when it is no tune
+    output for ``spec`` or was tuned on the suite's evaluation split (naming both seeds)."""
+    try:
+        doc = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"--tuned {path}: cannot read it ({exc})") from None
+    if not isinstance(doc.get("params"), dict) or doc.get("controller") != spec:
+        raise ValueError(f"--tuned {path}: not pipealign tune's output for {spec!r} "
+                         f"(its controller is {doc.get('controller')!r})")
+    study = doc.get("study") or {}
+    seed = (study.get("tuning_split") or {}).get("master_seed")
+    if seed is None:
+        raise ValueError(f"--tuned {path}: it records no tuning split (study.tuning_split.master_seed)")
+    if seed == suite.scenarios.master_seed:
+        raise ValueError(f"--tuned {path}: tuned on master seed {seed}, the evaluation split of "
+                         f"{suite.name} (scenarios.master_seed {suite.scenarios.master_seed}): an "
+                         "entry is tuned on a tuning split, never on the scenarios it is ranked on")
+    budget = {k: study.get(k) for k in ("budget", "trials", "trials_complete", "trials_pruned",
+                                        "episodes_run", "steps_run", "steps_budget", "trials_time_s")}
+    return doc["params"], {"tuned_file": str(path), "tuning_master_seed": seed, **budget}
+
+
+def _source_hash(cls) -> tuple[str | None, str | None]:
+    try:
+        path = Path(inspect.getfile(getattr(cls, "wrapped", cls)))
+        return str(path), hashlib.sha256(path.read_bytes()).hexdigest()
+    except (TypeError, OSError):
+        return None, None
+
+
+def _committed(suite: BenchConfig, results: Path) -> tuple[BenchConfig, dict]:
+    cfg, record = read_run(results)
+    if record["config_hash"] != suite.config_hash:
+        raise ValueError(f"{results}: made from another suite config (config hash "
+                         f"{record['config_hash']}; {suite.name}'s is {suite.config_hash} here): "
+                         f"rerun pipealign bench on it, or pass the matching --results")
+    return cfg, record
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _typed(records: list[dict[str, str]]) -> list[dict]:
+    """A committed table's rows with numbers as floats and flags as bools, for the merge."""
+    out = []
+    for rec in records:
+        row = {}
+        for k, v in rec.items():
+            if v in ("True", "False"):
+                row[k] = v == "True"
+            elif v.lstrip("-").isdigit():
+                row[k] = int(v)
+            else:
+                try:
+                    row[k] = float(v) if v != "" else float("nan")
+                except ValueError:
+                    row[k] = v
+        out.append(row)
+    return out
+
+
+def _spec_of(cls: type, workers: int | None) -> tuple[str, int | None]:
+    """A class handed to :func:`evaluate` as the spec that names it, and the workers it can run
+    in: one importable by module and name runs anywhere; one defined in a notebook or a
+    function runs in this process (its module cannot be imported by a worker)."""
+    from pipealign.controllers import REGISTRY
+    from pipealign.controllers.registry import adapt
+
+    named = [k for k, v in REGISTRY.items() if v is cls or getattr(v, "wrapped", None) is cls]
+    if named:
+        return named[0], workers
+    spec = f"{cls.__module__}:{cls.__qualname__}"
+    if cls.__module__ != "__main__" and "<locals>" not in cls.__qualname__:
+        return spec, workers
+    REGISTRY[spec] = adapt(cls, spec)
+    return spec, 1
+
+
+def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "runs/entry",
+             *, config: dict | None = None, label: str | None = None, tuned: str | Path | None = None,
+             scenarios: int | None = None, results: str | Path | None = None,
+             workers: int | None = None, store: str | Path = "runs/episodes",
+             progress: bool = False, argv: list[str] | None = None) -> Evaluation:
+    """Run ``spec`` (a controller's name or spec, or its class) on ``suite``'s frozen split and
+    write ``out`` (the module's docstring); what ``pipealign evaluate`` does, for a notebook."""
+    if not isinstance(spec, str):
+        spec, workers = _spec_of(spec, workers)
+    suite_cfg = load_bench_config(suite)
+    if suite_cfg.run.report != "suite":
+        raise ValueError(f"--suite {suite}: not a suite (run.report is {suite_cfg.run.report!r})")
+    results = Path(results or Path("results") / suite_cfg.name)
+    committed_cfg, record = _committed(suite_cfg, results)
+    cls = controller_class(spec)  # ValueError naming the spec
+    params, declared = ({}, {"tuning": "none: the entry's own parameters"}) if tuned is None \
+        else _tuned_params(Path(tuned), suite_cfg, spec)
+    doc = suite_cfg.record()
+    doc["controllers"] = [{"name": spec, "label": label, "config": {**params, **(config or {})}}]
+    doc["run"] = {**doc["run"], "baseline": None}
+    if scenarios is not None:
+        if not 1 <= scenarios <= suite_cfg.scenarios.n:
+            raise ValueError(f"--scenarios: 1 to {suite_cfg.scenarios.n}, got {scenarios}")
+        doc["scenarios"] = {**doc["scenarios"], "n": scenarios}
+    entry_cfg = BenchConfig.model_validate(doc)
+    key = entry_cfg.controllers[0].key
+    keys = [c.key for c in committed_cfg.controllers]
+    if key in keys:
+        raise ValueError(f"--label: {key!r} is a committed entry of {suite_cfg.name}; name the "
+                         "entry otherwise (--label)")
+    out = Path(out)
+    run_bench(entry_cfg, out, Path(store), workers, progress, argv=argv or ["evaluate", spec])
+    source, digest = _source_hash(cls)
+    run = json.loads((out / "run.json").read_text())
+    run["entry"] = {"spec": spec, "label": key, "class": f"{cls.__module__}.{cls.__qualname__}",
+                    "source": source, "source_sha256": digest, "declared_tuning": declared,
+                    "uses_ground_truth": bool(cls.uses_ground_truth),
+                    "suite": {"config": str(suite), "results": str(results),
+                              "config_hash": record["config_hash"],
+                              "scenario_hash": record["scenario_hash"], "scenarios": scenarios
+                              or suite_cfg.scenarios.n}}
+    atomic_write(out / "run.json", strict_json(run, indent=1))
+    mine = rows_from_csv(_read_csv(out / "episodes.csv"))
+    text = merge(suite_cfg, [results, out], out)
+    return Evaluation(out, key, mine, text)
+
+
+def merge(suite: BenchConfig, folders: list[Path], out: Path | None = None) -> str:
+    """The merged leaderboard of a suite's committed folder (first) and entry folders; written
+    to ``out`` as ``merged_*`` files when given. Returns its markdown."""
+    base, *entries = (Path(f) for f in folders)
+    committed_cfg, _ = _committed(suite, base)
+    committed = rows_from_csv(_read_csv(base / "episodes.csv"))
+    keys = [c.key for c in committed_cfg.controllers if not controller_class(c.name).uses_ground_truth]
+    entry_rows, entry_keys, budgets = [], [], tuning_budgets(committed_cfg)
+    for folder in entries:
+        run = json.loads((folder / "run.json").read_text()) if (folder / "run.json").is_file() else {}
+        entry = run.get("entry") if isinstance(run.get("entry"), dict) else None
+        if entry is None:
+            raise ValueError(f"{folder}: not a folder of pipealign evaluate (no entry in run.json)")
+        if entry.get("suite") and entry["suite"]["config_hash"] != committed_cfg.config_hash:
+            raise ValueError(f"{folder}: evaluated on another suite config "
+                             f"({entry['suite']['config_hash']}, not {committed_cfg.config_hash})")
+        rows = rows_from_csv(_read_csv(folder / "episodes.csv"))
+        labels = sorted({r["controller"] for r in rows})
+        clash = [x for x in labels if x in keys or x in entry_keys]
+        if clash:
+            raise ValueError(f"{folder}: entry {clash[0]!r} is already on the leaderboard")
+        entry_rows += rows
+        entry_keys += labels
+        tuning = (entry.get("declared_tuning") or {})
+        if tuning.get("tuned_file"):
+            budgets.append({"entry": labels[0], **{k: tuning.get(k) for k in (
+                "tuned_file", "budget", "trials", "trials_pruned", "episodes_run", "steps_run",
+                "steps_budget", "trials_time_s")}})
+    ids = {(r["variant"], r["scenario"]) for r in entry_rows}
+    whole = {(r["variant"], r["scenario"]) for r in committed} <= ids
+    if not whole:  # a slice: the committed entries on the same scenarios, recomputed
+        committed = [r for r in committed if (r["variant"], r["scenario"]) in ids]
+    rows = committed + entry_rows  # the committed first: their cells keep their bootstrap seeds
+    cfg, samples, seed = committed_cfg, committed_cfg.run.bootstrap_samples, committed_cfg.run.seed
+    margins = {v.label: v.practical_difference for v in cfg.variants}
+    scored = [v.label for v in cfg.variants if v.role == "scored"]
+    baseline = cfg.run.baseline
+    if whole:
+        table = _typed(_read_csv(base / "summary.csv"))
+        aggregate = _typed(_read_csv(base / "aggregate.csv"))
+        disc = _typed(_read_csv(base / "discrimination.csv"))
+    else:
+        table, aggregate, disc = [], [], []
+    for label in entry_keys if whole else keys + entry_keys:
+        mine = [r for r in rows if r["controller"] == label]
+        with_base = [r for r in rows if r["controller"] == baseline] + mine if label != baseline else mine
+        table += suite_summary_rows(summary_rows(mine, cfg))
+        aggregate += [a for a in aggregate_rows(with_base, baseline, samples, seed + 101, scored)
+                      if a["controller"] == label]
+    pool = keys + entry_keys
+    for label in (entry_keys if whole else [None]):
+        disc += discrimination_rows(rows, pool, samples, seed + 211, margins, pairs_with=label)
+    text, board = leaderboard(cfg, table, aggregate, disc, pool, rows, budgets)
+    note = (f"Entries evaluated beside the committed {cfg.name} ({base}): "
+            + ("the committed cells as committed; each entry's pairs with every committed entry "
+               "form their own family per task (Holm). " if whole else
+               f"a slice of {len({s for _, s in ids})} scenarios per task: every cell and pair "
+               "recomputed on it, so no committed number applies. ")
+            + "The committed entries' episodes are read from episodes.csv (6 decimals), never rerun.\n\n")
+    text = f"# {cfg.name}: merged leaderboard\n\n" + note + LEADERBOARD_NOTE + text
+    if out is not None:
+        atomic_write(out / "merged_leaderboard.md", text)
+        atomic_write(out / "merged_leaderboard.csv",
+                     csv_text(board, list(dict.fromkeys(k for r in board for k in r))))
+        atomic_write(out / "merged_discrimination.csv", csv_text(disc, DISCRIMINATION_COLUMNS))
+    return text
+
+
+def evaluate_command(args) -> int:
+    """``pipealign evaluate``: the entry's run, its folder and the merged leaderboard."""
+    ev = evaluate(args.controller, args.suite, args.out, config=args.config_json, label=args.label,
+                  tuned=args.tuned, scenarios=args.scenarios, results=args.results,
+                  workers=args.workers, store=args.store, progress=not args.no_progress,
+                  argv=["pipealign", *args.argv])
+    board = ev.leaderboard
+    print(board[board.index("| task |"):].split("\n\n")[0])
+    print(f"\nwrote {ev.folder}/ ({len(ev.rows)} episodes of {ev.label}; merged_leaderboard.md)")
+    return 0
+
+
+def leaderboard_command(args) -> int:
+    """``pipealign leaderboard``: merge entry folders into the suite's leaderboard."""
+    cfg, _ = read_run(Path(args.suite_dir))
+    text = merge(cfg, [Path(args.suite_dir), *map(Path, args.entries)])
+    if args.out:
+        atomic_write(Path(args.out), text)
+        print(f"wrote {args.out}")
+    else:
+        print(text, end="")
+    return 0

@@ -1,0 +1,1 @@
+"""An LQR with a Kalman observer for pipealign (an example plugin)."""
