@@ -17,7 +17,10 @@ ValueError with one line naming the spec and the reason.
 A class may subclass :class:`~pipealign.controllers.base.Controller` (the easy path), or be a
 plain class with ``reset()`` and ``act(observation)`` (optionally a pydantic ``Config``, with
 ``Config.suggest(trial)`` to be tunable, and a ``name``): :func:`adapt` wraps it. Its
-constructor takes ``(rig, config)``, ``(rig)`` or nothing.
+constructor takes ``(rig, config)``, ``(rig)``, ``(config)`` or nothing. A file's own imports
+must be importable as they are (its folder is not added to ``sys.path``: a helper module beside
+it belongs in a package), and a file plugin runs on the local backend (Ray's workers would not
+know its module).
 """
 
 from __future__ import annotations
@@ -74,7 +77,9 @@ def load_controller(spec: str) -> type[Controller]:
                              "name one as package.module:Class or path/to/file.py:Class")
         try:
             obj = found[0].load()
-        except Exception as exc:  # noqa: BLE001 - one line naming the spec
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - one line naming the spec (SystemExit too)
             raise ValueError(f"controller {spec!r}: its entry point {found[0].value!r} does not "
                              f"import ({type(exc).__name__}: {exc})") from None
     cls = adapt(obj, spec)
@@ -96,14 +101,18 @@ def _import(spec: str, where: str):
         sys.modules[module] = mod  # before running it: its classes pickle by this name
         try:
             loader.loader.exec_module(mod)
-        except Exception as exc:  # noqa: BLE001 - one line naming the spec
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - one line naming the spec (SystemExit too)
             del sys.modules[module]
             raise ValueError(f"controller {spec!r}: {where} does not import "
                              f"({type(exc).__name__}: {exc})") from None
         return mod
     try:
         return importlib.import_module(where)
-    except Exception as exc:  # noqa: BLE001 - one line naming the spec
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - one line naming the spec (SystemExit too)
         raise ValueError(f"controller {spec!r}: module {where!r} does not import "
                          f"({type(exc).__name__}: {exc})") from None
 
@@ -147,9 +156,7 @@ class Adapted(Controller):
 
     def _reset(self) -> None:
         if not hasattr(self, "inner"):
-            params = list(inspect.signature(self.wrapped).parameters)
-            args = (self.rig, self.config)[:min(len(params), 2)]
-            self.inner = self.wrapped(*args)
+            self.inner = self.wrapped(*constructor_arguments(self.wrapped, self.rig, self.config))
         self.inner.reset()
 
     def _act(self, observation: dict) -> np.ndarray:
@@ -157,6 +164,30 @@ class Adapted(Controller):
 
     def __reduce__(self):
         return (_rebuild, (self.spec, self.rig, self.config))
+
+
+def constructor_arguments(cls: type, rig, config) -> tuple:
+    """What a plain class's constructor takes, by its positional parameters' names: ``config``
+    (or ``cfg``) alone gets the config, otherwise the first gets the rig and a second the
+    config; keyword-only parameters keep their defaults."""
+    kinds = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    names = [p.name for p in inspect.signature(cls).parameters.values() if p.kind in kinds]
+    if names and names[0] in ("config", "cfg"):
+        return (config,)
+    return (rig, config)[:min(len(names), 2)]
+
+
+def source_digest(cls: type) -> str | None:
+    """SHA-256 of the source a controller class comes from (its file, else its own source, as
+    for a class defined in a notebook); None where neither can be read."""
+    target = getattr(cls, "wrapped", cls)
+    try:
+        return hashlib.sha256(Path(inspect.getfile(target)).read_bytes()).hexdigest()
+    except (TypeError, OSError):
+        try:
+            return hashlib.sha256(inspect.getsource(target).encode()).hexdigest()
+        except (TypeError, OSError):
+            return None
 
 
 def _rebuild(spec: str, rig, config):

@@ -1,4 +1,4 @@
-"""Controllers from outside the package (controllers/plugins.py), their conformance checks
+"""Controllers from outside the package (controllers/registry.py), their conformance checks
 (pipealign check) and an entry evaluated beside a suite's committed entries (pipealign evaluate)."""
 
 import csv
@@ -212,7 +212,7 @@ def test_evaluate_refuses_what_would_make_the_row_dishonest(tiny_suite, tmp_path
         E.evaluate(LEADLAG, other, tmp_path / "e", results=root / "committed", store=root / "store")
 
 
-def test_an_installed_plugins_entry_point_is_checked_by_name():
+def test_an_installed_plugins_entry_point_is_checked_and_evaluated_by_name(tmp_path):
     try:
         installed = "lqr" in P.installed_names()
     except Exception:  # noqa: BLE001
@@ -223,6 +223,11 @@ def test_an_installed_plugins_entry_point_is_checked_by_name():
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "every check passed" in out.stdout
+    # And it takes its row on a two-scenario slice of the committed suite.
+    ev = E.evaluate("lqr", ROOT / "configs" / "suite.yaml", tmp_path / "lqr", scenarios=2,
+                    results=ROOT / "results" / "suite", store=tmp_path / "store")
+    assert ev.label == "lqr" and "| lqr |" not in ev.leaderboard.split("\n")[0]
+    assert "lqr" in ev.leaderboard and all(not r["failed"] for r in ev.rows)
 
 
 def test_the_python_api_takes_a_class_defined_in_a_notebook(tiny_suite):
@@ -242,3 +247,36 @@ def test_the_python_api_takes_a_class_defined_in_a_notebook(tiny_suite):
                             store=root / "store", workers=2)
     assert ev.label == "hold" and len(ev.rows) == 6 and "| hold |" not in ev.leaderboard.split("\n")[0]
     assert "hold" in (root / "hold" / "merged_leaderboard.md").read_text()
+
+
+def test_check_names_a_wrong_shape_and_a_plain_class_takes_its_config_alone(tmp_path):
+    (tmp_path / "shapes.py").write_text(
+        "import numpy as np\n\n"
+        "class Three:\n    def reset(self):\n        pass\n\n"
+        "    def act(self, observation):\n        return np.zeros(3)\n\n"
+        "class ConfigOnly:\n    def __init__(self, config):\n        self.config = config\n\n"
+        "    def reset(self):\n        pass\n\n"
+        "    def act(self, observation):\n        return np.zeros(2)\n")
+    checks = {c.name: c for c in C.run_checks(f"{tmp_path}/shapes.py:Three")}
+    assert not checks["finite commands"].ok and "shape (3,)" in checks["finite commands"].detail
+    ctl = make_controller(f"{tmp_path}/shapes.py:ConfigOnly",
+                          PipeAlignEnv(config={"resolution": 640, "sensing": "fast"}).rig_model())
+    assert ctl.inner.config is ctl.config  # given the config, not the rig
+
+
+def test_an_edited_plugin_file_changes_the_config_hash(tmp_path):
+    law = tmp_path / "law.py"
+    law.write_text("class Law:\n    def reset(self):\n        pass\n\n"
+                   "    def act(self, observation):\n        return [0.0, 0.0]\n")
+    doc = {"name": "h", "env": {"sensing": "fast", "resolution": 640},
+           "scenarios": {"kind": "random", "n": 1, "master_seed": 3},
+           "controllers": [{"name": f"{law}:Law"}]}
+    from pipealign.benchmarks.spec.config import BenchConfig
+
+    first = BenchConfig.model_validate(doc).config_hash
+    law.write_text(law.read_text().replace("0.0, 0.0", "1.0, 0.0"))
+    P.REGISTRY.pop(f"{law}:Law")  # a new process would load the edited file
+    import sys as _sys
+
+    _sys.modules.pop(next(m for m in _sys.modules if m.startswith("pipealign_plugin_law_")))
+    assert BenchConfig.model_validate(doc).config_hash != first  # its stored episodes rerun

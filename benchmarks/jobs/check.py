@@ -11,6 +11,9 @@ controller, not the frames), one scenario of a random offset and a step:
   class replaces a non-finite command by 0), every step of the episode;
 * ``reset restores it``: the same episode run twice, ``reset()`` between, gives the same
   commands to the bit (a controller that keeps state across ``reset`` fails);
+
+Each episode resets the controller and teaches it (``wants_teaching``) as the benchmark's runner
+does; a law that returns anything but two commands fails the episode's checks, naming the shape.
 * ``survives lost frames``: an episode with bursts of dropped frames and an occluded arc, then
   30 observations flagged invalid fed directly (the held values, as the env gives them, and
   NaN values, as a remote sensor may): no exception, every command finite;
@@ -52,17 +55,27 @@ def _scenarios():
     return base, faulty
 
 
+class WrongShape(ValueError):
+    """The law returned something other than two commands."""
+
+
 def _episode(env, ctl, scenario) -> tuple[np.ndarray, list[float], np.ndarray]:
-    """The raw commands of the law, its times per step and the true final error."""
+    """The raw commands of the law, its times per step and the true final error; the
+    controller is reset and, if it wants it, taught, as the benchmark's runner does."""
     obs, _ = env.reset(seed=0, options={"scenario": scenario})
+    ctl.reset()
+    if ctl.wants_teaching:
+        ctl.teach(env.aligned_observation())
     raw, times = [], []
     while True:
         t0 = time.perf_counter()
-        u = np.asarray(ctl.raw_act(obs), float).reshape(-1)  # the law's own output, unsanitised
+        u = np.asarray(ctl.raw_act(obs), float)  # the law's own output, unsanitised
         times.append(time.perf_counter() - t0)
-        raw.append(u[:2] if u.size >= 2 else np.full(2, np.nan))
-        obs, _, term, trunc, info = env.step(np.where(np.isfinite(u[:2]), u[:2], 0.0)
-                                             if u.size >= 2 else np.zeros(2))
+        if u.shape != (2,):
+            raise WrongShape(f"act returned shape {u.shape} at step {len(raw)}; a command is "
+                             "two speeds, mm/s (horizontal, vertical)")
+        raw.append(u)
+        obs, _, term, trunc, info = env.step(np.where(np.isfinite(u), u, 0.0))
         if term or trunc:
             return np.array(raw), times, np.asarray(info["true_error_mm"])
 
@@ -72,9 +85,11 @@ def run_checks(spec: str, config: dict | None = None) -> list[Check]:
     from pipealign.envs.pipe_align_env import PipeAlignEnv
 
     out: list[Check] = []
+    base, faulty = _scenarios()
     try:
         cls = controller_class(spec)
         env = PipeAlignEnv(config=RIG)
+        env.reset(seed=0, options={"scenario": base})  # built after reset, as the runner does
         rig = env.rig_model()
         ctl = make_controller(spec, rig, config or {})
     except Exception as exc:  # noqa: BLE001 - a check reports, it does not crash
@@ -84,10 +99,8 @@ def run_checks(spec: str, config: dict | None = None) -> list[Check]:
     out.append(Check("observations only", not oracle,
                      "reads ground truth: an oracle cannot enter a leaderboard" if oracle
                      else "declares no use of ground truth"))
-    base, faulty = _scenarios()
     limit = rig.speed_limit
     try:
-        ctl.reset()
         first, times, err = _episode(env, ctl, base)
     except Exception as exc:  # noqa: BLE001
         out += [Check(n, False, "the episode raised: " + _why(exc))
@@ -101,7 +114,6 @@ def run_checks(spec: str, config: dict | None = None) -> list[Check]:
         out.append(Check("within the drive's limits", within,
                          f"peak {peak:.1f} mm/s against the {limit:g} mm/s limit"))
         try:
-            ctl.reset()
             second, _, _ = _episode(env, ctl, base)
             same = first.shape == second.shape and np.array_equal(first, second, equal_nan=True)
             where = "" if same else _first_difference(first, second)
@@ -118,7 +130,6 @@ def run_checks(spec: str, config: dict | None = None) -> list[Check]:
 
 def _survives(env, ctl, faulty) -> tuple[bool, str]:
     try:
-        ctl.reset()
         raw, _, _ = _episode(env, ctl, faulty)
         obs, _ = env.reset(seed=0, options={"scenario": faulty})
         ctl.reset()

@@ -11,9 +11,10 @@ on), plus the merged tables:
   committed entries' cells (IQMs, intervals, aggregate) are the committed ``summary.csv`` and
   ``aggregate.csv`` as they are; the entry's come from its own episodes with the same
   statistics, its P(better than the baseline) paired with the baseline's committed episodes.
-* ``merged_discrimination.csv``: the committed pairs as committed, and the entry's pairs with
-  every committed entry, Holm within each task over the entry's pairs (the committed pairs keep
-  their family), verdicts against the suite's practical differences.
+* ``merged_discrimination.csv``: the committed pairs as committed, and each entry's pairs with
+  every committed entry, Holm within each task over that entry's pairs (the committed pairs keep
+  their family), verdicts against the suite's practical differences. Entries merged together
+  are not paired with each other (each is compared with the committed field).
 
 With ``--scenarios N`` (a quick look on the split's first N scenarios) nothing committed can be
 kept as it is: every cell and pair is recomputed from the committed episodes of those N
@@ -23,7 +24,6 @@ scenarios, and the tables say so.
 from __future__ import annotations
 
 import csv
-import hashlib
 import inspect
 import json
 from dataclasses import dataclass
@@ -44,8 +44,11 @@ from pipealign.benchmarks.analysis.summary import summary_rows
 from pipealign.benchmarks.jobs.bench import read_run, run_bench
 from pipealign.benchmarks.reports.report import csv_text, tuning_budgets
 from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
+from pipealign.benchmarks.spec.scenarios import scenarios
 from pipealign.controllers import controller_class
+from pipealign.controllers.registry import source_digest
 from pipealign.envs.files import atomic_write, strict_json
+from pipealign.envs.world.scenario import ScenarioSet
 
 
 @dataclass
@@ -74,9 +77,14 @@ def _tuned_params(path: Path, suite: BenchConfig, spec: str) -> tuple[dict, dict
         doc = yaml.safe_load(Path(path).read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ValueError(f"--tuned {path}: cannot read it ({exc})") from None
-    if not isinstance(doc.get("params"), dict) or doc.get("controller") != spec:
+    named = doc.get("controller")
+    try:  # the same class, however its spec is written (a relative or an absolute path)
+        same = isinstance(named, str) and controller_class(named) is controller_class(spec)
+    except ValueError:
+        same = False
+    if not isinstance(doc.get("params"), dict) or not same:
         raise ValueError(f"--tuned {path}: not pipealign tune's output for {spec!r} "
-                         f"(its controller is {doc.get('controller')!r})")
+                         f"(its controller is {named!r})")
     study = doc.get("study") or {}
     seed = (study.get("tuning_split") or {}).get("master_seed")
     if seed is None:
@@ -90,12 +98,11 @@ def _tuned_params(path: Path, suite: BenchConfig, spec: str) -> tuple[dict, dict
     return doc["params"], {"tuned_file": str(path), "tuning_master_seed": seed, **budget}
 
 
-def _source_hash(cls) -> tuple[str | None, str | None]:
+def _source(cls) -> str | None:
     try:
-        path = Path(inspect.getfile(getattr(cls, "wrapped", cls)))
-        return str(path), hashlib.sha256(path.read_bytes()).hexdigest()
+        return str(Path(inspect.getfile(getattr(cls, "wrapped", cls))))
     except (TypeError, OSError):
-        return None, None
+        return None
 
 
 def _committed(suite: BenchConfig, results: Path) -> tuple[BenchConfig, dict]:
@@ -104,6 +111,10 @@ def _committed(suite: BenchConfig, results: Path) -> tuple[BenchConfig, dict]:
         raise ValueError(f"{results}: made from another suite config (config hash "
                          f"{record['config_hash']}; {suite.name}'s is {suite.config_hash} here): "
                          f"rerun pipealign bench on it, or pass the matching --results")
+    here = ScenarioSet(name=suite.name, scenarios=tuple(scenarios(suite))).content_hash
+    if record["scenario_hash"] != here:
+        raise ValueError(f"{results}: its episodes ran other scenarios ({record['scenario_hash']}) "
+                         f"than {suite.name} draws here ({here}): rerun pipealign bench on it")
     return cfg, record
 
 
@@ -163,6 +174,10 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
     results = Path(results or Path("results") / suite_cfg.name)
     committed_cfg, record = _committed(suite_cfg, results)
     cls = controller_class(spec)  # ValueError naming the spec
+    if cls.uses_ground_truth:
+        raise ValueError(f"{spec!r} reads ground truth (an oracle): it cannot enter a leaderboard")
+    if tuned is not None and label is None:
+        label = f"{cls.name}.tuned"  # the label rule of the committed entries
     params, declared = ({}, {"tuning": "none: the entry's own parameters"}) if tuned is None \
         else _tuned_params(Path(tuned), suite_cfg, spec)
     doc = suite_cfg.record()
@@ -178,12 +193,14 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
     if key in keys:
         raise ValueError(f"--label: {key!r} is a committed entry of {suite_cfg.name}; name the "
                          "entry otherwise (--label)")
+
     out = Path(out)
     run_bench(entry_cfg, out, Path(store), workers, progress, argv=argv or ["evaluate", spec])
-    source, digest = _source_hash(cls)
+    inner = getattr(cls, "wrapped", cls)
     run = json.loads((out / "run.json").read_text())
-    run["entry"] = {"spec": spec, "label": key, "class": f"{cls.__module__}.{cls.__qualname__}",
-                    "source": source, "source_sha256": digest, "declared_tuning": declared,
+    run["entry"] = {"spec": spec, "label": key, "class": f"{inner.__module__}.{inner.__qualname__}",
+                    "source": _source(cls), "source_sha256": source_digest(cls),
+                    "declared_tuning": declared,
                     "uses_ground_truth": bool(cls.uses_ground_truth),
                     "suite": {"config": str(suite), "results": str(results),
                               "config_hash": record["config_hash"],
@@ -213,6 +230,13 @@ def merge(suite: BenchConfig, folders: list[Path], out: Path | None = None) -> s
                              f"({entry['suite']['config_hash']}, not {committed_cfg.config_hash})")
         rows = rows_from_csv(_read_csv(folder / "episodes.csv"))
         labels = sorted({r["controller"] for r in rows})
+        if not labels:
+            raise ValueError(f"{folder}: its episodes.csv holds no episode")
+        ran = {(r["variant"], r["scenario"]) for r in rows}
+        if entry_rows and ran != {(r["variant"], r["scenario"]) for r in entry_rows}:
+            raise ValueError(f"{folder}: ran {len({s for _, s in ran})} scenarios per task, the "
+                             "folders before it another set (a --scenarios slice and a whole split "
+                             "cannot share a leaderboard: their pairs need the same scenarios)")
         clash = [x for x in labels if x in keys or x in entry_keys]
         if clash:
             raise ValueError(f"{folder}: entry {clash[0]!r} is already on the leaderboard")
@@ -245,8 +269,12 @@ def merge(suite: BenchConfig, folders: list[Path], out: Path | None = None) -> s
         aggregate += [a for a in aggregate_rows(with_base, baseline, samples, seed + 101, scored)
                       if a["controller"] == label]
     pool = keys + entry_keys
-    for label in (entry_keys if whole else [None]):
-        disc += discrimination_rows(rows, pool, samples, seed + 211, margins, pairs_with=label)
+    if whole:  # each entry against the committed ones, a family of its own per task
+        for label in entry_keys:
+            disc += discrimination_rows(rows, keys + [label], samples, seed + 211, margins,
+                                        pairs_with=label)
+    else:  # a slice: every pair recomputed, entries against entries too
+        disc = discrimination_rows(rows, pool, samples, seed + 211, margins)
     text, board = leaderboard(cfg, table, aggregate, disc, pool, rows, budgets)
     note = (f"Entries evaluated beside the committed {cfg.name} ({base}): "
             + ("the committed cells as committed; each entry's pairs with every committed entry "

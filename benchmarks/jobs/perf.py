@@ -210,16 +210,21 @@ def serve_benchmark(size: int = 1920, frames: int = 60) -> dict:
 
 
 def workload_benchmark(root: Path) -> dict:
-    """Two whole jobs timed as a user runs them (together about 4 minutes): ``pipealign bench
-    configs/paper.yaml`` from an empty episode store on its 2 workers (report included), and
-    ``pipealign train configs/ppo_fast.yaml --seed 0`` (800k steps on the batched env), each in a
-    fresh process writing under ``root``. The PPO seed's success and steady-state error are
-    ``results/random_ppo_fast/``'s evaluation, not rerun here."""
+    """Three whole jobs timed as a user runs them (together about 7 minutes): ``pipealign bench
+    configs/paper.yaml`` from an empty episode store on its 2 workers (report included),
+    ``pipealign train configs/ppo_fast.yaml --seed 0`` (800k steps on the batched env), and
+    ``pipealign evaluate`` of the single-file example controller on the whole suite's split (its
+    450 episodes from an empty store, the committed entries read, the merged leaderboard
+    written), each in a fresh process writing under ``root``. The PPO seed's success and
+    steady-state error are ``results/random_ppo_fast/``'s evaluation, not rerun here."""
     repo = Path(__file__).resolve().parents[2]
     jobs = {"paper_bench": ["bench", str(repo / "configs/paper.yaml"), "--out", str(root / "paper"),
                             "--store", str(root / "store"), "--no-progress"],
             "ppo_fast_seed": ["train", str(repo / "configs/ppo_fast.yaml"), "--seed", "0",
-                              "--out", str(root / "ppo_fast"), "--no-progress"]}
+                              "--out", str(root / "ppo_fast"), "--no-progress"],
+            "evaluate_suite": ["evaluate", f"{repo}/examples/leadlag_controller.py:LeadLag",
+                               "--suite", str(repo / "configs/suite.yaml"), "--out",
+                               str(root / "entry"), "--store", str(root / "store"), "--no-progress"]}
     out = {}
     for name, argv in jobs.items():
         t0 = time.perf_counter()
@@ -229,7 +234,7 @@ def workload_benchmark(root: Path) -> dict:
             raise ValueError(f"--long: `pipealign {' '.join(argv[:2])}` failed "
                              f"(exit {done.returncode}); no {name} figure")
         out[name] = {"wall_s": round(time.perf_counter() - t0, 1),
-                     "on": "2 workers" if name == "paper_bench" else "one process"}
+                     "on": "one process" if name == "ppo_fast_seed" else "2 workers"}
     return out
 
 
@@ -263,6 +268,7 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
            ("1920x1920", "env_step_fast"): ">= 10000/s", ("640x640", "env_step_fast"): ">= 10000/s",
            ("batched", "vector_fast_n256"): ">= 250000/s",
            ("workloads", "paper_bench"): "<= 60 s", ("workloads", "ppo_fast_seed"): "<= 120 s",
+           ("workloads", "evaluate_suite"): "<= 180 s",
            ("serve", "op0_1920"): ">= 30 frames/s"}
 #: The batched env's sizes ``pipealign perf`` measures (one core), beside the single fast env.
 VECTOR_SIZES = (1, 16, 64, 256)

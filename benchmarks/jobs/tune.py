@@ -181,7 +181,8 @@ def study_name(cfg: BenchConfig, name: str) -> str:
             del tuning[key]
     doc = {"split": split.config_hash, "tuning": tuning, "controller": name}
     digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:10]
-    return f"{cfg.name}-{name}-{digest}"
+    short = controller_class(name).name if ":" in name else name  # a plugin's spec: its name
+    return f"{cfg.name}-{short}-{digest}"
 
 
 def _sampler(optuna, cfg: BenchConfig, finished: int):

@@ -205,6 +205,10 @@ class EpisodePool:
         if self._remote is not None:
             import ray
 
+            files = sorted({t.controller.name for t in todo if ".py:" in t.controller.name})
+            if files:
+                raise ValueError(f"controller {files[0]!r}: a file plugin runs on the local backend "
+                                 "(Ray's workers cannot import its module): install it as a package")
             return ray.get([self._remote.remote(t) for t in todo])
         if self._pool is not None:
             if not todo:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from pathlib import Path
 from typing import Literal
 
@@ -12,7 +13,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
 from pipealign.controllers import ControllerConfig, controller_class
-from pipealign.controllers.registry import is_spec
+from pipealign.controllers.registry import is_spec, source_digest
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.world.conditions import Conditions
 from pipealign.envs.world.lens import TruthLens
@@ -245,6 +246,9 @@ class BenchConfig(_Strict):
             except ValueError as exc:
                 raise ValueError(f"controllers.{i}.name: {exc}") from None
         keys = [c.key for c in self.controllers]
+        bad = [k for k in keys if not re.fullmatch(r"[A-Za-z0-9_][\w.+-]*", k)]
+        if bad:  # a label names folders of the episode store and files of the report
+            raise ValueError(f"controllers: a label is letters, digits and _ . + -, got {bad[0]!r}")
         if len(set(keys)) != len(keys):
             raise ValueError(f"controllers: labels must be unique, got {keys}")
         for i, (c, cls) in enumerate(zip(self.controllers, classes, strict=True)):
@@ -323,6 +327,13 @@ class BenchConfig(_Strict):
                 v.pop(key, None)
         _drop_unset_variant_fields(doc)
         _drop_unset_realism(doc)
+        # A plugin's episodes depend on its code, which its name does not pin: its source's
+        # digest enters the hash (an edited file reruns; pipealign's own are the version's).
+        classes = {c.name: controller_class(c.name) for c in self.controllers}
+        sources = {n: source_digest(k) for n, k in classes.items()
+                   if not getattr(k, "wrapped", k).__module__.startswith("pipealign.")}
+        if sources:
+            doc["plugin_sources"] = sources
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
