@@ -11,14 +11,15 @@ search:
   gain_inf: 5.935262508209828
   gain_slope: 0.09170174163290468
 study:
-  name: tune-ibvs-cb5495eb34
-  storage: runs/tune/tune-ibvs-cb5495eb34.db
+  name: tune-ibvs-7db20e6fa2
+  storage: /tmp/tunestoreA/tune-ibvs-7db20e6fa2.db
   sampler: TPE
   sampler_seed: 0
   startup_trials: 10
   pruner: median (after 5 trials, per batch of 6 scenarios)
-  objective: iqm of the normalized score (bound / settling time, 0 when censored or
-    failed) over the tuning split's episodes
+  objective: the mean over the tasks of each task's iqm of the normalized score (bound
+    / settling time, or a tracking task's share of the disturbance rejected; 0 when
+    censored or failed) over its episodes of the tuning split
   tuning_split:
     master_seed: 1717
     scenarios: 30
@@ -29,22 +30,27 @@ study:
   config: tune
   split_config_hash: 543e5e1613914d09
   trials: 60
-  trials_complete: 22
-  trials_pruned: 38
+  trials_complete: 43
+  trials_pruned: 85
   trials_failed: 0
   episode_budget: 1800
   episode_budget_note: 60 trials x 30 scenarios x 1 variant(s); pruned trials stop
     early
-  episodes_run: 888
-  episodes_run_this_session: 918
+  episodes_run: 1800
+  budget: steps
+  steps_budget: 1080000
+  steps_run: 1080000
+  budget_note: trials run until the executed env steps reach the budget (the last
+    trial finishes); a pruned trial counts what it ran
+  episodes_run_this_session: 1830
   best_trial: 52
   best_value: 0.9626064858798056
   best_settled_share: 1.0
   designed_value: 0.8612039469348286
   designed_settled_share: 1.0
-  trials_time_s: 127.1
-  wall_time_this_session_s: 157.0
-  git_commit: da8b03f9afa8c6432c9fddadaf748002f7d7e3de
+  trials_time_s: 170.5
+  wall_time_this_session_s: 199.7
+  git_commit: 67cdbc6f954b4761a6ecef62c2e2377a797d6878
   git_dirty: false
   command_line:
   - pipealign
@@ -52,6 +58,9 @@ study:
   - configs/tune.yaml
   - --controller
   - ibvs
-  - --workers
-  - '2'
+  - --out
+  - /tmp/tunedA/ibvs.yaml
+  - --store
+  - /tmp/tunestoreA
+  - --no-progress
   cpus: 2

@@ -12,14 +12,15 @@ search:
   r_delta: 1.4139005547986862e-05
   process_noise_disturbance_mm: 2.068956187913428
 study:
-  name: tune-mpc-cb6dc6d98e
-  storage: runs/tune/tune-mpc-cb6dc6d98e.db
+  name: tune-mpc-c6fdce0b62
+  storage: /tmp/tunestoreA/tune-mpc-c6fdce0b62.db
   sampler: TPE
   sampler_seed: 0
   startup_trials: 10
   pruner: median (after 5 trials, per batch of 6 scenarios)
-  objective: iqm of the normalized score (bound / settling time, 0 when censored or
-    failed) over the tuning split's episodes
+  objective: the mean over the tasks of each task's iqm of the normalized score (bound
+    / settling time, or a tracking task's share of the disturbance rejected; 0 when
+    censored or failed) over its episodes of the tuning split
   tuning_split:
     master_seed: 1717
     scenarios: 30
@@ -30,22 +31,27 @@ study:
   config: tune
   split_config_hash: f8a285b4100d1e15
   trials: 60
-  trials_complete: 33
-  trials_pruned: 27
-  trials_failed: 1
+  trials_complete: 53
+  trials_pruned: 36
+  trials_failed: 0
   episode_budget: 1800
   episode_budget_note: 60 trials x 30 scenarios x 1 variant(s); pruned trials stop
     early
-  episodes_run: 1152
-  episodes_run_this_session: 840
-  best_trial: 57
+  episodes_run: 1806
+  budget: steps
+  steps_budget: 1080000
+  steps_run: 1083600
+  budget_note: trials run until the executed env steps reach the budget (the last
+    trial finishes); a pruned trial counts what it ran
+  episodes_run_this_session: 1836
+  best_trial: 56
   best_value: 0.9596632660415882
   best_settled_share: 1.0
   designed_value: 0.8770569927860477
   designed_settled_share: 1.0
-  trials_time_s: 499.3
-  wall_time_this_session_s: 180.7
-  git_commit: cfb4c587775a2ef786e625d1d465e56f2673b2d7
+  trials_time_s: 670.8
+  wall_time_this_session_s: 699.9
+  git_commit: 67cdbc6f954b4761a6ecef62c2e2377a797d6878
   git_dirty: false
   command_line:
   - pipealign
@@ -53,6 +59,9 @@ study:
   - configs/tune.yaml
   - --controller
   - mpc
-  - --workers
-  - '2'
+  - --out
+  - /tmp/tunedA/mpc.yaml
+  - --store
+  - /tmp/tunestoreA
+  - --no-progress
   cpus: 2

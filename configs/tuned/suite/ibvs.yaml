@@ -3,54 +3,54 @@
 controller: ibvs
 params:
   gain: adaptive
-  gain_zero: 6.743913385658865
-  gain_inf: 1.1082543608581927
-  gain_slope: 0.09920619533839727
+  gain_zero: 3.531918719857429
+  gain_inf: 4.839459351631904
+  gain_slope: 0.031260917703583115
 search:
-  gain_zero: 6.743913385658865
-  gain_inf: 1.1082543608581927
-  gain_slope: 0.09920619533839727
+  gain_zero: 3.531918719857429
+  gain_inf: 4.839459351631904
+  gain_slope: 0.031260917703583115
 study:
-  name: tune_suite-ibvs-7f0585ddea
-  storage: runs/tune/tune_suite-ibvs-7f0585ddea.db
+  name: tune_suite-ibvs-285224987c
+  storage: /tmp/tunestoreA/tune_suite-ibvs-285224987c.db
   sampler: TPE
   sampler_seed: 0
   startup_trials: 10
   pruner: median (after 5 trials, per batch of 2 scenarios)
-  objective: iqm of the normalized score (bound / settling time, or a tracking task's
-    share of the disturbance rejected; 0 when censored or failed) over the tuning
-    split's episodes
+  objective: the mean over the tasks of each task's iqm of the normalized score (bound
+    / settling time, or a tracking task's share of the disturbance rejected; 0 when
+    censored or failed) over its episodes of the tuning split
   tuning_split:
     master_seed: 1818
     scenarios: 6
     radius_mm: 300.0
     step_radius_mm: 200.0
-    variants: 8
+    variants: 12
     evaluation_master_seed: 2040
   config: tune_suite
-  split_config_hash: df89480b51bd62ea
-  trials: 60
-  trials_complete: 30
-  trials_pruned: 90
+  split_config_hash: 1c8fd97a432a0e45
+  trials: 45
+  trials_complete: 24
+  trials_pruned: 61
   trials_failed: 0
-  episode_budget: 2880
-  episode_budget_note: 60 trials x 6 scenarios x 8 variant(s); pruned trials stop
+  episode_budget: 3240
+  episode_budget_note: 45 trials x 6 scenarios x 12 variant(s); pruned trials stop
     early
-  episodes_run: 2880
+  episodes_run: 3240
   budget: steps
-  steps_budget: 1728000
-  steps_run: 1728000
+  steps_budget: 1822500
+  steps_run: 1822500
   budget_note: trials run until the executed env steps reach the budget (the last
     trial finishes); a pruned trial counts what it ran
-  episodes_run_this_session: 0
-  best_trial: 98
-  best_value: 0.9223212883038933
-  best_settled_share: 0.7708333333333334
-  designed_value: 0.864867932250735
-  designed_settled_share: 0.7708333333333334
-  trials_time_s: 321.0
-  wall_time_this_session_s: 58.7
-  git_commit: a9eddf8a4a20f260b60a1cb6131dbd487d8032a7
+  episodes_run_this_session: 3312
+  best_trial: 65
+  best_value: 0.7101203491262299
+  best_settled_share: 0.7638888888888888
+  designed_value: 0.696495874815361
+  designed_settled_share: 0.7638888888888888
+  trials_time_s: 328.3
+  wall_time_this_session_s: 369.8
+  git_commit: 67cdbc6f954b4761a6ecef62c2e2377a797d6878
   git_dirty: false
   command_line:
   - pipealign
@@ -58,9 +58,9 @@ study:
   - configs/tune_suite.yaml
   - --controller
   - ibvs
-  - --workers
-  - '1'
-  - --no-progress
   - --out
-  - /tmp/tuned_ibvs.yaml
+  - /tmp/tunedA/suite_ibvs.yaml
+  - --store
+  - /tmp/tunestoreA
+  - --no-progress
   cpus: 2
