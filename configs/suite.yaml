@@ -50,6 +50,7 @@ variants:
     purpose: a heavy pipe, its speed loop's time constant 1-3 s (the controllers' model 1.5 s) and the acceleration limited to 150 mm/s^2; a task the speed limit does not decide
     env: {lunette: {tau_s: 1.5, accel_limit_mm_s2: 150.0}}
     conditions: {seed: 11, tau_scale: [0.667, 2.0]}
+    kept_because: no entry yet serves a pipe 20-60 times slower than the nominal with the parameter set that serves the other tasks - MPC, which plans on the model, settles some of them, the fixed-gain laws none - so this is the suite's open problem, not a tie
   - label: low-rate
     purpose: the camera at 12.5 frames per second, the control period tied to it (80 ms, one frame of latency)
     env: {dt_s: 0.08, horizon_steps: 150}
