@@ -162,16 +162,19 @@ def _cells(path: Path, entries: set[str]) -> dict:
 def test_evaluate_ranks_an_entry_beside_the_committed_ones_without_rerunning_them(tiny_suite, monkeypatch):
     root = tiny_suite
     ran = []
-    real = E.run_bench
+    real = E.runner.run
 
     def spy(cfg, *a, **k):
         ran.append([c.key for c in cfg.controllers])
         return real(cfg, *a, **k)
 
-    monkeypatch.setattr(E, "run_bench", spy)
+    monkeypatch.setattr(E.runner, "run", spy)
     ev = E.evaluate(LEADLAG, root / "tinysuite.yaml", root / "entry", results=root / "committed",
                     store=root / "store")
     assert ran == [["leadlag"]]  # only the entry ran
+    bounds = {(r["variant"], r["scenario"]): r["oracle_settling_s"]
+              for r in csv.DictReader((root / "committed" / "episodes.csv").open())}
+    assert all(bounds[(r["variant"], r["scenario"])] == f"{r['oracle_settling_s']:.6f}" for r in ev.rows)
     assert len(ev.rows) == 6 and {r["controller"] for r in ev.rows} == {"leadlag"}
     committed = _cells(root / "committed" / "leaderboard.csv", {"pid_pbvs", "mpc"})
     merged = _cells(root / "entry" / "merged_leaderboard.csv", {"pid_pbvs", "mpc"})

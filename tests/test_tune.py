@@ -189,3 +189,13 @@ def test_the_objective_weighs_every_task_the_same():
     assert T.aggregate_score(rows, "iqm") == pytest.approx(0.5)
     assert T.aggregate_score(rows + [{"variant": "hard", "score": float("nan")}], "mean") == 0.5
     assert T.aggregate_score([], "iqm") == 0.0
+
+
+def test_a_plugin_is_tuned_by_its_spec_and_written_under_its_name(folder):
+    spec = f"{Path(__file__).resolve().parents[1]}/examples/leadlag_controller.py:LeadLag"
+    cfg = load_bench_config(folder / "tinytune.yaml")
+    assert main(["tune", str(folder / "tinytune.yaml"), "--controller", spec, "--trials", "2",
+                 "--store", str(folder / "st"), "--no-progress"]) == 0
+    doc = yaml.safe_load((folder / "tuned" / "leadlag.yaml").read_text())
+    assert doc["controller"] == spec and set(doc["params"]) <= {"k", "zero", "pole"}
+    assert T.study_name(cfg, spec).startswith("tinytune-leadlag-")  # no path in a file name

@@ -41,10 +41,12 @@ from pipealign.benchmarks.analysis.suite import (
     suite_summary_rows,
 )
 from pipealign.benchmarks.analysis.summary import summary_rows
-from pipealign.benchmarks.jobs.bench import read_run, run_bench
-from pipealign.benchmarks.reports.report import csv_text, tuning_budgets
+from pipealign.benchmarks.jobs.bench import read_run
+from pipealign.benchmarks.reports.report import csv_text, tuning_budgets, write_outputs
+from pipealign.benchmarks.running import runner
+from pipealign.benchmarks.running.provenance import provenance
 from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
-from pipealign.benchmarks.spec.scenarios import scenarios
+from pipealign.benchmarks.spec.scenarios import scenarios as split_scenarios
 from pipealign.controllers import controller_class
 from pipealign.controllers.registry import source_digest
 from pipealign.envs.files import atomic_write, strict_json
@@ -111,11 +113,20 @@ def _committed(suite: BenchConfig, results: Path) -> tuple[BenchConfig, dict]:
         raise ValueError(f"{results}: made from another suite config (config hash "
                          f"{record['config_hash']}; {suite.name}'s is {suite.config_hash} here): "
                          f"rerun pipealign bench on it, or pass the matching --results")
-    here = ScenarioSet(name=suite.name, scenarios=tuple(scenarios(suite))).content_hash
+    here = ScenarioSet(name=suite.name, scenarios=tuple(split_scenarios(suite))).content_hash
     if record["scenario_hash"] != here:
         raise ValueError(f"{results}: its episodes ran other scenarios ({record['scenario_hash']}) "
                          f"than {suite.name} draws here ({here}): rerun pipealign bench on it")
     return cfg, record
+
+
+def committed_bounds(results: Path) -> dict[tuple[str, str], list[float]]:
+    """Each (task, scenario)'s time-optimal bounds as the committed episodes recorded them (the
+    same scenarios and rig, so the same bounds): a suite's bounds take two minutes to solve."""
+    out = {}
+    for r in rows_from_csv(_read_csv(Path(results) / "episodes.csv")):
+        out.setdefault((r["variant"], r["scenario"]), [r["oracle_settling_s"], r["oracle_recovery_s"]])
+    return out
 
 
 def _read_csv(path: Path) -> list[dict[str, str]]:
@@ -195,7 +206,10 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
                          "entry otherwise (--label)")
 
     out = Path(out)
-    run_bench(entry_cfg, out, Path(store), workers, progress, argv=argv or ["evaluate", spec])
+    origin = provenance(argv or ["evaluate", spec])  # before any output is written
+    results_ = runner.run(entry_cfg, Path(store), workers or entry_cfg.run.workers, progress=progress)
+    sset = ScenarioSet(name=entry_cfg.name, scenarios=tuple(split_scenarios(entry_cfg)))
+    write_outputs(out, entry_cfg, results_, committed_bounds(results), sset.content_hash, origin)
     inner = getattr(cls, "wrapped", cls)
     run = json.loads((out / "run.json").read_text())
     run["entry"] = {"spec": spec, "label": key, "class": f"{inner.__module__}.{inner.__qualname__}",
