@@ -119,6 +119,12 @@ def test_the_suite_report_leads_with_its_leaderboard_and_tracking_tasks_show_tra
             stored |= {k.rsplit("/", 1)[0] for k in z.files}
     for c in sorted({r["controller"] for r in bad}):
         assert f'alt="failure_{c}"' in html, c
-    missing = [r for r in bad if not r["failed"]
-               and f"{r['variant']}:{r['controller']}/{r['scenario']}/{r['training_seed']}" not in stored]
-    assert not missing, missing[:3]
+    from pipealign.benchmarks.reports.report import INSPECT_PER_CELL
+
+    cells: dict = {}
+    for r in bad:
+        if not r["failed"]:
+            key = f"{r['variant']}:{r['controller']}/{r['scenario']}/{r['training_seed']}"
+            cells.setdefault((r["variant"], r["controller"]), []).append(key in stored)
+    short = {c: (sum(s), len(s)) for c, s in cells.items() if sum(s) < min(len(s), INSPECT_PER_CELL)}
+    assert not short, short  # each task x entry keeps its failures up to the cap

@@ -9,7 +9,7 @@ import pytest
 
 from pipealign.benchmarks.analysis import stats
 from pipealign.benchmarks.analysis.verdicts import ceiling_gaps, leave_one_out, pair_verdict
-from pipealign.benchmarks.reports.report import inspected, kept_trajectories
+from pipealign.benchmarks.reports.report import INSPECT_PER_CELL, inspected, kept_trajectories
 
 
 @pytest.mark.parametrize("low, high, significant, verdict", [
@@ -76,6 +76,13 @@ def test_inspect_keeps_the_first_scenario_the_failures_and_each_cells_extremes()
     assert kept == {keys[0], keys[2], keys[5]} | {keys[0]}  # first, failed, best/worst
     assert not inspected(rows[5], {"vib"}) and inspected(rows[2], {"vib"})
     assert kept_trajectories("first", keys, rows, set()) == {keys[0], keys[5]}
+    # A task x entry failing everywhere keeps INSPECT_PER_CELL failures (its worst first) and its best.
+    many = [("hard", "a", f"s{i:02d}", 0) for i in range(12)]
+    lost = [_row("hard", "a", 1.0, scenario=k[2], score=0.01 * (i % 7), success=False)
+            for i, k in enumerate(many)]
+    kept = kept_trajectories("inspect", many, lost, set())
+    # the worst five (s00 and s07 at 0, s01 and s08 at 0.01, s02), the first (s00), the best (s06)
+    assert kept == {many[i] for i in (0, 7, 1, 8, 2, 6)} and INSPECT_PER_CELL == 5
     assert kept_trajectories("all", keys, rows, set()) == set(keys)
 
 

@@ -130,6 +130,9 @@ def inspected(row: dict, tracking: set[str]) -> bool:
     return bool(row["failed"] or row["failure"] or (row["variant"] not in tracking and not row["success"]))
 
 
+INSPECT_PER_CELL = 5  # failures kept per task x entry in inspect.npz; the store keeps them all
+
+
 def kept_trajectories(mode: str, keys: list, rows: list[dict], tracking: set[str]) -> set:
     """The episodes whose arrays trajectories.npz keeps (``RunSpec.trajectories``); ``rows``
     are the episode rows in ``keys``' order."""
@@ -138,11 +141,18 @@ def kept_trajectories(mode: str, keys: list, rows: list[dict], tracking: set[str
     first = min(k[2] for k in keys)
     kept = {k for k in keys if k[2] == first}
     if mode == "inspect":
-        kept |= {k for k, r in zip(keys, rows, strict=True) if inspected(r, tracking)}
+        bad: dict = {}
         cells: dict = {}
         for k, r in zip(keys, rows, strict=True):
+            score = r["score"] if math.isfinite(r["score"]) else -1.0
+            if inspected(r, tracking) and not r["failed"]:  # a crashed episode has no arrays
+                bad.setdefault((k[0], k[1]), []).append((score, k))
             if math.isfinite(r["score"]):
                 cells.setdefault((k[0], k[1]), []).append((r["score"], k))
+        # At most INSPECT_PER_CELL of a task x entry's failures (its worst, then the first by
+        # key): an entry failing a whole task would otherwise fill the file with one story.
+        for failures in bad.values():
+            kept |= {k for _, k in sorted(failures)[:INSPECT_PER_CELL]}
         for scored in cells.values():
             kept |= {min(scored)[1], max(scored)[1]}
     return kept
