@@ -1,6 +1,12 @@
-"""What the PPO policy sees and commands: its features of a ``PipeAlign-v0`` observation, the
-action's map to a speed command, the symmetry the network respects (``MIRROR``), and the
-wrapper that gives the env this interface for training."""
+"""What a learned policy sees and commands: its features of a ``PipeAlign-v0`` observation, with
+an optional history of earlier frames, the action's map to a speed command, the symmetry the
+networks respect (``mirror``), and the wrapper that gives the env this interface for training.
+
+History: a delayed MDP is Markov again when the state carries the commands still in flight
+(Katsikopoulos & Engelbrecht, IEEE TAC 2003), so the features can stack the last ``history``
+frames behind the current one (rl-baselines3-zoo's ``HistoryWrapper`` does the same), zeros
+before the episode's first frame. ``history: 0`` is the memoryless policy: the frame alone.
+"""
 
 from __future__ import annotations
 
@@ -8,19 +14,59 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-N_FEATURES = 8
+N_FEATURES = 8  # one frame's features
 COARSE_MM, FINE_MM, AGE_STEPS = 100.0, 2.0, 20.0
-#: The point reflection through the camera's axis, on the features: offset and command flip.
+#: The point reflection through the camera's axis, on one frame: offset and command flip.
 MIRROR = (-1.0,) * 6 + (1.0, 1.0)
 
 
 def policy_features(observation: dict, speed_limit: float) -> np.ndarray:
-    """The policy's input (float32, N_FEATURES) from a ``PipeAlign-v0`` observation."""
+    """One frame's features (float32, N_FEATURES) of a ``PipeAlign-v0`` observation."""
     e = np.asarray(observation["centre_mm"], np.float64)
     u = np.asarray(observation["previous_command"], np.float64) / speed_limit
     valid = float(observation["valid"][0])
     age = min(float(observation["age_steps"][0]), AGE_STEPS) / AGE_STEPS
     return np.array([*(e / COARSE_MM), *np.tanh(e / FINE_MM), *u, valid, age], np.float32)
+
+
+def n_features(history: int) -> int:
+    """The policy's input size with ``history`` earlier frames."""
+    return N_FEATURES * (history + 1)
+
+
+def history_of(n: int) -> int:
+    """The history a policy with ``n`` inputs was trained with (ValueError if none fits)."""
+    if n < N_FEATURES or n % N_FEATURES:
+        raise ValueError(f"a policy of {n} inputs: not a whole number of {N_FEATURES}-feature frames")
+    return n // N_FEATURES - 1
+
+
+def mirror(n: int) -> tuple[float, ...]:
+    """``MIRROR`` on each of the ``n // N_FEATURES`` stacked frames."""
+    return MIRROR * (history_of(n) + 1)
+
+
+class FeatureHistory:
+    """The current frame's features and the last ``history`` frames' behind them, for ``rows``
+    environments at once (a batched env's sub-envs; 1 for a single env or a controller)."""
+
+    def __init__(self, history: int, rows: int = 1):
+        if history < 0:
+            raise ValueError(f"history: at least 0, got {history}")
+        self.history = history
+        self.frames = np.zeros((rows, history + 1, N_FEATURES), np.float32)
+
+    def reset(self, rows=slice(None)) -> None:
+        """Forget ``rows``' earlier frames (a new episode)."""
+        self.frames[rows] = 0.0
+
+    def push(self, features: np.ndarray, rows=slice(None)) -> np.ndarray:
+        """Add each row's newest frame; the stacked features (newest first), (rows, n_features)."""
+        f = self.frames[rows]
+        f[:, 1:] = f[:, :-1].copy()
+        f[:, 0] = features
+        self.frames[rows] = f
+        return f.reshape(len(f), -1).copy()
 
 
 def command_of_action(action: np.ndarray, speed_limit: float) -> np.ndarray:
@@ -30,18 +76,24 @@ def command_of_action(action: np.ndarray, speed_limit: float) -> np.ndarray:
 
 
 class PolicyInterface(gym.Wrapper):
-    """``PipeAlign-v0`` as the policy meets it: features in, a fraction of the speed limit out."""
+    """``PipeAlign-v0`` as the policy meets it: features (with ``history`` earlier frames) in, a
+    fraction of the speed limit out."""
 
-    def __init__(self, env: gym.Env, speed_limit: float):
+    def __init__(self, env: gym.Env, speed_limit: float, history: int = 0):
         super().__init__(env)
         self.speed_limit = float(speed_limit)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (N_FEATURES,), np.float32)
+        self.memory = FeatureHistory(history)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (n_features(history),), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    def _features(self, obs: dict) -> np.ndarray:
+        return self.memory.push(policy_features(obs, self.speed_limit))[0]
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
-        return policy_features(obs, self.speed_limit), info
+        self.memory.reset()
+        return self._features(obs), info
 
     def step(self, action):
         obs, reward, term, trunc, info = self.env.step(command_of_action(action, self.speed_limit))
-        return policy_features(obs, self.speed_limit), reward, term, trunc, info
+        return self._features(obs), reward, term, trunc, info

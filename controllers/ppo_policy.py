@@ -3,10 +3,10 @@
 The rig is symmetric under the point reflection through the camera's axis: a pipe off by ``e``
 moving at ``u`` is the mirror image of one off by ``-e`` moving at ``-u``. The actor is built to
 respect that: its mean action is ``W (h(f) - h(M f))`` with ``M`` flipping the signs of the
-offset and command features (``controllers.ppo_features.MIRROR``) and no output bias, so it is an odd
-function of them and exactly zero at the goal at rest. A plain MLP learns an almost odd function
-with a small bias, and a bias is a steady-state error: the policy comes to rest where its output
-crosses zero, tenths of a millimetre off the axis. The critic is a plain MLP.
+offset and command features of every stacked frame (``controllers.ppo_features.mirror``) and no
+output bias, so it is an odd function of them and exactly zero at the goal at rest. A plain MLP
+learns an almost odd function with a small bias, and a bias is a steady-state error: the policy
+comes to rest where its output crosses zero, tenths of a millimetre off the axis. The critic is a plain MLP.
 
 Observations reach the network unnormalised (the features are already of unit scale, and a
 running mean would break the symmetry); ``VecNormalize`` normalises the reward only.
@@ -19,7 +19,7 @@ from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from torch import nn
 
-from .ppo_features import MIRROR
+from .ppo_features import mirror
 
 
 def _mlp(n_in: int, arch: list[int], activation) -> nn.Sequential:
@@ -46,7 +46,7 @@ class OddActorExtractor(nn.Module):
         self.policy_net = _mlp(feature_dim, arch, activation)
         self.value_net = _mlp(feature_dim, arch, activation)
         self.latent_dim_pi = self.latent_dim_vf = arch[-1] if arch else feature_dim
-        self.register_buffer("mirror", torch.tensor(MIRROR, dtype=torch.float32))
+        self.register_buffer("mirror", torch.tensor(mirror(feature_dim), dtype=torch.float32))
 
     def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
         return _forward(self.policy_net, features) - _forward(self.policy_net, features * self.mirror)

@@ -116,7 +116,7 @@ def test_train_and_eval_scenarios_are_disjoint():
     streams = [e.env.env for e in venv.envs]
     assert all(isinstance(s, ScenarioStream) for s in streams)
     assert [s.scenario(1).id for s in streams] == [f"rand1-{4 + i:07d}" for i in range(4)]
-    assert ev.envs[0].env.env.scenario(2).id == "rand2-0000000"  # cycles its 2 scenarios
+    assert ev.venv.envs[0].env.scenario(2).id == "rand2-0000000"  # cycles its 2 scenarios
     with pytest.raises(ValueError, match="split.eval_seed"):
         TrainConfig.model_validate({"name": "x", "split": {"train_seed": 5, "eval_seed": 5}})
 

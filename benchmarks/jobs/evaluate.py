@@ -87,6 +87,9 @@ def _tuned_params(path: Path, suite: BenchConfig, spec: str) -> tuple[dict, dict
     if not isinstance(doc.get("params"), dict) or not same:
         raise ValueError(f"--tuned {path}: not pipealign tune's output for {spec!r} "
                          f"(its controller is {named!r})")
+    if doc.get("kind") == "recipe":
+        raise ValueError(f"--tuned {path}: a tuned training recipe, not a controller's parameters: "
+                         "train its models and evaluate with --config '{\"models_dir\": ...}'")
     study = doc.get("study") or {}
     seed = (study.get("tuning_split") or {}).get("master_seed")
     if seed is None:

@@ -3,9 +3,10 @@
 :class:`BatchedPolicyVecEnv` wraps one :class:`~pipealign.envs.vector_env.PipeAlignVectorEnv`
 (same-step autoreset, as SB3 expects: the last observation in ``infos[i]
 ["terminal_observation"]``, ``"TimeLimit.truncated"`` on a horizon's end) and maps its
-observations and actions as ``controllers.ppo.PolicyInterface`` does for one env, row by row:
-features in, a fraction of the speed limit out. ``pipealign train`` uses it with
-``train.vec_env: batched`` (SB3's ``VecMonitor`` on top gives the episodes' returns).
+observations and actions as ``controllers.ppo_features.PolicyInterface`` does for one env, row
+by row: features (each sub-env with its own history of frames) in, a fraction of the speed
+limit out. ``pipealign train`` uses it with ``train.vec_env: batched`` (SB3's ``VecMonitor`` on
+top gives the episodes' returns).
 """
 
 from __future__ import annotations
@@ -14,33 +15,41 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from pipealign.controllers.ppo_features import N_FEATURES, command_of_action, policy_features
+from pipealign.controllers.ppo_features import (
+    FeatureHistory,
+    command_of_action,
+    n_features,
+    policy_features,
+)
 from pipealign.envs.vector_env import PipeAlignVectorEnv
 
 
 def batched_features(obs: dict, speed_limit: float) -> np.ndarray:
-    """``policy_features`` of each sub-env's row of a batched observation, (N, N_FEATURES)."""
+    """``policy_features`` of each sub-env's row of a batched observation, (N, N_FEATURES): one
+    frame each."""
     n = obs["centre_mm"].shape[0]
     return np.stack([policy_features({k: v[i] for k, v in obs.items()}, speed_limit)
                      for i in range(n)])
 
 
 class BatchedPolicyVecEnv(VecEnv):
-    def __init__(self, venv: PipeAlignVectorEnv):
+    def __init__(self, venv: PipeAlignVectorEnv, history: int = 0):
         if not venv.same_step:
             raise ValueError("autoreset_mode: SB3 needs the batched env built with 'same-step'")
         self.venv = venv
         self.speed_limit = float(venv.rig_model().speed_limit)
         super().__init__(venv.num_envs,
-                         spaces.Box(-np.inf, np.inf, (N_FEATURES,), np.float32),
+                         spaces.Box(-np.inf, np.inf, (n_features(history),), np.float32),
                          spaces.Box(-1.0, 1.0, (2,), np.float32))
         self._actions = np.zeros((venv.num_envs, 2))
         self._seed: int | None = None
+        self.memory = FeatureHistory(history, venv.num_envs)
 
     def reset(self):
         obs, _ = self.venv.reset(seed=self._seed)
         self._seed = None  # seeded once, as SB3's own vec envs are
-        return batched_features(obs, self.speed_limit)
+        self.memory.reset()
+        return self.memory.push(batched_features(obs, self.speed_limit))
 
     def seed(self, seed: int | None = None):
         self._seed = seed
@@ -52,13 +61,16 @@ class BatchedPolicyVecEnv(VecEnv):
 
     def step_wait(self):
         obs, rewards, term, trunc, info = self.venv.step(self._actions)
-        features = batched_features(obs, self.speed_limit)
         dones = term | trunc
         infos = [{} for _ in range(self.num_envs)]
+        if dones.any():  # the ended episodes' last frames, then their rows start afresh
+            final = self.memory.push(batched_features(info["final_obs"], self.speed_limit)[dones], dones)
+            self.memory.reset(dones)
+        # A row just reset pushes its new episode's first frame onto zeros; the others, their next.
+        features = self.memory.push(batched_features(obs, self.speed_limit))
         if dones.any():
-            final = batched_features(info["final_obs"], self.speed_limit)
-            for i in np.flatnonzero(dones):
-                infos[i]["terminal_observation"] = final[i]
+            for j, i in enumerate(np.flatnonzero(dones)):
+                infos[i]["terminal_observation"] = final[j]
                 infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
                 infos[i]["failure"] = info["failure"][i]
         return features, rewards.astype(np.float32), dones, infos

@@ -1,4 +1,5 @@
-"""Training the RL baseline: stable-baselines3 PPO on ``PipeAlign-v0`` (``pipealign train``).
+"""Training the learned baselines on ``PipeAlign-v0`` (``pipealign train``): stable-baselines3
+PPO or SAC, or sb3-contrib's RecurrentPPO (``algorithm``), on the same features and conditions.
 
 Each training environment draws its episodes from the domain randomisation
 (:class:`~pipealign.envs.world.scenario.Randomisation`): scenario ``k`` of environment ``i`` is
@@ -6,14 +7,17 @@ Each training environment draws its episodes from the domain randomisation
 numbers, so a run is reproducible and no two environments share an episode. The held-out
 evaluation scenarios come from ``split.eval_seed`` (a different master seed: the split is
 disjoint by construction, and the config refuses equal seeds). The policy meets the env through
-:class:`~pipealign.controllers.ppo.PolicyInterface`, the same mapping the controller uses.
+:class:`~pipealign.controllers.ppo_features.PolicyInterface`, the same mapping (and the same
+``history`` of frames) the controller uses. Each env is wrapped in one ``Monitor`` (single envs)
+or the vector in one ``VecMonitor`` (the batched env, and the evaluation env always), never both.
 
 A run directory holds ``model.zip`` and ``vecnormalize.pkl`` (what the controller loads),
 ``config.json`` (the resolved config), ``run.json`` (seed, split, provenance, wall time,
 environment steps, steps per second), ``progress.csv`` and the TensorBoard event file
 (``tensorboard --logdir`` on the folder), ``checkpoints/`` (model and normalisation every
 ``checkpoint_freq`` steps),
-``eval/evaluations.npz`` and ``training_curve.png``.
+``eval/evaluations.npz`` and ``training_curve.png``; with ``curve``, ``learning_curve.csv``
+(environment steps, wall time, the tuning split's aggregate score) and ``learning_curve.png``.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 from pipealign.benchmarks.spec.train_config import TrainConfig, load_train_config
-from pipealign.controllers.ppo import PolicyInterface
+from pipealign.controllers.ppo_features import PolicyInterface
 from pipealign.envs.world.conditions import training_scenario
 from pipealign.envs.world.scenario import Randomisation, Scenario
 
@@ -54,7 +58,7 @@ class ScenarioStream(gym.Wrapper):
 
 
 def _env_factory(cfg: TrainConfig, master_seed: int, first: int, stride: int,
-                 cycle: int | None = None):
+                 cycle: int | None = None, monitor: bool = True):
     def make():
         from stable_baselines3.common.monitor import Monitor
 
@@ -62,7 +66,8 @@ def _env_factory(cfg: TrainConfig, master_seed: int, first: int, stride: int,
 
         env = PipeAlignEnv(config=cfg.env)
         stream = ScenarioStream(env, cfg.randomisation, master_seed, first, stride, cycle)
-        return Monitor(PolicyInterface(stream, env.rig_model().speed_limit))
+        policy_env = PolicyInterface(stream, env.rig_model().speed_limit, cfg.history)
+        return Monitor(policy_env) if monitor else policy_env
     return make
 
 
@@ -86,7 +91,7 @@ def batched_training_env(cfg: TrainConfig):
     venv = PipeAlignVectorEnv(n, config=cfg.env, autoreset_mode="same-step")
     horizon_s = venv.horizon * venv.dt
     venv.scenario_stream = lambda i, k: training_scenario(spec, seed, i + n * k, horizon_s)
-    return VecMonitor(BatchedPolicyVecEnv(venv))
+    return VecMonitor(BatchedPolicyVecEnv(venv, cfg.history))
 
 
 def training_envs(cfg: TrainConfig):
@@ -97,92 +102,137 @@ def training_envs(cfg: TrainConfig):
 
 
 def evaluation_env(cfg: TrainConfig):
-    from stable_baselines3.common.vec_env import DummyVecEnv
+    """The held-out evaluation episodes in one ``VecMonitor`` (never a ``Monitor`` under it)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-    return DummyVecEnv([_env_factory(cfg, cfg.split.eval_seed, 0, 1, cfg.split.eval_episodes)])
+    return VecMonitor(DummyVecEnv([_env_factory(cfg, cfg.split.eval_seed, 0, 1,
+                                                cfg.split.eval_episodes, monitor=False)]))
+
+
+def build_model(cfg: TrainConfig, venv, seed: int):
+    """A fresh model of ``cfg.algorithm`` on ``venv`` (its reward normalised, the features not:
+    a running mean would break the symmetric networks' oddness)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from pipealign.controllers.ppo_policy import SymmetricPolicy
+
+    common = {"seed": seed, "device": "cpu"}
+    if cfg.algorithm == "sac":
+        from stable_baselines3 import SAC
+
+        from pipealign.controllers.sac_policy import SymmetricSACPolicy
+
+        h = cfg.sac_
+        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=h.gamma)
+        model = SAC(SymmetricSACPolicy, venv, learning_rate=h.learning_rate, buffer_size=h.buffer_size,
+                    learning_starts=h.learning_starts, batch_size=h.batch_size, tau=h.tau,
+                    gamma=h.gamma, train_freq=h.train_freq, gradient_steps=h.gradient_steps,
+                    ent_coef=h.ent_coef, **common,
+                    policy_kwargs={"net_arch": list(h.net_arch), "log_std_init": h.log_std_init})
+        return model, venv
+    p = cfg.ppo_
+    venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=p.gamma)
+    lr = p.learning_rate if p.lr_schedule == "constant" else (lambda left: p.learning_rate * left)
+    kwargs = {"learning_rate": lr, "n_steps": p.n_steps, "batch_size": p.batch_size,
+              "n_epochs": p.n_epochs, "gamma": p.gamma, "gae_lambda": p.gae_lambda,
+              "clip_range": p.clip_range, "ent_coef": p.ent_coef, "vf_coef": p.vf_coef,
+              "max_grad_norm": p.max_grad_norm, **common}
+    if cfg.algorithm == "recurrent_ppo":
+        from sb3_contrib import RecurrentPPO
+
+        r = cfg.recurrent_
+        return RecurrentPPO("MlpLstmPolicy", venv, **kwargs, policy_kwargs={
+            "net_arch": list(p.net_arch), "log_std_init": p.log_std_init,
+            "lstm_hidden_size": r.lstm_hidden_size, "n_lstm_layers": r.n_lstm_layers}), venv
+    from stable_baselines3 import PPO
+
+    return PPO(SymmetricPolicy, venv, **kwargs,
+               policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init}), venv
 
 
 def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
-          progress: bool = True, argv: list[str] | None = None) -> dict:
-    """Train one seed into ``out`` (or continue from the checkpoint ``resume``); the run record."""
+          progress: bool = True, argv: list[str] | None = None, extra_callbacks=(),
+          curve=None) -> dict:
+    """Train one seed into ``out`` (or continue from the checkpoint ``resume``); the run record.
+    ``curve``: a ``curves.SplitScore`` (the learning curve; ``cfg.curve``'s by default);
+    ``extra_callbacks``: more SB3 callbacks (a tuner's pruning)."""
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
     from pipealign.benchmarks.running.provenance import provenance
-    from pipealign.controllers.ppo_policy import SymmetricPolicy
     from pipealign.envs.files import atomic_write, strict_json
 
     if resume is not None and not Path(resume).is_file():  # before any environment is built
         raise ValueError(f"--resume: {resume} not found")
+    if resume is not None and cfg.algorithm == "sac":
+        raise ValueError("--resume: SAC's replay buffer is not checkpointed; train the seed anew")
     origin = provenance(argv or [])  # before this run writes anything
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     n = cfg.train.n_envs
     venv = training_envs(cfg)
-    eval_env = evaluation_env(cfg)
-    p = cfg.ppo
-    if resume is not None:
-        model, venv = _resume(Path(resume), venv)
-    else:
-        # The features are of unit scale already; normalising them would break the network's
-        # symmetry (controllers/ppo_policy.py), so VecNormalize scales the reward only.
-        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=p.gamma)
-        lr = p.learning_rate if p.lr_schedule == "constant" else (lambda left: p.learning_rate * left)
-        model = PPO(SymmetricPolicy, venv, learning_rate=lr, n_steps=p.n_steps,
-                    batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=p.gamma,
-                    gae_lambda=p.gae_lambda, clip_range=p.clip_range, ent_coef=p.ent_coef,
-                    vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=seed, device="cpu",
-                    policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init})
-    if cfg.train.vec_env == "batched":  # the same wrapper layers as the training env's
-        from stable_baselines3.common.vec_env import VecMonitor
-        eval_env = VecMonitor(eval_env)
-    eval_env = VecNormalize(eval_env, norm_obs=False, norm_reward=False, training=False)
+    eval_env = VecNormalize(evaluation_env(cfg), norm_obs=False, norm_reward=False, training=False)
+    model, venv = _resume(cfg, Path(resume), venv) if resume is not None else build_model(cfg, venv, seed)
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
+    if curve is None and cfg.curve is not None:
+        from pipealign.benchmarks.jobs.curves import SplitScore
+
+        curve = SplitScore.of(cfg)
     # SB3 counts callback frequencies in calls, one call per n_envs environment steps.
-    callbacks = CallbackList([
+    callbacks = [
         CheckpointCallback(max(cfg.train.checkpoint_freq // n, 1), str(out / "checkpoints"),
-                           name_prefix="ppo", save_vecnormalize=True),
+                           name_prefix=cfg.algorithm, save_vecnormalize=True),
         EvalCallback(eval_env, n_eval_episodes=cfg.split.eval_episodes,
                      eval_freq=max(cfg.train.eval_freq // n, 1), log_path=str(out / "eval"),
                      deterministic=True, verbose=0),
-    ])
+    ]
+    if curve is not None:
+        callbacks.append(curve.callback(out))
     atomic_write(out / "config.json", strict_json(cfg.model_dump(mode="json"), indent=1))
     t0 = time.perf_counter()
     start_steps = model.num_timesteps
     model.learn(cfg.train.total_timesteps - start_steps if resume else cfg.train.total_timesteps,
-                callback=callbacks, progress_bar=progress, reset_num_timesteps=resume is None)
+                callback=CallbackList(callbacks + list(extra_callbacks)), progress_bar=progress,
+                reset_num_timesteps=resume is None)
     wall = time.perf_counter() - t0
     steps = model.num_timesteps - start_steps
     model.save(out / "model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
     venv.close()
     eval_env.close()
-    record = {"seed": seed, "algorithm": cfg.algorithm, "split": cfg.split.model_dump(),
+    scoring = curve.seconds if curve is not None else 0.0
+    record = {"seed": seed, "algorithm": cfg.algorithm, "history": cfg.history,
+              "split": cfg.split.model_dump(), "tuned": cfg.tuned,
               "resumed_from": str(resume) if resume else None, "wall_time_s": round(wall, 1),
-              "env_steps": int(steps), "steps_per_s": round(steps / wall, 1),
+              "curve_scoring_s": round(scoring, 1), "training_time_s": round(wall - scoring, 1),
+              "env_steps": int(steps), "steps_per_s": round(steps / max(wall - scoring, 1e-9), 1),
               "total_timesteps": int(model.num_timesteps), **origin}
+    if curve is not None and curve.points:
+        record["final_curve_score"] = curve.points[-1]["score"]
     atomic_write(out / "run.json", strict_json(record, indent=1))
     plot_training_curve(out)
     return record
 
 
-def _resume(checkpoint: Path, venv):
-    """A checkpoint (``ppo_<N>_steps.zip``) and its normalisation, attached to ``venv``."""
-    from stable_baselines3 import PPO
+def _resume(cfg: TrainConfig, checkpoint: Path, venv):
+    """A checkpoint (``<algorithm>_<N>_steps.zip``) and its normalisation, attached to ``venv``."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    stats = checkpoint.with_name(checkpoint.name.replace("ppo_", "ppo_vecnormalize_").replace(".zip", ".pkl"))
+    from pipealign.controllers.ppo import _algorithm
+
+    prefix = f"{cfg.algorithm}_"
+    stats = checkpoint.with_name(checkpoint.name.replace(prefix, f"{prefix}vecnormalize_", 1)
+                                 .replace(".zip", ".pkl"))
     if not stats.is_file():
         stats = checkpoint.parent / "vecnormalize.pkl"
     if not stats.is_file():
         raise ValueError(f"--resume: no normalisation statistics beside {checkpoint}")
     try:
         venv = VecNormalize.load(str(stats), venv)
-        model = PPO.load(checkpoint, env=venv, device="cpu")
+        model = _algorithm(cfg.algorithm).load(checkpoint, env=venv, device="cpu")
     except (ValueError, KeyError, EOFError, OSError) as exc:
         raise ValueError(f"--resume: cannot continue from {checkpoint}: {exc}") from exc
     return model, venv
@@ -209,7 +259,7 @@ def plot_training_curve(out: Path) -> None:
         with np.load(evals) as z:
             ax.errorbar(z["timesteps"], z["results"].mean(axis=1), yerr=z["results"].std(axis=1),
                         fmt="o-", ms=3, capsize=2, label="held-out evaluation")
-    ax.set(xlabel="environment steps", ylabel="episode return", title=f"PPO training: {out.name}")
+    ax.set(xlabel="environment steps", ylabel="episode return", title=f"training: {out.name}")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "training_curve.png", dpi=110)

@@ -87,11 +87,13 @@ def check_split(cfg: BenchConfig, folder: Path | None) -> None:
                          f"scenarios.master_seed of {', '.join(clashes)}: tune on another seed")
 
 
-def split_config(cfg: BenchConfig, name: str) -> BenchConfig:
-    """The tuning split as a benchmark of one controller (its designed parameters, those of the
-    config's own entry for ``name`` if it has one): the config's env, metrics and variants."""
+def split_config(cfg: BenchConfig, name: str, base: dict | None = None) -> BenchConfig:
+    """The tuning split as a benchmark of one controller (``base``, else its designed parameters,
+    those of the config's own entry for ``name`` if it has one): the config's env, metrics and
+    variants."""
     t = cfg.tuning
-    base = next((c.config for c in cfg.controllers if c.name == name and c.params == "designed"), {})
+    if base is None:
+        base = next((c.config for c in cfg.controllers if c.name == name and c.params == "designed"), {})
     doc = cfg.record()
     doc.pop("tuning")
     doc.pop("fig7", None)

@@ -410,6 +410,9 @@ def _resolve_tuned(doc: dict, folder: Path) -> dict:
                     or tuned.get("controller") != c.get("name"):
                 raise ValueError(f"controllers.{i}.params: {path} is not pipealign tune's output "
                                  f"for {c.get('name')!r} (controller, params)")
+            if tuned.get("kind") == "recipe":
+                raise ValueError(f"controllers.{i}.params: {path} is a tuned training recipe: train "
+                                 "models from it (a training config's tuned:) and name their models_dir")
             c = {**c, "config": {**tuned["params"], **(c.get("config") or {})}, "tuned_from": rel}
         out.append(c)
     return {**doc, "controllers": out}

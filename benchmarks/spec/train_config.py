@@ -1,5 +1,13 @@
-"""Training configs of the RL baseline (``pipealign train``): one pydantic schema, read like
-the benchmark configs (``config.py``: includes, ``--set`` overrides, errors naming the field)."""
+"""Training configs of the learned baselines (``pipealign train``): one pydantic schema, read like
+the benchmark configs (``config.py``: includes, ``--set`` overrides, errors naming the field).
+
+``algorithm`` picks PPO, SAC (stable-baselines3) or RecurrentPPO (sb3-contrib); its section
+(``ppo``, shared by RecurrentPPO with ``recurrent``, or ``sac``) holds its hyperparameters, and
+setting another algorithm's section is refused (it would have no effect). ``history`` stacks the
+last ``k`` frames' features behind the current one (``controllers/ppo_features.py``). ``tuned``
+names a ``pipealign tune`` output whose ``params`` override the recipe (``train.total_timesteps``
+aside: the run's length is the config's). ``curve`` scores checkpoints on a benchmark config's
+tuning split: the learning curve in the suite's units."""
 
 from __future__ import annotations
 
@@ -35,6 +43,55 @@ class PPOHyperparameters(_Strict):
     log_std_init: float = -1.0
 
 
+class SACHyperparameters(_Strict):
+    """stable-baselines3 SAC's arguments (``train_freq`` in steps of each environment)."""
+
+    learning_rate: float = Field(3e-4, gt=0)
+    buffer_size: int = Field(300_000, ge=1000)
+    learning_starts: int = Field(5_000, ge=0)
+    batch_size: int = Field(256, ge=8)
+    tau: float = Field(0.005, gt=0, le=1)
+    gamma: float = Field(0.98, gt=0, le=1)
+    train_freq: int = Field(1, ge=1)
+    gradient_steps: int = Field(1, ge=1)
+    ent_coef: str | float = Field("auto", description="'auto' (learned) or a fixed coefficient")
+    net_arch: list[int] = [64, 64]
+    log_std_init: float = -3.0
+
+
+class RecurrentSpec(_Strict):
+    """RecurrentPPO's LSTM (``ppo`` holds the rest of its hyperparameters)."""
+
+    lstm_hidden_size: int = Field(64, ge=4)
+    n_lstm_layers: int = Field(1, ge=1, le=3)
+
+
+class CurveSpec(_Strict):
+    """A learning curve in the suite's units: every ``every`` steps the policy so far runs a
+    benchmark config's tuning split (its first ``scenarios`` scenarios) and its aggregate score
+    (the tuner's objective) is written to ``learning_curve.csv``."""
+
+    config: str = Field(description="a benchmark config with a tuning split, e.g. configs/tune_suite.yaml")
+    every: int = Field(100_000, ge=1)
+    scenarios: int | None = Field(None, ge=1, description="default: the whole split")
+
+
+class LearnedTuningSpec(_Strict):
+    """A study of a learned recipe (``pipealign tune CONFIG --controller ppo --recipe THIS``): each
+    trial trains ``trial_steps`` with the search's hyperparameters and is scored as a classical
+    controller's trial is, on the benchmark config's tuning split; the median pruner reads the
+    score on the split's first ``report_scenarios`` scenarios every ``report_every`` steps."""
+
+    budget_steps: int = Field(ge=1, description="training env steps of all trials (pruned ones "
+                              "counted at what they ran); the study stops when they are spent")
+    trial_steps: int = Field(ge=1)
+    report_every: int = Field(100_000, ge=1)
+    report_scenarios: int = Field(2, ge=1)
+    sampler_seed: int = 0
+    startup_trials: int = Field(5, ge=0)
+    pruner_startup_trials: int = Field(3, ge=0)
+
+
 class SplitSpec(_Strict):
     """Training and held-out evaluation scenarios come from different master seeds, so no
     evaluation scenario can appear in training."""
@@ -62,17 +119,72 @@ class TrainRunSpec(_Strict):
 
 
 class TrainConfig(_Strict):
-    """A training run of the RL baseline (``pipealign train``)."""
+    """A training run of a learned baseline (``pipealign train``)."""
 
     name: str
-    algorithm: Literal["ppo"] = "ppo"
+    algorithm: Literal["ppo", "sac", "recurrent_ppo"] = "ppo"
+    history: int = Field(0, ge=0, le=32, description="earlier frames stacked behind the current one")
     env: EnvConfig = EnvConfig(sensing="fast")
     randomisation: TrainingRandomisation = TrainingRandomisation()
     split: SplitSpec = SplitSpec()
-    ppo: PPOHyperparameters = PPOHyperparameters()
+    ppo: PPOHyperparameters | None = PPOHyperparameters()
+    sac: SACHyperparameters | None = None
+    recurrent: RecurrentSpec | None = None
     train: TrainRunSpec = TrainRunSpec()
+    curve: CurveSpec | None = None
+    tuning: LearnedTuningSpec | None = None
+    tuned: str | None = Field(None, description="a pipealign tune output whose params it trains with")
+
+    @model_validator(mode="after")
+    def _one_algorithm(self):
+        # A section another algorithm reads would have no effect: refused (an included recipe's
+        # is dropped with `ppo: null`).
+        used = {"ppo": {"ppo"}, "sac": {"sac"}, "recurrent_ppo": {"ppo", "recurrent"}}[self.algorithm]
+        for name in sorted({"ppo", "sac", "recurrent"} - used):
+            if getattr(self, name) is not None and name in self.model_fields_set:
+                raise ValueError(f"{name}: acts only with another algorithm, and algorithm is "
+                                 f"{self.algorithm!r} (drop an included one with {name}: null)")
+        return self
+
+    @property
+    def ppo_(self) -> PPOHyperparameters:
+        return self.ppo or PPOHyperparameters()
+
+    @property
+    def sac_(self) -> SACHyperparameters:
+        return self.sac or SACHyperparameters()
+
+    @property
+    def recurrent_(self) -> RecurrentSpec:
+        return self.recurrent or RecurrentSpec()
 
 
 def load_train_config(path: str | Path, overrides: list[str] = ()) -> TrainConfig:
-    """Read, compose, override and validate a training config (ValueError naming the field)."""
-    return load_validated(TrainConfig, path, overrides)
+    """Read, compose, override and validate a training config (ValueError naming the field);
+    a ``tuned`` file's ``params`` (a ``pipealign tune`` output) laid over the recipe."""
+    cfg = load_validated(TrainConfig, path, overrides)
+    return with_tuned(cfg, Path(path)) if cfg.tuned else cfg
+
+
+def with_tuned(cfg: TrainConfig, path: Path) -> TrainConfig:
+    import yaml
+
+    tuned = Path(cfg.tuned)
+    if not tuned.is_file():
+        tuned = path.resolve().parent.parent / cfg.tuned  # configs name files from the repository
+    try:
+        doc = yaml.safe_load(tuned.read_text())
+    except OSError:
+        raise ValueError(f"tuned: {cfg.tuned} not found") from None
+    if not isinstance(doc, dict) or doc.get("kind") != "recipe" or not isinstance(doc.get("params"), dict):
+        raise ValueError(f"tuned: {cfg.tuned} is not a learned recipe's pipealign tune output")
+    if doc.get("algorithm") != cfg.algorithm:
+        raise ValueError(f"tuned: {cfg.tuned} tuned {doc.get('algorithm')!r}, and algorithm is "
+                         f"{cfg.algorithm!r}")
+    merged = cfg.model_dump(mode="json", exclude_unset=True)
+    for key, value in doc["params"].items():
+        merged[key] = {**merged.get(key, {}), **value} if isinstance(value, dict) else value
+    try:
+        return TrainConfig.model_validate(merged)
+    except ValueError as exc:
+        raise ValueError(f"tuned: {cfg.tuned}'s params: {exc}") from None

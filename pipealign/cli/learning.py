@@ -13,7 +13,10 @@ GROUP = "tune and train"
 def tune_arguments(p: argparse.ArgumentParser) -> None:
     config_arguments(p, "a YAML config with a tuning split, e.g. configs/tune.yaml")
     p.add_argument("--controller", required=True, help="the controller to tune: pid_pbvs, ibvs, mpc, "
-                   "or a plugin's package.module:Class, path/to/file.py:Class or entry point")
+                   "a learned one (ppo, sac, recurrent_ppo: with --recipe), or a plugin's "
+                   "package.module:Class, path/to/file.py:Class or entry point")
+    p.add_argument("--recipe", default=None, help="a learned controller's training config with a "
+                   "tuning section, e.g. configs/ppo_suite_history.yaml: its hyperparameters are tuned")
     p.add_argument("--trials", type=int, default=None, help="trials (default: the config's tuning.trials)")
     p.add_argument("--out", default=None, help="output (default tuned/<controller>.yaml beside CONFIG)")
     run_arguments(p, "runs/tune", "studies (sqlite, by name)")
@@ -27,13 +30,13 @@ def train_arguments(p: argparse.ArgumentParser) -> None:
                    help="training seed (repeatable; default: the config's train.seeds)")
     p.add_argument("--n-envs", type=int, default=None, help="parallel environments (default: the config's)")
     p.add_argument("--resume", default=None, metavar="CHECKPOINT",
-                   help="continue from a checkpoint (checkpoints/ppo_<N>_steps.zip), one seed")
+                   help="continue from a checkpoint (checkpoints/<algorithm>_<N>_steps.zip), one seed")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 VERBS = (
     Verb('tune', "tune a controller's parameters on a config's tuning split (Optuna)",
-         tune_arguments, job("jobs.tune", "tune_command")),
-    Verb('train', "train the PPO baseline (stable-baselines3) from a config",
+         tune_arguments, job("jobs.learned_tuning", "tune_command")),
+    Verb('train', "train a learned baseline (PPO, SAC, RecurrentPPO) from a config",
          train_arguments, job("jobs.training", "train_command")),
 )

@@ -1,0 +1,154 @@
+"""A learned policy scored on a benchmark config's tuning split: the learning curve.
+
+:class:`SplitScore` runs a policy, as saved at some point of its training, on the tuning split
+of a benchmark config (``tune.split_config``: the split a classical controller is tuned on,
+its tasks, env and metrics) and scores it with the tuner's objective (``tune.aggregate_score``,
+the mean over tasks of each task's IQM of the normalized score). During training it gives the
+learning curve (``learning_curve.csv``: environment steps, wall time, score); during a study
+(``learned_tuning.py``) its points feed the median pruner.
+"""
+
+from __future__ import annotations
+
+import csv
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pipealign.benchmarks.jobs.tune import Objective, aggregate_score, settled_share, split_config
+from pipealign.benchmarks.running.runner import EpisodePool
+from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
+from pipealign.benchmarks.spec.train_config import TrainConfig
+from pipealign.controllers import controller_class
+from pipealign.envs.files import atomic_write
+
+CURVE_COLUMNS = ["env_steps", "wall_s", "score", "settled_share", "episodes"]
+
+
+class SplitScore:
+    """A learned policy's score on ``bench``'s tuning split (its first ``scenarios`` scenarios)."""
+
+    def __init__(self, bench: BenchConfig, algorithm: str, every: int, scenarios: int | None = None,
+                 trial=None):
+        t = bench.tuning
+        if t is None:
+            raise ValueError(f"curve.config: {bench.name} has no tuning split")
+        if scenarios is not None:
+            fewer = t.model_copy(update={"scenarios": min(scenarios, t.scenarios)})
+            bench = bench.model_copy(update={"tuning": fewer})
+        self.bench, self.algorithm, self.every = bench, algorithm, every
+        self.objective: Objective | None = None  # built with the first model (its config validates it)
+        self.points: list[dict] = []
+        self.seconds = 0.0  # spent scoring, not training
+        self.trial, self.pruned = trial, False  # a study's trial: each point is reported to it
+
+    @classmethod
+    def of(cls, cfg: TrainConfig) -> SplitScore:
+        c = cfg.curve
+        return cls(load_bench_config(c.config), cfg.algorithm, c.every, c.scenarios)
+
+    def score(self, models_dir: Path, training_seed: int = 0) -> tuple[float, list[dict]]:
+        """The objective of ``models_dir/seed<training_seed>``'s policy on the split."""
+        base = {"models_dir": str(models_dir), "training_seed": training_seed}
+        if self.objective is None:
+            split = split_config(self.bench, self.algorithm, base)
+            # In this process (the model folder is this run's); the bounds are solved once.
+            self.objective = Objective(split, EpisodePool(1), batch=10**6, workers=1)
+        config = controller_class(self.algorithm).Config(**base)
+        rows: list[dict] = []
+        for batch in self.objective.batches:
+            rows += self.objective.scores(config, batch)
+        return aggregate_score(rows, "iqm"), rows
+
+    def score_model(self, model, folder: Path) -> tuple[float, list[dict]]:
+        """Save ``model`` (and its training env's reward normalisation) under ``folder`` and score it."""
+        t0 = time.perf_counter()
+        target = folder / "seed0"
+        target.mkdir(parents=True, exist_ok=True)
+        model.save(target / "model.zip")
+        model.get_vec_normalize_env().save(str(target / "vecnormalize.pkl"))
+        try:
+            value, rows = self.score(folder)
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+        self.seconds += time.perf_counter() - t0
+        return value, rows
+
+    def callback(self, out: Path):
+        return _CurveCallback(self, Path(out))
+
+
+def _curve_callback_base():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    return BaseCallback
+
+
+class _CurveCallback(_curve_callback_base()):
+    """Every ``curve.every`` steps (and at the end) a point of the learning curve; with the
+    curve's ``trial``, the point is reported to it and a pruned trial stops training."""
+
+    def __init__(self, curve: SplitScore, out: Path):
+        super().__init__()
+        self.curve, self.out = curve, out
+        self.next_at, self.t0 = curve.every, time.perf_counter()
+
+    def _point(self) -> float:
+        steps = int(self.num_timesteps)
+        value, rows = self.curve.score_model(self.model, self.out / "curve_models" / f"step{steps}")
+        self.curve.points.append({"env_steps": steps, "wall_s": round(time.perf_counter() - self.t0, 1),
+                                  "score": round(value, 6), "settled_share": round(settled_share(rows), 6),
+                                  "episodes": len(rows)})
+        write_curve(self.out, self.curve.points)
+        return value
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps < self.next_at:
+            return True
+        self.next_at += self.curve.every
+        value = self._point()
+        trial = self.curve.trial
+        if trial is not None:
+            trial.report(value, len(self.curve.points))
+            if trial.should_prune():
+                self.curve.pruned = True
+                return False
+        return True
+
+    def _on_training_end(self) -> None:
+        if not self.curve.pruned and (not self.curve.points
+                                or self.curve.points[-1]["env_steps"] != self.num_timesteps):
+            self._point()
+
+
+def write_curve(out: Path, points: list[dict]) -> None:
+    """``learning_curve.csv`` and ``learning_curve.png`` of a training run."""
+    import io
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, CURVE_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    w.writerows(points)
+    atomic_write(out / "learning_curve.csv", buf.getvalue())
+
+
+def read_curve(folder: Path) -> list[dict]:
+    """A run folder's learning curve (empty if it has none)."""
+    path = Path(folder) / "learning_curve.csv"
+    if not path.is_file():
+        return []
+    with path.open() as f:
+        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+
+
+def curve_array(folders: list[Path]) -> tuple[np.ndarray, np.ndarray] | None:
+    """(steps, scores per folder) of runs scored at the same steps; None if they were not."""
+    curves = [read_curve(f) for f in folders]
+    if not curves or not all(curves):
+        return None
+    steps = [tuple(p["env_steps"] for p in c) for c in curves]
+    if len(set(steps)) != 1:
+        return None
+    return np.array(steps[0]), np.array([[p["score"] for p in c] for c in curves])

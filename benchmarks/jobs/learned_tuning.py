@@ -1,0 +1,227 @@
+"""Tuning a learned baseline's training recipe on a benchmark config's tuning split.
+
+:func:`tune_recipe` is ``pipealign tune CONFIG --controller ppo|sac|recurrent_ppo --recipe
+TRAIN_CONFIG``: an Optuna study (TPE, median pruning) over rl-baselines3-zoo's search space for
+the algorithm plus the feature history ``k``. Each trial trains ``tuning.trial_steps`` from the
+recipe with the trial's hyperparameters (training seed 0), reporting its score on the split's
+first ``report_scenarios`` scenarios every ``report_every`` steps (``curves.SplitScore``) to
+the pruner, and is scored on the whole tuning split, with the objective a classical
+controller's trial has; the study stops once its trials have run ``tuning.budget_steps``
+training steps (pruned ones counted at what they ran). The output (``tuned/<set>/<algorithm>.yaml``
+beside CONFIG, ``kind: recipe``) holds the chosen hyperparameters as a recipe overlay (a
+training config's ``tuned:`` reads it), the search's choices and the study's provenance, its
+budget in environment steps and wall time. Deterministic as the classical study is: each
+trial's sampler is seeded from ``(sampler_seed, trials finished)``; training on CPU with one
+thread repeats on one machine.
+
+``tune_command`` is the ``pipealign tune`` verb: a learned controller's study here, any other
+controller's in ``tune.py``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pipealign.benchmarks.jobs import tune as classical
+from pipealign.benchmarks.jobs.tune import check_split, settled_share
+from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
+from pipealign.benchmarks.spec.train_config import TrainConfig, load_train_config
+from pipealign.envs.files import atomic_write
+
+HISTORIES = (5, 8, 12)  # at least the training conditions' largest latency (4 steps) plus one
+
+
+def suggest_recipe(trial, algorithm: str) -> dict:
+    """A trial's recipe overlay: rl-baselines3-zoo's search space for the algorithm (its
+    ``hyperparams_opt.py``), trimmed to what an hour can explore, plus the feature history."""
+    size = trial.suggest_categorical("net_arch", ["small", "medium"])
+    arch = {"small": [64, 64], "medium": [128, 128]}[size]
+    history = trial.suggest_categorical("history", list(HISTORIES))
+    gamma = trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995])
+    lr = trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True)
+    if algorithm == "sac":
+        train_freq = trial.suggest_categorical("train_freq", [1, 4, 8])
+        return {"history": history, "sac": {
+            "gamma": gamma, "learning_rate": lr, "net_arch": arch,
+            "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
+            "buffer_size": trial.suggest_categorical("buffer_size", [100_000, 300_000, 1_000_000]),
+            "learning_starts": trial.suggest_categorical("learning_starts", [1000, 5000, 10000]),
+            "train_freq": train_freq, "gradient_steps": train_freq,  # zoo's pairing
+            "tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02]),
+            "log_std_init": trial.suggest_float("log_std_init", -4.0, -1.0)}}
+    return {"history": history, "ppo": {
+        "gamma": gamma, "learning_rate": lr, "net_arch": arch,
+        "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256, 512]),
+        "n_steps": trial.suggest_categorical("n_steps", [128, 256, 512, 1024]),
+        "n_epochs": trial.suggest_categorical("n_epochs", [5, 10, 20]),
+        "gae_lambda": trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98]),
+        "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
+        "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
+        "max_grad_norm": trial.suggest_categorical("max_grad_norm", [0.5, 1.0, 2.0]),
+        "log_std_init": trial.suggest_float("log_std_init", -2.0, 0.0)}}
+
+
+def recipe_with(recipe: TrainConfig, overlay: dict, steps: int | None = None) -> TrainConfig:
+    doc = recipe.model_dump(mode="json", exclude_unset=True)
+    for key, value in overlay.items():
+        doc[key] = {**doc.get(key, {}), **value} if isinstance(value, dict) else value
+    if steps is not None:
+        doc["train"] = {**doc.get("train", {}), "total_timesteps": steps}
+    doc.pop("curve", None)  # a trial's curve is the pruner's
+    return TrainConfig.model_validate(doc)
+
+
+def tune_recipe(bench: BenchConfig, recipe: TrainConfig, recipe_path: str, store: Path, out: Path,
+                argv: list[str] = (), progress: bool = True) -> dict:
+    """Run (or resume) the study of ``recipe``'s algorithm on ``bench``'s tuning split (the
+    module's docstring); write ``out``; return the document written."""
+    import hashlib
+    import json
+
+    import optuna
+    import yaml
+    from optuna.trial import TrialState
+
+    from pipealign.benchmarks.jobs.curves import SplitScore  # SB3's callbacks: torch
+    from pipealign.benchmarks.jobs.training import train
+    from pipealign.benchmarks.running.provenance import provenance
+
+    t = recipe.tuning
+    if t is None:
+        raise ValueError(f"--recipe {recipe_path}: no tuning section (budget_steps, trial_steps)")
+    origin = provenance(list(argv))
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    algorithm = recipe.algorithm
+    doc = {"bench": bench.config_hash, "tuning": bench.tuning.model_dump(mode="json"),
+           "recipe": recipe.model_dump(mode="json"), "algorithm": algorithm}
+    digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:10]
+    sname = f"{bench.name}-{algorithm}-{digest}"
+    store = Path(store)
+    store.mkdir(parents=True, exist_ok=True)
+    storage = optuna.storages.RDBStorage(f"sqlite:///{(store / f'{sname}.db').resolve()}")
+    pruner = optuna.pruners.MedianPruner(n_startup_trials=t.pruner_startup_trials, n_warmup_steps=0)
+
+    def sampler(finished: int):
+        seed = int(np.random.SeedSequence([t.sampler_seed, finished]).generate_state(1)[0])
+        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=t.startup_trials)
+
+    study = optuna.create_study(study_name=sname, storage=storage, direction="maximize",
+                                load_if_exists=True, sampler=sampler(0), pruner=pruner)
+    for stale in study.get_trials(deepcopy=False, states=(TrialState.RUNNING, TrialState.WAITING)):
+        study.tell(stale.number, state=TrialState.FAIL)  # left by a killed run: rerun
+
+    def finished():
+        return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED))
+
+    def spent() -> int:  # a failed trial counts what it was given: a study that fails ends
+        return sum(tr.user_attrs.get("steps", 0) for tr in study.get_trials(deepcopy=False))
+
+    full = SplitScore(bench, algorithm, every=10**12)
+    started = time.perf_counter()
+    while spent() < t.budget_steps:
+        study = optuna.load_study(study_name=sname, storage=storage, pruner=pruner,
+                                  sampler=sampler(len(finished())))
+        trial = study.ask()
+        cfg = recipe_with(recipe, suggest_recipe(trial, algorithm), t.trial_steps)
+        folder = store / sname / f"trial{trial.number}"
+        early = SplitScore(bench, algorithm, t.report_every, t.report_scenarios, trial=trial)
+        try:
+            record = train(cfg, folder / "seed0", 0, progress=False, curve=early)
+        except Exception as exc:  # a diverging recipe (NaN in the networks): recorded, not fatal
+            trial.set_user_attr("steps", t.trial_steps)
+            trial.set_user_attr("error", f"{type(exc).__name__}: {exc}"[:300])
+            study.tell(trial, state=TrialState.FAIL)
+            print(f"trial {trial.number}: failed ({type(exc).__name__}: {exc})", flush=True)
+            continue
+        trial.set_user_attr("steps", record["env_steps"])
+        trial.set_user_attr("training_s", record["training_time_s"])
+        if early.pruned:
+            study.tell(trial, state=TrialState.PRUNED)
+        else:
+            value, rows = full.score(folder)
+            trial.set_user_attr("settled_share", settled_share(rows))
+            trial.set_user_attr("episodes", len(rows))
+            study.tell(trial, value)
+        if progress:
+            print(f"trial {trial.number}: {record['env_steps']} steps, "
+                  f"{study.trials[-1].state.name.lower()}, spent {spent()} of {t.budget_steps}", flush=True)
+    best = study.best_trial
+    overlay = suggest_recipe(optuna.trial.FixedTrial(best.params), algorithm)
+    trials = study.get_trials(deepcopy=False)
+    count = {s.name.lower(): sum(tr.state == s for tr in trials)
+             for s in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)}
+    seconds = sum(tr.duration.total_seconds() for tr in finished() if tr.duration is not None)
+    out_doc = {
+        "kind": "recipe", "algorithm": algorithm, "controller": algorithm, "recipe": recipe_path,
+        "params": overlay,
+        "search": {k: (float(v) if isinstance(v, float) else v) for k, v in best.params.items()},
+        "study": {
+            "name": sname, "storage": str(store / f"{sname}.db"), "sampler": "TPE",
+            "sampler_seed": t.sampler_seed, "startup_trials": t.startup_trials,
+            "pruner": f"median (after {t.pruner_startup_trials} trials), on the score of the split's "
+                      f"first {t.report_scenarios} scenarios every {t.report_every} steps",
+            "objective": "the mean over the tuning split's tasks of each task's IQM of the "
+                         "normalized score, as for the classical controllers",
+            "config": bench.name, "tuning_split": {"master_seed": bench.tuning.master_seed,
+                                                   "scenarios": bench.tuning.scenarios},
+            "budget_steps": t.budget_steps, "trial_steps": t.trial_steps,
+            "steps_run": spent(), "trials": len(finished()), **{f"trials_{k}": v for k, v in count.items()},
+            "trials_time_s": round(seconds, 1),
+            "wall_time_this_session_s": round(time.perf_counter() - started, 1),
+            "best_trial": best.number, "best_value": float(best.value),
+            "best_settled_share": best.user_attrs.get("settled_share"),
+            "git_commit": origin["git_commit"], "git_dirty": origin["git_dirty"],
+            "command_line": origin["command_line"], "cpus": origin["cpus"],
+        },
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(out, f"# pipealign tune's output for the {algorithm} recipe: a training config's "
+                 "`tuned:` lays `params` over its recipe\n" + yaml.safe_dump(out_doc, sort_keys=False))
+    return out_doc
+
+
+def tune_command(args) -> int:
+    """``pipealign tune``: a learned controller's recipe here, any other's in ``tune.py``."""
+    learned = args.controller in _learned_names()
+    if not learned and not args.recipe:
+        return classical.tune_command(args)
+    cfg = load_bench_config(args.config, list(args.set or []))  # every error before any episode
+    return _tune_recipe_command(args, cfg, learned)
+
+
+def _learned_names() -> list[str]:
+    from pipealign.controllers import REGISTRY
+    from pipealign.controllers.ppo import LearnedController
+
+    return [n for n, c in REGISTRY.items() if issubclass(c, LearnedController)]
+
+
+def _tune_recipe_command(args, cfg: BenchConfig, learned: bool) -> int:
+    """``pipealign tune CONFIG --controller ppo|sac|recurrent_ppo --recipe TRAIN_CONFIG``."""
+    if not learned:
+        raise ValueError(f"--recipe: tunes a learned controller ({', '.join(_learned_names())}), "
+                         f"and {args.controller!r} is not one")
+    if not args.recipe:
+        raise ValueError(f"--controller {args.controller}: a learned controller is tuned through its "
+                         "training recipe: give --recipe TRAIN_CONFIG (with a tuning section)")
+    recipe = load_train_config(args.recipe)
+    if recipe.algorithm != args.controller:
+        raise ValueError(f"--recipe {args.recipe}: trains {recipe.algorithm!r}, not {args.controller!r}")
+    folder = Path(args.config).resolve().parent
+    check_split(cfg, folder)
+    sub = cfg.tuning.set or ""
+    out = Path(args.out) if args.out else folder / "tuned" / sub / f"{args.controller}.yaml"
+    t = recipe.tuning
+    print(f"tune {args.controller}'s recipe {args.recipe}: budget {t.budget_steps} training steps, "
+          f"{t.trial_steps} a trial, scored on {cfg.name}'s tuning split (master seed "
+          f"{cfg.tuning.master_seed})" if t else "", flush=True)
+    doc = tune_recipe(cfg, recipe, args.recipe, Path(args.store), out, ["pipealign", *args.argv],
+                      not args.no_progress)
+    s = doc["study"]
+    print(f"best {s['best_value']:.4f} (trial {s['best_trial']}); {s['trials_complete']} complete, "
+          f"{s['trials_pruned']} pruned; {s['steps_run']} steps in {s['wall_time_this_session_s']:.0f} s\n"
+          f"params: {doc['params']}\nwrote {out}")
+    return 0
