@@ -192,5 +192,39 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     failures(out, results, rows, inspected or [False] * len(rows))
     if cfg.run.report == "suite" and aggregate:
         suite_plots(out, cfg, rows, aggregate)
+    learning_curves(out / "learning_curves.png", cfg)
     if len({r["variant"] for r in summary}) > 1:
         sweep(out / "sweep.png", summary)
+
+
+def learning_curves(path: Path, cfg) -> None:
+    """Each learned entry's learning curves, one line per training seed: the tuning split's
+    score against environment steps (``learning_curve.csv`` beside each model, written by
+    ``pipealign train`` with ``curve:``); no file when no entry has one."""
+    import csv
+
+    from pipealign.controllers.ppo import resolve_model_dir
+
+    curves: dict[str, dict[int, tuple[list, list]]] = {}
+    for c in cfg.controllers:
+        models = (c.config or {}).get("models_dir")
+        for seed in c.training_seeds if models else ():
+            f = resolve_model_dir(models) / f"seed{seed}" / "learning_curve.csv"
+            if f.is_file():
+                with f.open() as fh:
+                    points = list(csv.DictReader(fh))
+                curves.setdefault(c.key, {})[seed] = ([float(r["env_steps"]) for r in points],
+                                                      [float(r["score"]) for r in points])
+    if not curves:
+        path.unlink(missing_ok=True)  # an earlier run's, now stale
+        return
+    fig, axes = plt.subplots(1, len(curves), figsize=(4.6 * len(curves), 3.4), squeeze=False)
+    for ax, (entry, seeds) in zip(axes[0], curves.items(), strict=True):
+        for seed, (steps, score) in sorted(seeds.items()):
+            ax.plot(steps, score, "o-", ms=3, lw=1.1, label=f"seed {seed}")
+        ax.set(xlabel="environment steps", ylabel="tuning split's score", ylim=(0, 1),
+               title=f"{entry}: learning curves")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_png(fig, path)

@@ -1,0 +1,206 @@
+"""The learned baselines given the same chance: a feature history, SAC, RecurrentPPO, one Monitor,
+learning curves in the suite's units and the study of a learned recipe."""
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from pipealign.benchmarks.jobs.curves import read_curve
+from pipealign.benchmarks.jobs.training import train
+from pipealign.benchmarks.spec.train_config import TrainConfig, load_train_config
+from pipealign.controllers import make_controller
+from pipealign.controllers.ppo_features import (
+    N_FEATURES,
+    FeatureHistory,
+    PolicyInterface,
+    mirror,
+    policy_features,
+)
+from pipealign.envs.pipe_align_env import PipeAlignEnv
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tiny(algorithm="ppo", history=0, **extra) -> TrainConfig:
+    doc = {"name": "tiny", "algorithm": algorithm, "history": history,
+           "env": {"sensing": "fast", "resolution": 640, "horizon_steps": 64},
+           "train": {"total_timesteps": 512, "n_envs": 2, "vec_env": "dummy", "eval_freq": 256,
+                     "checkpoint_freq": 256},
+           "split": {"eval_episodes": 1}, **extra}
+    if algorithm == "sac":
+        doc.update(ppo=None, sac={"learning_starts": 128, "batch_size": 32})
+    else:
+        doc["ppo"] = {"n_steps": 64, "batch_size": 64, "n_epochs": 2}
+    return TrainConfig.model_validate(doc)
+
+
+def _observation(e, u, valid=1, age=0.0):
+    return {"centre_mm": np.asarray(e, float), "previous_command": np.asarray(u, float),
+            "valid": np.array([valid]), "age_steps": np.array([age])}
+
+
+def test_the_history_stacks_the_newest_frame_first_on_zeros_and_forgets_on_reset():
+    h = FeatureHistory(2, rows=2)
+    for t in (1.0, 2.0, 3.0, 4.0):
+        x = h.push(np.full((2, N_FEATURES), t, np.float32))
+    assert x.shape == (2, 3 * N_FEATURES)
+    assert list(x[0, ::N_FEATURES]) == [4.0, 3.0, 2.0]
+    h.reset(np.array([True, False]))
+    x = h.push(np.full((2, N_FEATURES), 9.0, np.float32))
+    assert list(x[0, ::N_FEATURES]) == [9.0, 0.0, 0.0] and list(x[1, ::N_FEATURES]) == [9.0, 4.0, 3.0]
+    assert mirror(3 * N_FEATURES) == mirror(N_FEATURES) * 3
+    with pytest.raises(ValueError, match="not a whole number"):
+        mirror(N_FEATURES + 1)
+
+
+def test_without_history_the_policy_sees_exactly_todays_features():
+    raw_env = PipeAlignEnv(sensing="fast", resolution=640)
+    limit = raw_env.rig_model().speed_limit
+    wrapped = PolicyInterface(PipeAlignEnv(sensing="fast", resolution=640), limit)
+    assert wrapped.observation_space.shape == (N_FEATURES,)
+    x, _ = wrapped.reset(seed=4)
+    raw, _ = raw_env.reset(seed=4)
+    for _ in range(10):
+        np.testing.assert_array_equal(x, policy_features(raw, limit))
+        x, *_ = wrapped.step(np.array([0.3, -0.2]))
+        raw, *_ = raw_env.step(np.array([0.3 * 0.3, -0.2 * 0.2]) * limit)
+
+
+def test_the_shipped_memoryless_policy_acts_as_before():
+    # The committed suite model through the learned-controller base: the same commands as the
+    # path it was committed with (features -> the deterministic action -> the command map).
+    import torch
+
+    from pipealign.controllers.ppo import command_of_action, load_policy
+    from pipealign.controllers.ppo_policy import deterministic_action
+
+    env = PipeAlignEnv(sensing="fast", resolution=640)
+    ctl = make_controller("ppo", env.rig_model(), {"models_dir": "results/models/ppo_suite"})
+    model, _ = load_policy(ctl.config.model_dir)
+    obs, _ = env.reset(seed=11)
+    for _ in range(40):
+        u = ctl.act(obs)
+        x = torch.from_numpy(policy_features(obs, env.rig_model().speed_limit)[None])
+        before = command_of_action(deterministic_action(model.policy, x)[0].numpy(),
+                                   env.rig_model().speed_limit)
+        np.testing.assert_array_equal(u, before)
+        obs, *_ = env.step(u)
+    assert ctl.memory.history == 0
+
+
+@pytest.mark.parametrize("algorithm", ["ppo", "sac"])
+def test_a_policy_with_history_is_odd_in_every_stacked_frame_and_rests_on_the_axis(tmp_path, algorithm):
+    cfg = tiny(algorithm, history=3)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        train(cfg, tmp_path / "seed0", seed=1, progress=False)
+    assert not [w for w in caught if "Monitor" in str(w.message)], "an env wrapped twice"
+    env = PipeAlignEnv(sensing="fast", resolution=640)
+    ctl = make_controller(algorithm, env.rig_model(), {"models_dir": str(tmp_path)})
+    assert ctl.memory.history == 3
+    path = [_observation([30.0 - 5 * t, -12.0 + t], [20.0 - t, -5.0]) for t in range(5)]
+    ctl.reset()
+    forward = [ctl.act(o) for o in path]
+    ctl.reset()
+    mirrored = [ctl.act({**o, "centre_mm": -o["centre_mm"], "previous_command": -o["previous_command"]})
+                for o in path]
+    np.testing.assert_allclose(np.array(mirrored), -np.array(forward), atol=1e-5)
+    ctl.reset()
+    rest = [ctl.act(_observation([0.0, 0.0], [0.0, 0.0])) for _ in range(5)]
+    np.testing.assert_allclose(rest, 0.0, atol=1e-9)
+    # reset() forgets the history: the same path gives the same commands again
+    ctl.reset()
+    np.testing.assert_array_equal(np.array([ctl.act(o) for o in path]), np.array(forward))
+
+
+def test_the_batched_env_keeps_a_history_per_sub_env_across_episode_ends():
+    from pipealign.benchmarks.jobs.sb3_vec import BatchedPolicyVecEnv
+    from pipealign.envs.vector_env import PipeAlignVectorEnv
+
+    venv = PipeAlignVectorEnv(2, config={"sensing": "fast", "resolution": 640, "horizon_steps": 5},
+                              autoreset_mode="same-step")
+    sb3 = BatchedPolicyVecEnv(venv, history=2)
+    x = sb3.reset()
+    assert x.shape == (2, 3 * N_FEATURES) and not x[:, N_FEATURES:].any()  # zeros before the start
+    for _ in range(5):
+        sb3.step_async(np.zeros((2, 2)))
+        x, _, dones, infos = sb3.step_wait()
+    assert dones.all()
+    last = infos[0]["terminal_observation"]
+    assert last.shape == (3 * N_FEATURES,) and last[N_FEATURES:].any()  # the ended episode's frames
+    assert not x[:, N_FEATURES:].any()  # the new episode starts on zeros
+
+
+def test_recurrent_ppo_trains_and_its_controller_carries_and_clears_its_state(tmp_path):
+    cfg = tiny("recurrent_ppo", recurrent={"lstm_hidden_size": 8})
+    train(cfg, tmp_path / "seed0", seed=0, progress=False)
+    env = PipeAlignEnv(sensing="fast", resolution=640)
+    ctl = make_controller("recurrent_ppo", env.rig_model(), {"models_dir": str(tmp_path)})
+    a = [ctl.act(_observation([20.0, 5.0], [0.0, 0.0])) for _ in range(4)]
+    assert not np.allclose(a[0], a[-1])  # the same observation, another state: another command
+    ctl.reset()
+    np.testing.assert_array_equal(ctl.act(_observation([20.0, 5.0], [0.0, 0.0])), a[0])
+
+
+def test_a_section_another_algorithm_reads_is_refused_and_an_included_one_can_be_dropped():
+    with pytest.raises(ValueError, match="ppo: acts only with another algorithm, and algorithm is 'sac'"):
+        TrainConfig(name="x", algorithm="sac", ppo={"n_steps": 64})
+    with pytest.raises(ValueError, match="sac: acts only with another algorithm"):
+        TrainConfig(name="x", sac={})
+    cfg = load_train_config(ROOT / "configs" / "sac_suite.yaml")
+    assert cfg.algorithm == "sac" and cfg.ppo is None and cfg.history == 8
+    assert cfg.randomisation == load_train_config(ROOT / "configs" / "ppo_suite.yaml").randomisation
+
+
+def test_a_tuned_recipe_is_laid_over_the_config_and_a_wrong_one_is_named(tmp_path):
+    tuned = tmp_path / "ppo.yaml"
+    tuned.write_text(yaml.safe_dump({"kind": "recipe", "algorithm": "ppo", "controller": "ppo",
+                                     "params": {"history": 5, "ppo": {"gamma": 0.99}}}))
+    cfg = tmp_path / "train.yaml"
+    cfg.write_text(f"include: [{ROOT / 'configs' / 'ppo_suite.yaml'}]\nname: t\ntuned: {tuned}\n")
+    got = load_train_config(cfg)
+    assert got.history == 5 and got.ppo.gamma == 0.99 and got.ppo.learning_rate == 1.0e-3
+    tuned.write_text(yaml.safe_dump({"kind": "recipe", "algorithm": "sac", "params": {}}))
+    with pytest.raises(ValueError, match="tuned 'sac', and algorithm is 'ppo'"):
+        load_train_config(cfg)
+    tuned.write_text(yaml.safe_dump({"controller": "ppo", "params": {"kp": 1}}))
+    with pytest.raises(ValueError, match="not a learned recipe's pipealign tune output"):
+        load_train_config(cfg)
+
+
+def test_a_learning_curve_scores_the_policy_on_the_tuning_split(tmp_path):
+    cfg = tiny("ppo", history=1, curve={"config": str(ROOT / "configs" / "tune_suite.yaml"),
+                                        "every": 256, "scenarios": 1})
+    rec = train(cfg, tmp_path / "seed0", seed=0, progress=False)
+    points = read_curve(tmp_path / "seed0")
+    assert [p["env_steps"] for p in points] == [256, 512]
+    assert all(0.0 <= p["score"] <= 1.0 and p["episodes"] == 12 for p in points)  # 12 tasks x 1
+    assert rec["final_curve_score"] == points[-1]["score"] and rec["curve_scoring_s"] > 0
+    assert rec["training_time_s"] < rec["wall_time_s"]
+
+
+def test_a_study_of_a_learned_recipe_writes_a_recipe_a_training_config_reads(tmp_path):
+    from pipealign.benchmarks.jobs.learned_tuning import tune_recipe
+    from pipealign.benchmarks.spec.config import load_bench_config
+
+    recipe = tiny("ppo", tuning={"budget_steps": 512, "trial_steps": 256, "report_every": 128,
+                                 "report_scenarios": 1, "startup_trials": 1, "pruner_startup_trials": 1})
+    bench = load_bench_config(ROOT / "configs" / "tune_suite.yaml",
+                              ["tuning.scenarios=1", "tuning.variants=[nominal, latency]"])
+    out = tmp_path / "tuned" / "ppo.yaml"
+    doc = tune_recipe(bench, recipe, "tiny.yaml", tmp_path / "store", out, progress=False)
+    s = doc["study"]
+    # a trial runs whole rollouts: the suggested n_steps x 2 envs can exceed trial_steps
+    assert s["steps_run"] >= 512 and s["trials"] >= 1 and doc["kind"] == "recipe"
+    assert set(doc["params"]) == {"history", "ppo"} and doc["params"]["history"] >= 5
+    assert s["tuning_split"]["master_seed"] == 1818 and s["wall_time_this_session_s"] > 0
+    train_cfg = tmp_path / "t.yaml"
+    train_cfg.write_text(yaml.safe_dump({"name": "t", "tuned": str(out), "env": {"sensing": "fast"}}))
+    got = load_train_config(train_cfg)
+    assert got.history == doc["params"]["history"] and got.ppo.gamma == doc["params"]["ppo"]["gamma"]
+    # the same study resumed does nothing more and chooses the same
+    again = tune_recipe(bench, recipe, "tiny.yaml", tmp_path / "store", out, progress=False)
+    assert again["params"] == doc["params"] and again["study"]["trials"] == s["trials"]
