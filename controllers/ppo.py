@@ -39,7 +39,7 @@ __all__ = ["LearnedConfig", "LearnedController", "PPOController", "PolicyInterfa
 
 _REPO = Path(__file__).resolve().parents[1]
 TRAIN_HINT = {"ppo": "configs/ppo.yaml", "sac": "configs/sac_suite.yaml",
-              "recurrent_ppo": "configs/ablation/recurrent_ppo.yaml"}
+              "recurrent_ppo": "configs/recurrent_ppo_suite.yaml"}
 
 
 def resolve_model_dir(path: str) -> Path:
@@ -166,7 +166,7 @@ class SACController(LearnedController):
 
 
 class RecurrentPPOConfig(LearnedConfig):
-    models_dir: str = Field("results/models/ablation/recurrent_ppo",
+    models_dir: str = Field("results/models/recurrent_ppo_suite",
                             description="holds seed<N>/model.zip")
     algorithm: ClassVar[str] = "recurrent_ppo"
 

@@ -91,9 +91,11 @@ def test_the_shipped_memoryless_policy_acts_as_before():
     assert ctl.memory.history == 0
 
 
-@pytest.mark.parametrize("algorithm", ["ppo", "sac"])
-def test_a_policy_with_history_is_odd_in_every_stacked_frame_and_rests_on_the_axis(tmp_path, algorithm):
+@pytest.mark.parametrize("algorithm, vec_env", [("ppo", "batched"), ("sac", "dummy")])
+def test_a_policy_with_history_is_odd_in_every_stacked_frame_and_rests_on_the_axis(tmp_path, algorithm,
+                                                                                   vec_env):
     cfg = tiny(algorithm, history=3)
+    cfg = cfg.model_copy(update={"train": cfg.train.model_copy(update={"vec_env": vec_env})})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         train(cfg, tmp_path / "seed0", seed=1, progress=False)
