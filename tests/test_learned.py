@@ -206,3 +206,21 @@ def test_a_study_of_a_learned_recipe_writes_a_recipe_a_training_config_reads(tmp
     # the same study resumed does nothing more and chooses the same
     again = tune_recipe(bench, recipe, "tiny.yaml", tmp_path / "store", out, progress=False)
     assert again["params"] == doc["params"] and again["study"]["trials"] == s["trials"]
+
+
+def test_keep_variants_runs_an_included_configs_tasks_on_the_same_scenarios(tmp_path):
+    from pipealign.benchmarks.spec.config import load_bench_config
+    from pipealign.benchmarks.spec.scenarios import variant_scenarios
+
+    cfg = tmp_path / "some.yaml"
+    cfg.write_text(f"include: [{ROOT / 'configs' / 'suite.yaml'}]\nkeep_variants: [plant-mismatch, latency]\n"
+                   "controllers: [{name: pid_pbvs}]\n")
+    some, suite = load_bench_config(cfg), load_bench_config(ROOT / "configs" / "suite.yaml")
+    assert [v.label for v in some.variants] == ["plant-mismatch", "latency"]
+    for label in ("latency", "plant-mismatch"):
+        mine = next(v for v in some.variants if v.label == label)
+        theirs = next(v for v in suite.variants if v.label == label)
+        assert variant_scenarios(some, mine) == variant_scenarios(suite, theirs)
+    cfg.write_text(f"include: [{ROOT / 'configs' / 'suite.yaml'}]\nkeep_variants: [latncy]\n")
+    with pytest.raises(ValueError, match="keep_variants: no variant 'latncy'"):
+        load_bench_config(cfg)

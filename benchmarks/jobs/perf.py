@@ -210,9 +210,11 @@ def serve_benchmark(size: int = 1920, frames: int = 60) -> dict:
 
 
 def workload_benchmark(root: Path) -> dict:
-    """Three whole jobs timed as a user runs them (together about 7 minutes): ``pipealign bench
+    """Whole jobs timed as a user runs them (together about 17 minutes): ``pipealign bench
     configs/paper.yaml`` from an empty episode store on its 2 workers (report included),
-    ``pipealign train configs/ppo_fast.yaml --seed 0`` (800k steps on the batched env), and
+    ``pipealign train configs/ppo_fast.yaml --seed 0`` (800k steps on the batched env), one seed
+    of each of the suite's tuned learned recipes (PPO and SAC, their learning curves off: the
+    training alone), and
     ``pipealign evaluate`` of the single-file example controller on the whole suite's split (its
     450 episodes from an empty store, the committed entries read, the merged leaderboard
     written), each in a fresh process writing under ``root``. The PPO seed's success and
@@ -225,6 +227,9 @@ def workload_benchmark(root: Path) -> dict:
             "evaluate_suite": ["evaluate", f"{repo}/examples/leadlag_controller.py:LeadLag",
                                "--suite", str(repo / "configs/suite.yaml"), "--out",
                                str(root / "entry"), "--store", str(root / "store"), "--no-progress"]}
+    for name in ("ppo_suite_tuned", "sac_suite_tuned"):  # the suite's learned entries, one seed
+        jobs[f"{name}_seed"] = ["train", str(repo / f"configs/{name}.yaml"), "--seed", "0", "--set",
+                                "curve=null", "--out", str(root / name), "--no-progress"]
     out = {}
     for name, argv in jobs.items():
         t0 = time.perf_counter()
@@ -234,7 +239,7 @@ def workload_benchmark(root: Path) -> dict:
             raise ValueError(f"--long: `pipealign {' '.join(argv[:2])}` failed "
                              f"(exit {done.returncode}); no {name} figure")
         out[name] = {"wall_s": round(time.perf_counter() - t0, 1),
-                     "on": "one process" if name == "ppo_fast_seed" else "2 workers"}
+                     "on": "one process" if name.endswith("_seed") else "2 workers"}
     return out
 
 
@@ -269,6 +274,8 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
            ("batched", "vector_fast_n256"): ">= 250000/s",
            ("workloads", "paper_bench"): "<= 60 s", ("workloads", "ppo_fast_seed"): "<= 120 s",
            ("workloads", "evaluate_suite"): "<= 180 s",
+           ("workloads", "ppo_suite_tuned_seed"): "<= 300 s",
+           ("workloads", "sac_suite_tuned_seed"): "<= 300 s",
            ("serve", "op0_1920"): ">= 30 frames/s"}
 #: The batched env's sizes ``pipealign perf`` measures (one core), beside the single fast env.
 VECTOR_SIZES = (1, 16, 64, 256)

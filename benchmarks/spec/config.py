@@ -375,10 +375,31 @@ def _drop_unset_realism(doc) -> None:
 
 def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfig:
     """Read, compose, override and validate a benchmark config (ValueError naming the field);
-    a controller with ``params: tuned`` gets the parameters of ``tuned/<name>.yaml`` beside it."""
-    cfg = load_validated(BenchConfig, path, overrides, _resolve_tuned)
+    a controller with ``params: tuned`` gets the parameters of ``tuned/<name>.yaml`` beside it,
+    and ``keep_variants: [label, ...]`` keeps those of the (included) variants, in that order."""
+    cfg = load_validated(BenchConfig, path, overrides,
+                         lambda doc, folder: _resolve_tuned(_keep_variants(doc), folder))
     cfg._folder = Path(path).resolve().parent
     return cfg
+
+
+def _keep_variants(doc: dict) -> dict:
+    """``keep_variants``: a config that runs some of an included config's tasks names them
+    instead of copying their definitions (the copy could drift from the original's seeds); the
+    result is the config that lists those variants, and hashes as it."""
+    keep = doc.get("keep_variants")
+    if keep is None:
+        return doc
+    doc = {k: v for k, v in doc.items() if k != "keep_variants"}
+    labels = [v.get("label") for v in doc.get("variants") or [] if isinstance(v, dict)]
+    if not isinstance(keep, list) or not keep:
+        raise ValueError("keep_variants: a list of variant labels")
+    unknown = [k for k in keep if k not in labels]
+    if unknown:
+        raise ValueError(f"keep_variants: no variant {unknown[0]!r} (the variants: "
+                         f"{', '.join(map(str, labels))})")
+    by_label = {v["label"]: v for v in doc["variants"]}
+    return {**doc, "variants": [by_label[k] for k in keep]}
 
 
 def _resolve_tuned(doc: dict, folder: Path) -> dict:
