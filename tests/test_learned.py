@@ -224,3 +224,20 @@ def test_keep_variants_runs_an_included_configs_tasks_on_the_same_scenarios(tmp_
     cfg.write_text(f"include: [{ROOT / 'configs' / 'suite.yaml'}]\nkeep_variants: [latncy]\n")
     with pytest.raises(ValueError, match="keep_variants: no variant 'latncy'"):
         load_bench_config(cfg)
+
+
+@pytest.mark.parametrize("recipe", ["ppo_suite_history.yaml", "sac_suite.yaml"])
+def test_a_studys_first_trial_is_the_recipe_as_it_is(recipe):
+    import optuna
+
+    from pipealign.benchmarks.jobs.learned_tuning import recipe_params, recipe_with, suggest_recipe
+
+    r = load_train_config(ROOT / "configs" / recipe)
+    study = optuna.create_study(direction="maximize")
+    study.enqueue_trial(recipe_params(r))
+    got = recipe_with(r, suggest_recipe(study.ask(), r.algorithm))
+    section = "sac" if r.algorithm == "sac" else "ppo"
+    mine, theirs = getattr(r, section).model_dump(), getattr(got, section).model_dump()
+    differ = {k for k in mine if mine[k] != theirs[k]}
+    assert got.history == r.history and differ <= {"ent_coef"}  # 0 sits at the log range's floor
+    assert theirs.get("ent_coef", 0) <= 1e-8

@@ -64,6 +64,23 @@ def suggest_recipe(trial, algorithm: str) -> dict:
         "log_std_init": trial.suggest_float("log_std_init", -2.0, 0.0)}}
 
 
+def recipe_params(recipe: TrainConfig) -> dict:
+    """The recipe's own hyperparameters as the search's choices: the study's first trial, so it
+    measures what the recipe scores at the trial's length and the best is no worse (a value
+    outside a log range, PPO's entropy coefficient 0, goes to the range's floor)."""
+    h = recipe.sac_ if recipe.algorithm == "sac" else recipe.ppo_
+    out = {"net_arch": {(64, 64): "small", (128, 128): "medium"}.get(tuple(h.net_arch), "small"),
+           "history": min(HISTORIES, key=lambda k: abs(k - recipe.history)),
+           "gamma": h.gamma, "learning_rate": min(max(h.learning_rate, 1e-4), 3e-3),
+           "batch_size": h.batch_size, "log_std_init": h.log_std_init}
+    if recipe.algorithm == "sac":
+        return {**out, "buffer_size": h.buffer_size, "learning_starts": h.learning_starts,
+                "train_freq": h.train_freq, "tau": h.tau}
+    return {**out, "n_steps": h.n_steps, "n_epochs": h.n_epochs, "gae_lambda": h.gae_lambda,
+            "clip_range": h.clip_range, "ent_coef": min(max(h.ent_coef, 1e-8), 1e-2),
+            "max_grad_norm": h.max_grad_norm}
+
+
 def recipe_with(recipe: TrainConfig, overlay: dict, steps: int | None = None) -> TrainConfig:
     doc = recipe.model_dump(mode="json", exclude_unset=True)
     for key, value in overlay.items():
@@ -95,8 +112,12 @@ def tune_recipe(bench: BenchConfig, recipe: TrainConfig, recipe_path: str, store
     origin = provenance(list(argv))
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     algorithm = recipe.algorithm
+    # The study's identity: what changes a trial's value or the sampler's path (not the budget:
+    # a larger one extends the study).
+    identity = recipe.model_dump(mode="json")
+    identity["tuning"] = {k: v for k, v in identity["tuning"].items() if k != "budget_steps"}
     doc = {"bench": bench.config_hash, "tuning": bench.tuning.model_dump(mode="json"),
-           "recipe": recipe.model_dump(mode="json"), "algorithm": algorithm}
+           "recipe": identity, "algorithm": algorithm}
     digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:10]
     sname = f"{bench.name}-{algorithm}-{digest}"
     store = Path(store)
@@ -112,6 +133,8 @@ def tune_recipe(bench: BenchConfig, recipe: TrainConfig, recipe_path: str, store
                                 load_if_exists=True, sampler=sampler(0), pruner=pruner)
     for stale in study.get_trials(deepcopy=False, states=(TrialState.RUNNING, TrialState.WAITING)):
         study.tell(stale.number, state=TrialState.FAIL)  # left by a killed run: rerun
+    if not study.trials:
+        study.enqueue_trial(recipe_params(recipe))  # trial 0: the recipe as it is
 
     def finished():
         return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED))
@@ -171,6 +194,7 @@ def tune_recipe(bench: BenchConfig, recipe: TrainConfig, recipe_path: str, store
             "steps_run": spent(), "trials": len(finished()), **{f"trials_{k}": v for k, v in count.items()},
             "trials_time_s": round(seconds, 1),
             "wall_time_this_session_s": round(time.perf_counter() - started, 1),
+            "recipe_value": _recipe_value(study),
             "best_trial": best.number, "best_value": float(best.value),
             "best_settled_share": best.user_attrs.get("settled_share"),
             "git_commit": origin["git_commit"], "git_dirty": origin["git_dirty"],
@@ -181,6 +205,14 @@ def tune_recipe(bench: BenchConfig, recipe: TrainConfig, recipe_path: str, store
     atomic_write(out, f"# pipealign tune's output for the {algorithm} recipe: a training config's "
                  "`tuned:` lays `params` over its recipe\n" + yaml.safe_dump(out_doc, sort_keys=False))
     return out_doc
+
+
+def _recipe_value(study) -> float | None:
+    """The first trial's value: the recipe's own hyperparameters (None if it did not complete)."""
+    from optuna.trial import TrialState
+
+    first = next((t for t in study.trials if t.number == 0), None)
+    return float(first.value) if first is not None and first.state == TrialState.COMPLETE else None
 
 
 def tune_command(args) -> int:
