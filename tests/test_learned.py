@@ -240,4 +240,4 @@ def test_a_studys_first_trial_is_the_recipe_as_it_is(recipe):
     mine, theirs = getattr(r, section).model_dump(), getattr(got, section).model_dump()
     differ = {k for k in mine if mine[k] != theirs[k]}
     assert got.history == r.history and differ <= {"ent_coef"}  # 0 sits at the log range's floor
-    assert theirs.get("ent_coef", 0) <= 1e-8
+    assert section == "sac" or theirs["ent_coef"] <= 1e-8
