@@ -327,3 +327,12 @@ def test_every_committed_json_is_strict_json():
 
     for path in _git("ls-files", "*.json").splitlines():
         json.loads((ROOT / path).read_text(), parse_constant=refuse)  # raises on NaN, Infinity
+
+
+def test_a_key_an_artefacts_own_config_replaces_is_not_read_from_what_it_includes():
+    # tune_suite.yaml names its own controllers: the suite's entries (suite.yaml, which it
+    # includes) can change without making the classical studies stale; the variants it takes
+    # from suite.yaml (a list it does not set) still count, and so do merged mappings.
+    replaced = R._replaced_keys("configs/tune_suite.yaml")
+    assert "controllers" in replaced and "variants" not in replaced and "tuning" not in replaced
+    assert R._replaced_keys("configs/no-such.yaml") == set()

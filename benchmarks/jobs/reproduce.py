@@ -158,7 +158,10 @@ def changed_inputs(art: Artefact) -> tuple[list[str], str]:
         if res.returncode != 0:
             return [], UNKNOWN + f"commit {commit[:8]} is not in this history (a shallow clone?)"
         ignore = _PROSE | (_NOT_TUNING if art.command[0] == "tune" else set())
-        changed += [p for p in res.stdout.split() if not _same_yaml(commit, p, ignore)]
+        own = art.command[1] if len(art.command) > 1 else None
+        replaced = _replaced_keys(own)
+        changed += [p for p in res.stdout.split()
+                    if not _same_yaml(commit, p, ignore, replaced if p != own else set())]
         untracked = _git("ls-files", "--others", "--exclude-standard", "--", *art.inputs)
         changed += untracked.stdout.split()
     return list(dict.fromkeys(changed)), ""
@@ -177,9 +180,24 @@ def _content(doc, ignore: set[str]):
     return [_content(v, ignore) for v in doc] if isinstance(doc, list) else doc
 
 
-def _same_yaml(commit: str, path: str, ignore: set[str] = _PROSE) -> bool:
-    """Whether a YAML file says the same as at ``commit``, comments, layout and the keys in
-    ``ignore`` aside."""
+def _replaced_keys(config: str | None) -> set[str]:
+    """The top-level keys an artefact's own config sets to a list or a value: those of the
+    files it includes are replaced (a mapping merges, so it is still read), so a change there
+    changes nothing it reads (the suite's entries, say, for a config that names its own)."""
+    if not config or not config.endswith((".yaml", ".yml")) or not (repo_root() / config).is_file():
+        return set()
+    try:
+        doc = yaml.safe_load((repo_root() / config).read_text())
+    except yaml.YAMLError:
+        return set()
+    if not isinstance(doc, dict):
+        return set()
+    return {k for k, v in doc.items() if k != "include" and not isinstance(v, dict)}
+
+
+def _same_yaml(commit: str, path: str, ignore: set[str] = _PROSE, top: set[str] = frozenset()) -> bool:
+    """Whether a YAML file says the same as at ``commit``, comments, layout, the keys in
+    ``ignore`` and the top-level keys in ``top`` aside."""
     if not path.endswith((".yaml", ".yml")) or not (repo_root() / path).is_file():
         return False
     then = _git("show", f"{commit}:{path}")
@@ -188,6 +206,8 @@ def _same_yaml(commit: str, path: str, ignore: set[str] = _PROSE) -> bool:
         if "/tuned/" in path and isinstance(old, dict) and isinstance(new, dict):
             # A benchmark reads a tuned file's controller and params; its study is provenance.
             old, new = ({k: d.get(k) for k in ("controller", "params")} for d in (old, new))
+        if top and isinstance(old, dict) and isinstance(new, dict):
+            old, new = ({k: v for k, v in d.items() if k not in top} for d in (old, new))
         return then.returncode == 0 and _content(old, ignore) == _content(new, ignore)
     except yaml.YAMLError:
         return False
