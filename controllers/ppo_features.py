@@ -5,7 +5,11 @@ networks respect (``mirror``), and the wrapper that gives the env this interface
 History: a delayed MDP is Markov again when the state carries the commands still in flight
 (Katsikopoulos & Engelbrecht, IEEE TAC 2003), so the features can stack the last ``history``
 frames behind the current one (rl-baselines3-zoo's ``HistoryWrapper`` does the same), zeros
-before the episode's first frame. ``history: 0`` is the memoryless policy: the frame alone.
+before the episode's first frame. The earlier frames are scaled by ``1 / sqrt(history)``, so the
+input's norm stays that of about two frames whatever ``k``: unscaled, a tanh network's first
+layer saturated and PPO learned far slower (held-out return after 250k steps -1464 against
+-1115 scaled, the memoryless policy about -900). ``history: 0`` is the memoryless policy: the
+frame alone.
 """
 
 from __future__ import annotations
@@ -61,12 +65,16 @@ class FeatureHistory:
         self.frames[rows] = 0.0
 
     def push(self, features: np.ndarray, rows=slice(None)) -> np.ndarray:
-        """Add each row's newest frame; the stacked features (newest first), (rows, n_features)."""
+        """Add each row's newest frame; the stacked features (newest first, the earlier frames
+        scaled by ``1 / sqrt(history)``), (rows, n_features)."""
         f = self.frames[rows]
         f[:, 1:] = f[:, :-1].copy()
         f[:, 0] = features
         self.frames[rows] = f
-        return f.reshape(len(f), -1).copy()
+        out = f.copy()
+        if self.history:
+            out[:, 1:] *= np.float32(1.0 / np.sqrt(self.history))
+        return out.reshape(len(f), -1)
 
 
 def command_of_action(action: np.ndarray, speed_limit: float) -> np.ndarray:

@@ -47,10 +47,12 @@ def test_the_history_stacks_the_newest_frame_first_on_zeros_and_forgets_on_reset
     for t in (1.0, 2.0, 3.0, 4.0):
         x = h.push(np.full((2, N_FEATURES), t, np.float32))
     assert x.shape == (2, 3 * N_FEATURES)
-    assert list(x[0, ::N_FEATURES]) == [4.0, 3.0, 2.0]
+    scale = np.float32(1 / np.sqrt(2))  # the earlier frames, so the input's norm stays bounded
+    np.testing.assert_array_equal(x[0, ::N_FEATURES], [4.0, 3.0 * scale, 2.0 * scale])
     h.reset(np.array([True, False]))
     x = h.push(np.full((2, N_FEATURES), 9.0, np.float32))
-    assert list(x[0, ::N_FEATURES]) == [9.0, 0.0, 0.0] and list(x[1, ::N_FEATURES]) == [9.0, 4.0, 3.0]
+    np.testing.assert_array_equal(x[0, ::N_FEATURES], [9.0, 0.0, 0.0])
+    np.testing.assert_array_equal(x[1, ::N_FEATURES], [9.0, 4.0 * scale, 3.0 * scale])
     assert mirror(3 * N_FEATURES) == mirror(N_FEATURES) * 3
     with pytest.raises(ValueError, match="not a whole number"):
         mirror(N_FEATURES + 1)
