@@ -56,7 +56,8 @@ def check_model_dir(path: Path, algorithm: str = "ppo") -> None:
                              f"{TRAIN_HINT[algorithm]}`, or point models_dir at a trained run)")
 
 
-def _algorithm(name: str):
+def algorithm_class(name: str):
+    """The SB3 (or sb3-contrib) class of a learned algorithm's name."""
     if name == "recurrent_ppo":
         from sb3_contrib import RecurrentPPO
 
@@ -74,7 +75,7 @@ def load_policy(model_dir: Path, algorithm: str = "ppo"):
     builds a controller per episode, and loading costs more than an episode's inference)."""
     check_model_dir(model_dir, algorithm)
     try:
-        model = _algorithm(algorithm).load(model_dir / "model.zip", device="cpu")
+        model = algorithm_class(algorithm).load(model_dir / "model.zip", device="cpu")
         with open(model_dir / "vecnormalize.pkl", "rb") as f:
             norm = pickle.load(f)
     except Exception as exc:  # a truncated or foreign file: say which

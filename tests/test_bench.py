@@ -88,10 +88,7 @@ def test_bench_cli_refuses_a_bad_config_before_running(tiny, tmp_path, capsys):
     assert not (tmp_path / "s").exists()
 
 
-def test_results_do_not_depend_on_the_number_of_workers(tiny, tmp_path):
-    cfg = load_bench_config(tiny)
-    one = runner.run(cfg, tmp_path / "a", workers=1, progress=False)
-    two = runner.run(cfg, tmp_path / "b", workers=2, progress=False)
+def _same_episodes(one: dict, two: dict) -> None:
     assert one.keys() == two.keys()
     for k in one:
         for name, arr in one[k]["arrays"].items():
@@ -99,16 +96,16 @@ def test_results_do_not_depend_on_the_number_of_workers(tiny, tmp_path):
                 np.testing.assert_array_equal(arr, two[k]["arrays"][name])
 
 
-def test_ray_backend_gives_the_same_results(tiny, tmp_path):
+def test_results_do_not_depend_on_the_number_of_workers_or_the_backend(tiny, tmp_path):
+    # One in-process run, compared with two local workers and (where installed) two Ray workers.
+    cfg = load_bench_config(tiny)
+    one = runner.run(cfg, tmp_path / "a", workers=1, progress=False)
+    _same_episodes(one, runner.run(cfg, tmp_path / "b", workers=2, progress=False))
     pytest.importorskip("ray")
-    cfg = load_bench_config(tiny, ["scenarios.n=2"])
-    local = runner.run(cfg, tmp_path / "local", workers=1, progress=False)
-    remote = runner.run(cfg, tmp_path / "ray", workers=2, progress=False, backend="ray")
-    assert local.keys() == remote.keys()
-    for k in local:
-        for name, arr in local[k]["arrays"].items():
-            if name != "compute_s":
-                np.testing.assert_array_equal(arr, remote[k]["arrays"][name])
+    two = {k: v for k, v in one.items() if k[2] in {s.id for s in scenarios(cfg)[:2]}}
+    remote = runner.run(load_bench_config(tiny, ["scenarios.n=2"]), tmp_path / "ray", workers=2,
+                        progress=False, backend="ray")
+    _same_episodes(two, remote)
 
 
 def test_resume_skips_finished_episodes_and_failures_are_kept(tiny, tmp_path, monkeypatch):

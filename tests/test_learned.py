@@ -176,12 +176,14 @@ def test_a_tuned_recipe_is_laid_over_the_config_and_a_wrong_one_is_named(tmp_pat
 
 
 def test_a_learning_curve_scores_the_policy_on_the_tuning_split(tmp_path):
-    cfg = tiny("ppo", history=1, curve={"config": str(ROOT / "configs" / "tune_suite.yaml"),
-                                        "every": 256, "scenarios": 1})
+    split = tmp_path / "split.yaml"  # the suite's tuning split, two of its tasks
+    split.write_text(f"include: [{ROOT / 'configs' / 'tune_suite.yaml'}]\n"
+                     "tuning: {variants: [nominal, latency]}\n")
+    cfg = tiny("ppo", history=1, curve={"config": str(split), "every": 256, "scenarios": 2})
     rec = train(cfg, tmp_path / "seed0", seed=0, progress=False)
     points = read_curve(tmp_path / "seed0")
     assert [p["env_steps"] for p in points] == [256, 512]
-    assert all(0.0 <= p["score"] <= 1.0 and p["episodes"] == 12 for p in points)  # 12 tasks x 1
+    assert all(0.0 <= p["score"] <= 1.0 and p["episodes"] == 4 for p in points)  # 2 tasks x 2
     assert rec["final_curve_score"] == points[-1]["score"] and rec["curve_scoring_s"] > 0
     assert rec["training_time_s"] < rec["wall_time_s"]
 

@@ -66,19 +66,40 @@ def suggest_recipe(trial, algorithm: str) -> dict:
 
 def recipe_params(recipe: TrainConfig) -> dict:
     """The recipe's own hyperparameters as the search's choices: the study's first trial, so it
-    measures what the recipe scores at the trial's length and the best is no worse (a value
-    outside a log range, PPO's entropy coefficient 0, goes to the range's floor)."""
+    measures what the recipe scores at the trial's length and the best is no worse. A value the
+    search cannot take goes to the nearest it can (PPO's entropy coefficient 0 to the log
+    range's floor; the shipped recipes' other values are all choices)."""
     h = recipe.sac_ if recipe.algorithm == "sac" else recipe.ppo_
-    out = {"net_arch": {(64, 64): "small", (128, 128): "medium"}.get(tuple(h.net_arch), "small"),
-           "history": min(HISTORIES, key=lambda k: abs(k - recipe.history)),
-           "gamma": h.gamma, "learning_rate": min(max(h.learning_rate, 1e-4), 3e-3),
-           "batch_size": h.batch_size, "log_std_init": h.log_std_init}
-    if recipe.algorithm == "sac":
-        return {**out, "buffer_size": h.buffer_size, "learning_starts": h.learning_starts,
-                "train_freq": h.train_freq, "tau": h.tau}
-    return {**out, "n_steps": h.n_steps, "n_epochs": h.n_epochs, "gae_lambda": h.gae_lambda,
-            "clip_range": h.clip_range, "ent_coef": min(max(h.ent_coef, 1e-8), 1e-2),
-            "max_grad_norm": h.max_grad_norm}
+    trial = _Nearest()
+    suggest_recipe(trial, recipe.algorithm)  # the search's choices and ranges, as it asks them
+    wanted = {"net_arch": {(64, 64): "small", (128, 128): "medium"}.get(tuple(h.net_arch), "small"),
+              "history": recipe.history, **{k: getattr(h, k) for k in trial.space
+                                            if k not in ("net_arch", "history")}}
+    return {k: trial.nearest(k, v) for k, v in wanted.items()}
+
+
+class _Nearest:
+    """Records the search space as ``suggest_recipe`` asks it, and snaps a value into it."""
+
+    def __init__(self):
+        self.space: dict = {}
+
+    def suggest_categorical(self, name, choices):
+        self.space[name] = ("choice", list(choices))
+        return choices[0]
+
+    def suggest_float(self, name, low, high, log=False):
+        self.space[name] = ("range", (low, high))
+        return low
+
+    def nearest(self, name: str, value):
+        kind, domain = self.space[name]
+        if kind == "range":
+            return min(max(float(value), domain[0]), domain[1])
+        if value in domain:
+            return value
+        numbers = [c for c in domain if isinstance(c, int | float)]
+        return min(numbers, key=lambda c: abs(c - value)) if numbers else domain[0]
 
 
 def recipe_with(recipe: TrainConfig, overlay: dict, steps: int | None = None) -> TrainConfig:

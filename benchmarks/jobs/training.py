@@ -221,7 +221,7 @@ def _resume(cfg: TrainConfig, checkpoint: Path, venv):
     """A checkpoint (``<algorithm>_<N>_steps.zip``) and its normalisation, attached to ``venv``."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from pipealign.controllers.ppo import _algorithm
+    from pipealign.controllers.ppo import algorithm_class
 
     prefix = f"{cfg.algorithm}_"
     stats = checkpoint.with_name(checkpoint.name.replace(prefix, f"{prefix}vecnormalize_", 1)
@@ -232,7 +232,7 @@ def _resume(cfg: TrainConfig, checkpoint: Path, venv):
         raise ValueError(f"--resume: no normalisation statistics beside {checkpoint}")
     try:
         venv = VecNormalize.load(str(stats), venv)
-        model = _algorithm(cfg.algorithm).load(checkpoint, env=venv, device="cpu")
+        model = algorithm_class(cfg.algorithm).load(checkpoint, env=venv, device="cpu")
     except (ValueError, KeyError, EOFError, OSError) as exc:
         raise ValueError(f"--resume: cannot continue from {checkpoint}: {exc}") from exc
     return model, venv
