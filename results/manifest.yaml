@@ -195,6 +195,29 @@ artefacts:
   why_not_checked: 'a tuning study is a search: an ulp in one trial''s score changes the sampler''s next
     choice, so another machine finds other (equally good) parameters; the benchmarks that read the tuned
     file are what is checked, and `--stale` reruns the study (about an hour on 2 cores)'
+- name: tuned-suite-ppo
+  path: configs/tuned/suite/ppo.yaml
+  command:
+  - tune
+  - configs/tune_suite.yaml
+  - --controller
+  - ppo
+  - --recipe
+  - configs/ppo_suite_history.yaml
+  out: file
+  inputs:
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/ppo_suite_history.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  provenance:
+  - configs/tuned/suite/ppo.yaml
+  check: none
+  why_not_checked: 'a study of a learned recipe is a search over training runs: an ulp in one trial''s
+    training changes its policy, its score and the sampler''s next choice; the models trained from the
+    tuned recipe are what the suite checks, and `--stale` reruns the study (about an hour on one core)'
 - name: quick
   path: results/quick
   command:
