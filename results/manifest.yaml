@@ -218,6 +218,29 @@ artefacts:
   why_not_checked: 'a study of a learned recipe is a search over training runs: an ulp in one trial''s
     training changes its policy, its score and the sampler''s next choice; the models trained from the
     tuned recipe are what the suite checks, and `--stale` reruns the study (about an hour on one core)'
+- name: tuned-suite-sac
+  path: configs/tuned/suite/sac.yaml
+  command:
+  - tune
+  - configs/tune_suite.yaml
+  - --controller
+  - sac
+  - --recipe
+  - configs/sac_suite.yaml
+  out: file
+  inputs:
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  provenance:
+  - configs/tuned/suite/sac.yaml
+  check: none
+  why_not_checked: 'a study of a learned recipe is a search over training runs: an ulp in one trial''s
+    training changes its policy, its score and the sampler''s next choice; the models trained from the
+    tuned recipe are what the suite checks, and `--stale` reruns the study (about an hour on one core)'
 - name: quick
   path: results/quick
   command:
