@@ -90,6 +90,26 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (5-7
     minutes a seed on 2 cores)'
+- name: models-ppo_suite_tuned
+  path: results/models/ppo_suite_tuned
+  command:
+  - train
+  - configs/ppo_suite_tuned.yaml
+  inputs:
+  - configs/ppo_suite_tuned.yaml
+  - configs/tuned/suite/ppo.yaml
+  - configs/ppo_suite_history.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_suite_tuned/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    4 minutes a seed on one core, its learning curve included)'
 - name: tuned-pid_pbvs
   path: configs/tuned/pid_pbvs.yaml
   command:

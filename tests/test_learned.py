@@ -245,3 +245,20 @@ def test_a_studys_first_trial_is_the_recipe_as_it_is(recipe):
     differ = {k for k in mine if mine[k] != theirs[k]}
     assert got.history == r.history and differ <= {"ent_coef"}  # 0 sits at the log range's floor
     assert section == "sac" or theirs["ent_coef"] <= 1e-8
+
+
+def test_every_committed_model_folder_holds_the_seeds_its_training_config_names():
+    import json
+
+    from pipealign.benchmarks.jobs import reproduce as R
+
+    trains = [a for a in R.Manifest.model_validate(yaml.safe_load(
+        (ROOT / "results" / "manifest.yaml").read_text())).artefacts if a.command[0] == "train"]
+    assert "models-ppo_suite_tuned" in {a.name for a in trains}
+    for art in trains:
+        cfg = load_train_config(ROOT / art.command[1])
+        given = [int(v) for k, v in zip(art.command, art.command[1:], strict=False) if k == "--seed"]
+        for seed in given or cfg.train.seeds:
+            run = json.loads((ROOT / art.path / f"seed{seed}" / "run.json").read_text())
+            assert run["seed"] == seed and not run["git_dirty"], (art.name, seed)
+            assert run.get("algorithm", "ppo") == cfg.algorithm and run.get("history", 0) == cfg.history
