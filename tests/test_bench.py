@@ -185,9 +185,11 @@ PAPER = Path(__file__).resolve().parents[1] / "results" / "paper"
 
 
 @pytest.mark.skipif(not (PAPER / "trajectories.npz").is_file(), reason="results/paper not generated")
-@pytest.mark.parametrize("controller, scenario, seed", [("pid_pbvs", "paper-noiseless", 0),
-                                                         ("mpc", "paper-noisy-03", 0),
-                                                         ("ppo", "paper-noisy-03", 1)])
+@pytest.mark.parametrize("controller, scenario, seed", [
+    # the noiseless 1920 px episode is the slowest (about 30 s); MPC's and PPO's keep the default run's check
+    pytest.param("pid_pbvs", "paper-noiseless", 0, marks=pytest.mark.slow),
+    ("mpc", "paper-noisy-03", 0),
+    ("ppo", "paper-noisy-03", 1)])
 def test_committed_paper_results_regenerate(controller, scenario, seed):
     """Episodes of the committed results/paper, rerun: the same trajectories within the stated
     tolerances (benchmarks/analysis/tolerances.py: 0.05 mm, one step either side)."""
