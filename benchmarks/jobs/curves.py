@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback  # curves.py is imported lazily
 
 from pipealign.benchmarks.jobs.tune import Objective, aggregate_score, settled_share, split_config
 from pipealign.benchmarks.running.runner import EpisodePool
@@ -80,13 +81,7 @@ class SplitScore:
         return _CurveCallback(self, Path(out))
 
 
-def _curve_callback_base():
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    return BaseCallback
-
-
-class _CurveCallback(_curve_callback_base()):
+class _CurveCallback(BaseCallback):
     """Every ``curve.every`` steps (and at the end) a point of the learning curve; with the
     curve's ``trial``, the point is reported to it and a pruned trial stops training."""
 

@@ -268,9 +268,11 @@ def _tune_recipe_command(args, cfg: BenchConfig, learned: bool) -> int:
     sub = cfg.tuning.set or ""
     out = Path(args.out) if args.out else folder / "tuned" / sub / f"{args.controller}.yaml"
     t = recipe.tuning
+    if t is None:  # before anything is printed or built
+        raise ValueError(f"--recipe {args.recipe}: no tuning section (budget_steps, trial_steps)")
     print(f"tune {args.controller}'s recipe {args.recipe}: budget {t.budget_steps} training steps, "
           f"{t.trial_steps} a trial, scored on {cfg.name}'s tuning split (master seed "
-          f"{cfg.tuning.master_seed})" if t else "", flush=True)
+          f"{cfg.tuning.master_seed})", flush=True)
     doc = tune_recipe(cfg, recipe, args.recipe, Path(args.store), out, ["pipealign", *args.argv],
                       not args.no_progress)
     s = doc["study"]
