@@ -110,6 +110,26 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
     4 minutes a seed on one core, its learning curve included)'
+- name: models-sac_suite_tuned
+  path: results/models/sac_suite_tuned
+  command:
+  - train
+  - configs/sac_suite_tuned.yaml
+  inputs:
+  - configs/sac_suite_tuned.yaml
+  - configs/tuned/suite/sac.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_tuned/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (12-13
+    minutes a seed on one core: one gradient step per env step; its learning curve included)'
 - name: tuned-pid_pbvs
   path: configs/tuned/pid_pbvs.yaml
   command:
@@ -414,7 +434,8 @@ artefacts:
   - configs/tuned/suite/pid_pbvs.yaml
   - configs/tuned/suite/ibvs.yaml
   - configs/tuned/suite/mpc.yaml
-  - results/models/ppo_suite
+  - results/models/ppo_suite_tuned
+  - results/models/sac_suite_tuned
   provenance:
   - results/suite/run.json
   check: episodes

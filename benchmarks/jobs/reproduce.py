@@ -455,6 +455,8 @@ def bench_inputs(config_path: Path) -> list[str]:
     """What a benchmark config reads, from the repository: the file and its includes, the tuned
     files of its ``params: tuned`` controllers and the model folders of its learned ones."""
     from pipealign.benchmarks.spec.config import load_bench_config
+    from pipealign.controllers import controller_class
+    from pipealign.controllers.ppo import LearnedController
 
     root = repo_root()
     config_path = Path(config_path).resolve()
@@ -471,9 +473,9 @@ def bench_inputs(config_path: Path) -> list[str]:
     for c in cfg.controllers:
         if c.tuned_from:
             out.append(str((config_path.parent / c.tuned_from).resolve().relative_to(root)))
-        models = (c.config or {}).get("models_dir") if c.name == "ppo" else None
-        if c.name == "ppo":
-            out.append(models or "results/models/ppo")
+        kind = controller_class(c.name)
+        if isinstance(kind, type) and issubclass(kind, LearnedController):  # ppo, sac, recurrent_ppo
+            out.append((c.config or {}).get("models_dir") or kind.Config.model_fields["models_dir"].default)
     if cfg.fig7 is not None:  # its report compares the run with the digitized figure
         out.append("docs/fig7_digitized.csv")
     return list(dict.fromkeys(out))
