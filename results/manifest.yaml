@@ -130,6 +130,37 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (12-13
     minutes a seed on one core: one gradient step per env step; its learning curve included)'
+- name: models-ppo_suite_history
+  path: results/models/ppo_suite_history
+  command:
+  - train
+  - configs/ppo_suite_history.yaml
+  inputs:
+  - configs/ppo_suite_history.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/models/ppo_suite_history/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about 5 minutes a seed on one core)'
+- name: models-recurrent_ppo_suite
+  path: results/models/recurrent_ppo_suite
+  command:
+  - train
+  - configs/recurrent_ppo_suite.yaml
+  inputs:
+  - configs/recurrent_ppo_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/models/recurrent_ppo_suite/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    17 minutes a seed with a core to itself, 36 minutes sharing 2 cores five ways)'
 - name: tuned-pid_pbvs
   path: configs/tuned/pid_pbvs.yaml
   command:
@@ -438,6 +469,24 @@ artefacts:
   - results/models/sac_suite_tuned
   provenance:
   - results/suite/run.json
+  check: episodes
+- name: ablation_learned
+  path: results/ablation_learned
+  command:
+  - bench
+  - configs/ablation_learned.yaml
+  inputs:
+  - configs/ablation_learned.yaml
+  - configs/suite.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tuned/suite/mpc.yaml
+  - results/models/ppo_suite
+  - results/models/ppo_suite_history
+  - results/models/ppo_suite_tuned
+  - results/models/recurrent_ppo_suite
+  - results/models/sac_suite_tuned
+  provenance:
+  - results/ablation_learned/run.json
   check: episodes
 - name: teaching
   path: results/teaching

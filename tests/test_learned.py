@@ -254,7 +254,8 @@ def test_every_committed_model_folder_holds_the_seeds_its_training_config_names(
 
     trains = [a for a in R.Manifest.model_validate(yaml.safe_load(
         (ROOT / "results" / "manifest.yaml").read_text())).artefacts if a.command[0] == "train"]
-    assert "models-ppo_suite_tuned" in {a.name for a in trains}
+    assert {"models-ppo_suite_tuned", "models-sac_suite_tuned", "models-ppo_suite_history",
+            "models-recurrent_ppo_suite"} <= {a.name for a in trains}
     for art in trains:
         cfg = load_train_config(ROOT / art.command[1])
         given = [int(v) for k, v in zip(art.command, art.command[1:], strict=False) if k == "--seed"]
