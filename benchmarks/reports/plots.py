@@ -11,6 +11,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import EngFormatter  # noqa: E402
 
 from pipealign.envs.files import atomic_write  # noqa: E402
 
@@ -224,6 +225,7 @@ def learning_curves(path: Path, cfg) -> None:
             ax.plot(steps, score, "o-", ms=3, lw=1.1, label=f"seed {seed}")
         ax.set(xlabel="environment steps", ylabel="tuning split's score", ylim=(0, 1),
                title=f"{entry}: learning curves")
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 400k, not 400000 run into its neighbour
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
