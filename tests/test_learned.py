@@ -12,6 +12,7 @@ from pipealign.benchmarks.jobs.curves import read_curve
 from pipealign.benchmarks.jobs.training import train
 from pipealign.benchmarks.spec.train_config import TrainConfig, load_train_config
 from pipealign.controllers import make_controller
+from pipealign.controllers.ppo import load_policy
 from pipealign.controllers.ppo_features import (
     N_FEATURES,
     FeatureHistory,
@@ -186,6 +187,12 @@ def test_a_learning_curve_scores_the_policy_on_the_tuning_split(tmp_path):
     assert all(0.0 <= p["score"] <= 1.0 and p["episodes"] == 4 for p in points)  # 2 tasks x 2
     assert rec["final_curve_score"] == points[-1]["score"] and rec["curve_scoring_s"] > 0
     assert rec["training_time_s"] < rec["wall_time_s"]
+    # the curve observes the training: without it, the same seed trains the same policy
+    train(cfg.model_copy(update={"curve": None}), tmp_path / "bare" / "seed0", seed=0, progress=False)
+    with_curve, bare = (load_policy(tmp_path / d / "seed0", "ppo")[0].policy.state_dict()
+                        for d in (".", "bare"))
+    for name, value in with_curve.items():
+        np.testing.assert_array_equal(value.numpy(), bare[name].numpy(), err_msg=name)
 
 
 def test_a_study_of_a_learned_recipe_writes_a_recipe_a_training_config_reads(tmp_path):

@@ -87,6 +87,7 @@ def test_the_shipped_index_links_every_report_and_leads_with_the_suite(tmp_path)
     with open(ROOT / "results" / "suite" / "leaderboard.csv") as f:
         board = list(csv.DictReader(f))
     assert html.index("Leaderboard: the task suite") < html.index("The other benchmarks")
+    assert '<a href="suite/report.html">Leaderboard: the task suite' in html  # not another leaderboard
     for task in {r["task"] for r in board} - {"aggregate"}:
         assert f'data-task="{task}"' in html, task
     check_page(index, sorted({r["controller"] for r in board}), tmp_path)

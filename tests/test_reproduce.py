@@ -157,6 +157,14 @@ def test_a_benchmarks_declared_inputs_cover_what_its_config_reads(art):
     assert not missing, f"{art.name}: inputs lack {sorted(missing)}"
 
 
+def test_a_key_every_includer_replaces_is_not_read_from_the_included_file():
+    # tune_suite.yaml names its own controllers: a training's learning curve, which reads it,
+    # does not read the suite's entries, but it does read the suite's tasks
+    keys = R._replaced_by_includers("configs/suite.yaml", ["configs/tune_suite.yaml", "configs/ppo.yaml"])
+    assert "controllers" in keys and "variants" not in keys
+    assert R._replaced_by_includers("configs/suite.yaml", ["configs/ppo.yaml"]) == set()
+
+
 def test_models_and_tuned_files_come_before_the_benchmarks_that_read_them():
     order = [a.name for a in R.order(MANIFEST, ["suite", "paper_tuned"])]
     assert order == ["suite", "paper_tuned"]  # only what was asked, in dependency order
@@ -164,7 +172,8 @@ def test_models_and_tuned_files_come_before_the_benchmarks_that_read_them():
         "models-ppo_suite_tuned", "models-sac_suite_tuned", "tuned-suite-pid_pbvs", "tuned-suite-ibvs",
         "tuned-suite-mpc"}
     everything = [a.name for a in R.order(MANIFEST, ["suite", "models-sac_suite_tuned", "tuned-suite-sac"])]
-    assert everything.index("tuned-suite-sac") < everything.index("models-sac_suite_tuned") < everything.index("suite")
+    at = everything.index
+    assert at("tuned-suite-sac") < at("models-sac_suite_tuned") < at("suite")
 
 
 def _git(*args):

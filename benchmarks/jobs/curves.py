@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 from stable_baselines3.common.callbacks import BaseCallback  # curves.py is imported lazily
 
 from pipealign.benchmarks.jobs.tune import Objective, aggregate_score, settled_share, split_config
@@ -70,9 +71,15 @@ class SplitScore:
         target.mkdir(parents=True, exist_ok=True)
         model.save(target / "model.zip")
         model.get_vec_normalize_env().save(str(target / "vecnormalize.pkl"))
+        # Loading the saved policy builds a network, which draws from torch's global generator,
+        # the one the training samples its actions from (SAC its replay batches from numpy's): the
+        # curve must observe the training, not shift its random streams.
+        numpy_state = np.random.get_state()  # noqa: NPY002 (SB3 draws from the legacy global state)
         try:
-            value, rows = self.score(folder)
+            with torch.random.fork_rng(devices=[]):
+                value, rows = self.score(folder)
         finally:
+            np.random.set_state(numpy_state)  # noqa: NPY002
             shutil.rmtree(folder, ignore_errors=True)
         self.seconds += time.perf_counter() - t0
         return value, rows

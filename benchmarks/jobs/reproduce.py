@@ -160,8 +160,8 @@ def changed_inputs(art: Artefact) -> tuple[list[str], str]:
         ignore = _PROSE | (_NOT_TUNING if art.command[0] == "tune" else set())
         own = art.command[1] if len(art.command) > 1 else None
         replaced = _replaced_keys(own)
-        changed += [p for p in res.stdout.split()
-                    if not _same_yaml(commit, p, ignore, replaced if p != own else set())]
+        changed += [p for p in res.stdout.split() if not _same_yaml(
+            commit, p, ignore, set() if p == own else replaced | _replaced_by_includers(p, art.inputs))]
         untracked = _git("ls-files", "--others", "--exclude-standard", "--", *art.inputs)
         changed += untracked.stdout.split()
     return list(dict.fromkeys(changed)), ""
@@ -193,6 +193,25 @@ def _replaced_keys(config: str | None) -> set[str]:
     if not isinstance(doc, dict):
         return set()
     return {k for k, v in doc.items() if k != "include" and not isinstance(v, dict)}
+
+
+def _replaced_by_includers(path: str, inputs: list[str]) -> set[str]:
+    """The top-level keys of ``path`` that every input including it replaces: a training
+    config's learning curve reads ``tune_suite.yaml``, which names its own controllers, so the
+    suite's entries it includes are not read."""
+    target = (repo_root() / path).resolve()
+    includers = []
+    for q in inputs:
+        if not q.endswith((".yaml", ".yml")) or not (repo_root() / q).is_file():
+            continue
+        try:
+            doc = yaml.safe_load((repo_root() / q).read_text())
+        except yaml.YAMLError:
+            continue
+        includes = doc.get("include") or [] if isinstance(doc, dict) else []
+        if any((repo_root() / q).parent.joinpath(str(i)).resolve() == target for i in includes):
+            includers.append(_replaced_keys(q))
+    return set.intersection(*includers) if includers else set()
 
 
 def _same_yaml(commit: str, path: str, ignore: set[str] = _PROSE, top: set[str] = frozenset()) -> bool:

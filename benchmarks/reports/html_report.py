@@ -264,6 +264,7 @@ def write_index(results: Path) -> Path | None:
         return None
     configs = results.resolve().parent / "configs"
     shipped = [f for f in folders if (configs / f"{f.name}.yaml").is_file() and f.name not in SMOKE]
+    shipped.sort(key=lambda f: f.name != "suite")  # the suite leads; other leaderboards are listed
     board, benchmarks = None, []
     for f in shipped:
         record = json.loads((f / "run.json").read_text()) if (f / "run.json").is_file() else {}
