@@ -184,15 +184,19 @@ def _replaced_keys(config: str | None) -> set[str]:
     """The top-level keys an artefact's own config sets to a list or a value: those of the
     files it includes are replaced (a mapping merges, so it is still read), so a change there
     changes nothing it reads (the suite's entries, say, for a config that names its own)."""
+    doc = _config_doc(config)
+    return {k for k, v in doc.items() if k != "include" and not isinstance(v, dict)}
+
+
+def _config_doc(config: str | None) -> dict:
+    """A repository YAML config's top-level mapping; empty when it is none, unreadable or not one."""
     if not config or not config.endswith((".yaml", ".yml")) or not (repo_root() / config).is_file():
-        return set()
+        return {}
     try:
         doc = yaml.safe_load((repo_root() / config).read_text())
     except yaml.YAMLError:
-        return set()
-    if not isinstance(doc, dict):
-        return set()
-    return {k for k, v in doc.items() if k != "include" and not isinstance(v, dict)}
+        return {}
+    return doc if isinstance(doc, dict) else {}
 
 
 def _replaced_by_includers(path: str, inputs: list[str]) -> set[str]:
@@ -200,17 +204,9 @@ def _replaced_by_includers(path: str, inputs: list[str]) -> set[str]:
     config's learning curve reads ``tune_suite.yaml``, which names its own controllers, so the
     suite's entries it includes are not read."""
     target = (repo_root() / path).resolve()
-    includers = []
-    for q in inputs:
-        if not q.endswith((".yaml", ".yml")) or not (repo_root() / q).is_file():
-            continue
-        try:
-            doc = yaml.safe_load((repo_root() / q).read_text())
-        except yaml.YAMLError:
-            continue
-        includes = doc.get("include") or [] if isinstance(doc, dict) else []
-        if any((repo_root() / q).parent.joinpath(str(i)).resolve() == target for i in includes):
-            includers.append(_replaced_keys(q))
+    includers = [_replaced_keys(q) for q in inputs
+                 if any((repo_root() / q).parent.joinpath(str(i)).resolve() == target
+                        for i in _config_doc(q).get("include") or [])]
     return set.intersection(*includers) if includers else set()
 
 
