@@ -9,7 +9,7 @@ include: [suite.yaml]
 keep_variants: [latency, plant-mismatch]
 controllers:
   - {name: mpc, params: tuned, tuned_set: suite}
-  - {name: ppo, label: ppo.memoryless, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_suite}}
+  - {name: ppo, label: ppo.memoryless, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite}}
   - {name: ppo, label: ppo.history, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_suite_history}}
   - {name: ppo, label: ppo.history-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite_tuned}}
   - {name: recurrent_ppo, label: recurrent_ppo, training_seeds: [0, 1, 2], config: {models_dir: results/models/recurrent_ppo_suite}}

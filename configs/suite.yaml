@@ -12,10 +12,12 @@ controllers:
   - {name: pid_pbvs, params: tuned, tuned_set: suite}
   - {name: ibvs, params: tuned, tuned_set: suite}
   - {name: mpc, params: tuned, tuned_set: suite}
-  # The learned entries, each tuned by its own study on tune_suite's split (configs/tuned/suite/)
-  # and trained on five seeds; the memoryless PPO they replace is configs/ablation_learned.yaml's.
+  # The learned entries, five training seeds each: PPO and SAC with history, each tuned by its own
+  # study on tune_suite's split (configs/tuned/suite/), and the memoryless PPO of ppo_suite.yaml's
+  # fixed recipe, the one that has no study; all three stand, none chosen on this split.
   - {name: ppo, label: ppo.suite-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite_tuned}}
   - {name: sac, label: sac.suite-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/sac_suite_tuned}}
+  - {name: ppo, label: ppo.memoryless, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite}}
 variants:
   - label: nominal
     purpose: random offsets within 300 mm and a step within 200 mm (random.yaml's task on its own split)

@@ -80,6 +80,10 @@ artefacts:
   - '1'
   - --seed
   - '2'
+  - --seed
+  - '3'
+  - --seed
+  - '4'
   inputs:
   - configs/ppo_suite.yaml
   - configs/ppo.yaml

@@ -270,3 +270,29 @@ def test_every_committed_model_folder_holds_the_seeds_its_training_config_names(
             run = json.loads((ROOT / art.path / f"seed{seed}" / "run.json").read_text())
             assert run["seed"] == seed and not run["git_dirty"], (art.name, seed)
             assert run.get("algorithm", "ppo") == cfg.algorithm and run.get("history", 0) == cfg.history
+
+
+def test_keep_best_keeps_the_checkpoint_of_the_curves_best_point(tmp_path, monkeypatch):
+    import hashlib
+
+    from pipealign.benchmarks.jobs import curves
+
+    split = tmp_path / "split.yaml"
+    split.write_text(f"include: [{ROOT / 'configs' / 'tune_suite.yaml'}]\ntuning: {{variants: [nominal]}}\n")
+    scripted, seen = iter([0.2, 0.6, 0.6, 0.1]), []  # best at the 2nd and 3rd points: the later is kept
+
+    def score(self, models_dir, training_seed=0):
+        seen.append(hashlib.sha256((Path(models_dir) / "seed0" / "model.zip").read_bytes()).hexdigest())
+        return next(scripted), [{"score": 0.0, "success": False}]
+
+    monkeypatch.setattr(curves.SplitScore, "score", score)
+    cfg = tiny("ppo", curve={"config": str(split), "every": 128, "keep": "best"})
+    rec = train(cfg, tmp_path / "seed0", seed=0, progress=False)
+    run = tmp_path / "seed0"
+    assert [p["env_steps"] for p in read_curve(run)] == [128, 256, 384, 512]
+    assert rec["kept"]["env_steps"] == 384 and rec["kept"]["score"] == 0.6
+    kept = hashlib.sha256((run / "model.zip").read_bytes()).hexdigest()
+    assert kept == seen[2] and kept != seen[3]  # the third point's policy, not the last
+    assert (run / "model_last.zip").is_file() and (run / "vecnormalize_last.pkl").is_file()
+    assert not (run / "curve_best").exists() and not any((run / "curve_models").iterdir())
+    load_policy(run, "ppo")  # the kept model and its normalisation load as a controller's

@@ -4,8 +4,9 @@
 of a benchmark config (``tune.split_config``: the split a classical controller is tuned on,
 its tasks, env and metrics) and scores it with the tuner's objective (``tune.aggregate_score``,
 the mean over tasks of each task's IQM of the normalized score). During training it gives the
-learning curve (``learning_curve.csv``: environment steps, wall time, score); during a study
-(``learned_tuning.py``) its points feed the median pruner.
+learning curve (``learning_curve.csv``: environment steps, wall time, score) and, with
+``curve.keep: best``, the checkpoint the run keeps (``curve_best/``: its best point, chosen on
+the tuning split only); during a study (``learned_tuning.py``) its points feed the median pruner.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ class SplitScore:
     """A learned policy's score on ``bench``'s tuning split (its first ``scenarios`` scenarios)."""
 
     def __init__(self, bench: BenchConfig, algorithm: str, every: int, scenarios: int | None = None,
-                 trial=None):
+                 trial=None, keep_best: bool = False):
         t = bench.tuning
         if t is None:
             raise ValueError(f"curve.config: {bench.name} has no tuning split")
@@ -45,11 +46,14 @@ class SplitScore:
         self.points: list[dict] = []
         self.seconds = 0.0  # spent scoring, not training
         self.trial, self.pruned = trial, False  # a study's trial: each point is reported to it
+        self.keep_best = keep_best
+        self.best: dict | None = None  # the kept point (env_steps, score), with keep_best
 
     @classmethod
     def of(cls, cfg: TrainConfig) -> SplitScore:
         c = cfg.curve
-        return cls(load_bench_config(c.config), cfg.algorithm, c.every, c.scenarios)
+        return cls(load_bench_config(c.config), cfg.algorithm, c.every, c.scenarios,
+                   keep_best=c.keep == "best")
 
     def score(self, models_dir: Path, training_seed: int = 0) -> tuple[float, list[dict]]:
         """The objective of ``models_dir/seed<training_seed>``'s policy on the split."""
@@ -64,8 +68,9 @@ class SplitScore:
             rows += self.objective.scores(config, batch)
         return aggregate_score(rows, "iqm"), rows
 
-    def score_model(self, model, folder: Path) -> tuple[float, list[dict]]:
-        """Save ``model`` (and its training env's reward normalisation) under ``folder`` and score it."""
+    def score_model(self, model, folder: Path, keep: bool = False) -> tuple[float, list[dict]]:
+        """Save ``model`` (and its training env's reward normalisation) under ``folder/seed0`` and
+        score it; the saved files are removed unless ``keep``."""
         t0 = time.perf_counter()
         target = folder / "seed0"
         target.mkdir(parents=True, exist_ok=True)
@@ -80,7 +85,8 @@ class SplitScore:
                 value, rows = self.score(folder)
         finally:
             np.random.set_state(numpy_state)  # noqa: NPY002
-            shutil.rmtree(folder, ignore_errors=True)
+            if not keep:
+                shutil.rmtree(folder, ignore_errors=True)
         self.seconds += time.perf_counter() - t0
         return value, rows
 
@@ -98,8 +104,15 @@ class _CurveCallback(BaseCallback):
         self.next_at, self.t0 = curve.every, time.perf_counter()
 
     def _point(self) -> float:
-        steps = int(self.num_timesteps)
-        value, rows = self.curve.score_model(self.model, self.out / "curve_models" / f"step{steps}")
+        steps, curve = int(self.num_timesteps), self.curve
+        folder = self.out / "curve_models" / f"step{steps}"
+        value, rows = curve.score_model(self.model, folder, keep=curve.keep_best)
+        if curve.keep_best:
+            if curve.best is None or value >= curve.best["score"]:  # ties: the longer trained
+                shutil.rmtree(self.out / "curve_best", ignore_errors=True)
+                (folder / "seed0").rename(self.out / "curve_best")
+                curve.best = {"env_steps": steps, "score": value}
+            shutil.rmtree(folder, ignore_errors=True)
         self.curve.points.append({"env_steps": steps, "wall_s": round(time.perf_counter() - self.t0, 1),
                                   "score": round(value, 6), "settled_share": round(settled_share(rows), 6),
                                   "episodes": len(rows)})

@@ -17,11 +17,14 @@ environment steps, steps per second), ``progress.csv`` and the TensorBoard event
 (``tensorboard --logdir`` on the folder), ``checkpoints/`` (model and normalisation every
 ``checkpoint_freq`` steps),
 ``eval/evaluations.npz`` and ``training_curve.png``; with ``curve``, ``learning_curve.csv``
-(environment steps, wall time, the tuning split's aggregate score) and ``learning_curve.png``.
+(environment steps, wall time, the tuning split's aggregate score) and ``learning_curve.png``;
+with ``curve.keep: best``, ``model.zip`` is the curve's best point (recorded in ``run.json``'s
+``kept``) and the last policy is ``model_last.zip`` beside it.
 """
 
 from __future__ import annotations
 
+import shutil
 import time
 from pathlib import Path
 
@@ -212,6 +215,13 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
               "total_timesteps": int(model.num_timesteps), **origin}
     if curve is not None and curve.points:
         record["final_curve_score"] = curve.points[-1]["score"]
+    if curve is not None and curve.best is not None:  # curve.keep: best; the last stays beside it
+        for name, last in (("model.zip", "model_last.zip"), ("vecnormalize.pkl", "vecnormalize_last.pkl")):
+            (out / name).replace(out / last)
+            (out / "curve_best" / name).replace(out / name)
+        shutil.rmtree(out / "curve_best", ignore_errors=True)
+        record["kept"] = {"rule": "the learning curve's best point (ties: the later)",
+                          "env_steps": curve.best["env_steps"], "score": round(curve.best["score"], 6)}
     atomic_write(out / "run.json", strict_json(record, indent=1))
     plot_training_curve(out)
     return record

@@ -74,6 +74,9 @@ class CurveSpec(_Strict):
     config: str = Field(description="a benchmark config with a tuning split, e.g. configs/tune_suite.yaml")
     every: int = Field(100_000, ge=1)
     scenarios: int | None = Field(None, ge=1, description="default: the whole split")
+    keep: Literal["last", "best"] = Field(
+        "last", description="the run's model: the last policy, or the curve's best point (ties: the later), "
+        "a selection on the tuning split only, as rl-baselines3-zoo keeps EvalCallback's best model")
 
 
 class LearnedTuningSpec(_Strict):
