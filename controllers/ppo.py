@@ -115,6 +115,11 @@ class LearnedController(Controller):
 
     Config = LearnedConfig
 
+    @classmethod
+    def models_dir_of(cls, config: dict | None) -> str:
+        """The model folder an entry's ``config`` names (without validating it), else the default."""
+        return (config or {}).get("models_dir") or cls.Config.model_fields["models_dir"].default
+
     def _reset(self) -> None:
         if not hasattr(self, "model"):
             import torch

@@ -296,3 +296,17 @@ def test_keep_best_keeps_the_checkpoint_of_the_curves_best_point(tmp_path, monke
     assert (run / "model_last.zip").is_file() and (run / "vecnormalize_last.pkl").is_file()
     assert not (run / "curve_best").exists() and not any((run / "curve_models").iterdir())
     load_policy(run, "ppo")  # the kept model and its normalisation load as a controller's
+
+
+def test_the_leaderboards_budget_table_gives_a_learned_entry_its_study_and_its_final_training():
+    from pipealign.benchmarks.reports.report import tuning_budgets
+    from pipealign.benchmarks.spec.config import load_bench_config
+
+    rows = {b["entry"]: b for b in tuning_budgets(load_bench_config(ROOT / "configs" / "suite.yaml"))}
+    study = yaml.safe_load((ROOT / "configs" / "tuned" / "suite" / "sac.yaml").read_text())["study"]
+    sac = rows["sac.suite-tuned"]
+    assert sac["tuned_file"] == "tuned/suite/sac.yaml" and sac["steps_budget"] == study["budget_steps"]
+    assert sac["trials"] == study["trials_complete"] + study["trials_pruned"]
+    assert sac["final_training"].startswith("5 x ") and rows["ppo.memoryless"]["trials"] == "-"
+    assert rows["ppo.memoryless"]["final_training"].startswith("5 x 800,768 steps")
+    assert "final_training" not in rows["mpc.tuned"]  # a classical entry has no training

@@ -232,13 +232,17 @@ def _worst_cases(order: list[str], tasks: list[str], rows: list[dict]) -> str:
 def _budgets(budgets: list[dict]) -> str:
     lines = ["What each tuned entry's study spent (its tuned file): trials finished (pruned among "
              "them), executed env steps against the budget where the budget is in steps, episodes, "
-             "the trials' time.\n",
-             "| entry | tuned file | budget | trials (pruned) | env steps run / budget | episodes | time s |",
-             "|---|---|---|---|---|---|---|"]
+             "the trials' time; a learned entry's final training besides (its seeds, the steps of "
+             "each, their training time).\n",
+             "| entry | tuned file | budget | trials (pruned) | env steps run / budget | episodes | time s "
+             "| final training |",
+             "|---|---|---|---|---|---|---|---|"]
     for b in budgets:
         steps = (f"{b['steps_run']:,} / {b['steps_budget']:,}" if b["steps_run"] is not None else "-")
-        lines.append(f"| {b['entry']} | {b['tuned_file']} | {b['budget']} | {b['trials']} "
-                     f"({b['trials_pruned']}) | {steps} | {b['episodes_run']} | {b['trials_time_s']} |")
+        trials = f"{b['trials']} ({b['trials_pruned']})" if b["trials"] != "-" else "- (untuned)"
+        lines.append(f"| {b['entry']} | {b['tuned_file']} | {b['budget']} | {trials} "
+                     f"| {steps} | {b['episodes_run']} | {b['trials_time_s']} "
+                     f"| {b.get('final_training', '-')} |")
     return "\n".join(lines) + "\n"
 
 

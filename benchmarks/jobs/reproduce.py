@@ -490,7 +490,7 @@ def bench_inputs(config_path: Path) -> list[str]:
             out.append(str((config_path.parent / c.tuned_from).resolve().relative_to(root)))
         kind = controller_class(c.name)
         if isinstance(kind, type) and issubclass(kind, LearnedController):  # ppo, sac, recurrent_ppo
-            out.append((c.config or {}).get("models_dir") or kind.Config.model_fields["models_dir"].default)
+            out.append(kind.models_dir_of(c.config))
     if cfg.fig7 is not None:  # its report compares the run with the digitized figure
         out.append("docs/fig7_digitized.csv")
     return list(dict.fromkeys(out))

@@ -87,19 +87,51 @@ def summary_note(cfg: BenchConfig) -> str:
 
 def tuning_budgets(cfg: BenchConfig) -> list[dict]:
     """What each tuned entry's study spent (its tuned file's ``study``): trials, executed env
-    steps where counted, episodes, time."""
+    steps where counted, episodes, time; a learned entry's also its final training (its seeds'
+    run.json), tuned or not."""
     out = []
     for c in cfg.controllers:
+        runs = _training_runs(c)
         path = cfg.tuned_file(c)
-        if path is None:
+        if path is None and runs and runs[0].get("tuned"):  # a learned recipe's study
+            from pipealign.controllers.ppo import resolve_model_dir  # relative to the repository
+
+            path = resolve_model_dir(runs[0]["tuned"])
+        if path is None and not runs:
             continue
-        s = (yaml.safe_load(path.read_text()) or {}).get("study", {})
-        out.append({"entry": c.key, "tuned_file": c.tuned_from, "budget": s.get("budget", "trials"),
-                    "trials": s.get("trials_complete", 0) + s.get("trials_pruned", 0),
-                    "trials_pruned": s.get("trials_pruned"), "episodes_run": s.get("episodes_run"),
-                    "steps_run": s.get("steps_run"), "steps_budget": s.get("steps_budget"),
-                    "trials_time_s": s.get("trials_time_s")})
+        s = (yaml.safe_load(path.read_text()) or {}).get("study", {}) if path and path.is_file() else {}
+        row = {"entry": c.key, "tuned_file": c.tuned_from or (_configs_relative(path) if path else "-"),
+               "budget": s.get("budget", "steps" if "budget_steps" in s else "trials") if s else "-",
+               "trials": s.get("trials_complete", 0) + s.get("trials_pruned", 0) if s else "-",
+               "trials_pruned": s.get("trials_pruned", "-"), "episodes_run": s.get("episodes_run", "-"),
+               "steps_run": s.get("steps_run"), "steps_budget": s.get("steps_budget", s.get("budget_steps")),
+               "trials_time_s": s.get("trials_time_s", "-")}
+        if runs:
+            seconds, steps = sum(r.get("training_time_s", r["wall_time_s"]) for r in runs), max(
+                r["env_steps"] for r in runs)
+            row["final_training"] = f"{len(runs)} x {steps:,} steps, {seconds:,.0f} s"
+        out.append(row)
     return out
+
+
+def _training_runs(c) -> list[dict]:
+    """The run.json of each training seed of a learned entry (empty for a classical one)."""
+    import json
+
+    from pipealign.controllers import controller_class
+    from pipealign.controllers.ppo import LearnedController, resolve_model_dir
+
+    kind = controller_class(c.name)
+    if not (isinstance(kind, type) and issubclass(kind, LearnedController)):
+        return []
+    folder = resolve_model_dir(kind.models_dir_of(c.config))
+    paths = [folder / f"seed{s}" / "run.json" for s in c.training_seeds or [0]]
+    return [json.loads(p.read_text()) for p in paths if p.is_file()]
+
+
+def _configs_relative(path: Path) -> str:
+    parts = Path(path).parts
+    return str(Path(*parts[parts.index("configs") + 1:])) if "configs" in parts else str(path)
 
 
 def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: list[dict],
