@@ -201,12 +201,14 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
 def learning_curves(path: Path, cfg) -> None:
     """Each learned entry's learning curves, one line per training seed: the tuning split's
     score against environment steps (``learning_curve.csv`` beside each model, written by
-    ``pipealign train`` with ``curve:``); no file when no entry has one."""
+    ``pipealign train`` with ``curve:``), a star on the point a seed kept (``curve.keep:
+    best``); no file when no entry has one."""
     import csv
+    import json
 
     from pipealign.controllers.ppo import resolve_model_dir
 
-    curves: dict[str, dict[int, tuple[list, list]]] = {}
+    curves: dict[str, dict[int, tuple[list, list, dict | None]]] = {}
     for c in cfg.controllers:
         models = (c.config or {}).get("models_dir")
         for seed in c.training_seeds if models else ():
@@ -214,17 +216,23 @@ def learning_curves(path: Path, cfg) -> None:
             if f.is_file():
                 with f.open() as fh:
                     points = list(csv.DictReader(fh))
+                run = f.with_name("run.json")
+                kept = json.loads(run.read_text()).get("kept") if run.is_file() else None
                 curves.setdefault(c.key, {})[seed] = ([float(r["env_steps"]) for r in points],
-                                                      [float(r["score"]) for r in points])
+                                                      [float(r["score"]) for r in points], kept)
     if not curves:
         path.unlink(missing_ok=True)  # an earlier run's, now stale
         return
     fig, axes = plt.subplots(1, len(curves), figsize=(4.6 * len(curves), 3.4), squeeze=False)
     for ax, (entry, seeds) in zip(axes[0], curves.items(), strict=True):
-        for seed, (steps, score) in sorted(seeds.items()):
-            ax.plot(steps, score, "o-", ms=3, lw=1.1, label=f"seed {seed}")
+        for seed, (steps, score, kept) in sorted(seeds.items()):
+            line, = ax.plot(steps, score, "o-", ms=3, lw=1.1, label=f"seed {seed}")
+            if kept:
+                ax.plot(kept["env_steps"], kept["score"], "*", ms=11, color=line.get_color(), mec="k",
+                        mew=0.5)
+        marked = " (*: kept)" if any(kept for *_, kept in seeds.values()) else ""
         ax.set(xlabel="environment steps", ylabel="tuning split's score", ylim=(0, 1),
-               title=f"{entry}: learning curves")
+               title=f"{entry}: learning curves{marked}")
         ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 400k, not 400000 run into its neighbour
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
