@@ -1,6 +1,7 @@
 """The learned baselines given the same chance: a feature history, SAC, RecurrentPPO, one Monitor,
 learning curves in the suite's units and the study of a learned recipe."""
 
+import re
 import warnings
 from pathlib import Path
 
@@ -273,29 +274,42 @@ def test_every_committed_model_folder_holds_the_seeds_its_training_config_names(
 
 
 def test_keep_best_keeps_the_checkpoint_of_the_curves_best_point(tmp_path, monkeypatch):
-    import hashlib
+    from stable_baselines3 import PPO
 
     from pipealign.benchmarks.jobs import curves
+
+    def parameters(model_zip):  # a zip's bytes carry its save time: compare what it holds
+        return {k: v.numpy().copy() for k, v in PPO.load(model_zip, device="cpu").policy.state_dict().items()}
+
+    def same(a, b):
+        return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
 
     split = tmp_path / "split.yaml"
     split.write_text(f"include: [{ROOT / 'configs' / 'tune_suite.yaml'}]\ntuning: {{variants: [nominal]}}\n")
     scripted, seen = iter([0.2, 0.6, 0.6, 0.1]), []  # best at the 2nd and 3rd points: the later is kept
 
     def score(self, models_dir, training_seed=0):
-        seen.append(hashlib.sha256((Path(models_dir) / "seed0" / "model.zip").read_bytes()).hexdigest())
+        scored = Path(models_dir) / "seed0"
+        seen.append((parameters(scored / "model.zip"), (scored / "vecnormalize.pkl").read_bytes()))
         return next(scripted), [{"score": 0.0, "success": False}]
 
     monkeypatch.setattr(curves.SplitScore, "score", score)
     cfg = tiny("ppo", curve={"config": str(split), "every": 128, "keep": "best"})
-    rec = train(cfg, tmp_path / "seed0", seed=0, progress=False)
     run = tmp_path / "seed0"
+    (run / "curve_best").mkdir(parents=True)  # an interrupted earlier run's leftovers
+    (run / "model_last.zip").write_text("stale")
+    rec = train(cfg, run, seed=0, progress=False)
     assert [p["env_steps"] for p in read_curve(run)] == [128, 256, 384, 512]
     assert rec["kept"]["env_steps"] == 384 and rec["kept"]["score"] == 0.6
-    kept = hashlib.sha256((run / "model.zip").read_bytes()).hexdigest()
-    assert kept == seen[2] and kept != seen[3]  # the third point's policy, not the last
-    assert (run / "model_last.zip").is_file() and (run / "vecnormalize_last.pkl").is_file()
-    assert not (run / "curve_best").exists() and not any((run / "curve_models").iterdir())
+    # the third point's policy and its normalisation; the last point scored the last policy
+    assert same(parameters(run / "model.zip"), seen[2][0])
+    assert (run / "vecnormalize.pkl").read_bytes() == seen[2][1]
+    assert same(parameters(run / "model_last.zip"), seen[3][0]) and not same(seen[3][0], seen[2][0])
+    assert (run / "vecnormalize_last.pkl").is_file()
+    assert not (run / "curve_best").exists() and not list(run.glob("curve_models/*"))
     load_policy(run, "ppo")  # the kept model and its normalisation load as a controller's
+    with pytest.raises(ValueError, match="keep: best"):
+        train(cfg, run, seed=0, progress=False, resume=run / "model_last.zip")
 
 
 def test_the_leaderboards_budget_table_gives_a_learned_entry_its_study_and_its_final_training():
@@ -308,5 +322,5 @@ def test_the_leaderboards_budget_table_gives_a_learned_entry_its_study_and_its_f
     assert sac["tuned_file"] == "tuned/suite/sac.yaml" and sac["steps_budget"] == study["budget_steps"]
     assert sac["trials"] == study["trials_complete"] + study["trials_pruned"]
     assert sac["final_training"].startswith("5 x ") and rows["ppo.memoryless"]["trials"] == "-"
-    assert rows["ppo.memoryless"]["final_training"].startswith("5 x 800,768 steps")
+    assert re.match(r"5 x [\d,]+ steps", rows["ppo.memoryless"]["final_training"])
     assert "final_training" not in rows["mpc.tuned"]  # a classical entry has no training

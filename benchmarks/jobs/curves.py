@@ -106,12 +106,13 @@ class _CurveCallback(BaseCallback):
     def _point(self) -> float:
         steps, curve = int(self.num_timesteps), self.curve
         folder = self.out / "curve_models" / f"step{steps}"
-        value, rows = curve.score_model(self.model, folder, keep=curve.keep_best)
-        if curve.keep_best:
-            if curve.best is None or value >= curve.best["score"]:  # ties: the longer trained
+        try:
+            value, rows = curve.score_model(self.model, folder, keep=curve.keep_best)
+            if curve.keep_best and (curve.best is None or value >= curve.best["score"]):  # ties: the later
                 shutil.rmtree(self.out / "curve_best", ignore_errors=True)
                 (folder / "seed0").rename(self.out / "curve_best")
                 curve.best = {"env_steps": steps, "score": value}
+        finally:
             shutil.rmtree(folder, ignore_errors=True)
         self.curve.points.append({"env_steps": steps, "wall_s": round(time.perf_counter() - self.t0, 1),
                                   "score": round(value, 6), "settled_share": round(settled_share(rows), 6),
@@ -120,7 +121,8 @@ class _CurveCallback(BaseCallback):
         return value
 
     def _on_step(self) -> bool:
-        if self.num_timesteps < self.next_at:
+        # The training's last step comes before its last update: that point is the end's.
+        if self.num_timesteps < self.next_at or self.num_timesteps >= self.model._total_timesteps:
             return True
         self.next_at += self.curve.every
         value = self._point()

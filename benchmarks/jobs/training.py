@@ -171,9 +171,15 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
         raise ValueError(f"--resume: {resume} not found")
     if resume is not None and cfg.algorithm == "sac":
         raise ValueError("--resume: SAC's replay buffer is not checkpointed; train the seed anew")
+    if resume is not None and cfg.curve is not None and cfg.curve.keep == "best":
+        raise ValueError("--resume: curve.keep: best chooses among the whole run's points, which a "
+                         "resumed run did not score; train the seed anew")
     origin = provenance(argv or [])  # before this run writes anything
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    for stale in ("model_last.zip", "vecnormalize_last.pkl"):  # an earlier keep: best run's
+        (out / stale).unlink(missing_ok=True)
+    shutil.rmtree(out / "curve_best", ignore_errors=True)
     torch.set_num_threads(1)
     n = cfg.train.n_envs
     venv = training_envs(cfg)
@@ -202,8 +208,9 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
                 reset_num_timesteps=resume is None)
     wall = time.perf_counter() - t0
     steps = model.num_timesteps - start_steps
-    model.save(out / "model.zip")
-    venv.save(str(out / "vecnormalize.pkl"))
+    kept = curve.best if curve is not None else None  # curve.keep: best's point; the last beside it
+    model.save(out / ("model_last.zip" if kept else "model.zip"))
+    venv.save(str(out / ("vecnormalize_last.pkl" if kept else "vecnormalize.pkl")))
     venv.close()
     eval_env.close()
     scoring = curve.seconds if curve is not None else 0.0
@@ -215,13 +222,12 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
               "total_timesteps": int(model.num_timesteps), **origin}
     if curve is not None and curve.points:
         record["final_curve_score"] = curve.points[-1]["score"]
-    if curve is not None and curve.best is not None:  # curve.keep: best; the last stays beside it
-        for name, last in (("model.zip", "model_last.zip"), ("vecnormalize.pkl", "vecnormalize_last.pkl")):
-            (out / name).replace(out / last)
+    if kept:
+        for name in ("vecnormalize.pkl", "model.zip"):  # the model last: a model.zip has its pair
             (out / "curve_best" / name).replace(out / name)
         shutil.rmtree(out / "curve_best", ignore_errors=True)
-        record["kept"] = {"rule": "the learning curve's best point (ties: the later)",
-                          "env_steps": curve.best["env_steps"], "score": round(curve.best["score"], 6)}
+        record["kept"] = {"rule": "curve.keep: best", "env_steps": kept["env_steps"],
+                          "score": round(kept["score"], 6)}
     atomic_write(out / "run.json", strict_json(record, indent=1))
     plot_training_curve(out)
     return record
@@ -235,7 +241,7 @@ def _resume(cfg: TrainConfig, checkpoint: Path, venv):
 
     prefix = f"{cfg.algorithm}_"
     stats = checkpoint.with_name(checkpoint.name.replace(prefix, f"{prefix}vecnormalize_", 1)
-                                 .replace(".zip", ".pkl"))
+                                 .replace("model_last", "vecnormalize_last").replace(".zip", ".pkl"))
     if not stats.is_file():
         stats = checkpoint.parent / "vecnormalize.pkl"
     if not stats.is_file():

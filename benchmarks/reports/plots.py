@@ -206,13 +206,16 @@ def learning_curves(path: Path, cfg) -> None:
     import csv
     import json
 
-    from pipealign.controllers.ppo import resolve_model_dir
+    from pipealign.controllers import controller_class
+    from pipealign.controllers.ppo import LearnedController, resolve_model_dir
 
     curves: dict[str, dict[int, tuple[list, list, dict | None]]] = {}
     for c in cfg.controllers:
-        models = (c.config or {}).get("models_dir")
-        for seed in c.training_seeds if models else ():
-            f = resolve_model_dir(models) / f"seed{seed}" / "learning_curve.csv"
+        kind = controller_class(c.name)
+        if not (isinstance(kind, type) and issubclass(kind, LearnedController)):
+            continue
+        for seed in c.training_seeds:
+            f = resolve_model_dir(kind.models_dir_of(c.config)) / f"seed{seed}" / "learning_curve.csv"
             if f.is_file():
                 with f.open() as fh:
                     points = list(csv.DictReader(fh))
@@ -230,7 +233,7 @@ def learning_curves(path: Path, cfg) -> None:
             if kept:
                 ax.plot(kept["env_steps"], kept["score"], "*", ms=11, color=line.get_color(), mec="k",
                         mew=0.5)
-        marked = " (*: kept)" if any(kept for *_, kept in seeds.values()) else ""
+        marked = " (*: kept)" if any(point for *_, point in seeds.values()) else ""
         ax.set(xlabel="environment steps", ylabel="tuning split's score", ylim=(0, 1),
                title=f"{entry}: learning curves{marked}")
         ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 400k, not 400000 run into its neighbour

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 from pathlib import Path
 
@@ -89,35 +90,35 @@ def tuning_budgets(cfg: BenchConfig) -> list[dict]:
     """What each tuned entry's study spent (its tuned file's ``study``): trials, executed env
     steps where counted, episodes, time; a learned entry's also its final training (its seeds'
     run.json), tuned or not."""
+    from pipealign.controllers.ppo import resolve_model_dir  # a path as given, else the repository's
+
     out = []
     for c in cfg.controllers:
         runs = _training_runs(c)
-        path = cfg.tuned_file(c)
-        if path is None and runs and runs[0].get("tuned"):  # a learned recipe's study
-            from pipealign.controllers.ppo import resolve_model_dir  # relative to the repository
-
-            path = resolve_model_dir(runs[0]["tuned"])
+        path, name = cfg.tuned_file(c), c.tuned_from
+        if path is None and runs:  # a learned recipe's study, named by its training run
+            name = next((r["tuned"] for r in runs if r.get("tuned")), None)
+            path = resolve_model_dir(name) if name else None
+            name = _configs_relative(path) if name else "-"
         if path is None and not runs:
             continue
         s = (yaml.safe_load(path.read_text()) or {}).get("study", {}) if path and path.is_file() else {}
-        row = {"entry": c.key, "tuned_file": c.tuned_from or (_configs_relative(path) if path else "-"),
+        if path is not None and not path.is_file():
+            name += " (missing)"
+        row = {"entry": c.key, "tuned_file": name,
                "budget": s.get("budget", "steps" if "budget_steps" in s else "trials") if s else "-",
                "trials": s.get("trials_complete", 0) + s.get("trials_pruned", 0) if s else "-",
                "trials_pruned": s.get("trials_pruned", "-"), "episodes_run": s.get("episodes_run", "-"),
                "steps_run": s.get("steps_run"), "steps_budget": s.get("steps_budget", s.get("budget_steps")),
                "trials_time_s": s.get("trials_time_s", "-")}
         if runs:
-            seconds, steps = sum(r.get("training_time_s", r["wall_time_s"]) for r in runs), max(
-                r["env_steps"] for r in runs)
-            row["final_training"] = f"{len(runs)} x {steps:,} steps, {seconds:,.0f} s"
+            row["final_training"] = _final_training(runs, len(c.training_seeds or [0]))
         out.append(row)
     return out
 
 
 def _training_runs(c) -> list[dict]:
     """The run.json of each training seed of a learned entry (empty for a classical one)."""
-    import json
-
     from pipealign.controllers import controller_class
     from pipealign.controllers.ppo import LearnedController, resolve_model_dir
 
@@ -125,13 +126,31 @@ def _training_runs(c) -> list[dict]:
     if not (isinstance(kind, type) and issubclass(kind, LearnedController)):
         return []
     folder = resolve_model_dir(kind.models_dir_of(c.config))
-    paths = [folder / f"seed{s}" / "run.json" for s in c.training_seeds or [0]]
+    seeds = c.training_seeds or [(c.config or {}).get("training_seed", 0)]
+    paths = [folder / f"seed{s}" / "run.json" for s in seeds]
     return [json.loads(p.read_text()) for p in paths if p.is_file()]
 
 
+def _final_training(runs: list[dict], seeds: int) -> str:
+    """``5 x 800,768 steps (kept 450,000-800,000), 1,651 s``: the seeds' steps, the points a
+    ``curve.keep: best`` run kept, their training time; seeds without a run.json are named."""
+    steps = sorted({r.get("total_timesteps", r["env_steps"]) for r in runs})
+    text = f"{len(runs)} x " + " / ".join(f"{n:,}" for n in steps) + " steps"
+    kept = [r["kept"]["env_steps"] for r in runs if r.get("kept")]
+    if kept:
+        text += f" (kept {min(kept):,}-{max(kept):,})"
+    text += f", {sum(r.get('training_time_s', r['wall_time_s']) for r in runs):,.0f} s"
+    return text + (f"; {seeds - len(runs)} seed(s) without a run.json" if seeds > len(runs) else "")
+
+
 def _configs_relative(path: Path) -> str:
-    parts = Path(path).parts
-    return str(Path(*parts[parts.index("configs") + 1:])) if "configs" in parts else str(path)
+    """A tuned file's name as a config names it: relative to the repository's ``configs/``."""
+    from pipealign.controllers.ppo import resolve_model_dir
+
+    try:
+        return str(Path(path).resolve().relative_to(resolve_model_dir("configs").resolve()))
+    except ValueError:
+        return str(path)
 
 
 def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: list[dict],
