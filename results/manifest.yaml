@@ -112,8 +112,8 @@ artefacts:
   - results/models/ppo_suite_tuned/seed*/run.json
   check: none
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
-    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (6-8
-    minutes a seed on one core, its learning curve included)'
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    4 minutes a seed on one core, its learning curve included)'
 - name: models-sac_suite_tuned
   path: results/models/sac_suite_tuned
   command:
