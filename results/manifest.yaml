@@ -469,6 +469,7 @@ artefacts:
   - configs/tuned/suite/pid_pbvs.yaml
   - configs/tuned/suite/ibvs.yaml
   - configs/tuned/suite/mpc.yaml
+  - results/models/ppo_suite
   - results/models/ppo_suite_tuned
   - results/models/sac_suite_tuned
   provenance:
