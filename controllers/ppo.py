@@ -120,6 +120,13 @@ class LearnedController(Controller):
         """The model folder an entry's ``config`` names (without validating it), else the default."""
         return (config or {}).get("models_dir") or cls.Config.model_fields["models_dir"].default
 
+    @classmethod
+    def seed_folders(cls, config: dict | None, training_seeds: list[int]) -> dict[int, Path]:
+        """Each training seed's model folder of an entry (``training_seeds``, else its config's)."""
+        root = resolve_model_dir(cls.models_dir_of(config))
+        seeds = training_seeds or [(config or {}).get("training_seed", 0)]
+        return {s: root / f"seed{s}" for s in seeds}
+
     def _reset(self) -> None:
         if not hasattr(self, "model"):
             import torch

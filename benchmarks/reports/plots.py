@@ -207,15 +207,15 @@ def learning_curves(path: Path, cfg) -> None:
     import json
 
     from pipealign.controllers import controller_class
-    from pipealign.controllers.ppo import LearnedController, resolve_model_dir
+    from pipealign.controllers.ppo import LearnedController
 
     curves: dict[str, dict[int, tuple[list, list, dict | None]]] = {}
     for c in cfg.controllers:
         kind = controller_class(c.name)
-        if not (isinstance(kind, type) and issubclass(kind, LearnedController)):
+        if not (isinstance(kind, type) and issubclass(kind, LearnedController)) or not c.training_seeds:
             continue
-        for seed in c.training_seeds:
-            f = resolve_model_dir(kind.models_dir_of(c.config)) / f"seed{seed}" / "learning_curve.csv"
+        for seed, folder in kind.seed_folders(c.config, c.training_seeds).items():
+            f = folder / "learning_curve.csv"
             if f.is_file():
                 with f.open() as fh:
                     points = list(csv.DictReader(fh))

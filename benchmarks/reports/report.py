@@ -120,14 +120,12 @@ def tuning_budgets(cfg: BenchConfig) -> list[dict]:
 def _training_runs(c) -> list[dict]:
     """The run.json of each training seed of a learned entry (empty for a classical one)."""
     from pipealign.controllers import controller_class
-    from pipealign.controllers.ppo import LearnedController, resolve_model_dir
+    from pipealign.controllers.ppo import LearnedController
 
     kind = controller_class(c.name)
     if not (isinstance(kind, type) and issubclass(kind, LearnedController)):
         return []
-    folder = resolve_model_dir(kind.models_dir_of(c.config))
-    seeds = c.training_seeds or [(c.config or {}).get("training_seed", 0)]
-    paths = [folder / f"seed{s}" / "run.json" for s in seeds]
+    paths = [f / "run.json" for f in kind.seed_folders(c.config, c.training_seeds).values()]
     return [json.loads(p.read_text()) for p in paths if p.is_file()]
 
 
