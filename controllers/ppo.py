@@ -15,14 +15,21 @@ squashed mean); a recurrent policy carries its LSTM state from step to step, cle
 
 PPO's and SAC's networks (``ppo_policy``, ``sac_policy``) are odd in the offset and command
 features, as the rig is symmetric, so the policy rests exactly on the axis. A model directory
-holds ``model.zip`` and ``vecnormalize.pkl`` (the normalisation statistics: of the reward only
-for the symmetric networks, and of the observation too for a plain one, applied here, frozen);
-``training_seed`` picks ``<models_dir>/seed<N>``.
+holds ``model.zip`` and the normalisation statistics (of the reward only for the symmetric
+networks, and of the observation too for a plain one, applied here, frozen): ``vecnormalize.npz``,
+plain arrays read without unpickling (:func:`read_normalisation`), or, in a folder trained
+before it, SB3's ``vecnormalize.pkl``, a pickle (loading it runs whatever code it holds: read
+with a warning, once a process; :func:`convert_normalisation` writes the ``.npz`` beside it).
+``model.zip`` itself holds pickled objects too: SB3 loads it as trusted input
+(``docs/security.md``). ``training_seed`` picks ``<models_dir>/seed<N>``.
 """
 
 from __future__ import annotations
 
+import io
 import pickle
+import warnings
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import ClassVar
@@ -30,12 +37,15 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field, model_validator
 
+from pipealign.envs.files import atomic_write
+
 from .base import Controller, ControllerConfig, register
 from .ppo_features import FeatureHistory, PolicyInterface, command_of_action, history_of, policy_features
 
 __all__ = ["LearnedConfig", "LearnedController", "PPOController", "PolicyInterface",
-           "RecurrentPPOController", "SACController", "check_model_dir", "command_of_action",
-           "load_policy", "policy_features"]
+           "Normalisation", "PickleNormalisationWarning", "RecurrentPPOController",
+           "SACController", "check_model_dir", "command_of_action", "convert_normalisation",
+           "load_policy", "policy_features", "read_normalisation", "save_normalisation"]
 
 _REPO = Path(__file__).resolve().parents[1]
 TRAIN_HINT = {"ppo": "configs/ppo.yaml", "sac": "configs/sac_suite.yaml",
@@ -48,12 +58,166 @@ def resolve_model_dir(path: str) -> Path:
     return p if p.is_absolute() or p.exists() else _REPO / p
 
 
+NORMALISATION = "vecnormalize.npz"  # plain arrays, read with allow_pickle=False
+PICKLED_NORMALISATION = "vecnormalize.pkl"  # SB3's own format, in folders trained before the npz
+_FLAGS = ("norm_obs", "norm_reward", "training")
+_NUMBERS = ("clip_obs", "clip_reward", "gamma", "epsilon")
+_pickle_warned = False  # the pickle warning is given once a process, not once an episode
+
+
+class PickleNormalisationWarning(UserWarning):
+    """A model folder's normalisation was read from a pickle, which can run code."""
+
+
+@dataclass(frozen=True)
+class Normalisation:
+    """What SB3's ``VecNormalize`` keeps of a training, as plain numbers: its switches and
+    constants, and the running mean, variance and count of the observation (``obs_*``, None
+    when ``norm_obs`` is off and none was kept) and of the discounted return (``ret_*``)."""
+
+    norm_obs: bool
+    norm_reward: bool
+    training: bool
+    clip_obs: float
+    clip_reward: float
+    gamma: float
+    epsilon: float
+    ret_mean: np.ndarray
+    ret_var: np.ndarray
+    ret_count: float
+    obs_mean: np.ndarray | None = None
+    obs_var: np.ndarray | None = None
+    obs_count: float | None = None
+
+    @classmethod
+    def of(cls, vec_normalize) -> Normalisation:
+        """A ``VecNormalize``'s statistics (also one unpickled without its env)."""
+        d = vars(vec_normalize)  # attribute access on a VecNormalize without a venv recurses
+        obs = d.get("obs_rms")
+        if isinstance(obs, dict):
+            raise ValueError("normalisation of dict observations (norm_obs_keys) is not supported")
+        ret = d["ret_rms"]
+        kw = {k: bool(d[k]) for k in _FLAGS} | {k: float(d[k]) for k in _NUMBERS}
+        if obs is not None:
+            kw |= {"obs_mean": np.asarray(obs.mean, np.float64), "obs_var": np.asarray(obs.var, np.float64),
+                   "obs_count": float(obs.count)}
+        return cls(**kw, ret_mean=np.asarray(ret.mean, np.float64),
+                   ret_var=np.asarray(ret.var, np.float64), ret_count=float(ret.count))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The ``vecnormalize.npz`` fields (the observation's only when kept)."""
+        out = {k: np.asarray(getattr(self, k)) for k in (*_FLAGS, *_NUMBERS)}
+        out |= {k: np.asarray(getattr(self, k), np.float64) for k in ("ret_mean", "ret_var", "ret_count")}
+        if self.obs_mean is not None:
+            out |= {k: np.asarray(getattr(self, k), np.float64) for k in ("obs_mean", "obs_var", "obs_count")}
+        return out
+
+    @classmethod
+    def from_arrays(cls, z) -> Normalisation:
+        """From ``vecnormalize.npz``'s fields; ValueError naming a missing or wrong one."""
+        def scalar(k, kind):
+            if k not in z:
+                raise ValueError(f"no field {k!r}")
+            a = np.asarray(z[k])
+            if a.shape != () or a.dtype.kind not in kind:
+                raise ValueError(f"field {k!r} is not a {'flag' if kind == 'b' else 'number'}")
+            return a.item()
+
+        def vector(k, shape=None):
+            if k not in z:
+                raise ValueError(f"no field {k!r}")
+            a = np.asarray(z[k])
+            if a.dtype.kind != "f" or (shape is not None and a.shape != shape) or not np.all(np.isfinite(a)):
+                raise ValueError(f"field {k!r} is not finite floats of shape {shape or a.shape}")
+            return a.astype(np.float64)
+
+        kw = {k: bool(scalar(k, "b")) for k in _FLAGS} | {k: float(scalar(k, "fiu")) for k in _NUMBERS}
+        kw |= {"ret_mean": vector("ret_mean", ()), "ret_var": vector("ret_var", ()),
+               "ret_count": float(vector("ret_count", ()))}
+        if "obs_mean" in z or kw["norm_obs"]:
+            mean = vector("obs_mean")
+            if mean.ndim != 1:
+                raise ValueError("field 'obs_mean' is not a vector")
+            kw |= {"obs_mean": mean, "obs_var": vector("obs_var", mean.shape),
+                   "obs_count": float(vector("obs_count", ()))}
+            if np.any(kw["obs_var"] < 0):
+                raise ValueError("field 'obs_var' has a negative variance")
+        if not (kw["clip_obs"] > 0 and kw["epsilon"] >= 0):
+            raise ValueError("clip_obs must be > 0 and epsilon >= 0")
+        return cls(**kw)
+
+    def normaliser(self):
+        """The frozen observation normalisation SB3 applies (None when ``norm_obs`` is off)."""
+        if not self.norm_obs:
+            return None
+        mean, scale = self.obs_mean, np.sqrt(self.obs_var + self.epsilon)
+        return lambda x: np.clip((x - mean) / scale, -self.clip_obs, self.clip_obs)
+
+
+def save_normalisation(vec_normalize, path: Path) -> None:
+    """A ``VecNormalize``'s statistics (or a :class:`Normalisation`) to ``path`` as a plain
+    ``.npz``, atomically."""
+    norm = vec_normalize if isinstance(vec_normalize, Normalisation) else Normalisation.of(vec_normalize)
+    buf = io.BytesIO()
+    np.savez(buf, **norm.arrays())
+    atomic_write(path, buf.getvalue())
+
+
+def normalisation_path(model_dir: Path) -> Path | None:
+    """The folder's normalisation file: the ``.npz`` if there is one, else the ``.pkl``, else None."""
+    for name in (NORMALISATION, PICKLED_NORMALISATION):
+        if (Path(model_dir) / name).is_file():
+            return Path(model_dir) / name
+    return None
+
+
+def read_normalisation(path: Path) -> Normalisation:
+    """A normalisation file: a ``.npz`` is read as plain arrays (``allow_pickle=False``: an object
+    array in it is refused, never unpickled); a ``.pkl`` is unpickled, with a
+    :class:`PickleNormalisationWarning` the first time in a process. ValueError if unreadable."""
+    global _pickle_warned
+    path = Path(path)
+    if path.suffix != ".pkl":
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return Normalisation.from_arrays(z)
+        except (ValueError, OSError, KeyError, EOFError) as exc:
+            raise ValueError(f"{path}: not a normalisation file ({exc})") from None
+    if not _pickle_warned:
+        _pickle_warned = True
+        warnings.warn(f"{path} is a pickle, and loading a pickle runs whatever code it holds: read it "
+                      f"only if you trust where it came from. Convert it to plain arrays with "
+                      f"`python -c \"from pipealign.controllers.ppo import convert_normalisation as c; "
+                      f"c('{path.parent}')\"` (writes {NORMALISATION} beside it, read instead from "
+                      f"then on; then delete the .pkl). Other model "
+                      f"folders' pickles are read without a further warning in this process.",
+                      PickleNormalisationWarning, stacklevel=2)
+    with open(path, "rb") as f:
+        return Normalisation.of(pickle.load(f))  # noqa: S301 - the legacy format, warned above
+
+
+def convert_normalisation(model_dir: Path) -> Path:
+    """Write ``vecnormalize.npz`` with the very numbers of a folder's ``vecnormalize.pkl`` (which
+    is kept: delete it once converted); the written path."""
+    source = Path(model_dir) / PICKLED_NORMALISATION
+    if not source.is_file():
+        raise ValueError(f"{source} not found: nothing to convert")
+    with warnings.catch_warnings():  # converting is choosing to trust it
+        warnings.simplefilter("ignore", PickleNormalisationWarning)
+        norm = read_normalisation(source)
+    save_normalisation(norm, Path(model_dir) / NORMALISATION)
+    return Path(model_dir) / NORMALISATION
+
+
 def check_model_dir(path: Path, algorithm: str = "ppo") -> None:
-    """ValueError naming what is missing or unreadable in a model directory."""
-    for name in ("model.zip", "vecnormalize.pkl"):
-        if not (path / name).is_file():
-            raise ValueError(f"model: {path / name} not found (train one with `pipealign train "
-                             f"{TRAIN_HINT[algorithm]}`, or point models_dir at a trained run)")
+    """ValueError naming what is missing in a model directory."""
+    hint = (f"(train one with `pipealign train {TRAIN_HINT[algorithm]}`, or point models_dir at a "
+            f"trained run)")
+    if not (path / "model.zip").is_file():
+        raise ValueError(f"model: {path / 'model.zip'} not found {hint}")
+    if normalisation_path(path) is None:
+        raise ValueError(f"model: {path / NORMALISATION} (or the older {PICKLED_NORMALISATION}) "
+                         f"not found {hint}")
 
 
 def algorithm_class(name: str):
@@ -76,8 +240,7 @@ def load_policy(model_dir: Path, algorithm: str = "ppo"):
     check_model_dir(model_dir, algorithm)
     try:
         model = algorithm_class(algorithm).load(model_dir / "model.zip", device="cpu")
-        with open(model_dir / "vecnormalize.pkl", "rb") as f:
-            norm = pickle.load(f)
+        norm = read_normalisation(normalisation_path(model_dir))
     except Exception as exc:  # a truncated or foreign file: say which
         raise ValueError(f"model: cannot load {model_dir} as {algorithm}: {exc}") from exc
     shape = model.observation_space.shape
@@ -88,11 +251,10 @@ def load_policy(model_dir: Path, algorithm: str = "ppo"):
         history_of(shape[0])
     except ValueError as exc:
         raise ValueError(f"model: {model_dir}: {exc}") from None
-    if not norm.norm_obs:
-        return model, None
-    rms = norm.obs_rms
-    mean, scale = rms.mean.astype(np.float64), np.sqrt(rms.var.astype(np.float64) + norm.epsilon)
-    return model, lambda x: np.clip((x - mean) / scale, -norm.clip_obs, norm.clip_obs)
+    if norm.norm_obs and norm.obs_mean.shape != shape:
+        raise ValueError(f"model: {model_dir}: the normalisation is of observations "
+                         f"{norm.obs_mean.shape}, the model's are {shape}")
+    return model, norm.normaliser()
 
 
 class LearnedConfig(ControllerConfig):

@@ -290,7 +290,7 @@ def test_keep_best_keeps_the_checkpoint_of_the_curves_best_point(tmp_path, monke
 
     def score(self, models_dir, training_seed=0):
         scored = Path(models_dir) / "seed0"
-        seen.append((parameters(scored / "model.zip"), (scored / "vecnormalize.pkl").read_bytes()))
+        seen.append((parameters(scored / "model.zip"), (scored / "vecnormalize.npz").read_bytes()))
         return next(scripted), [{"score": 0.0, "success": False}]
 
     monkeypatch.setattr(curves.SplitScore, "score", score)
@@ -303,9 +303,9 @@ def test_keep_best_keeps_the_checkpoint_of_the_curves_best_point(tmp_path, monke
     assert rec["kept"]["env_steps"] == 384 and rec["kept"]["score"] == 0.6
     # the third point's policy and its normalisation; the last point scored the last policy
     assert same(parameters(run / "model.zip"), seen[2][0])
-    assert (run / "vecnormalize.pkl").read_bytes() == seen[2][1]
+    assert (run / "vecnormalize.npz").read_bytes() == seen[2][1]
     assert same(parameters(run / "model_last.zip"), seen[3][0]) and not same(seen[3][0], seen[2][0])
-    assert (run / "vecnormalize_last.pkl").is_file()
+    assert (run / "vecnormalize_last.npz").is_file() and not list(run.glob("*.pkl"))
     assert not (run / "curve_best").exists() and not list(run.glob("curve_models/*"))
     load_policy(run, "ppo")  # the kept model and its normalisation load as a controller's
     with pytest.raises(ValueError, match="keep: best"):

@@ -35,8 +35,9 @@ def test_training_smoke_writes_a_model_that_reloads_and_learns(tmp_path):
     rec = train(cfg, tmp_path / "seed3", seed=3, progress=False)
     run = tmp_path / "seed3"
     assert rec["env_steps"] == 1024 and rec["steps_per_s"] > 0
-    for name in ("model.zip", "vecnormalize.pkl", "config.json", "run.json", "training_curve.png",
-                 "eval/evaluations.npz", "checkpoints/ppo_256_steps.zip"):
+    for name in ("model.zip", "vecnormalize.npz", "config.json", "run.json", "training_curve.png",
+                 "eval/evaluations.npz", "checkpoints/ppo_256_steps.zip",
+                 "checkpoints/ppo_vecnormalize_256_steps.npz"):
         assert (run / name).is_file(), name
     with open(run / "progress.csv") as f:
         losses = [float(r["train/loss"]) for r in csv.DictReader(f) if r.get("train/loss")]

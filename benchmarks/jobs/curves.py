@@ -25,6 +25,7 @@ from pipealign.benchmarks.running.runner import EpisodePool
 from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
 from pipealign.benchmarks.spec.train_config import TrainConfig
 from pipealign.controllers import controller_class
+from pipealign.controllers.ppo import NORMALISATION, save_normalisation
 from pipealign.envs.files import atomic_write
 
 CURVE_COLUMNS = ["env_steps", "wall_s", "score", "settled_share", "episodes"]
@@ -75,7 +76,7 @@ class SplitScore:
         target = folder / "seed0"
         target.mkdir(parents=True, exist_ok=True)
         model.save(target / "model.zip")
-        model.get_vec_normalize_env().save(str(target / "vecnormalize.pkl"))
+        save_normalisation(model.get_vec_normalize_env(), target / NORMALISATION)  # never a pickle
         # Loading the saved policy builds a network, which draws from torch's global generator,
         # the one the training samples its actions from (SAC its replay batches from numpy's): the
         # curve must observe the training, not shift its random streams.

@@ -11,15 +11,16 @@ disjoint by construction, and the config refuses equal seeds). The policy meets 
 ``history`` of frames) the controller uses. Each env is wrapped in one ``Monitor`` (single envs)
 or the vector in one ``VecMonitor`` (the batched env, and the evaluation env always), never both.
 
-A run directory holds ``model.zip`` and ``vecnormalize.pkl`` (what the controller loads),
+A run directory holds ``model.zip`` and ``vecnormalize.npz`` (what the controller loads; the
+normalisation as plain arrays, never a pickle: ``docs/security.md``),
 ``config.json`` (the resolved config), ``run.json`` (seed, split, provenance, wall time,
 environment steps, steps per second), ``progress.csv`` and the TensorBoard event file
 (``tensorboard --logdir`` on the folder), ``checkpoints/`` (model and normalisation every
-``checkpoint_freq`` steps),
+``checkpoint_freq`` steps, the normalisation as ``<algorithm>_vecnormalize_<N>_steps.npz``),
 ``eval/evaluations.npz`` and ``training_curve.png``; with ``curve``, ``learning_curve.csv``
 (environment steps, wall time, the tuning split's aggregate score) and ``learning_curve.png``;
 with ``curve.keep: best``, ``model.zip`` is the curve's best point (recorded in ``run.json``'s
-``kept``) and the last policy is ``model_last.zip`` beside it.
+``kept``) and the last policy is ``model_last.zip`` beside it (``vecnormalize_last.npz``).
 """
 
 from __future__ import annotations
@@ -160,11 +161,12 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     ``curve``: a ``curves.SplitScore`` (the learning curve; ``cfg.curve``'s by default);
     ``extra_callbacks``: more SB3 callbacks (a tuner's pruning)."""
     import torch
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
     from pipealign.benchmarks.running.provenance import provenance
+    from pipealign.controllers.ppo import save_normalisation
     from pipealign.envs.files import atomic_write, strict_json
 
     if resume is not None and not Path(resume).is_file():  # before any environment is built
@@ -177,7 +179,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     origin = provenance(argv or [])  # before this run writes anything
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for stale in ("model_last.zip", "vecnormalize_last.pkl"):  # an earlier keep: best run's
+    for stale in ("model_last.zip", "vecnormalize_last.npz", "vecnormalize_last.pkl"):  # a keep: best run's
         (out / stale).unlink(missing_ok=True)
     shutil.rmtree(out / "curve_best", ignore_errors=True)
     torch.set_num_threads(1)
@@ -192,8 +194,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
         curve = SplitScore.of(cfg)
     # SB3 counts callback frequencies in calls, one call per n_envs environment steps.
     callbacks = [
-        CheckpointCallback(max(cfg.train.checkpoint_freq // n, 1), str(out / "checkpoints"),
-                           name_prefix=cfg.algorithm, save_vecnormalize=True),
+        checkpoints(max(cfg.train.checkpoint_freq // n, 1), out / "checkpoints", cfg.algorithm),
         EvalCallback(eval_env, n_eval_episodes=cfg.split.eval_episodes,
                      eval_freq=max(cfg.train.eval_freq // n, 1), log_path=str(out / "eval"),
                      deterministic=True, verbose=0),
@@ -210,7 +211,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     steps = model.num_timesteps - start_steps
     kept = curve.best if curve is not None else None  # curve.keep: best's point; the last beside it
     model.save(out / ("model_last.zip" if kept else "model.zip"))
-    venv.save(str(out / ("vecnormalize_last.pkl" if kept else "vecnormalize.pkl")))
+    save_normalisation(venv, out / ("vecnormalize_last.npz" if kept else "vecnormalize.npz"))
     venv.close()
     eval_env.close()
     scoring = curve.seconds if curve is not None else 0.0
@@ -223,7 +224,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     if curve is not None and curve.points:
         record["final_curve_score"] = curve.points[-1]["score"]
     if kept:
-        for name in ("vecnormalize.pkl", "model.zip"):  # the model last: a model.zip has its pair
+        for name in ("vecnormalize.npz", "model.zip"):  # the model last: a model.zip has its pair
             (out / "curve_best" / name).replace(out / name)
         shutil.rmtree(out / "curve_best", ignore_errors=True)
         record["kept"] = {"rule": "curve.keep: best", "env_steps": kept["env_steps"],
@@ -233,21 +234,60 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     return record
 
 
-def _resume(cfg: TrainConfig, checkpoint: Path, venv):
-    """A checkpoint (``<algorithm>_<N>_steps.zip``) and its normalisation, attached to ``venv``."""
+def checkpoints(save_freq: int, folder: Path, prefix: str):
+    """SB3's ``CheckpointCallback`` (the model every ``save_freq`` calls), the normalisation
+    saved beside each model as ``<prefix>_vecnormalize_<N>_steps.npz`` instead of SB3's pickle."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    from pipealign.controllers.ppo import save_normalisation
+
+    class Checkpoints(CheckpointCallback):
+        def _on_step(self) -> bool:
+            super()._on_step()
+            norm = self.model.get_vec_normalize_env()
+            if self.n_calls % self.save_freq == 0 and norm is not None:
+                save_normalisation(norm, Path(self._checkpoint_path("vecnormalize_", extension="npz")))
+            return True
+
+    return Checkpoints(save_freq, str(folder), name_prefix=prefix, save_vecnormalize=False)
+
+
+def restored_normalisation(norm, venv):
+    """A ``VecNormalize`` around ``venv`` with a saved :class:`~pipealign.controllers.ppo.Normalisation`'s
+    switches and statistics (what ``VecNormalize.load`` restores from its pickle)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from pipealign.controllers.ppo import algorithm_class
+    out = VecNormalize(venv, training=norm.training, norm_obs=norm.norm_obs, norm_reward=norm.norm_reward,
+                       clip_obs=norm.clip_obs, clip_reward=norm.clip_reward, gamma=norm.gamma,
+                       epsilon=norm.epsilon)
+    if norm.norm_obs:
+        out.obs_rms.mean, out.obs_rms.var, out.obs_rms.count = (norm.obs_mean.copy(), norm.obs_var.copy(),
+                                                                norm.obs_count)
+    out.ret_rms.mean, out.ret_rms.var, out.ret_rms.count = (norm.ret_mean.copy(), norm.ret_var.copy(),
+                                                            norm.ret_count)
+    return out
+
+
+def _resume(cfg: TrainConfig, checkpoint: Path, venv):
+    """A checkpoint (``<algorithm>_<N>_steps.zip``) and its normalisation, attached to ``venv``:
+    the ``.npz`` beside it, else an older run's ``.pkl`` (read with a warning: a pickle runs code)."""
+    from pipealign.controllers.ppo import (
+        NORMALISATION,
+        PICKLED_NORMALISATION,
+        algorithm_class,
+        read_normalisation,
+    )
 
     prefix = f"{cfg.algorithm}_"
-    stats = checkpoint.with_name(checkpoint.name.replace(prefix, f"{prefix}vecnormalize_", 1)
-                                 .replace("model_last", "vecnormalize_last").replace(".zip", ".pkl"))
-    if not stats.is_file():
-        stats = checkpoint.parent / "vecnormalize.pkl"
-    if not stats.is_file():
+    own = checkpoint.with_name(checkpoint.name.replace(prefix, f"{prefix}vecnormalize_", 1)
+                               .replace("model_last", "vecnormalize_last"))
+    candidates = [own.with_suffix(".npz"), own.with_suffix(".pkl"),
+                  checkpoint.parent / NORMALISATION, checkpoint.parent / PICKLED_NORMALISATION]
+    stats = next((c for c in candidates if c.is_file()), None)
+    if stats is None:
         raise ValueError(f"--resume: no normalisation statistics beside {checkpoint}")
     try:
-        venv = VecNormalize.load(str(stats), venv)
+        venv = restored_normalisation(read_normalisation(stats), venv)
         model = algorithm_class(cfg.algorithm).load(checkpoint, env=venv, device="cpu")
     except (ValueError, KeyError, EOFError, OSError) as exc:
         raise ValueError(f"--resume: cannot continue from {checkpoint}: {exc}") from exc
@@ -272,7 +312,7 @@ def plot_training_curve(out: Path) -> None:
                     [float(r["rollout/ep_rew_mean"]) for r in rows], label="training episodes")
     evals = out / "eval" / "evaluations.npz"
     if evals.is_file():
-        with np.load(evals) as z:
+        with np.load(evals, allow_pickle=False) as z:
             ax.errorbar(z["timesteps"], z["results"].mean(axis=1), yerr=z["results"].std(axis=1),
                         fmt="o-", ms=3, capsize=2, label="held-out evaluation")
     ax.set(xlabel="environment steps", ylabel="episode return", title=f"training: {out.name}")
