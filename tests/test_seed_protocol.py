@@ -229,7 +229,7 @@ def test_fuzz_random_bytes_never_kill_the_server(server, data):
 
 def test_clients_beyond_the_limit_are_refused_and_logged(caplog):
     caplog.set_level(logging.WARNING, logger="pipealign.serve")
-    srv = serve(max_clients=2)
+    srv = serve(max_clients=2, slot_wait_s=0)  # no wait for a slot (tests/test_serve_bounds.py waits)
     try:
         held = [SeedClient(*srv.server_address[:2]) for _ in range(2)]
         for c in held:

@@ -28,10 +28,18 @@ Choices made against the seed's documentation:
 - Framing: commands are split by their op's length, so a read that holds one command and part
   of the next loses nothing. ``merge_reads=True`` emulates the original instead: at most 28
   bytes every 3 ms, one command per read, the rest of the read dropped.
-- Safety: a size outside ``1..max_side`` or over ``max_image_bytes``, or a non-finite value,
-  is refused with a logged reason (an image refused closes the connection, since the client
-  would otherwise wait for bytes that never come); bytes that are not an opcode are skipped
-  4 at a time. One connection's bad bytes never stop the server or other clients.
+- Safety (the protocol has no error reply, so a refusal is the server's log line): a size
+  outside ``1..max_side`` or over ``max_image_bytes``, or a non-finite value, is refused with a
+  logged reason (an image refused closes the connection, since the client would otherwise wait
+  for bytes that never come); bytes that are not an opcode are skipped 4 at a time. A finite
+  move past the rig's travel (``travel_mm`` on each axis, the pipe's diameter by default) is
+  clamped to it, logged, so the shared rig's position always fits op 2's float32. One
+  connection's bad bytes never stop the server or other clients.
+- Bounds: the renderers, one per frame size, are shared by every connection and kept in a
+  small LRU pool (:class:`RendererPool`: at most ``max_renderers`` and ``max_pixels`` pixels
+  in all, whatever sizes are asked); an idle connection is closed after ``idle_timeout_s``;
+  a client beyond ``max_clients`` waits up to ``slot_wait_s`` for a free slot, then is closed
+  with a logged reason.
 """
 
 from __future__ import annotations
@@ -44,6 +52,8 @@ import socketserver
 import struct
 import threading
 import time
+from collections import OrderedDict
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
@@ -88,9 +98,14 @@ class SeedSimulator:
 
     def __init__(self, lens: str = "seed", pipe_diameter_mm: float = 1220.0,
                  laser_distance_mm: float = 666.0, render: RenderOptions | None = None,
-                 frame_time_s: float = 1 / 60, noise_seed: int = 0, laser_style: str = "unlit"):
+                 frame_time_s: float = 1 / 60, noise_seed: int = 0, laser_style: str = "unlit",
+                 travel_mm: float | None = None):
         if laser_style not in ("unlit", "physical"):
             raise ValueError(f"laser_style must be 'unlit' or 'physical', got {laser_style!r}")
+        # Past the pipe's radius the view is black already; the bound keeps op 2 in float32.
+        self.travel_mm = float(travel_mm if travel_mm is not None else pipe_diameter_mm)
+        if not (0 < self.travel_mm < 1e30):
+            raise ValueError(f"travel_mm must be a positive finite distance, got {travel_mm}")
         self.laser_style = laser_style
         self.lens = lens
         self.pipe_diameter_mm = pipe_diameter_mm
@@ -101,23 +116,27 @@ class SeedSimulator:
         self.state = RigState()
         self.lock = threading.Lock()
 
-    def apply(self, op: int, v: tuple[float, ...]) -> None:
-        """Ops without a reply (1, 3 to 7)."""
+    def apply(self, op: int, v: tuple[float, ...]) -> bool:
+        """Ops without a reply (1, 3 to 7); True when a move was clamped to the travel.
+        ProtocolError (the rig untouched) for a non-finite value."""
         if not all(math.isfinite(x) for x in v):
             raise ProtocolError(f"op {op} ({OP_NAMES[op]}): non-finite value {v}")
-        s = self.state
+        s, t = self.state, self.travel_mm
         with self.lock:
+            x, y = s.x_mm, s.y_mm
             if op == 3:
                 s.semantic = v[0] >= 0.5
             elif op == 4:
                 s.laser_on = v[0] >= 0.5
             elif op == 5:
-                s.x_mm, s.y_mm, s.rotation_deg = v
+                x, y, s.rotation_deg = v
             elif op == 6:
-                s.y_mm += v[0] * 1000.0 * self.frame_time_s
+                y = s.y_mm + v[0] * 1000.0 * self.frame_time_s
             elif op == 7:
-                s.x_mm += v[0] * 1000.0 * self.frame_time_s
+                x = s.x_mm + v[0] * 1000.0 * self.frame_time_s
             # op 1 drives a mobile robot: nothing to do for a pipe.
+            s.x_mm, s.y_mm = min(max(x, -t), t), min(max(y, -t), t)  # float64: x, y are finite
+            return (s.x_mm, s.y_mm) != (x, y)
 
     def position(self) -> bytes:
         with self.lock:
@@ -165,11 +184,59 @@ def _unlit_laser(img: np.ndarray) -> np.ndarray:
     return out
 
 
+class RendererPool:
+    """The frame renderers of every connection, one per frame size, the least recently used
+    dropped first: at most ``max_renderers`` of them and ``max_pixels`` pixels in all, whatever
+    sizes the clients ask for (a renderer holds 23-26 bytes a pixel, measured: ~85 MB at
+    1920 x 1920, ~430 MB at 4096 x 4096). One frame is drawn at a time, server-wide: a
+    renderer's first frame needs about twice its size again while it draws, and drawing
+    frames side by side would add those up."""
+
+    def __init__(self, lens: str, max_renderers: int = 4, max_pixels: int = 4096 * 4096):
+        if max_renderers < 1 or max_pixels < 1:
+            raise ValueError("max_renderers and max_pixels must be at least 1")
+        self.lens, self.max_renderers, self.max_pixels = lens, max_renderers, max_pixels
+        self._idle: OrderedDict[tuple[int, int], FrameRenderer] = OrderedDict()  # oldest first
+        self._drawing: tuple[int, int] | None = None
+        self._lock = threading.Lock()  # held while a frame is drawn
+
+    def sizes(self) -> list[tuple[int, int]]:
+        """The (height, width) of every renderer held now, idle or drawing."""
+        return [*self._idle, *([self._drawing] if self._drawing else [])]
+
+    @contextmanager
+    def renderer(self, height: int, width: int):
+        """The renderer of ``height x width`` frames, for this thread alone until the block ends
+        (copy the frame out of its buffer inside it). ProtocolError for more than the budget."""
+        if height * width > self.max_pixels:
+            raise ProtocolError(f"image of {height} x {width} px exceeds the renderers' budget "
+                                f"of {self.max_pixels} px")
+        key = (height, width)
+        with self._lock:
+            r = self._idle.pop(key, None)
+            while r is None and self._idle and (
+                    len(self._idle) + 1 > self.max_renderers
+                    or sum(h * w for h, w in self._idle) + height * width > self.max_pixels):
+                self._idle.popitem(last=False)  # dropped before the new one is built
+            self._drawing = key
+            try:
+                if r is None:
+                    r = FrameRenderer(frame_camera(self.lens, height, width))
+                yield r
+                self._idle[key] = r  # a renderer that failed mid-frame is not trusted again
+            finally:
+                self._drawing = None
+
+
 class SeedServer(socketserver.ThreadingTCPServer):
     """``pipealign serve``: the protocol on a TCP socket, a thread per client.
 
-    Each connection has its own frame counter (from 0) and incremental renderer, so what a
-    client sees does not depend on other clients; the rig they move is shared.
+    Each connection has its own frame counter (from 0); the rig they move is shared, and so are
+    the renderers (:class:`RendererPool`, one per frame size), so a frame's slowly redrawn
+    background may carry the noise of another client's frame. A connection silent for
+    ``idle_timeout_s`` is closed; at most ``max_clients`` are served at once, and one more
+    waits up to ``slot_wait_s`` for a slot (at most ``max_clients`` wait), then is closed, each
+    refusal logged with its reason.
     """
 
     daemon_threads = True
@@ -178,18 +245,24 @@ class SeedServer(socketserver.ThreadingTCPServer):
     def __init__(self, simulator: SeedSimulator, host: str = "127.0.0.1", port: int = PORT,
                  merge_reads: bool = False, max_side: int = 4096,
                  max_image_bytes: int = 64 * 2**20, record: str | Path | None = None,
-                 idle_timeout_s: float = 300.0, max_clients: int = 8):
+                 idle_timeout_s: float = 30.0, max_clients: int = 8, slot_wait_s: float = 30.0,
+                 max_renderers: int = 4, max_renderer_pixels: int = 4096 * 4096):
+        if not (idle_timeout_s > 0 and slot_wait_s >= 0 and max_clients >= 1):
+            raise ValueError("idle_timeout_s must be > 0, slot_wait_s >= 0 and max_clients >= 1")
         self.simulator = simulator
         self.merge_reads = merge_reads
         self.max_side = max_side
         self.max_image_bytes = max_image_bytes
         self.idle_timeout_s = idle_timeout_s
+        self.slot_wait_s = slot_wait_s
+        self.renderers = RendererPool(simulator.lens, max_renderers, max_renderer_pixels)
         self._record = None
         self._record_lock = threading.Lock()
-        self.max_clients = max_clients  # each holds a renderer (~70 MB at 1920 px)
+        self.max_clients = max_clients
         self._clients = 0
         self._active = 0
-        self._count_lock = threading.Lock()
+        self._waiting = 0
+        self._count_lock = threading.Condition()
         super().__init__((host, port), _Handler)  # binds: fails before any file is opened
         if record:
             self._record = open(record, "a", buffering=1)  # noqa: SIM115 (closed in server_close)
@@ -212,32 +285,56 @@ class SeedServer(socketserver.ThreadingTCPServer):
         t.start()
         return t
 
+    def admit(self) -> tuple[int, bool]:
+        """(the new client's number, whether it got a slot): at once if one is free, else
+        after waiting up to ``slot_wait_s``; a refusal is logged with its reason."""
+        with self._count_lock:
+            self._clients += 1
+            client = self._clients
+            if self._active >= self.max_clients and self._waiting >= self.max_clients:
+                log.warning("client %d refused: %d clients already connected and %d waiting",
+                            client, self._active, self._waiting)
+                return client, False
+            if self._active >= self.max_clients and self.slot_wait_s > 0:
+                log.info("client %d waits up to %g s: %d clients already connected", client,
+                         self.slot_wait_s, self._active)
+            self._waiting += 1
+            try:
+                free = self._count_lock.wait_for(lambda: self._active < self.max_clients,
+                                                 self.slot_wait_s)
+            finally:
+                self._waiting -= 1
+            if not free:
+                log.warning("client %d refused: %d clients already connected (waited %g s; an "
+                            "idle one is closed after %g s)", client, self._active,
+                            self.slot_wait_s, self.idle_timeout_s)
+                return client, False
+            self._active += 1
+            return client, True
+
+    def leave(self) -> None:
+        with self._count_lock:
+            self._active -= 1
+            self._count_lock.notify()
+
 
 class _Handler(socketserver.BaseRequestHandler):
     def handle(self) -> None:
         srv: SeedServer = self.server  # type: ignore[assignment]
-        with srv._count_lock:
-            srv._clients += 1
-            client = srv._clients
-            full = srv._active >= srv.max_clients
-            if not full:
-                srv._active += 1
-        if full:
-            log.warning("client %d refused: %d clients already connected", client, srv.max_clients)
+        client, admitted = srv.admit()
+        if not admitted:
             return
         try:
             self._serve(srv, client)
         finally:
-            with srv._count_lock:
-                srv._active -= 1
+            srv.leave()
 
     def _serve(self, srv: SeedServer, client: int) -> None:
         sock: socket.socket = self.request
         sock.settimeout(srv.idle_timeout_s)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         parser = CommandParser(srv.merge_reads)
-        renderers: dict[tuple[int, int], FrameRenderer] = {}
-        frames = 0
+        frames, clamped = 0, 0
         log.info("client %d connected from %s:%d", client, *self.client_address[:2])
         try:
             while True:
@@ -249,25 +346,31 @@ class _Handler(socketserver.BaseRequestHandler):
                     srv.record(client, op, v)
                     if op == 0:
                         h, w = image_size(v, srv.max_side, srv.max_image_bytes)
-                        r = renderers.get((h, w))
-                        if r is None:
-                            r = renderers[(h, w)] = FrameRenderer(
-                                frame_camera(srv.simulator.lens, h, w))
-                        img = srv.simulator.frame(r, frames)
+                        with srv.renderers.renderer(h, w) as r:  # the copy leaves the renderer's buffer
+                            reply = np.ascontiguousarray(srv.simulator.frame(r, frames)[::-1])
                         frames += 1
-                        sock.sendall(np.ascontiguousarray(img[::-1]).data)
+                        sock.sendall(reply.data)  # the renderer is free while a slow client reads
+                        del reply
                     elif op == 2:
                         sock.sendall(srv.simulator.position())
                     else:
                         try:
-                            srv.simulator.apply(op, v)
+                            if srv.simulator.apply(op, v):
+                                clamped += 1
+                                (log.warning if clamped == 1 else log.debug)(
+                                    "client %d: op %d %s %s clamped to the travel +-%g mm%s", client, op,
+                                    OP_NAMES[op], v, srv.simulator.travel_mm,
+                                    " (further clamps logged at debug level)" if clamped == 1 else "")
                         except ProtocolError as exc:
                             log.warning("client %d: refused: %s", client, exc)
                 if srv.merge_reads:
                     time.sleep(0.003)
         except ProtocolError as exc:
             log.warning("client %d: refused, closing: %s", client, exc)
-        except (ConnectionError, TimeoutError, OSError) as exc:
+        except TimeoutError:
+            log.info("client %d: nothing sent or read for %g s, closing the connection", client,
+                     srv.idle_timeout_s)
+        except (ConnectionError, OSError) as exc:
             log.info("client %d: connection lost (%s)", client, exc)
         except Exception:  # a bug must cost one connection, never the server
             log.exception("client %d: internal error, closing the connection", client)
