@@ -27,6 +27,7 @@ nav:
   - The seed's protocol: seed-protocol.md
   - The seed's system: seed.md
   - Reproducibility: reproducibility.md
+  - Security: security.md
   - Performance: performance.md
   - Command line: cli.md
   - Design: design.md
