@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 from pathlib import Path
 from typing import Literal
 
@@ -19,6 +18,7 @@ from pipealign.envs.world.conditions import Conditions
 from pipealign.envs.world.lens import TruthLens
 
 from .loading import apply_set, first_error, load_validated  # noqa: F401 (the schema's API)
+from .names import PathName, path_name
 
 
 class _Strict(BaseModel):
@@ -51,11 +51,11 @@ class ControllerSpec(_Strict):
     relative to the config's folder), so a row always says where its parameters came from."""
 
     name: str
-    label: str | None = None
+    label: PathName | None = None
     config: dict = {}
     training_seeds: list[int] = []
     params: Literal["designed", "tuned"] = "designed"
-    tuned_set: str | None = Field(None, description="read tuned/<tuned_set>/<name>.yaml")
+    tuned_set: PathName | None = Field(None, description="read tuned/<tuned_set>/<name>.yaml")
     tuned_from: str | None = None
     _typed: list[tuple[int, ControllerConfig]] = PrivateAttr(default_factory=list)
 
@@ -87,7 +87,7 @@ class Variant(_Strict):
     scenario (``envs/world/conditions.py``). ``score``: ``settling`` (bound over settling time)
     or ``tracking`` (``episodes.tracking_score``, for disturbances that never stop)."""
 
-    label: str
+    label: PathName
     purpose: str | None = Field(None, description="why the task is in the suite (reports)")
     kept_because: str | None = Field(None, description="why the task stays if it separates "
                                      "no pair of controllers (the suite's leaderboard)")
@@ -193,7 +193,7 @@ class TuningSpec(_Strict):
     variants: list[str] | None = Field(None, description="the labels of the variants (tasks) "
                                        "tuned on; None: all")
     env: dict = Field({}, description="overrides of the split's env, e.g. {sensing: fast}")
-    set: str | None = Field(None, description="write tuned/<set>/<controller>.yaml, which a "
+    set: PathName | None = Field(None, description="write tuned/<set>/<controller>.yaml, which a "
                             "controller with params: tuned and tuned_set: <set> reads")
 
 
@@ -201,7 +201,7 @@ class BenchConfig(_Strict):
     """A benchmark: the env, the scenarios every controller faces, the controllers, variants.
     ``tuning``: the split ``pipealign tune`` tunes on (changes no episode of the benchmark)."""
 
-    name: str
+    name: PathName
     env: EnvConfig = EnvConfig()
     scenarios: ScenarioSpec = ScenarioSpec()
     controllers: list[ControllerSpec]
@@ -246,9 +246,12 @@ class BenchConfig(_Strict):
             except ValueError as exc:
                 raise ValueError(f"controllers.{i}.name: {exc}") from None
         keys = [c.key for c in self.controllers]
-        bad = [k for k in keys if not re.fullmatch(r"[A-Za-z0-9_][\w.+-]*", k)]
-        if bad:  # a label names folders of the episode store and files of the report
-            raise ValueError(f"controllers: a label is letters, digits and _ . + -, got {bad[0]!r}")
+        for i, (c, key) in enumerate(zip(self.controllers, keys, strict=True)):
+            try:  # a key names folders of the episode store and files of the report
+                path_name(key)
+            except ValueError as exc:  # a plugin class's own name is the key without a label
+                field = "label" if c.label else "name"
+                raise ValueError(f"controllers.{i}.{field}: the row's label: {exc}") from None
         if len(set(keys)) != len(keys):
             raise ValueError(f"controllers: labels must be unique, got {keys}")
         for i, (c, cls) in enumerate(zip(self.controllers, classes, strict=True)):
@@ -420,6 +423,11 @@ def _resolve_tuned(doc: dict, folder: Path) -> dict:
                     stem = controller_class(stem).name
                 except ValueError as exc:
                     raise ValueError(f"controllers.{i}.name: {exc}") from None
+            if c.get("tuned_set") is not None:  # checked before it is read from
+                try:
+                    path_name(c["tuned_set"])
+                except ValueError as exc:
+                    raise ValueError(f"controllers.{i}.tuned_set: {exc}") from None
             rel = f"tuned/{c['tuned_set'] + '/' if c.get('tuned_set') else ''}{stem}.yaml"
             path = folder / rel
             try:
