@@ -14,6 +14,7 @@ from collections import Counter
 from pathlib import Path
 
 from pipealign.benchmarks.analysis.summary import markdown_table, replicates_of_one_scenario
+from pipealign.benchmarks.jobs.outputs import check_bench_out, check_folder
 from pipealign.benchmarks.reports.html_report import write_index
 from pipealign.benchmarks.reports.report import write_outputs
 from pipealign.benchmarks.running import runner
@@ -100,10 +101,14 @@ def _duration(s: float) -> str:
 def bench_command(args) -> int:
     overrides = list(args.set or []) + ([f"run.workers={args.workers}"] if args.workers else [])
     cfg = load_bench_config(args.config, overrides)  # every error before any episode
-    out = Path(args.out or Path("results") / cfg.name)
+    # runs/ is git-ignored: a plain bench never writes over the committed results/<name>,
+    # which pipealign reproduce regenerates with an explicit --out.
+    out = Path(args.out or Path("runs") / cfg.name)
     workers = args.workers or cfg.run.workers
     if args.json and not args.dry_run:
         raise ValueError("--json: only with --dry-run (a run writes its tables to --out)")
+    check_bench_out(out, cfg.name)  # where it writes, before the first episode (or the plan)
+    check_folder(args.store, "--store")
     if args.dry_run:
         p = plan(cfg, Path(args.store), workers)
         print(strict_json(p, indent=1) if args.json else format_plan(p, out), end="" if args.json else "\n")
@@ -213,6 +218,9 @@ def rebuild(folder: Path, store: Path, out: Path | None = None, workers: int | N
 
 def report_command(args) -> int:
     out = Path(args.out) if args.out else Path(args.dir)
+    if out.resolve() != Path(args.dir).resolve():  # elsewhere: not over another run's folder
+        check_bench_out(out, read_run(Path(args.dir))[0].name)
+    check_folder(out, "--out" if args.out else "DIR")
     results = rebuild(Path(args.dir), Path(args.store), out, args.workers, ["pipealign", *args.argv])
     index = _index(out)
     failed = sum(not r["ok"] for r in results.values())

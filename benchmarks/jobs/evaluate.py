@@ -42,10 +42,12 @@ from pipealign.benchmarks.analysis.suite import (
 )
 from pipealign.benchmarks.analysis.summary import summary_rows
 from pipealign.benchmarks.jobs.bench import read_run
+from pipealign.benchmarks.jobs.outputs import check_entry_out, check_folder, check_new_file
 from pipealign.benchmarks.reports.report import csv_text, tuning_budgets, write_outputs
 from pipealign.benchmarks.running import runner
 from pipealign.benchmarks.running.provenance import provenance
 from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
+from pipealign.benchmarks.spec.names import path_name
 from pipealign.benchmarks.spec.scenarios import scenarios as split_scenarios
 from pipealign.controllers import controller_class
 from pipealign.controllers.registry import source_digest
@@ -192,6 +194,11 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
         raise ValueError(f"{spec!r} reads ground truth (an oracle): it cannot enter a leaderboard")
     if tuned is not None and label is None:
         label = f"{cls.name}.tuned"  # the label rule of the committed entries
+    try:  # the entry's label names its folders in the store and its files in the report
+        path_name(label if label is not None else cls.name)
+    except ValueError as exc:
+        what = "--label" if label is not None else f"--label (default the controller's name, {cls.name!r})"
+        raise ValueError(f"{what}: {exc}") from None
     params, declared = ({}, {"tuning": "none: the entry's own parameters"}) if tuned is None \
         else _tuned_params(Path(tuned), suite_cfg, spec)
     doc = suite_cfg.record()
@@ -208,7 +215,8 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
         raise ValueError(f"--label: {key!r} is a committed entry of {suite_cfg.name}; name the "
                          "entry otherwise (--label)")
 
-    out = Path(out)
+    out = check_entry_out(out, key, suite_cfg.config_hash, results)  # before any episode
+    check_folder(store, "--store")
     origin = provenance(argv or ["evaluate", spec])  # before any output is written
     results_ = runner.run(entry_cfg, Path(store), workers or entry_cfg.run.workers, progress=progress)
     sset = ScenarioSet(name=entry_cfg.name, scenarios=tuple(split_scenarios(entry_cfg)))
@@ -322,6 +330,8 @@ def evaluate_command(args) -> int:
 
 def leaderboard_command(args) -> int:
     """``pipealign leaderboard``: merge entry folders into the suite's leaderboard."""
+    if args.out:
+        check_new_file(args.out, "--out")
     cfg, _ = read_run(Path(args.suite_dir))
     text = merge(cfg, [Path(args.suite_dir), *map(Path, args.entries)])
     if args.out:

@@ -39,9 +39,11 @@ from tqdm import tqdm
 
 from pipealign.benchmarks.analysis.episodes import episode_row, lunette_limits, tracking_references
 from pipealign.benchmarks.analysis.stats import iqm
+from pipealign.benchmarks.jobs.outputs import check_file, check_folder
 from pipealign.benchmarks.running.provenance import provenance
 from pipealign.benchmarks.running.runner import EpisodePool, oracle_bounds, tasks
 from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
+from pipealign.benchmarks.spec.names import path_name
 from pipealign.benchmarks.spec.scenarios import scenarios, variants
 from pipealign.controllers import ControllerConfig, controller_class
 from pipealign.envs.files import atomic_write
@@ -344,7 +346,13 @@ def tune_command(args) -> int:
     sub = cfg.tuning.set if cfg.tuning and cfg.tuning.set else ""
     # A plugin's spec (module:Class, file.py:Class) writes under its class's name.
     stem = tunable(args.controller).name if ":" in args.controller else args.controller
+    try:  # tuning.set is a checked name (config.py); a plugin class's own name is not
+        path_name(stem)
+    except ValueError as exc:
+        raise ValueError(f"--controller {args.controller}: the tuned file's name: {exc}") from None
     out = Path(args.out) if args.out else folder / "tuned" / sub / f"{stem}.yaml"
+    check_file(out, "--out" if args.out else "the tuned file")  # before the first trial
+    check_folder(args.store, "--store")
     trials = args.trials or (cfg.tuning.trials if cfg.tuning else None)
     check_split(cfg, folder)
     n_var = max(1, len(split_config(cfg, args.controller).variants))

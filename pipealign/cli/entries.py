@@ -38,8 +38,11 @@ def evaluate_arguments(p: argparse.ArgumentParser) -> None:
                    "the entry runs (default configs/suite.yaml)")
     p.add_argument("--results", default=None, help="the suite's committed results folder "
                    "(default results/<suite name>)")
-    p.add_argument("--out", required=True, help="the entry's folder")
-    p.add_argument("--label", default=None, help="the entry's row label (default its name)")
+    p.add_argument("--out", required=True, help="the entry's folder, e.g. runs/<label>: new, "
+                   "empty or an earlier evaluation of the same entry (never under the "
+                   "committed results/)")
+    p.add_argument("--label", default=None, help="the entry's row label (default its name): "
+                   "letters, digits and _ . + -")
     p.add_argument("--tuned", default=None, help="a pipealign tune output whose params the entry "
                    "runs (refused when it was tuned on the evaluation split)")
     p.add_argument("--scenarios", type=int, default=None,
@@ -52,8 +55,8 @@ def evaluate_arguments(p: argparse.ArgumentParser) -> None:
 def leaderboard_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("suite_dir", help="the suite's committed results folder, e.g. results/suite")
     p.add_argument("entries", nargs="+", help="folders written by pipealign evaluate")
-    p.add_argument("--out", default=None, help="write the merged leaderboard here "
-                   "(default: print it)")
+    p.add_argument("--out", default=None, help="write the merged leaderboard to this file, "
+                   "outside the committed results/ (default: print it)")
 
 
 VERBS = (

@@ -16,7 +16,9 @@ GROUP = "run and compare"
 
 def bench_arguments(p: argparse.ArgumentParser) -> None:
     config_arguments(p, "a YAML config, e.g. configs/paper.yaml")
-    p.add_argument("--out", default=None, help="output folder (default results/<config name>)")
+    p.add_argument("--out", default=None, help="output folder (default runs/<config name>; "
+                   "refused when it holds another config's results or lies in the committed "
+                   "results/ but results/<config name>, which pipealign reproduce regenerates)")
     run_arguments(p, "runs/episodes", "finished episodes")
     p.add_argument("--dry-run", action="store_true", help="validate the config and print what "
                    "would run (episodes, rows, expected time); run nothing")
@@ -27,7 +29,8 @@ def report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("dir", help="a results folder of pipealign bench (it holds run.json)")
     p.add_argument("--store", default="runs/episodes",
                    help="the episode store its run used (default runs/episodes)")
-    p.add_argument("--out", default=None, help="write the rebuilt folder here (default: DIR itself)")
+    p.add_argument("--out", default=None, help="write the rebuilt folder here (default: DIR "
+                   "itself; refused as bench's --out is)")
     p.add_argument("--workers", type=int, default=None,
                    help="processes for the segments' time-optimal bounds (default: the config's)")
 
