@@ -18,9 +18,25 @@ from .sensing.camera import OcamCamera, camera_for_lens
 from .world.realism import Realism
 from .world.scenario import Scenario, paper_scenario
 
+#: The longest episode a config may ask for: 100,000 steps (2,000 s of the lunette's 0.02 s
+#: period); more is a typo that would fill memory with one trajectory.
+MAX_HORIZON_STEPS = 100_000
+
+
+def refuse_non_finite(doc, where: str = "") -> None:
+    """Raise ValueError naming the first infinite or NaN number in a config document (nested
+    mappings and lists; YAML's ``.inf``/``.nan``): a length, time or gain must be finite, and a
+    model that allows infinity (a fault's default duration, forever) means it only by default."""
+    if isinstance(doc, float) and not math.isfinite(doc):
+        raise ValueError(f"{where or 'config'}: {doc} is not a finite number: give a finite "
+                         "value (or leave the key out for its default)")
+    items = doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list) else ()
+    for key, value in items:
+        refuse_non_finite(value, f"{where}.{key}" if where else str(key))
+
 
 class RewardConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     error_scale_mm: float = Field(100.0, gt=0)
     effort_weight: float = Field(0.01, ge=0)
     bonus_band_mm: float = Field(1.0, gt=0)
@@ -68,7 +84,7 @@ def step_reward(x, y, held: bool, command, u_max: float, valid: bool, params) ->
 class RenderConfig(BaseModel):
     """The frame's look (see :class:`RenderOptions`)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     noise_sigma: float = Field(2.5, ge=0)
     laser_power: float = Field(320.0, gt=0)
     glare_spots: int = Field(0, ge=0, le=50)
@@ -82,7 +98,7 @@ class RenderConfig(BaseModel):
 class UnityConfig(BaseModel):
     """Where the ``unity`` backend finds a simulator speaking the seed's protocol."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     host: str = "127.0.0.1"
     port: int = Field(55001, ge=1, le=65535)
     timeout_s: float = Field(10.0, gt=0)
@@ -95,7 +111,8 @@ class UnityConfig(BaseModel):
 class EnvConfig(BaseModel):
     """Everything ``PipeAlign-v0`` needs; validated once, errors name the field."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True,
+                              allow_inf_nan=False)  # an infinite or NaN length is a typo
 
     preset: Literal["lunette", "seed"] = "lunette"
     resolution: int = Field(1920, ge=64, le=4096, description="image side, px")
@@ -107,7 +124,7 @@ class EnvConfig(BaseModel):
     random_radius_mm: float = Field(300.0, gt=0)
     lunette: LunetteConfig | None = None
     dt_s: float | None = Field(None, gt=0)
-    horizon_steps: int | None = Field(None, ge=1)
+    horizon_steps: int | None = Field(None, ge=1, le=MAX_HORIZON_STEPS)
     measurement_delay_steps: int | None = Field(None, ge=0, le=25)
     max_lost_steps: int = Field(25, ge=1)
     wall_margin_mm: float = Field(20.0, ge=0)
@@ -188,6 +205,12 @@ def load_env_config(config: str | Path | dict | EnvConfig | None = None, **overr
             data = yaml.safe_load(Path(config).read_text()) or {}
         except (OSError, yaml.YAMLError) as exc:
             raise ValueError(f"{config}: cannot read env config ({exc})") from exc
+        if not isinstance(data, dict):
+            raise ValueError(f"{config}: an env config is a mapping of fields, got {type(data).__name__}")
+        try:
+            refuse_non_finite(data)  # what a user wrote: a model that allows infinity too
+        except ValueError as exc:
+            raise ValueError(f"{config}: {exc}") from None
     else:
         data = dict(config or {})
     data.update(overrides)

@@ -3,19 +3,26 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
 
 def atomic_write(path: str | Path, data: bytes | str) -> None:
-    """Write ``data`` (text as UTF-8) to ``path`` through ``.<name>.tmp`` and a rename."""
+    """Write ``data`` (text as UTF-8) to ``path`` through ``.<name>.tmp`` and a rename. An
+    OSError names ``path`` (not the temporary file, which is removed)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data.encode() if isinstance(data, str) else data)
-        f.flush()
-        os.fsync(f.fileno())  # on disk before the rename: a power cut leaves old or new
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data.encode() if isinstance(data, str) else data)
+            f.flush()
+            os.fsync(f.fileno())  # on disk before the rename: a power cut leaves old or new
+        os.replace(tmp, path)
+    except OSError as exc:  # a full disk, a read-only folder: named by the file meant
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)  # half a file on a full disk is space taken
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
 
 
 def strict_json(doc, indent: int | None = 2, sort_keys: bool = False) -> str:

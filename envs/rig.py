@@ -18,9 +18,10 @@ from .sensing.geometry import SensorGeometry
 
 
 class LunetteConfig(BaseModel):
-    """Parameters of both axes (mm, s). ``None`` for a limit means no limit."""
+    """Parameters of both axes (mm, s). ``None`` for a limit means no limit (infinity and NaN
+    are refused: a typo)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     tau_s: float = Field(0.05, ge=0.0, description="speed-loop time constant; 0 = ideal")
     speed_limit_mm_s: float | None = Field(100.0, gt=0.0)

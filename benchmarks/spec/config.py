@@ -13,16 +13,23 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 
 from pipealign.controllers import ControllerConfig, controller_class
 from pipealign.controllers.registry import is_spec, source_digest
-from pipealign.envs.config import EnvConfig
+from pipealign.envs.config import EnvConfig, refuse_non_finite
 from pipealign.envs.world.conditions import Conditions
 from pipealign.envs.world.lens import TruthLens
 
 from .loading import apply_set, first_error, load_validated  # noqa: F401 (the schema's API)
 from .names import PathName, path_name
 
+#: The most scenarios a config may draw (``scenarios.n``, ``noisy_runs``, ``tuning.scenarios``):
+#: 10,000, a hundred times the largest shipped config's, hours of episodes per controller; a
+#: dry run of it answers in seconds (100,000 took 50 s on the project's 2-core box).
+MAX_SCENARIOS = 10_000
+#: The most tuning trials, bootstrap resamples and training seeds a config may ask for.
+MAX_TRIALS, MAX_BOOTSTRAP, MAX_SEEDS = 10_000, 100_000, 1_000
+
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class ScenarioSpec(_Strict):
@@ -33,8 +40,8 @@ class ScenarioSpec(_Strict):
     """
 
     kind: Literal["paper", "random"] = "paper"
-    noisy_runs: int = Field(0, ge=0)
-    n: int = Field(10, ge=1)
+    noisy_runs: int = Field(0, ge=0, le=MAX_SCENARIOS - 1)
+    n: int = Field(10, ge=1, le=MAX_SCENARIOS)
     master_seed: int = Field(2026, ge=0)
     radius_mm: float = Field(300.0, gt=0)
     step_radius_mm: float = Field(200.0, ge=0)
@@ -53,7 +60,7 @@ class ControllerSpec(_Strict):
     name: str
     label: PathName | None = None
     config: dict = {}
-    training_seeds: list[int] = []
+    training_seeds: list[int] = Field([], max_length=MAX_SEEDS)
     params: Literal["designed", "tuned"] = "designed"
     tuned_set: PathName | None = Field(None, description="read tuned/<tuned_set>/<name>.yaml")
     tuned_from: str | None = None
@@ -157,7 +164,7 @@ class RunSpec(_Strict):
     workers: int = Field(1, ge=1, le=64)
     trajectories: Literal["all", "first", "inspect"] = "all"
     baseline: str | None = None
-    bootstrap_samples: int = Field(2000, ge=100)
+    bootstrap_samples: int = Field(2000, ge=100, le=MAX_BOOTSTRAP)
     seed: int = Field(0, ge=0, description="statistics' bootstrap stream")
     report: Literal["standard", "suite"] = Field("standard", description="suite: the variants "
                                                  "are tasks (benchmarks/analysis/suite.py's tables)")
@@ -176,18 +183,19 @@ class TuningSpec(_Strict):
     mean``), under which a censored episode can never fall in the trimmed quarter."""
 
     master_seed: int = Field(ge=0)
-    scenarios: int = Field(24, ge=1)
-    batch: int = Field(6, ge=1)
+    scenarios: int = Field(24, ge=1, le=MAX_SCENARIOS)
+    batch: int = Field(6, ge=1, le=MAX_SCENARIOS)
     radius_mm: float = Field(300.0, gt=0)
     step_radius_mm: float = Field(200.0, ge=0)
-    trials: int = Field(40, ge=1)
+    trials: int = Field(40, ge=1, le=MAX_TRIALS)
     budget: Literal["trials", "steps"] = Field(
         "trials", description="trials: stop after `trials` finished trials, pruned ones having "
         "stopped early (a cap); steps: run trials until the executed env steps reach `trials` "
         "full trials' worth, a pruned trial counted at what it ran (the same budget for all)")
     sampler_seed: int = Field(0, ge=0)
-    startup_trials: int = Field(10, ge=1)
-    pruner_startup_trials: int = Field(5, ge=0, description="trials before any is pruned")
+    startup_trials: int = Field(10, ge=1, le=MAX_TRIALS)
+    pruner_startup_trials: int = Field(5, ge=0, le=MAX_TRIALS,
+                                       description="trials before any is pruned")
     objective: Literal["iqm", "mean"] = Field("iqm", description="iqm: the mean of the tasks' "
                                               "IQMs, the suite's aggregate; mean: every censoring counts")
     variants: list[str] | None = Field(None, description="the labels of the variants (tasks) "
@@ -212,6 +220,7 @@ class BenchConfig(_Strict):
     tuning: TuningSpec | None = None
     _variant_envs: dict[str, EnvConfig] = PrivateAttr(default_factory=dict)
     _folder: Path | None = PrivateAttr(None)  # where it was loaded from: its tuned/ files
+    _hash_of: tuple[int, str] | None = PrivateAttr(None)  # (id of the object, its config_hash)
 
     def tuned_file(self, spec: ControllerSpec) -> Path | None:
         """The tuned file an entry's parameters came from (``tuned_from``, beside the config it
@@ -228,8 +237,9 @@ class BenchConfig(_Strict):
         if not isinstance(data, dict):
             return data
         env = data.get("env")
-        preset = env.preset if isinstance(env, EnvConfig) else (env or {}).get("preset", "lunette")
-        rig = RIG_METRICS.get(preset)
+        preset = (env.preset if isinstance(env, EnvConfig) else
+                  (env or {}).get("preset", "lunette") if isinstance(env or {}, dict) else None)
+        rig = RIG_METRICS.get(preset) if isinstance(preset, str) else None  # else: the schema's error
         metrics = data.get("metrics", {})
         if rig is None or not isinstance(metrics, dict):
             return data
@@ -321,6 +331,13 @@ class BenchConfig(_Strict):
 
     @property
     def config_hash(self) -> str:
+        # Computed once per object: a dry run of 100,000 scenarios asks it per episode. A
+        # model_copy carries the cache but is another object, so it computes its own.
+        if self._hash_of is None or self._hash_of[0] != id(self):
+            self._hash_of = (id(self), self._content_hash())
+        return self._hash_of[1]
+
+    def _content_hash(self) -> str:
         # fig7 only reports and tuning is pipealign tune's: neither changes an episode.
         doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories", "report"},
                                                     "fig7": True, "tuning": True})
@@ -380,10 +397,18 @@ def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfi
     """Read, compose, override and validate a benchmark config (ValueError naming the field);
     a controller with ``params: tuned`` gets the parameters of ``tuned/<name>.yaml`` beside it,
     and ``keep_variants: [label, ...]`` keeps those of the (included) variants, in that order."""
-    cfg = load_validated(BenchConfig, path, overrides,
-                         lambda doc, folder: _resolve_tuned(_keep_variants(doc), folder))
+    cfg = load_validated(BenchConfig, path, overrides, lambda doc, folder: _finite(
+        _resolve_tuned(_keep_variants(doc), folder)))
     cfg._folder = Path(path).resolve().parent
     return cfg
+
+
+def _finite(doc: dict) -> dict:
+    """``doc``, if no number in it is infinite or NaN: the schema's own models refuse them, and
+    this reaches what they hold as plain mappings (a variant's env and faults, a controller's
+    config) and the models that allow infinity by default (a fault's duration)."""
+    refuse_non_finite(doc)
+    return doc
 
 
 def _keep_variants(doc: dict) -> dict:

@@ -8,6 +8,7 @@ validated once; every error names the field (``env.pipe_diameter_mm: ...``).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import yaml
@@ -106,7 +107,12 @@ def load_validated(model, path: str | Path, overrides: list[str] = (), resolve=N
                 allowed = _fields_at(model, e["loc"][:-1])
                 if allowed:
                     msg = f"unknown key; allowed: {', '.join(allowed)}"
-            lines.append(msg if msg.split(":")[0].count(".") and ":" in msg else f"{loc}: {msg}")
+            # A model's own check names its field (a nested one, the dotted path) itself.
+            located = re.match(r"[A-Za-z_]\w*(\.\w+)*: " if not e["loc"] else
+                               r"[A-Za-z_]\w*(\.\w+)+: ", msg)
+            lines.append(msg if located else f"{loc}: {msg}")
+        if len(lines) == 1:  # one error: one line
+            raise ValueError(f"{path}: {lines[0]}") from None
         raise ValueError(f"{path}: invalid config:\n  " + "\n  ".join(lines)) from None
 
 

@@ -9,9 +9,10 @@ import argparse
 import os
 import sys
 import textwrap
+import traceback
 from collections.abc import Sequence
 
-from pipealign.cli import entries, learning, performance, run, seed_protocol, sensing
+from pipealign.cli import entries, errors, learning, performance, run, seed_protocol, sensing
 from pipealign.cli.arguments import join_negative_values
 
 GROUPS = (run, entries, learning, sensing, seed_protocol, performance)
@@ -53,16 +54,42 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Set to 1 for the traceback behind an error's one line (a bug report wants it).
+DEBUG_VARIABLE = "PIPEALIGN_DEBUG"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one verb. Exit status: 0 done; 2 bad input (usage, a config, a file's contents);
+    1 the world failed it (a file that cannot be written, a dead worker, no server, out of
+    memory); 130 interrupted (Ctrl-C). Every failure is one line on stderr naming its cause
+    and the way out; ``PIPEALIGN_DEBUG=1`` prints the traceback above it."""
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(join_negative_values(argv))
     args.argv = argv  # recorded in run.json as given
     try:
         return args.func(args)
-    except ValueError as exc:  # bad input: one clear line, no traceback
-        print(f"pipealign {args.verb}: error: {exc}", file=sys.stderr)
-        return 2
     except BrokenPipeError:  # `pipealign list | head`: the reader had enough, not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except ValueError as exc:  # bad input: one clear line, no traceback
+        return _fail(args, str(exc), 2)
+    except KeyboardInterrupt:
+        return _fail(args, errors.interrupted(args), 130)
+    except ConnectionError as exc:  # before OSError, its base: a server's address is the cause
+        return _fail(args, errors.connection(args, exc), 1)
+    except OSError as exc:
+        return _fail(args, errors.os_error(args, exc), 1)
+    except MemoryError:
+        return _fail(args, "out of memory: use a smaller config (fewer workers, scenarios, a "
+                     "lower resolution) or a machine with more memory", 1)
+    except RuntimeError as exc:  # a dead worker, a failed job: its message says what happened
+        return _fail(args, str(exc) or type(exc).__name__, 1)
+
+
+def _fail(args, message: str, status: int) -> int:
+    """Print ``message`` as the verb's error (the traceback first under PIPEALIGN_DEBUG=1)."""
+    if os.environ.get(DEBUG_VARIABLE, "0") != "0":
+        traceback.print_exc()
+    print(f"pipealign {args.verb}: error: {message}", file=sys.stderr)
+    return status

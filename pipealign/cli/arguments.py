@@ -4,9 +4,12 @@ with one clear line, and the argument sets several verbs take."""
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 
 @dataclass(frozen=True)
@@ -33,6 +36,57 @@ def numbers(n: int, names: str):
 
 
 pair, triple = numbers(2, "X,Y"), numbers(3, "A,B,C")
+
+
+def count(low: int, high: int, what: str):
+    """An argparse type: a whole number in ``low..high`` (``what`` it counts, for the error)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number of {what}, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{what}: {low} to {high}, got {value}")
+        return value
+    return parse
+
+
+#: ``--workers``: at least one process (0 is not "the default"), at most the config's limit.
+workers = count(1, 64, "worker processes")
+
+
+def finite(minimum: float = 0.0, positive: bool = True):
+    """An argparse type: a finite number above ``minimum`` (``positive``) or at least it."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(value) or value < minimum or (positive and value == minimum):
+            raise argparse.ArgumentTypeError(
+                f"expected a finite number {'>' if positive else '>='} {minimum:g}, got {text!r}")
+        return value
+    return parse
+
+
+length_mm = finite(0.0)
+
+
+def output_file(text: str) -> str:
+    """An argparse type: a file to write, checked before any work (a calibration's seconds are
+    not spent to fail at the end): its folder exists, is a folder, may be written; the path is
+    no folder. A full disk still fails at the write (``main`` names the path)."""
+    path = Path(text)
+    folder = path.parent
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a folder: name a file in it")
+    if not folder.exists():
+        raise argparse.ArgumentTypeError(f"{text}: no folder {folder}: create it first")
+    if not folder.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: {folder} is a file, not a folder")
+    if not os.access(folder, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{text}: the folder {folder} is not writable by you")
+    return text
 
 
 def port(text: str) -> int:
@@ -64,7 +118,8 @@ def config_arguments(p: argparse.ArgumentParser, what: str) -> None:
 
 def run_arguments(p: argparse.ArgumentParser, store: str, kept: str) -> None:
     """Workers, the store a rerun resumes from, the backend, the progress bar (bench, tune)."""
-    p.add_argument("--workers", type=int, default=None, help="processes (default: the config's)")
+    p.add_argument("--workers", type=workers, default=None,
+                   help="processes, 1 to 64 (default: the config's)")
     p.add_argument("--store", default=store, help=f"where {kept} are kept: a rerun resumes ({store})")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local process pool, or Ray (pip install 'pipealign[distributed]')")

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from pipealign.cli.arguments import Verb, job
+from pipealign.cli.arguments import Verb, job, workers
 
 GROUP = "your controller"
 
@@ -47,7 +47,7 @@ def evaluate_arguments(p: argparse.ArgumentParser) -> None:
                    "runs (refused when it was tuned on the evaluation split)")
     p.add_argument("--scenarios", type=int, default=None,
                    help="only the split's first N scenarios (a quick look; the pairs use those)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default the suite's)")
+    p.add_argument("--workers", type=workers, default=None, help="processes (default the suite's)")
     p.add_argument("--store", default="runs/episodes", help="the episode store (default runs/episodes)")
     p.add_argument("--no-progress", action="store_true")
 

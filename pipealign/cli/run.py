@@ -9,7 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from pipealign.cli.arguments import Verb, config_arguments, job, run_arguments
+from pipealign.cli.arguments import Verb, config_arguments, job, run_arguments, workers
 
 GROUP = "run and compare"
 
@@ -31,7 +31,7 @@ def report_arguments(p: argparse.ArgumentParser) -> None:
                    help="the episode store its run used (default runs/episodes)")
     p.add_argument("--out", default=None, help="write the rebuilt folder here (default: DIR "
                    "itself; refused as bench's --out is)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=workers, default=None,
                    help="processes for the segments' time-optimal bounds (default: the config's)")
 
 

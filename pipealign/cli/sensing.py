@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import re
 
-from pipealign.cli.arguments import Verb, pair, triple
+from pipealign.cli.arguments import Verb, count, length_mm, output_file, pair, triple
 from pipealign.envs.files import strict_json
 
 GROUP = "sensing and calibration"
@@ -52,7 +52,8 @@ def cmd_render(args) -> int:
 def render_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--offset", type=pair, default=(0.0, 0.0), metavar="X,Y",
                    help="pipe centre in mm, x right, y up (default 0,0)")
-    p.add_argument("--resolution", type=int, default=1920, help="image side in px (default 1920)")
+    p.add_argument("--resolution", type=count(64, 4096, "pixels a side"), default=1920,
+                   help="image side in px, 64 to 4096 (default 1920)")
     p.add_argument("--lens", default="seed", help="seed | equidistant-180 | -210 | -240")
     p.add_argument("--pipe-diameter", type=float, default=1220.0, metavar="MM")
     p.add_argument("--laser-distance", type=float, default=666.0, metavar="MM")
@@ -157,13 +158,14 @@ def calibrate_arguments(p: argparse.ArgumentParser) -> None:
                    "(default: the seed lens scaled to the image)")
     p.add_argument("--fit-disc", action="store_true",
                    help="without --camera: fit the seed lens to the image's fisheye disc")
-    p.add_argument("--target-width", type=float, default=700.0, metavar="MM",
+    p.add_argument("--target-width", type=length_mm, default=700.0, metavar="MM",
                    help="the box's inner width (default 700)")
-    p.add_argument("--target-length", type=float, default=1000.0, metavar="MM")
-    p.add_argument("--target-band", type=float, default=120.0, metavar="MM",
+    p.add_argument("--target-length", type=length_mm, default=1000.0, metavar="MM")
+    p.add_argument("--target-band", type=length_mm, default=120.0, metavar="MM",
                    help="depth of the black band at the entrance (default 120)")
     p.add_argument("--refine-lens", action="store_true", help="also fit lens centre and scale")
-    p.add_argument("--out", required=True, help="calibration file to write (JSON)")
+    p.add_argument("--out", required=True, type=output_file,
+                   help="calibration file to write (JSON)")
 
 
 def cmd_table1(args) -> int:
