@@ -109,7 +109,8 @@ def test_check_passes_the_examples_and_names_the_check_each_broken_one_fails(lqr
         assert all(c.ok for c in checks), [c.line() for c in checks if not c.ok]
         assert [c.name for c in checks] == ["builds", "observations only", "finite commands",
                                             "within the drive's limits", "reset restores it",
-                                            "compute time", "survives lost frames"]
+                                            "compute time", "survives lost frames",
+                                            "leaves its observation intact"]
     for name, failing in (("ReturnsNaN", "finite commands"), ("RaisesInAct", "finite commands"),
                           ("KeepsStateAcrossReset", "reset restores it")):
         checks = {c.name: c for c in C.run_checks(f"{BROKEN}:{name}")}

@@ -17,7 +17,13 @@ does; a law that returns anything but two commands fails the episode's checks, n
 * ``survives lost frames``: an episode with bursts of dropped frames and an occluded arc, then
   30 observations flagged invalid fed directly (the held values, as the env gives them, and
   NaN values, as a remote sensor may): no exception, every command finite;
-* ``compute time``: the 99th percentile of its time per step against the control period.
+* ``compute time``: the 99th percentile of its time per step against the control period;
+* ``leaves its observation intact``: no call writes into the arrays it is handed (a benchmark
+  hands each call its own copy, so such a write is lost; it is a bug all the same).
+
+Every controller call runs as in a benchmark (``episode.ControllerCalls``): a call past the
+limit (``call_timeout_s``, 10 s) fails the checks of its episode, naming the limit, and so does
+a ``SystemExit`` or a ``KeyboardInterrupt`` the controller raises; a real Ctrl-C stops the run.
 """
 
 from __future__ import annotations
@@ -29,6 +35,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipealign.benchmarks.running.episode import (
+    CALL_TIMEOUT_S,
+    ControllerCalls,
+    ControllerFault,
+    handed_over,
+)
 from pipealign.controllers import controller_class, make_controller
 
 RIG = {"preset": "lunette", "resolution": 640, "sensing": "fast", "horizon_steps": 300}
@@ -59,17 +71,40 @@ class WrongShape(ValueError):
     """The law returned something other than two commands."""
 
 
-def _episode(env, ctl, scenario) -> tuple[np.ndarray, list[float], np.ndarray]:
+LIMIT = "the limit of a controller call; run.call_timeout_s in a benchmark"
+
+
+class Calls(ControllerCalls):
+    """The controller calls of the checks, under the limit, each observation handed over as a
+    copy and compared after the call: the first write into one is kept in ``wrote``."""
+
+    def __init__(self, limit_s: float):
+        super().__init__(limit_s, LIMIT)
+        self.wrote = ""
+
+    def act(self, ctl, obs: dict, where: str) -> np.ndarray:
+        seen = handed_over(obs)
+        u = self.call(1, ctl.raw_act, seen)
+        if not self.wrote:
+            for k, v in obs.items():
+                if isinstance(v, np.ndarray) and not np.array_equal(v, seen[k], equal_nan=True):
+                    self.wrote = f"act wrote into observation[{k!r}] ({where})"
+                    break
+        return u
+
+
+def _episode(env, ctl, scenario, calls: Calls) -> tuple[np.ndarray, list[float], np.ndarray]:
     """The raw commands of the law, its times per step and the true final error; the
     controller is reset and, if it wants it, taught, as the benchmark's runner does."""
     obs, _ = env.reset(seed=0, options={"scenario": scenario})
-    ctl.reset()
+    calls.call(5, ctl.reset)
     if ctl.wants_teaching:
-        ctl.teach(env.aligned_observation())
+        calls.call(2, ctl.teach, env.aligned_observation())
     raw, times = [], []
     while True:
         t0 = time.perf_counter()
-        u = np.asarray(ctl.raw_act(obs), float)  # the law's own output, unsanitised
+        # the law's own output, unsanitised
+        u = np.asarray(calls.act(ctl, obs, f"{scenario.id}, step {len(raw)}"), float)
         times.append(time.perf_counter() - t0)
         if u.shape != (2,):
             raise WrongShape(f"act returned shape {u.shape} at step {len(raw)}; a command is "
@@ -80,8 +115,14 @@ def _episode(env, ctl, scenario) -> tuple[np.ndarray, list[float], np.ndarray]:
             return np.array(raw), times, np.asarray(info["true_error_mm"])
 
 
-def run_checks(spec: str, config: dict | None = None) -> list[Check]:
+def run_checks(spec: str, config: dict | None = None,
+               call_timeout_s: float = CALL_TIMEOUT_S) -> list[Check]:
     """Every check of the module's docstring, in order; a check that cannot run fails."""
+    with Calls(call_timeout_s) as calls:
+        return _checks(spec, config, calls)
+
+
+def _checks(spec: str, config: dict | None, calls: Calls) -> list[Check]:
     from pipealign.envs.pipe_align_env import PipeAlignEnv
 
     out: list[Check] = []
@@ -91,7 +132,7 @@ def run_checks(spec: str, config: dict | None = None) -> list[Check]:
         env = PipeAlignEnv(config=RIG)
         env.reset(seed=0, options={"scenario": base})  # built after reset, as the runner does
         rig = env.rig_model()
-        ctl = make_controller(spec, rig, config or {})
+        ctl = calls.call(3, make_controller, spec, rig, config or {})
     except Exception as exc:  # noqa: BLE001 - a check reports, it does not crash
         return [Check("builds", False, _why(exc))]
     out.append(Check("builds", True, f"{type(ctl).__name__} ({cls.name}) from the rig model"))
@@ -101,7 +142,7 @@ def run_checks(spec: str, config: dict | None = None) -> list[Check]:
                      else "declares no use of ground truth"))
     limit = rig.speed_limit
     try:
-        first, times, err = _episode(env, ctl, base)
+        first, times, err = _episode(env, ctl, base, calls)
     except Exception as exc:  # noqa: BLE001
         out += [Check(n, False, "the episode raised: " + _why(exc))
                 for n in ("finite commands", "within the drive's limits", "reset restores it")]
@@ -114,7 +155,7 @@ def run_checks(spec: str, config: dict | None = None) -> list[Check]:
         out.append(Check("within the drive's limits", within,
                          f"peak {peak:.1f} mm/s against the {limit:g} mm/s limit"))
         try:
-            second, _, _ = _episode(env, ctl, base)
+            second, _, _ = _episode(env, ctl, base, calls)
             same = first.shape == second.shape and np.array_equal(first, second, equal_nan=True)
             where = "" if same else _first_difference(first, second)
             out.append(Check("reset restores it", same, "the same episode twice gives the same "
@@ -124,20 +165,24 @@ def run_checks(spec: str, config: dict | None = None) -> list[Check]:
         out.append(Check("compute time", *_timing(times, rig.dt_s)))
         final = f"; final true error {float(err):.2f} mm" if np.isfinite(err) else ""
         out[-1].detail += final
-    out.append(Check("survives lost frames", *_survives(env, ctl, faulty)))
+    out.append(Check("survives lost frames", *_survives(env, ctl, faulty, calls)))
+    out.append(Check("leaves its observation intact", not calls.wrote, (
+        f"{calls.wrote}: a controller must not write into its observation (a benchmark hands "
+        "each call its own copy, so the write is lost): copy an array before changing it")
+        if calls.wrote else "no call wrote into the observation it was handed"))
     return out
 
 
-def _survives(env, ctl, faulty) -> tuple[bool, str]:
+def _survives(env, ctl, faulty, calls: Calls) -> tuple[bool, str]:
     try:
-        raw, _, _ = _episode(env, ctl, faulty)
+        raw, _, _ = _episode(env, ctl, faulty, calls)
         obs, _ = env.reset(seed=0, options={"scenario": faulty})
-        ctl.reset()
-        ctl.act(obs)
+        calls.call(5, ctl.reset)
+        calls.act(ctl, obs, "after reset")
         bad = [{**obs, "valid": np.array([0], np.int8)},
                {**obs, "centre_mm": np.full(2, np.nan, np.float32),
                 "ring_features": np.full(3, np.nan, np.float32), "valid": np.array([0], np.int8)}]
-        fed = [np.asarray(ctl.raw_act(o), float) for o in bad * 15]
+        fed = [np.asarray(calls.act(ctl, o, "an invalid observation"), float) for o in bad * 15]
     except Exception as exc:  # noqa: BLE001
         return False, "raised: " + _why(exc)
     finite = np.isfinite(raw).all() and all(np.isfinite(u).all() for u in fed)
@@ -158,6 +203,8 @@ def _first_difference(a: np.ndarray, b: np.ndarray) -> str:
 
 
 def _why(exc: BaseException) -> str:
+    if isinstance(exc, ControllerFault):
+        return str(exc)
     last = traceback.format_exception_only(type(exc), exc)[-1].strip()
     return last.replace("\n", " ")
 

@@ -17,8 +17,6 @@ from __future__ import annotations
 import json
 import math
 import pickle
-from concurrent.futures import as_completed
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +32,7 @@ from pipealign.benchmarks.running.store import (
 )
 from pipealign.benchmarks.running.workers import (
     HANDOVER_ERRORS,
+    EpisodeWorkers,
     WorkerSetupError,
     init_worker,
     process_pool,
@@ -50,7 +49,7 @@ def tasks(cfg: BenchConfig) -> list[Task]:
         for sc in variant_scenarios(cfg, var):
             for ctl in cfg.controllers:
                 for seed, config in ctl.typed_configs():
-                    out.append(Task(var.label, ctl, sc, env, seed, config))
+                    out.append(Task(var.label, ctl, sc, env, seed, config, cfg.run.call_timeout_s))
     return out
 
 
@@ -71,6 +70,16 @@ def _pool_episode(name: str, blob: bytes) -> dict:
 
 def _submission(task: Task) -> tuple[str, bytes]:
     return task.controller.name, pickle.dumps(task, pickle.HIGHEST_PROTOCOL)
+
+
+def in_workers(pool: EpisodeWorkers, todo: list[Task]):
+    """``(task, result)`` of each of ``todo`` as ``pool``'s workers finish them: a worker that
+    died, or was stopped past the limit, gives its episode a failure naming why; a controller
+    no worker can import is a ValueError."""
+    for i, (kind, value) in pool.map([_submission(t) for t in todo]):
+        if kind == "setup":
+            raise ValueError(value)
+        yield todo[i], value if kind == "done" else {"ok": False, "traceback": value}
 
 
 def _ray_episode(task: Task) -> dict:
@@ -106,7 +115,8 @@ class EpisodePool:
     their env caches) between calls: for callers that run many small batches, such as
     ``pipealign tune``'s scenario batches. ``workers == 1`` runs in this process; ``backend``
     ``ray`` sends the tasks to Ray (``address`` of a cluster, or a local instance). Episodes
-    are pure functions of their tasks: the results do not depend on either."""
+    are pure functions of their tasks: the results do not depend on either. A controller call
+    past its task's limit, or a worker that dies, fails that episode alone (``in_workers``)."""
 
     def __init__(self, workers: int = 1, backend: str = "local", address: str | None = None):
         if backend not in ("local", "ray"):
@@ -126,7 +136,7 @@ class EpisodePool:
             self._remote = ray.remote(num_cpus=1)(_ray_episode)
         elif workers > 1:
             self._handover = registry_handover()
-            self._pool = process_pool(workers, self._handover)
+            self._pool = EpisodeWorkers(workers, _pool_episode, self._handover)
         else:
             init_worker()
 
@@ -144,20 +154,16 @@ class EpisodePool:
                 return []
             handover = registry_handover({t.controller.name for t in todo})  # or ValueError
             if set(handover) - set(self._handover):  # registered since the workers started
-                self._pool.shutdown()
-                self._pool, self._handover = process_pool(self.workers, handover), handover
-            try:
-                names, blobs = zip(*map(_submission, todo), strict=True)
-                return list(self._pool.map(_pool_episode, names, blobs))
-            except BrokenProcessPool:
-                raise RuntimeError("a benchmark worker died (killed, or out of memory)") from None
-            except WorkerSetupError as exc:
-                raise ValueError(str(exc)) from None
+                self._pool.close()
+                self._pool = EpisodeWorkers(self.workers, _pool_episode, handover)
+                self._handover = handover
+            results = {id(t): r for t, r in in_workers(self._pool, todo)}
+            return [results[id(t)] for t in todo]
         return [run_episode(t) for t in todo]
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.shutdown()
+            self._pool.close()
             self._pool = None
         if self._started_ray:
             import ray
@@ -204,19 +210,11 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
             init_worker()
             for t in todo:
                 done(t, run_episode(t))
-        else:
+        elif todo:
             handover = registry_handover({t.controller.name for t in todo})
-            with process_pool(workers, handover) as pool:
-                futures = {pool.submit(_pool_episode, *_submission(t)): t for t in todo}
-                try:
-                    for fut in as_completed(futures):
-                        done(futures[fut], fut.result())
-                except BrokenProcessPool:
-                    raise RuntimeError("a benchmark worker died (killed, or out of memory); "
-                                       "the finished episodes are stored: rerun to resume") from None
-                except WorkerSetupError as exc:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise ValueError(str(exc)) from None
+            with EpisodeWorkers(workers, _pool_episode, handover) as pool:
+                for t, res in in_workers(pool, todo):
+                    done(t, res)
     finally:
         bar.close()
     return {t.key: load_episode(episode_path(out, cfg.config_hash, t.key)) for t in all_tasks}

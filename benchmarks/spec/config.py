@@ -168,6 +168,9 @@ class RunSpec(_Strict):
     seed: int = Field(0, ge=0, description="statistics' bootstrap stream")
     report: Literal["standard", "suite"] = Field("standard", description="suite: the variants "
                                                  "are tasks (benchmarks/analysis/suite.py's tables)")
+    call_timeout_s: float = Field(10.0, gt=0, le=3600, description="the wall-time limit of one "
+                                  "controller call (act, teach; building it: 10 times): a call "
+                                  "past it fails its episode (benchmarks/running/episode.py)")
 
 
 class TuningSpec(_Strict):
@@ -327,6 +330,8 @@ class BenchConfig(_Strict):
                                                     if getattr(self, k) is None})
         _drop_designed(doc)
         _drop_unset_variant_fields(doc)
+        if doc["run"]["call_timeout_s"] == RunSpec.model_fields["call_timeout_s"].default:
+            del doc["run"]["call_timeout_s"]  # run.json as before the field
         return doc
 
     @property
@@ -339,7 +344,8 @@ class BenchConfig(_Strict):
 
     def _content_hash(self) -> str:
         # fig7 only reports and tuning is pipealign tune's: neither changes an episode.
-        doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories", "report"},
+        doc = self.model_dump(mode="json", exclude={"run": {"workers", "trajectories", "report",
+                                                            "call_timeout_s"},
                                                     "fig7": True, "tuning": True})
         _drop_designed(doc)
         for v in doc["variants"]:
