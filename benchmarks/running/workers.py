@@ -239,6 +239,19 @@ class EpisodeWorkers:
         self.workers[self.workers.index(w)] = self._start(w.offset)
 
     def map(self, jobs: list[tuple]):
+        try:
+            yield from self._map(jobs)
+        finally:  # left early (an error, a setup failure): no stale job outlives the call
+            for w in self.workers:
+                if w.job is not None:
+                    w.process.kill()
+                    w.process.join()
+                    w.job = None
+
+    def _map(self, jobs: list[tuple]):
+        for w in list(self.workers):  # stopped by a call left early: started again
+            if not w.process.is_alive():
+                self._replace(w)
         queue = deque(range(len(jobs)))
         while queue or any(w.job is not None for w in self.workers):
             for w in list(self.workers):
