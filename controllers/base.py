@@ -9,8 +9,9 @@ names end in ``_oracle``, they set ``uses_ground_truth`` and receive ``info`` as
 ``info`` to any other controller is refused.
 
 Hooks the runner uses instead of reading a controller's config: ``wants_teaching`` (call
-``teach(aligned_observation)`` before the episode) and ``flags()`` (notes on the episode, e.g.
-an MPC step that fell back to its backup law).
+``teach(aligned_observation)`` before the episode), ``flags()`` (notes on the episode, e.g.
+an MPC step that fell back to its backup law) and ``episode_inputs(config)`` (the data files
+an episode reads, for the episode store's key).
 
 The registry is filled by ``pipealign.controllers``' ``__init__``, which imports each
 controller module; ``make_controller`` builds one by name.
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -72,6 +74,12 @@ class Controller(ABC):
 
     def flags(self) -> list[str]:
         """Notes on the episode so far (empty for most controllers)."""
+        return []
+
+    @classmethod
+    def episode_inputs(cls, config: ControllerConfig) -> list[Path]:
+        """The data files an episode with ``config`` reads besides code (a learned policy's
+        model): their digests join the episode store's code key, so a retrained model reruns."""
         return []
 
     @abstractmethod

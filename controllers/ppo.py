@@ -289,6 +289,12 @@ class LearnedController(Controller):
         seeds = training_seeds or [(config or {}).get("training_seed", 0)]
         return {s: root / f"seed{s}" for s in seeds}
 
+    @classmethod
+    def episode_inputs(cls, config: LearnedConfig) -> list[Path]:
+        """The model and its normalisation statistics (whatever their format)."""
+        return sorted(p for p in config.model_dir.iterdir()
+                      if p.name == "model.zip" or p.name.startswith("vecnormalize."))
+
     def _reset(self) -> None:
         if not hasattr(self, "model"):
             import torch

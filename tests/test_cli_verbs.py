@@ -89,7 +89,7 @@ def test_dry_run_counts_what_would_run_and_runs_nothing(tiny, tmp_path, capsys):
     runner.run(cfg.model_copy(), store, progress=False)
     assert main(["bench", str(tiny), "--dry-run", "--store", str(store)]) == 0
     text = capsys.readouterr().out
-    assert "in the store: 9; to run: 0" in text and "episodes.csv (9 rows)" in text
+    assert "in the store: 9 reusable; to run: 0" in text and "episodes.csv (9 rows)" in text
     suite = load_bench_config(CONFIGS / "suite.yaml")
     assert main(["bench", str(CONFIGS / "suite.yaml"), "--dry-run", "--json"]) == 0
     plan = strict(capsys.readouterr().out)

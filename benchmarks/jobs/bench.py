@@ -10,6 +10,7 @@ when the tables were deleted.
 from __future__ import annotations
 
 import json
+import sys
 from collections import Counter
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from pipealign.benchmarks.reports.html_report import write_index
 from pipealign.benchmarks.reports.report import write_outputs
 from pipealign.benchmarks.running import runner
 from pipealign.benchmarks.running.provenance import provenance
-from pipealign.benchmarks.running.store import episode_path, is_stored, load_episode
+from pipealign.benchmarks.running.store import episode_path, peek_stored, read_stored
 from pipealign.benchmarks.spec.config import BenchConfig, first_error, load_bench_config
 from pipealign.benchmarks.spec.scenarios import scenarios
 from pipealign.envs.files import strict_json
@@ -52,31 +53,37 @@ def plan(cfg: BenchConfig, store: Path, workers: int) -> dict:
     from pipealign.controllers import controller_class
 
     todo = runner.tasks(cfg)
-    per, stored, cpu_s = Counter(), 0, 0.0
+    keys = runner.episode_keys(cfg, todo)
+    per, found, cpu_s = Counter(), Counter(), 0.0
     for t in todo:
         per[(t.variant, t.controller.key)] += 1
-        if is_stored(episode_path(store, cfg.config_hash, t.key)):
-            stored += 1
+        status = peek_stored(episode_path(store, cfg.config_hash, t.key), keys[t.key])
+        found[status] += 1
+        if status == "ok":
             continue
         _, _, steps, _ = t.env.plant()
         oracle = controller_class(t.controller.name).uses_ground_truth
         cpu_s += EPISODE_S + steps * _step_s(t.env, t.controller.name, oracle)
     remote = cfg.env.backend == "unity" or any(t.env.backend == "unity" for t in todo)
     return {"name": cfg.name, "config_hash": cfg.config_hash, "episodes": len(todo),
-            "stored": stored, "to_run": len(todo) - stored,
+            "stored": found["ok"], "stale": found["stale"], "corrupt": found["corrupt"],
+            "to_run": len(todo) - found["ok"],
             "scenarios": len(scenarios(cfg)), "tasks": len({t.variant for t in todo}),
             "controllers": [c.key for c in cfg.controllers],
             "cells": [{"variant": v, "controller": c, "episodes": n} for (v, c), n in per.items()],
             "workers": workers, "expected_cpu_s": None if remote else round(cpu_s, 1),
             "expected_s": None if remote else round(
-                RUN_S + cpu_s / max(min(workers, len(todo) - stored), 1), 1)}
+                RUN_S + cpu_s / max(min(workers, len(todo) - found["ok"]), 1), 1)}
 
 
 def format_plan(p: dict, out: Path) -> str:
     lines = [f"{p['name']} (config {p['config_hash']}): {p['episodes']} episodes = "
              f"{p['tasks']} task(s) x {p['scenarios']} scenarios x the controllers' runs "
              f"({', '.join(p['controllers'])})",
-             f"  in the store: {p['stored']}; to run: {p['to_run']}",
+             f"  in the store: {p['stored']} reusable"
+             + (f", {p['stale']} stale (made by other code: they rerun)" if p["stale"] else "")
+             + (f", {p['corrupt']} unreadable or another episode's (moved aside, rerun)"
+                if p["corrupt"] else "") + f"; to run: {p['to_run']}",
              f"  writes {out}/: episodes.csv ({p['episodes']} rows), summary.csv "
              f"({len(p['cells'])} cells), aggregate.csv, run.json, report.html, plots"]
     if p["expected_s"] is None:
@@ -115,7 +122,8 @@ def bench_command(args) -> int:
         return 0
     results, summary = run_bench(cfg, out, Path(args.store), workers, progress=not args.no_progress,
                                  backend=args.backend, address=args.address,
-                                 argv=["pipealign", *args.argv])
+                                 argv=["pipealign", *args.argv],
+                                 retry_failed=getattr(args, "retry_failed", False))
     print(markdown_table(summary, replicates_of_one_scenario(cfg)))
     failed = sum(not r["ok"] for r in results.values())
     index = _index(out)
@@ -126,15 +134,25 @@ def bench_command(args) -> int:
 
 def run_bench(cfg: BenchConfig, out: Path, store: Path, workers: int | None = None,
               progress: bool = True, backend: str = "local", address: str | None = None,
-              argv: list[str] | None = None) -> tuple[dict, list[dict]]:
+              argv: list[str] | None = None, retry_failed: bool = False) -> tuple[dict, list[dict]]:
     """Run (or resume from ``store``) every episode of ``cfg`` and write the results folder
     ``out``; returns the stored episodes and the summary rows. What ``pipealign bench`` does,
     for a script (a controller the script registers takes part: see docs/evaluate.md)."""
     workers = workers or cfg.run.workers
     origin = provenance(argv or ["run_bench", cfg.name])  # before any output is written
+    origin["episode_code"] = episode_code(cfg)
     results = runner.run(cfg, Path(store), workers, progress=progress, backend=backend,
-                         address=address)
+                         address=address, retry_failed=retry_failed)
     return results, _write(Path(out), cfg, results, workers, origin)
+
+
+def episode_code(cfg: BenchConfig) -> dict[str, str]:
+    """The code key of each entry's episodes (``running/code_key.py``), by label (and
+    ``/seed<N>`` for a learned entry's training seeds), as ``run.json`` records it."""
+    all_tasks = runner.tasks(cfg)
+    keys = runner.episode_keys(cfg, all_tasks)
+    return {t.controller.key + (f"/seed{t.training_seed}" if t.training_seed else ""): keys[t.key].code
+            for t in all_tasks}
 
 
 def _write(out: Path, cfg: BenchConfig, results: dict, workers: int, origin: dict) -> list[dict]:
@@ -198,16 +216,28 @@ def rebuild(folder: Path, store: Path, out: Path | None = None, workers: int | N
     stored episodes."""
     cfg, record = read_run(folder)
     store = Path(store)
-    keys = [t.key for t in runner.tasks(cfg)]
-    missing = [k for k in keys if not is_stored(episode_path(store, cfg.config_hash, k))]
+    all_tasks = runner.tasks(cfg)
+    full = runner.episode_keys(cfg, all_tasks)
+    keys = [t.key for t in all_tasks]
+    found = {k: read_stored(episode_path(store, cfg.config_hash, k), full[k]) for k in keys}
+    missing = [k for k in keys if found[k].status in ("missing", "corrupt")]
     if missing:
+        first = found[missing[0]]
         raise ValueError(f"{store}: {len(missing)} of {len(keys)} episodes of {cfg.name!r} (config "
-                         f"{cfg.config_hash}) are not stored (first: {'/'.join(map(str, missing[0]))});"
+                         f"{cfg.config_hash}) are not stored or unreadable (first: "
+                         f"{'/'.join(map(str, missing[0]))}{': ' + first.reason if first.reason else ''});"
                          " pipealign bench with this --store runs only those")
-    results = {k: load_episode(episode_path(store, cfg.config_hash, k)) for k in keys}
+    results = {k: found[k].episode for k in keys}
+    stale = sum(found[k].status == "stale" for k in keys)
+    if stale:  # a report reads what is stored; the tables say what made it
+        print(f"note: {stale} of {len(keys)} stored episodes of {cfg.name!r} were made by other "
+              "code than this checkout's; the rebuilt tables are theirs (pipealign bench with "
+              "this --store reruns them)", file=sys.stderr)
     origin = {k: v for k, v in record.items() if k not in RUN_KEYS}
     now = provenance(argv or ["rebuild", str(folder)])
     origin["report_rebuilt"] = {k: now[k] for k in ("command_line", "git_commit", "git_dirty")}
+    if stale:
+        origin["report_rebuilt"]["stale_episodes"] = stale
     if now["git_dirty"]:  # the tables come from uncommitted code: say so where it counts
         origin["git_dirty"] = True
         origin["git_dirty_paths"] = list(dict.fromkeys([*origin.get("git_dirty_paths", []),

@@ -209,6 +209,37 @@ def serve_benchmark(size: int = 1920, frames: int = 60) -> dict:
     return {**_stats(times), "frames_per_s": round(len(times) / float(np.sum(times)), 1)}
 
 
+def store_key_benchmark(repeats: int = 5) -> dict:
+    """What the episode store's key costs a run of ``configs/quick.yaml``: every code key from a
+    cold cache (``code_key.forget``: the sources read and hashed, the controllers' imports
+    followed) and a stored episode of it written, then read back with its key and checksum
+    verified, per episode; the total is the overhead quick's 6 episodes pay."""
+    from pipealign.benchmarks.running import code_key, runner, store
+    from pipealign.benchmarks.spec.config import load_bench_config
+
+    repo = Path(__file__).resolve().parents[2]
+    cfg = load_bench_config(repo / "configs/quick.yaml")
+    todo = runner.tasks(cfg)
+    keys_s = []
+    for _ in range(repeats):
+        code_key.forget()
+        t0 = time.perf_counter()
+        keys = runner.episode_keys(cfg, todo)
+        keys_s.append(time.perf_counter() - t0)
+    result = runner.run_episode(todo[0])
+    read_s = []
+    with tempfile.TemporaryDirectory(prefix="pipealign-perf-store-") as root:
+        path = store.episode_path(Path(root), cfg.config_hash, todo[0].key)
+        store.store_episode(path, result, keys[todo[0].key])
+        for _ in range(20 * repeats):
+            t0 = time.perf_counter()
+            assert store.read_stored(path, keys[todo[0].key]).status == "ok"
+            read_s.append(time.perf_counter() - t0)
+    keys_ms, read_ms = 1e3 * float(np.median(keys_s)), 1e3 * float(np.median(read_s))
+    return {"code_keys_ms": round(keys_ms, 2), "read_verified_ms": round(read_ms, 3),
+            "quick_total_ms": round(keys_ms + len(todo) * read_ms, 1), "episodes": len(todo)}
+
+
 def workload_benchmark(root: Path) -> dict:
     """Whole jobs timed as a user runs them (together about 17 minutes): ``pipealign bench
     configs/paper.yaml`` from an empty episode store on its 2 workers (report included),
@@ -260,6 +291,7 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1,
     out["batched"]["single_fast"] = env_benchmark(1920, "fast", 5 * env_episodes)
     out["controllers"] = {"mpc_step": mpc_benchmark()}
     out["serve"] = {"op0_1920": serve_benchmark(1920)}
+    out["store"] = {"quick_key": store_key_benchmark()}
     if long:
         with tempfile.TemporaryDirectory(prefix="pipealign-perf-") as root:
             out["workloads"] = workload_benchmark(Path(root))
@@ -276,14 +308,15 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
            ("workloads", "evaluate_suite"): "<= 180 s",
            ("workloads", "ppo_suite_tuned_seed"): "<= 300 s",
            ("workloads", "sac_suite_tuned_seed"): "<= 300 s",
-           ("serve", "op0_1920"): ">= 30 frames/s"}
+           ("serve", "op0_1920"): ">= 30 frames/s",
+           ("store", "quick_key"): "<= 250 ms (5 % of a 5 s quick bench)"}
 #: The batched env's sizes ``pipealign perf`` measures (one core), beside the single fast env.
 VECTOR_SIZES = (1, 16, 64, 256)
 
 
 def format_table(results: dict) -> str:
     sensing = {k: v for k, v in results.items()
-               if k not in ("controllers", "serve", "batched", "workloads")}
+               if k not in ("controllers", "serve", "batched", "workloads", "store")}
     lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in sensing)
              + "   [env steps/s: episode mean, median frame]"]
     stages = next(iter(sensing.values())).keys()
@@ -312,6 +345,10 @@ def format_table(results: dict) -> str:
                      f"target: {TARGETS[('workloads', name)]}")
     for name, fig in results.get("controllers", {}).items():
         lines.append(f"{name:<22}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f} (p99 {fig['p99_ms']:.3f})")
+    for name, fig in results.get("store", {}).items():
+        lines.append(f"store {name:<16}{fig['quick_total_ms']:>18.1f} ms: code keys "
+                     f"{fig['code_keys_ms']:.1f} ms + {fig['episodes']} x {fig['read_verified_ms']:.2f} "
+                     f"ms an episode read and verified  target: {TARGETS[('store', name)]}")
     for name, fig in results.get("serve", {}).items():
         lines.append(f"serve {name:<16}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f}  "
                      f"[{fig['frames_per_s']:.0f} frames/s]  target: {TARGETS[('serve', name)]}")

@@ -5,7 +5,8 @@ command that makes it, its inputs (configs, tuned files, models) and how a regen
 compared with it. Three jobs read it:
 
 - ``--list``: each artefact, whether it is *stale* (an input changed after the commit its own
-  provenance names, or an artefact it needs is stale) and why;
+  provenance names, or an artefact it needs is stale) and why, and whether a benchmark's episode
+  code changed since (``code_drift.py``: news; ``--check`` is the arbiter);
 - ``NAME... --check``: regenerate into a temporary folder from an empty store and compare with
   the committed one under :mod:`.tolerances`, printing what agrees, what differs and by how much;
 - ``--stale``: rebuild what is stale in place, in dependency order (a model before the
@@ -34,6 +35,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
 from pipealign.benchmarks.analysis import tolerances as T
+from pipealign.benchmarks.jobs.code_drift import code_changed
 from pipealign.benchmarks.spec.config import VERDICT_FIELDS
 
 
@@ -401,10 +403,12 @@ def command(args) -> int:
     if args.list:
         stale = staleness(manifest)
         width = max(len(a.name) for a in arts)
+        print(f"{'artefact':<{width}}  {'inputs':<40}  {'check':<12}  {'episode code':<40}  command")
         for a in arts:
             state = f"stale ({stale[a.name]})" if stale[a.name] else "current"
             checked = a.check if a.check != "none" else "not compared"
-            print(f"{a.name:<{width}}  {state:<40}  {checked:<12}  pipealign {' '.join(a.command)}")
+            code = code_changed(a.command[1], made_at(a), repo_root()) if a.command[0] == "bench" else "-"
+            print(f"{a.name:<{width}}  {state:<40}  {checked:<12}  {code:<40}  pipealign", *a.command)
         return 0
     if args.stale:
         return rebuild_stale(manifest, names if args.names else None)

@@ -17,17 +17,21 @@ from __future__ import annotations
 import json
 import math
 import pickle
+import sys
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from pipealign.benchmarks.running.code_key import episode_code_key
 from pipealign.benchmarks.running.episode import Task, run_episode
 from pipealign.benchmarks.running.store import (
+    EpisodeKey,
     clear_partial_writes,
     episode_path,
-    is_stored,
     load_episode,
+    move_aside,
+    read_stored,
     store_episode,
 )
 from pipealign.benchmarks.running.workers import (
@@ -40,6 +44,7 @@ from pipealign.benchmarks.running.workers import (
 )
 from pipealign.benchmarks.spec.config import BenchConfig
 from pipealign.benchmarks.spec.scenarios import variant_scenarios, variants
+from pipealign.controllers import controller_class
 
 
 def tasks(cfg: BenchConfig) -> list[Task]:
@@ -178,12 +183,58 @@ class EpisodePool:
         self.close()
 
 
+def episode_keys(cfg: BenchConfig, all_tasks: list[Task]) -> dict[tuple, EpisodeKey]:
+    """Each task's full store key: the config hash, the task, and the code key of what runs it
+    (``code_key.py``; computed once per controller and config)."""
+    codes: dict[tuple[str, str], str] = {}
+    out = {}
+    for t in all_tasks:
+        which = (t.controller.name, t.controller_config.model_dump_json())
+        if which not in codes:
+            codes[which] = episode_code_key(controller_class(t.controller.name), t.controller_config)
+        out[t.key] = EpisodeKey(cfg.config_hash, *t.key, code=codes[which])
+    return out
+
+
+def _say(line: str) -> None:
+    tqdm.write(line, file=sys.stderr)
+
+
+def from_store(cfg: BenchConfig, out: Path, all_tasks: list[Task], keys: dict,
+               retry_failed: bool = False, say=_say) -> tuple[dict, list[Task]]:
+    """The stored episodes of ``all_tasks`` that can be reused, and the tasks to run: missing,
+    stale (other code), corrupt (moved aside, one line each) and retried failures
+    (``store.read_stored``)."""
+    results, todo, stale, retried = {}, [], 0, 0
+    for t in all_tasks:
+        path = episode_path(out, cfg.config_hash, t.key)
+        got = read_stored(path, keys[t.key], retry_failed)
+        if got.status == "ok":
+            results[t.key] = got.episode
+            continue
+        if got.status == "corrupt":
+            moved = move_aside(out, path)
+            say(f"store: {path}: {got.reason}; moved to {moved[0] if moved else '-'}; "
+                "its episode reruns")
+        stale += got.status == "stale"
+        retried += got.status == "failed"
+        todo.append(t)
+    if stale:
+        say(f"store: {stale} stored episode(s) of {cfg.name!r} were made by other code "
+            "(another pipealign version, world, sensing, env or controller): they rerun")
+    if retried:
+        say(f"store: {retried} failed episode(s) of {cfg.name!r} are retried "
+            "(environmental failures always, others with --retry-failed)")
+    return results, todo
+
+
 def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool = True,
-        backend: str = "local", address: str | None = None) -> dict:
+        backend: str = "local", address: str | None = None, retry_failed: bool = False) -> dict:
     """Run (or resume) every episode of ``cfg``; returns ``{task key: stored result}``.
 
-    ``backend="ray"`` sends the same tasks to Ray (``address`` of a cluster, or a local
-    instance); the results are the same as the local pool's.
+    A stored episode is reused only if its key, code key and checksum match (``from_store``);
+    ``retry_failed`` reruns stored failures. ``backend="ray"`` sends the same tasks to Ray
+    (``address`` of a cluster, or a local instance); the results are the same as the local pool's.
     """
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
@@ -191,14 +242,17 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
     workers = workers or cfg.run.workers
     clear_partial_writes(out, cfg.config_hash)
     all_tasks = tasks(cfg)
-    todo = [t for t in all_tasks if not is_stored(episode_path(out, cfg.config_hash, t.key))]
+    keys = episode_keys(cfg, all_tasks)
+    results, todo = from_store(cfg, out, all_tasks, keys, retry_failed)
     bar = tqdm(total=len(all_tasks), initial=len(all_tasks) - len(todo), disable=not progress,
                desc=cfg.name, unit="episode", dynamic_ncols=True)
     failures = 0
 
     def done(task: Task, res: dict) -> None:
         nonlocal failures
-        store_episode(episode_path(out, cfg.config_hash, task.key), res)
+        path = episode_path(out, cfg.config_hash, task.key)
+        store_episode(path, res, keys[task.key])
+        results[task.key] = load_episode(path)  # as a later run reads it back
         failures += not res["ok"]
         bar.update()
         bar.set_postfix(failed=failures)
@@ -217,7 +271,7 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
                     done(t, res)
     finally:
         bar.close()
-    return {t.key: load_episode(episode_path(out, cfg.config_hash, t.key)) for t in all_tasks}
+    return {t.key: results[t.key] for t in all_tasks}
 
 
 def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], list[float]]:

@@ -23,6 +23,9 @@ def bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dry-run", action="store_true", help="validate the config and print what "
                    "would run (episodes, rows, expected time); run nothing")
     p.add_argument("--json", action="store_true", help="with --dry-run: print one JSON object")
+    p.add_argument("--retry-failed", action="store_true", help="rerun the episodes the store "
+                   "holds as failed (environmental failures, a refused connection or a timeout, "
+                   "are retried without it)")
 
 
 def report_arguments(p: argparse.ArgumentParser) -> None:
