@@ -67,6 +67,14 @@ def spawn(tmp_path, script: str) -> subprocess.Popen:
                             start_new_session=True)
 
 
+def reap(proc: subprocess.Popen) -> None:
+    """Wait for a killed main process without reading its pipes: an orphan would hold them open
+    (the test must fail on what is left, not hang on it)."""
+    proc.wait(timeout=30)
+    proc.stdout.close()
+    proc.stderr.close()
+
+
 def finish(proc: subprocess.Popen, timeout: float = 240) -> tuple[int, str, str]:
     try:
         out, err = proc.communicate(timeout=timeout)
@@ -256,7 +264,23 @@ def test_no_process_outlives_a_killed_bench(tmp_path):
     procs = _started_workers(proc, tmp_path, 5)
     time.sleep(1.0)  # into their episodes
     os.kill(proc.pid, signal.SIGKILL)
-    proc.communicate()
+    reap(proc)
+    time.sleep(5)
+    left = group(proc.pid)
+    if left:
+        os.killpg(proc.pid, signal.SIGKILL)
+    assert left == [], f"{left} of {procs} outlived the main process"
+
+
+def test_no_process_outlives_a_bench_killed_in_its_bounds_phase(tmp_path):
+    """Every episode stored: the only pool is the time-optimal bounds' (a plain process pool)."""
+    cfg = config(tmp_path, ["pid_pbvs"], n=60, workers=2, limit=10, horizon=300)
+    runner.run(load_bench_config(cfg), tmp_path / "store", workers=1, progress=False)
+    proc = spawn(tmp_path, BENCH.format(root=str(ROOT), cfg=str(cfg), out=str(tmp_path / "out"),
+                                        store=str(tmp_path / "store")))
+    procs = _started_workers(proc, tmp_path, 4)  # main, resource tracker, forkserver, a worker
+    os.kill(proc.pid, signal.SIGKILL)
+    reap(proc)
     time.sleep(5)
     left = group(proc.pid)
     if left:

@@ -187,7 +187,8 @@ def _failing(monkeypatch, exc_line: str) -> None:
 
     def fail_first(task, *args, **kwargs):
         if task.key[1] == "pid_pbvs" and task.key[2].endswith("0000"):
-            return {"ok": False, "traceback": f"Traceback (most recent call last):\n  x\n{exc_line}\n"}
+            return {"ok": False, "traceback": f"Traceback (most recent call last):\n  x\n{exc_line}\n",
+                    "environmental": exc_line.startswith("Connection")}
         return real(task, *args, **kwargs)
 
     monkeypatch.setattr(runner, "run_episode", fail_first)
@@ -214,10 +215,29 @@ def test_an_environmental_failure_is_retried_and_a_controllers_only_on_request(c
     assert len(ran) == 1 and all(r["ok"] for r in res.values())
 
 
-def test_environmental_means_the_exception_not_a_word_in_the_message():
-    assert store.is_environmental("Traceback ...\n  File x\nConnectionResetError: reset by peer\n")
-    assert store.is_environmental("Traceback ...\nsocket.timeout: timed out")
-    assert not store.is_environmental("Traceback ...\nValueError: ConnectionRefusedError in text")
+def test_a_controllers_own_timeout_is_no_environmental_failure(cfg, tmp_path):
+    """Only a connection or timeout error raised outside the controller's calls is the world's."""
+    from pipealign.benchmarks.running.episode import run_episode
+    from pipealign.controllers import REGISTRY
+
+    class Sulks(REGISTRY["pid_pbvs"]):
+        name = "sulks"
+
+        def _act(self, observation):
+            raise TimeoutError("the law gave up")
+
+    task = runner.tasks(cfg)[0]
+    REGISTRY["sulks"] = Sulks
+    try:
+        mine = run_episode(task.__class__(**{**task.__dict__, "controller": task.controller.model_copy(
+            update={"name": "sulks", "label": "sulks"})}))
+    finally:
+        del REGISTRY["sulks"]
+    assert not mine["ok"] and mine["environmental"] is False
+    path = tmp_path / "ep"
+    key = store.EpisodeKey("h", "base", "sulks", "s", 0, "c")
+    store.store_episode(path, mine, key)
+    assert store.read_stored(path, key).status == "ok"  # a result, not retried
 
 
 def test_the_dry_run_counts_stale_and_damaged_episodes(cfg, tmp_path, monkeypatch):
@@ -284,3 +304,46 @@ def test_reproduce_names_the_episode_code_changed_since_a_commit():
     root = _git("rev-list", "--max-parents=0", "HEAD").split()[0]
     said = code_changed("configs/quick.yaml", [root], REPO)
     assert said.startswith(f"{len(sources)} file(s) since {root[:8]}")  # none existed then
+
+
+def test_tasks_built_otherwise_from_the_same_config_rerun(cfg, tmp_path, ran, monkeypatch):
+    """The code that turns a config into tasks (spec/) is not in the code key: the task's content
+    is in the key instead, so scenarios drawn otherwise under the same ids rerun."""
+    runner.run(cfg, tmp_path / "s", 1, progress=False)
+    ran.clear()
+    real = runner.tasks
+
+    def nearer(c):
+        return [t.__class__(**{**t.__dict__, "scenario": t.scenario.model_copy(update={
+            "initial_offset_mm": tuple(0.1 * x for x in t.scenario.initial_offset_mm)})})
+            for t in real(c)]
+
+    monkeypatch.setattr(runner, "tasks", nearer)
+    runner.run(cfg, tmp_path / "s", 1, progress=False)
+    assert len(ran) == 4
+
+
+def test_a_report_never_reads_a_file_that_cannot_say_whose_episode_it_is(tmp_path, capsys):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    assert main(["bench", str(path), "--store", str(tmp_path / "s"), "--out", str(tmp_path / "o"),
+                 "--no-progress"]) == 0
+    a, b = _files(tmp_path / "s")[:2]  # ibvs's two scenarios
+    with np.load(b) as z:
+        other = {k: z[k] for k in z.files if k != "meta"}
+    with open(a, "wb") as f:  # another scenario's episode, in the old format without its key
+        np.savez_compressed(f, **other)
+    capsys.readouterr()
+    assert main(["report", str(tmp_path / "o"), "--store", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert "made before episodes carried their key" in err and "Traceback" not in err
+
+
+def test_the_dry_run_counts_the_failures_it_would_retry(cfg, tmp_path, monkeypatch):
+    with monkeypatch.context() as mp:
+        _failing(mp, "ValueError: the law diverged")
+        runner.run(cfg, tmp_path / "s", 1, progress=False)
+    assert bench.plan(cfg, tmp_path / "s", 1)["to_run"] == 0
+    p = bench.plan(cfg, tmp_path / "s", 1, retry_failed=True)
+    assert (p["retried"], p["to_run"]) == (1, 1)
+    assert "1 failed, to retry; to run: 1" in bench.format_plan(p, tmp_path / "out")

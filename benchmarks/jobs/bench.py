@@ -20,7 +20,7 @@ from pipealign.benchmarks.reports.html_report import write_index
 from pipealign.benchmarks.reports.report import write_outputs
 from pipealign.benchmarks.running import runner
 from pipealign.benchmarks.running.provenance import provenance
-from pipealign.benchmarks.running.store import episode_path, peek_stored, read_stored
+from pipealign.benchmarks.running.store import episode_path, read_stored
 from pipealign.benchmarks.spec.config import BenchConfig, first_error, load_bench_config
 from pipealign.benchmarks.spec.scenarios import scenarios
 from pipealign.envs.files import strict_json
@@ -47,9 +47,10 @@ def _step_s(env, controller: str, oracle: bool) -> float:
     return a + b * (env.resolution / 1920) ** 2 + CONTROLLER_STEP_S.get(controller, 2e-5)
 
 
-def plan(cfg: BenchConfig, store: Path, workers: int) -> dict:
+def plan(cfg: BenchConfig, store: Path, workers: int, retry_failed: bool = False) -> dict:
     """What a run of ``cfg`` would do: its episodes per task and controller, how many the store
-    already holds, the episode rows and summary cells it writes, and its expected time."""
+    already holds (each read and checked as the run would: reusable, stale, damaged, a failure
+    to retry), the episode rows and summary cells it writes, and its expected time."""
     from pipealign.controllers import controller_class
 
     todo = runner.tasks(cfg)
@@ -57,8 +58,9 @@ def plan(cfg: BenchConfig, store: Path, workers: int) -> dict:
     per, found, cpu_s = Counter(), Counter(), 0.0
     for t in todo:
         per[(t.variant, t.controller.key)] += 1
-        status = peek_stored(episode_path(store, cfg.config_hash, t.key), keys[t.key])
-        found[status] += 1
+        status = read_stored(episode_path(store, cfg.config_hash, t.key), keys[t.key],
+                             retry_failed).status
+        found["stale" if status == "unkeyed" else status] += 1
         if status == "ok":
             continue
         _, _, steps, _ = t.env.plant()
@@ -67,6 +69,7 @@ def plan(cfg: BenchConfig, store: Path, workers: int) -> dict:
     remote = cfg.env.backend == "unity" or any(t.env.backend == "unity" for t in todo)
     return {"name": cfg.name, "config_hash": cfg.config_hash, "episodes": len(todo),
             "stored": found["ok"], "stale": found["stale"], "corrupt": found["corrupt"],
+            "retried": found["failed"],
             "to_run": len(todo) - found["ok"],
             "scenarios": len(scenarios(cfg)), "tasks": len({t.variant for t in todo}),
             "controllers": [c.key for c in cfg.controllers],
@@ -83,7 +86,8 @@ def format_plan(p: dict, out: Path) -> str:
              f"  in the store: {p['stored']} reusable"
              + (f", {p['stale']} stale (made by other code: they rerun)" if p["stale"] else "")
              + (f", {p['corrupt']} unreadable or another episode's (moved aside, rerun)"
-                if p["corrupt"] else "") + f"; to run: {p['to_run']}",
+                if p["corrupt"] else "")
+             + (f", {p['retried']} failed, to retry" if p["retried"] else "") + f"; to run: {p['to_run']}",
              f"  writes {out}/: episodes.csv ({p['episodes']} rows), summary.csv "
              f"({len(p['cells'])} cells), aggregate.csv, run.json, report.html, plots"]
     if p["expected_s"] is None:
@@ -117,7 +121,7 @@ def bench_command(args) -> int:
     check_bench_out(out, cfg.name)  # where it writes, before the first episode (or the plan)
     check_folder(args.store, "--store")
     if args.dry_run:
-        p = plan(cfg, Path(args.store), workers)
+        p = plan(cfg, Path(args.store), workers, getattr(args, "retry_failed", False))
         print(strict_json(p, indent=1) if args.json else format_plan(p, out), end="" if args.json else "\n")
         return 0
     results, summary = run_bench(cfg, out, Path(args.store), workers, progress=not args.no_progress,
@@ -220,7 +224,7 @@ def rebuild(folder: Path, store: Path, out: Path | None = None, workers: int | N
     full = runner.episode_keys(cfg, all_tasks)
     keys = [t.key for t in all_tasks]
     found = {k: read_stored(episode_path(store, cfg.config_hash, k), full[k]) for k in keys}
-    missing = [k for k in keys if found[k].status in ("missing", "corrupt")]
+    missing = [k for k in keys if found[k].status in ("missing", "corrupt", "unkeyed")]
     if missing:
         first = found[missing[0]]
         raise ValueError(f"{store}: {len(missing)} of {len(keys)} episodes of {cfg.name!r} (config "

@@ -25,6 +25,9 @@ from pipealign.envs.config import EnvConfig
 from pipealign.envs.world.scenario import Scenario
 
 CALL_TIMEOUT_S = 10.0  # run.call_timeout_s's default
+#: The exceptions of a failure of the world outside an episode (raised outside the
+#: controller's calls): a served simulator refused, dropped or timed out the connection.
+ENVIRONMENTAL = (ConnectionError, TimeoutError)
 
 
 @dataclass(frozen=True)
@@ -87,7 +90,7 @@ class ControllerCalls:
 
     def __init__(self, limit_s: float = CALL_TIMEOUT_S, setting: str = "run.call_timeout_s"):
         self.limit_s, self.setting = float(limit_s), setting
-        self.armed = self.sigint = False
+        self.armed = self.sigint = self.raised = False
         self._saved: dict = {}
 
     def __enter__(self) -> ControllerCalls:
@@ -138,6 +141,7 @@ class ControllerCalls:
             raise ControllerFault(f"{WHAT[what]} raised KeyboardInterrupt (no Ctrl-C: the "
                                   "controller's own)") from exc
         except Exception:
+            self.raised = True  # the controller's own error: never the world's fault
             raise
         except BaseException as exc:  # noqa: BLE001 - a controller must not end the process
             raise ControllerFault(f"{WHAT[what]} raised {type(exc).__name__}({_args(exc)}): a "
@@ -182,11 +186,15 @@ def run_episode(task: Task) -> dict:
     """One episode: the whole trajectory as arrays, or a failure with its traceback (a
     controller call past ``task.call_timeout_s``, or one that raised anything, ``SystemExit``
     included, fails it: ``ControllerCalls``)."""
+    calls = ControllerCalls(task.call_timeout_s)
     try:
-        with ControllerCalls(task.call_timeout_s) as calls:
+        with calls:
             return _episode(task, calls)
-    except Exception:  # noqa: BLE001 - one bad episode must not stop the others
-        return {"ok": False, "traceback": traceback.format_exc()}
+    except Exception as exc:  # noqa: BLE001 - one bad episode must not stop the others
+        # The world outside failed (a served simulator down or slow), not the controller: the
+        # store retries such an episode on every run.
+        outside = isinstance(exc, ENVIRONMENTAL) and not calls.raised
+        return {"ok": False, "traceback": traceback.format_exc(), "environmental": outside}
 
 
 def _episode(task: Task, calls: ControllerCalls) -> dict:

@@ -14,6 +14,7 @@ module or script registers runs in the workers too.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import pickle
@@ -184,15 +185,26 @@ class EpisodePool:
 
 
 def episode_keys(cfg: BenchConfig, all_tasks: list[Task]) -> dict[tuple, EpisodeKey]:
-    """Each task's full store key: the config hash, the task, and the code key of what runs it
-    (``code_key.py``; computed once per controller and config)."""
+    """Each task's full store key: the config hash, the task, the code key of what runs it
+    (``code_key.py``; computed once per controller and config) and the digest of the task's
+    content, which the code that builds tasks from a config (``spec/``) decides."""
     codes: dict[tuple[str, str], str] = {}
+    dumps: dict[int, str] = {}
+
+    def dump(model) -> str:  # scenarios and configs are shared by many tasks: once each
+        if id(model) not in dumps:
+            dumps[id(model)] = model.model_dump_json()
+        return dumps[id(model)]
+
     out = {}
     for t in all_tasks:
-        which = (t.controller.name, t.controller_config.model_dump_json())
+        config = dump(t.controller_config)
+        which = (t.controller.name, config)
         if which not in codes:
             codes[which] = episode_code_key(controller_class(t.controller.name), t.controller_config)
-        out[t.key] = EpisodeKey(cfg.config_hash, *t.key, code=codes[which])
+        content = "\n".join((dump(t.scenario), dump(t.env), config))
+        out[t.key] = EpisodeKey(cfg.config_hash, *t.key, code=codes[which],
+                                task=hashlib.sha256(content.encode()).hexdigest()[:16])
     return out
 
 
@@ -216,7 +228,7 @@ def from_store(cfg: BenchConfig, out: Path, all_tasks: list[Task], keys: dict,
             moved = move_aside(out, path)
             say(f"store: {path}: {got.reason}; moved to {moved[0] if moved else '-'}; "
                 "its episode reruns")
-        stale += got.status == "stale"
+        stale += got.status in ("stale", "unkeyed")
         retried += got.status == "failed"
         todo.append(t)
     if stale:

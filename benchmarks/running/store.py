@@ -8,15 +8,19 @@ make it now. Each file carries its own key (``EpisodeKey``: config hash, variant
 scenario, training seed, and the code key of ``code_key.py``) and a SHA-256 of its contents.
 On read (``read_stored``):
 
-* *ok*: the key and the checksum match: reused;
+* *ok*: the key and the checksum match: reused (the key names the task's content too: a change
+  in how the config's scenarios, env or controller config are built reruns it);
 * *stale*: a valid file made by other code (another code key, or a file from before episodes
   carried their key): rerun, the new episode replaces it;
 * *corrupt*: unreadable, truncated, its checksum wrong, or another episode's file (another
   scenario, controller, seed or config): moved aside to ``<store>/corrupt/`` and rerun, with one
   line saying so;
 * *failed*: a stored failure, reused (a failure is a result) unless the run retries failures
-  (``--retry-failed``) or the failure was environmental (``ENVIRONMENTAL``: a connection refused or
-  reset, a network timeout: the ``unity`` server was down), which is retried on every run.
+  (``--retry-failed``) or the failure was environmental (``episode.ENVIRONMENTAL`` raised outside
+  the controller's calls: a connection refused or reset, a timeout: the ``unity`` server was
+  down), which is retried on every run;
+* *unkeyed*: a file from before episodes carried their key: rerun like a stale one, and never
+  read by a report (nothing in it says whose episode it is).
 
 Episodes are read with ``allow_pickle=False``: a store holds data, never code.
 """
@@ -27,19 +31,12 @@ import hashlib
 import io
 import json
 import os
-import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from pipealign.envs.files import atomic_write
-
-#: The exceptions of a failure worth retrying without being asked: the world outside the
-#: episode failed (a served simulator down or slow), not the controller or the code.
-ENVIRONMENTAL = ("ConnectionRefusedError", "ConnectionResetError", "ConnectionAbortedError",
-                 "ConnectionError", "BrokenPipeError", "socket.timeout", "TimeoutError",
-                 "ServerUnavailable")
 
 
 @dataclass(frozen=True)
@@ -52,10 +49,7 @@ class EpisodeKey:
     scenario: str
     seed: int
     code: str
-
-    @property
-    def task(self) -> tuple[str, str, str, int]:
-        return (self.variant, self.controller, self.scenario, self.seed)
+    task: str = ""  # the digest of the task's content (scenario, env, controller config)
 
 
 @dataclass
@@ -96,14 +90,6 @@ def _failure_checksum(traceback: str, meta: dict, environmental: bool) -> str:
                           .encode()).hexdigest()
 
 
-def is_environmental(traceback: str) -> bool:
-    """Whether a failure's traceback ends in an exception of the world outside (``ENVIRONMENTAL``)."""
-    lines = [ln for ln in traceback.strip().splitlines() if ln and not ln.startswith(" ")]
-    last = lines[-1] if lines else ""
-    name = last.split(":", 1)[0].strip()
-    return name.rpartition(".")[2] in {e.rpartition(".")[2] for e in ENVIRONMENTAL}
-
-
 def store_episode(path: Path, result: dict, key: EpisodeKey | None = None) -> None:
     """Store one episode's result under ``path`` (its suffix added), with ``key`` inside."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -118,7 +104,7 @@ def store_episode(path: Path, result: dict, key: EpisodeKey | None = None) -> No
         atomic_write(path.with_suffix(".npz"), buf.getvalue())
         _remove(path.with_suffix(".failed.json"))  # a retried failure that now ran
     else:
-        env = is_environmental(result["traceback"])
+        env = bool(result.get("environmental", False))  # run_episode tells (episode.py)
         doc = {"traceback": result["traceback"], "environmental": env, "key": meta,
                "sha256": _failure_checksum(result["traceback"], meta, env)}
         atomic_write(path.with_suffix(".failed.json"), json.dumps(doc))
@@ -146,10 +132,7 @@ def _read_npz(path: Path) -> tuple[dict, dict]:
             meta = json.loads(str(z["meta"])) if "meta" in files else {}
     except StoreError:
         raise
-    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zipfile.LargeZipFile,
-            json.JSONDecodeError, UnicodeDecodeError) as exc:  # zlib.error is an Exception too
-        raise StoreError(f"unreadable ({type(exc).__name__}: {exc})") from None
-    except Exception as exc:  # noqa: BLE001 - zlib.error and whatever a damaged zip raises
+    except Exception as exc:  # noqa: BLE001 - BadZipFile, EOFError, zlib.error, ...: any damage
         raise StoreError(f"unreadable ({type(exc).__name__}: {exc})") from None
     if meta and meta.get("sha256") != _checksum(arrays, episode["failure"], episode["flags"],
                                                 meta.get("key", {})):
@@ -166,23 +149,29 @@ def _read_failed(path: Path) -> tuple[dict, dict, bool]:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as exc:
         raise StoreError(f"unreadable ({type(exc).__name__}: {exc})") from None
     meta = {"key": doc.get("key"), "sha256": doc.get("sha256")} if "key" in doc else {}
-    env = bool(doc.get("environmental", is_environmental(traceback)))
+    env = bool(doc.get("environmental", False))
     if meta and meta["sha256"] != _failure_checksum(traceback, meta["key"], env):
         raise StoreError("its contents do not match their checksum")
     return {"ok": False, "traceback": traceback}, meta, env
 
 
+_IDENTITY = ("config_hash", "variant", "controller", "scenario", "seed")
+
+
 def _mismatch(meta: dict, key: EpisodeKey) -> tuple[str, str] | None:
-    """("corrupt" | "stale", why) when the file's own key is not ``key``."""
+    """("corrupt" | "stale" | "unkeyed", why) when the file's own key is not ``key``."""
     if not meta:
-        return "stale", "made before episodes carried their code key"
+        return "unkeyed", "made before episodes carried their key"
     mine, want = meta.get("key") or {}, asdict(key)
-    other = [f for f in want if f != "code" and mine.get(f) != want[f]]
+    other = [f for f in _IDENTITY if mine.get(f) != want[f]]
     if other:
         return "corrupt", ("it holds another episode (" + ", ".join(
             f"{f} {mine.get(f)!r}, not {want[f]!r}" for f in other) + ")")
     if mine.get("code") != key.code:
         return "stale", f"made by other code (code key {mine.get('code')}, now {key.code})"
+    if mine.get("task") != key.task:
+        return "stale", "made for another task content (the scenario, env or controller config " \
+                        "this code builds from the config changed)"
     return None
 
 
@@ -209,22 +198,9 @@ def read_stored(path: Path, key: EpisodeKey, retry_failed: bool = False) -> Stor
     return Stored("ok", episode)
 
 
-def peek_stored(path: Path, key: EpisodeKey) -> str:
-    """``read_stored``'s status from the file's key alone, its arrays unchecked: for a dry run."""
-    npz, failed = path.with_suffix(".npz"), path.with_suffix(".failed.json")
-    try:
-        if npz.exists():
-            with np.load(npz, allow_pickle=False) as z:
-                meta = json.loads(str(z["meta"])) if "meta" in z.files else {}
-        elif failed.exists():
-            doc = json.loads(failed.read_text())
-            meta = {"key": doc.get("key")} if "key" in doc else {}
-        else:
-            return "missing"
-    except Exception:  # noqa: BLE001 - any damage reads as corrupt
-        return "corrupt"
-    wrong = _mismatch(meta, key)
-    return "ok" if wrong is None else wrong[0]
+def peek_stored(path: Path, key: EpisodeKey, retry_failed: bool = False) -> str:
+    """``read_stored``'s status alone (what a dry run counts)."""
+    return read_stored(path, key, retry_failed).status
 
 
 def move_aside(store: Path, path: Path) -> list[Path]:

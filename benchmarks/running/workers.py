@@ -144,7 +144,12 @@ def process_pool(workers: int, handover=()) -> ProcessPoolExecutor:
     oracle bounds); episodes run in ``EpisodeWorkers``."""
     _check_main_script()
     return ProcessPoolExecutor(max_workers=workers, mp_context=worker_context(),
-                               initializer=init_worker, initargs=(handover,))
+                               initializer=_pool_init, initargs=(handover, os.getpid()))
+
+
+def _pool_init(handover, main_pid: int) -> None:
+    _follow_parent(main_pid)  # no orphans of a killed run here either (the bounds' phase)
+    init_worker(handover)
 
 
 def _follow_parent(main_pid: int) -> None:
