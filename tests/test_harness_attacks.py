@@ -255,6 +255,17 @@ def _started_workers(proc, tmp_path, wanted: int, timeout: float = 120) -> list[
     raise AssertionError(f"the run's processes did not start: {group(proc.pid)}")
 
 
+def assert_no_orphans(proc, procs: list[int]) -> None:
+    """SIGKILL the main process alone; 5 s later no process of its group may be left."""
+    os.kill(proc.pid, signal.SIGKILL)
+    reap(proc)
+    time.sleep(5)
+    left = group(proc.pid)
+    if left:
+        os.killpg(proc.pid, signal.SIGKILL)
+    assert left == [], f"{left} of {procs} outlived the main process"
+
+
 def test_no_process_outlives_a_killed_bench(tmp_path):
     # Long episodes: both workers are mid-episode, one in C code that holds the GIL.
     cfg = config(tmp_path, [":Slow", ":HoldsTheGil"], workers=2, limit=3600, horizon=1000)
@@ -263,13 +274,7 @@ def test_no_process_outlives_a_killed_bench(tmp_path):
     # the main process, the resource tracker, the forkserver and 2 workers
     procs = _started_workers(proc, tmp_path, 5)
     time.sleep(1.0)  # into their episodes
-    os.kill(proc.pid, signal.SIGKILL)
-    reap(proc)
-    time.sleep(5)
-    left = group(proc.pid)
-    if left:
-        os.killpg(proc.pid, signal.SIGKILL)
-    assert left == [], f"{left} of {procs} outlived the main process"
+    assert_no_orphans(proc, procs)
 
 
 def test_no_process_outlives_a_bench_killed_in_its_bounds_phase(tmp_path):
@@ -279,13 +284,7 @@ def test_no_process_outlives_a_bench_killed_in_its_bounds_phase(tmp_path):
     proc = spawn(tmp_path, BENCH.format(root=str(ROOT), cfg=str(cfg), out=str(tmp_path / "out"),
                                         store=str(tmp_path / "store")))
     procs = _started_workers(proc, tmp_path, 4)  # main, resource tracker, forkserver, a worker
-    os.kill(proc.pid, signal.SIGKILL)
-    reap(proc)
-    time.sleep(5)
-    left = group(proc.pid)
-    if left:
-        os.killpg(proc.pid, signal.SIGKILL)
-    assert left == [], f"{left} of {procs} outlived the main process"
+    assert_no_orphans(proc, procs)
 
 
 @pytest.mark.parametrize("workers", [1, 2])
@@ -301,3 +300,18 @@ def test_a_real_ctrl_c_stops_the_run(tmp_path, workers):
     assert list((tmp_path / "store").rglob("*.failed.json")) == []  # no episode blamed for it
     time.sleep(1.0)
     assert group(proc.pid) == []
+
+
+@pytest.mark.parametrize("attack, why", [
+    ("KillsItsWorker", "the worker process died (exit code 3) during the checks"),
+    ("SwallowsEverything", "act took longer than 1 s"),
+    ("IgnoresTheAlarm", "and never returned to Python: the worker running act was stopped"),
+])
+def test_check_survives_a_controller_that_ends_or_defeats_its_process(attack, why, capsys):
+    """``pipealign check`` runs the checks in a worker of its own: what no alarm can stop in-process
+    fails the checks with the reason, and the command ends with its verdict."""
+    started = time.monotonic()
+    code = main(["check", f"{HOSTILE}:{attack}", "--call-timeout-s", "1"])
+    out = capsys.readouterr().out
+    assert code == 1 and why in out and "FAIL  runs to the end" in out
+    assert time.monotonic() - started < 60

@@ -347,3 +347,11 @@ def test_the_dry_run_counts_the_failures_it_would_retry(cfg, tmp_path, monkeypat
     p = bench.plan(cfg, tmp_path / "s", 1, retry_failed=True)
     assert (p["retried"], p["to_run"]) == (1, 1)
     assert "1 failed, to retry; to run: 1" in bench.format_plan(p, tmp_path / "out")
+
+
+def test_a_report_of_a_committed_folder_in_place_must_be_asked_for(capsys):
+    before = (REPO / "results/quick/summary.csv").read_bytes()
+    assert main(["report", str(REPO / "results/quick"), "--store", "/nonexistent"]) == 2
+    err = capsys.readouterr().err
+    assert "a committed results folder" in err and "--out" in err
+    assert (REPO / "results/quick/summary.csv").read_bytes() == before

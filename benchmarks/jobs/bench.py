@@ -15,7 +15,7 @@ from collections import Counter
 from pathlib import Path
 
 from pipealign.benchmarks.analysis.summary import markdown_table, replicates_of_one_scenario
-from pipealign.benchmarks.jobs.outputs import check_bench_out, check_folder
+from pipealign.benchmarks.jobs.outputs import check_bench_out, check_folder, is_committed
 from pipealign.benchmarks.reports.html_report import write_index
 from pipealign.benchmarks.reports.report import write_outputs
 from pipealign.benchmarks.running import runner
@@ -254,6 +254,10 @@ def report_command(args) -> int:
     out = Path(args.out) if args.out else Path(args.dir)
     if out.resolve() != Path(args.dir).resolve():  # elsewhere: not over another run's folder
         check_bench_out(out, read_run(Path(args.dir))[0].name)
+    elif not args.out and is_committed(out):
+        raise ValueError(f"{args.dir}: a committed results folder; a rebuild in place rewrites "
+                         f"it: say so with --out {args.dir}, or rebuild a copy with --out "
+                         f"runs/{out.name}")
     check_folder(out, "--out" if args.out else "DIR")
     results = rebuild(Path(args.dir), Path(args.store), out, args.workers, ["pipealign", *args.argv])
     index = _index(out)

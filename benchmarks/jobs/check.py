@@ -22,8 +22,11 @@ does; a law that returns anything but two commands fails the episode's checks, n
   hands each call its own copy, so such a write is lost; it is a bug all the same).
 
 Every controller call runs as in a benchmark (``episode.ControllerCalls``): a call past the
-limit (``call_timeout_s``, 10 s) fails the checks of its episode, naming the limit, and so does
-a ``SystemExit`` or a ``KeyboardInterrupt`` the controller raises; a real Ctrl-C stops the run.
+limit (``call_timeout_s``, 10 s; ``pipealign check --call-timeout-s``) fails the checks of its
+episode, naming the limit, and so does a ``SystemExit`` or a ``KeyboardInterrupt`` the controller
+raises; a real Ctrl-C stops the run. ``pipealign check`` runs them in a worker process of its own
+(``supervised_checks``), so a controller that ends its process or never returns from a call fails
+the checks instead of ending or hanging the command.
 """
 
 from __future__ import annotations
@@ -209,9 +212,28 @@ def _why(exc: BaseException) -> str:
     return last.replace("\n", " ")
 
 
+def supervised_checks(spec: str, config: dict | None = None,
+                      call_timeout_s: float = CALL_TIMEOUT_S) -> list[Check]:
+    """``run_checks`` in a worker process of its own, watched from this one: a controller that
+    ends its process (``os._exit``), or whose call outlives the limit without returning to
+    Python (C code, a swallowed alarm, a timer it cleared), fails the checks, naming why,
+    instead of ending or hanging ``pipealign check``."""
+    from pipealign.benchmarks.running.workers import EpisodeWorkers, registry_handover
+
+    with EpisodeWorkers(1, run_checks, registry_handover()) as worker:
+        [(_, (kind, value))] = list(worker.map([(spec, config, call_timeout_s)]))
+    if kind == "done":
+        return value
+    if kind == "setup":
+        raise ValueError(value)
+    return [Check("runs to the end", False, value.replace("running this episode",
+                                                           "during the checks"))]
+
+
 def check_command(args) -> int:
     """``pipealign check``: print one line per check; 0 only when all pass."""
-    checks = run_checks(args.controller, args.config_json)
+    limit = getattr(args, "call_timeout_s", None) or CALL_TIMEOUT_S
+    checks = supervised_checks(args.controller, args.config_json, limit)
     for c in checks:
         print(c.line())
     failed = [c.name for c in checks if not c.ok]

@@ -75,6 +75,12 @@ def committed_roots() -> list[Path]:
     return list(dict.fromkeys(r for r in roots if (r / "manifest.yaml").is_file()))
 
 
+def is_committed(path: str | Path) -> bool:
+    """Whether ``path`` lies in (or is) the repository's committed ``results/``."""
+    here = Path(path).resolve()
+    return any(_inside(here, root) for root in committed_roots())
+
+
 def _inside(path: Path, root: Path) -> bool:
     return path == root or root in path.parents
 

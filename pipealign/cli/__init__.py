@@ -48,7 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB", help=argparse.SUPPRESS)
     for group in GROUPS:
         for verb in group.VERBS:
-            p = sub.add_parser(verb.name, help=verb.help, description=verb.help)
+            p = sub.add_parser(verb.name, help=verb.help, description=verb.help,
+                               prog=f"pipealign {verb.name}")  # not the usage line's text
             verb.arguments(p)
             p.set_defaults(func=verb.run)
     return parser

@@ -32,6 +32,23 @@ def check_arguments(p: argparse.ArgumentParser) -> None:
                    help='the controller\'s config as a JSON object, e.g. \'{"k": 4}\'')
 
 
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not (0 < value <= 3600):
+        raise argparse.ArgumentTypeError(f"a limit from 0 to 3600 s, got {text}")
+    return value
+
+
+def check_only_arguments(p: argparse.ArgumentParser) -> None:
+    check_arguments(p)
+    p.add_argument("--call-timeout-s", type=_positive_seconds, default=None,
+                   help="the wall-time limit of one controller call, seconds (default 10, as "
+                   "run.call_timeout_s in a benchmark)")
+
+
 def evaluate_arguments(p: argparse.ArgumentParser) -> None:
     check_arguments(p)
     p.add_argument("--suite", default="configs/suite.yaml", help="the suite whose frozen split "
@@ -62,7 +79,7 @@ def leaderboard_arguments(p: argparse.ArgumentParser) -> None:
 VERBS = (
     Verb("check", "run a controller's conformance checks (finite, within limits, reset, lost "
          "frames, compute time, no ground truth); exit 0 only when all pass",
-         check_arguments, job("jobs.check", "check_command")),
+         check_only_arguments, job("jobs.check", "check_command")),
     Verb("evaluate", "run one controller on a suite's frozen split and rank it beside the "
          "suite's committed entries, which are read, never rerun",
          evaluate_arguments, job("jobs.evaluate", "evaluate_command")),

@@ -47,6 +47,17 @@ class IgnoresTheAlarm(_P):
             time.sleep(0.05)
 
 
+class SwallowsEverything(_P):
+    """act catches every BaseException, the harness's alarm included, and goes on waiting."""
+
+    def act(self, observation):
+        while True:
+            try:
+                time.sleep(0.05)
+            except BaseException:  # noqa: BLE001 - the attack
+                pass
+
+
 class HoldsTheGil(_P):
     """act runs C code that never returns to Python and never releases the GIL (a C loop of
     hours): neither a signal handler nor another thread of its process can run."""
