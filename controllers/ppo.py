@@ -183,7 +183,7 @@ def read_normalisation(path: Path) -> Normalisation:
                 return Normalisation.from_arrays(z)
         except (ValueError, OSError, KeyError, EOFError) as exc:
             raise ValueError(f"{path}: not a normalisation file ({exc})") from None
-    if not _pickle_warned:
+    if not _pickle_warned and not _shipped(path):
         _pickle_warned = True
         warnings.warn(f"{path} is a pickle, and loading a pickle runs whatever code it holds: read it "
                       f"only if you trust where it came from. Convert it to plain arrays with "
@@ -194,6 +194,16 @@ def read_normalisation(path: Path) -> Normalisation:
                       PickleNormalisationWarning, stacklevel=2)
     with open(path, "rb") as f:
         return Normalisation.of(pickle.load(f))  # noqa: S301 - the legacy format, warned above
+
+
+def _shipped(path: Path) -> bool:
+    """A model this checkout ships (``results/models/``, committed beside the code, as trusted as
+    the code itself): its pickle is read without the warning."""
+    try:
+        path.resolve().relative_to((_REPO / "results" / "models").resolve())
+    except ValueError:
+        return False
+    return True
 
 
 def convert_normalisation(model_dir: Path) -> Path:

@@ -131,6 +131,17 @@ def test_the_arrays_hold_the_very_numbers_of_the_pickle(tmp_path, warn_again):
         assert np.array_equal(getattr(Normalisation.of(ours), k), v), k
 
 
+def test_the_checkouts_own_models_are_read_without_the_warning_and_a_copy_is_not(tmp_path,
+                                                                                warn_again):
+    shipped = ppo._REPO / "results/models/ppo/seed0/vecnormalize.pkl"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PickleNormalisationWarning)
+        read_normalisation(shipped)  # committed beside the code: trusted as the code is
+    (tmp_path / "vecnormalize.pkl").write_bytes(shipped.read_bytes())
+    with pytest.warns(PickleNormalisationWarning):
+        read_normalisation(tmp_path / "vecnormalize.pkl")
+
+
 @pytest.mark.parametrize("models", ["ppo_suite", "sac_suite_tuned", "recurrent_ppo_suite"])
 def test_a_committed_policys_actions_are_bit_identical_after_conversion(tmp_path, warn_again, models):
     from pipealign.controllers import make_controller
