@@ -243,10 +243,10 @@ class SeedServer(socketserver.ThreadingTCPServer):
     allow_reuse_address = True
 
     def __init__(self, simulator: SeedSimulator, host: str = "127.0.0.1", port: int = PORT,
-                 merge_reads: bool = False, max_side: int = 4096,
+                 merge_reads: bool = False, max_side: int = 2048,
                  max_image_bytes: int = 64 * 2**20, record: str | Path | None = None,
                  idle_timeout_s: float = 30.0, max_clients: int = 8, slot_wait_s: float = 30.0,
-                 max_renderers: int = 4, max_renderer_pixels: int = 4096 * 4096):
+                 max_renderers: int = 4, max_renderer_pixels: int | None = None):
         if not (idle_timeout_s > 0 and slot_wait_s >= 0 and max_clients >= 1):
             raise ValueError("idle_timeout_s must be > 0, slot_wait_s >= 0 and max_clients >= 1")
         self.simulator = simulator
@@ -255,7 +255,9 @@ class SeedServer(socketserver.ThreadingTCPServer):
         self.max_image_bytes = max_image_bytes
         self.idle_timeout_s = idle_timeout_s
         self.slot_wait_s = slot_wait_s
-        self.renderers = RendererPool(simulator.lens, max_renderers, max_renderer_pixels)
+        # Two frames of the largest side by default (2048 px: about 200 MB of renderers).
+        pixels = max_renderer_pixels or max(2 * 2048 * 2048, max_side * max_side)
+        self.renderers = RendererPool(simulator.lens, max_renderers, pixels)
         self._record = None
         self._record_lock = threading.Lock()
         self.max_clients = max_clients

@@ -57,7 +57,9 @@ def serve_arguments(p: argparse.ArgumentParser) -> None:
                    "physical: this project's frames unchanged")
     p.add_argument("--merge-reads", action="store_true",
                    help="emulate the original: 28-byte reads every 3 ms, one command per read")
-    p.add_argument("--max-side", type=int, default=4096, help="largest image side served (px)")
+    p.add_argument("--max-side", type=int, default=2048, help="largest image side served (px; "
+                   "default 2048, above the seed's 1920: a larger side costs about 25 bytes a "
+                   "pixel per renderer kept, and more while its first frame is drawn)")
     p.add_argument("--max-clients", type=int, default=8, help="connections served at once")
     p.add_argument("--record", default=None, metavar="FILE",
                    help="append every command to FILE (JSON lines) for pipealign replay")
