@@ -6,16 +6,23 @@ quarter. Medians and quantiles are taken without interpolation (``inverted_cdf``
 median, as Kaplan-Meier reads it), so ``inf`` stays ``inf`` and +-inf never average to NaN.
 
 Data are grouped ``(stratum, scenario, training seed)``: a benchmark's scenarios are the
-independent units, a trained controller's seeds are replicates *within* a scenario, and strata
-(variants, tasks) are fixed. The bootstrap resamples scenarios within each stratum, then seeds
-within each resampled scenario (:func:`hierarchical_bootstrap`). Paired comparisons take one
-value per scenario (the median over a controller's seeds), so there are as many pairs as
-scenarios. Seeded: the same inputs give the same intervals. NaN means *undefined* (no value
-can exist), not censored: statistics of undefined values are NaN, never silently dropped.
+independent units, strata (variants, tasks) are fixed, and a trained controller's seeds are
+units too: each seed is one trained policy, run on every scenario, so seeds and scenarios are
+*crossed*. The bootstrap draws, per resample, the scenarios with replacement within each
+stratum and, independently, whole training seeds with replacement, the same seeds in every
+stratum (seed 2's policy is the same policy on every task); the resampled grid is every drawn
+seed on every drawn scenario (:func:`hierarchical_bootstrap`). Drawing whole seeds keeps the
+seed effect (a poor seed is poor everywhere), which resampling episodes within a scenario
+would average away. A controller with one seed resamples scenarios only, as before seeds were
+units. Paired comparisons draw the scenarios once for both entries of a pair (every pair of a
+task the same draws: :func:`keyed_rng`), and each entry's seeds from its own stream. Seeded:
+the same inputs give the same intervals. NaN means *undefined* (no value can exist), not
+censored: statistics of undefined values are NaN, never silently dropped.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
@@ -76,27 +83,61 @@ def grid(values, scenarios, seeds) -> np.ndarray:
     return out
 
 
+def keyed_rng(seed: int, *keys: str) -> np.random.Generator:
+    """A random stream of its own for ``seed`` and ``keys`` (a task, an entry's label): an
+    entry's draws are the same whatever else is in the table and in whatever order, so two
+    pairs of one task see the same scenarios and one entry the same seeds in every task."""
+    words = [int.from_bytes(hashlib.sha256(k.encode()).digest()[:8], "little") for k in keys]
+    return np.random.default_rng([seed, *words])
+
+
+def scenario_draws(n: int, samples: int, rng: np.random.Generator) -> np.ndarray:
+    """(samples, n) scenario indices drawn with replacement; one scenario is kept as it is
+    (nothing to resample: the interval is then the seeds' spread, or none)."""
+    return rng.integers(0, n, (samples, n)) if n > 1 else np.zeros((samples, 1), int)
+
+
+def seed_draws(n: int, samples: int, rng: np.random.Generator) -> np.ndarray:
+    """(samples, n) whole training seeds drawn with replacement (zeros for one seed)."""
+    return rng.integers(0, n, (samples, n))
+
+
+def crossed(g: np.ndarray, sc: np.ndarray, sd: np.ndarray) -> np.ndarray:
+    """(samples, scenarios x seeds) resampled episodes of a (scenarios, seeds) grid: every drawn
+    seed (``sd``, (samples, seeds)) on every drawn scenario (``sc``, (samples, scenarios))."""
+    samples = sc.shape[0]
+    return g[sc[:, :, None], sd[:, None, :]].reshape(samples, -1)
+
+
+def _strata_draws(strata: list[np.ndarray], samples: int, rng: np.random.Generator):
+    """Each stratum's scenario draws, then one draw of seeds shared by every stratum (the same
+    policies in every task; strata with another number of seeds draw their own)."""
+    sc = [scenario_draws(g.shape[0], samples, rng) for g in strata]
+    shared: dict[int, np.ndarray] = {}
+    sd = [shared.setdefault(g.shape[1], seed_draws(g.shape[1], samples, rng)) for g in strata]
+    return sc, sd
+
+
+def _interval(values: np.ndarray, level: float) -> tuple[float, float]:
+    a = (1 - level) / 2
+    lo, hi = np.quantile(values, [a, 1 - a], method="inverted_cdf")
+    return float(lo), float(hi)
+
+
 def hierarchical_bootstrap(strata: list[np.ndarray], statistic, samples: int, seed: int,
                            level: float = 0.95) -> tuple[float, float, float]:
     """(estimate, low, high) of ``statistic`` over every episode of ``strata`` (each a
     (scenarios, seeds) array): per resample, scenarios are drawn with replacement within each
-    stratum and, for each drawn scenario, seeds with replacement; the statistic is taken over
-    the pooled episodes. A single scenario gives the within-scenario spread only (seeds, or
-    nothing to resample)."""
+    stratum and whole training seeds with replacement, the same for every stratum (the
+    module's docstring); the statistic is taken over the pooled resampled episodes. With one
+    seed the scenario draws are those of a scenario-only bootstrap with the same seed."""
     rng = np.random.default_rng(seed)
     flat = np.concatenate([g.ravel() for g in strata])
     est = statistic(flat)
-    draws = []
-    for g in strata:
-        n_sc, n_sd = g.shape
-        sc = rng.integers(0, n_sc, (samples, n_sc)) if n_sc > 1 else np.zeros((samples, 1), int)
-        sd = rng.integers(0, n_sd, (samples, n_sc, n_sd))
-        draws.append(g[sc[:, :, None], sd].reshape(samples, -1))
-    pooled = np.concatenate(draws, axis=1)
+    sc, sd = _strata_draws(strata, samples, rng)
+    pooled = np.concatenate([crossed(g, a, b) for g, a, b in zip(strata, sc, sd, strict=True)], axis=1)
     values = np.asarray(statistic(pooled, axis=1), float)
-    a = (1 - level) / 2
-    lo, hi = np.quantile(values, [a, 1 - a], method="inverted_cdf")
-    return float(est), float(lo), float(hi)
+    return (float(est), *_interval(values, level))
 
 
 def task_mean_bootstrap(strata: list[np.ndarray], statistic, samples: int, seed: int,
@@ -104,19 +145,16 @@ def task_mean_bootstrap(strata: list[np.ndarray], statistic, samples: int, seed:
     """(estimate, low, high) of the mean over strata (tasks) of ``statistic`` on each one's
     episodes: every task weighs the same, however many episodes it has and however hard it is
     (a pooled IQM would trim whole hard tasks). Resampled as :func:`hierarchical_bootstrap`
-    resamples, the same draws in the same order: with one stratum the two agree to the bit."""
+    resamples (one draw of seeds for every task), the same draws in the same order: with one
+    stratum the two agree to the bit."""
     rng = np.random.default_rng(seed)
     est = float(np.mean([statistic(g.ravel()) for g in strata]))
+    sc, sd = _strata_draws(strata, samples, rng)
     values = np.zeros(samples)
-    for g in strata:
-        n_sc, n_sd = g.shape
-        sc = rng.integers(0, n_sc, (samples, n_sc)) if n_sc > 1 else np.zeros((samples, 1), int)
-        sd = rng.integers(0, n_sd, (samples, n_sc, n_sd))
-        values += np.asarray(statistic(g[sc[:, :, None], sd].reshape(samples, -1), axis=1), float)
+    for g, a, b in zip(strata, sc, sd, strict=True):
+        values += np.asarray(statistic(crossed(g, a, b), axis=1), float)
     values /= len(strata)
-    a = (1 - level) / 2
-    lo, hi = np.quantile(values, [a, 1 - a], method="inverted_cdf")
-    return est, float(lo), float(hi)
+    return (est, *_interval(values, level))
 
 
 def cvar(scores, share: float = 0.1) -> float:
