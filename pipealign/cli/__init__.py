@@ -1,6 +1,6 @@
 """The ``pipealign`` command line: one verb per job, the verbs in groups, one module a group
-(``run``, ``entries``, ``learning``, ``sensing``, ``seed_protocol``, ``performance``), each declaring its
-``VERBS``; ``arguments`` holds what they share. A verb's work lives in the layers below
+(``run``, ``entries``, ``learning``, ``sensing``, ``seed_protocol``, ``performance``, ``docs``),
+each declaring its ``VERBS``; ``arguments`` holds what they share. A verb's work lives in the layers below
 (mostly ``pipealign.benchmarks.jobs``), imported only when the verb runs."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import textwrap
 import traceback
 from collections.abc import Sequence
 
-from pipealign.cli import entries, errors, learning, performance, run, seed_protocol, sensing
+from pipealign.cli import docs, entries, errors, learning, performance, run, seed_protocol, sensing
 from pipealign.cli.arguments import join_negative_values
 
-GROUPS = (run, entries, learning, sensing, seed_protocol, performance)
+GROUPS = (run, entries, learning, sensing, seed_protocol, performance, docs)
 
 
 def _version() -> str:
