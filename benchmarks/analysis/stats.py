@@ -201,18 +201,26 @@ def paired_differences(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def paired_comparison(a_grid: np.ndarray, b_grid: np.ndarray, samples: int, seed: int,
-                      test: bool = True) -> dict:
+                      test: bool = True, a_label: str = "a", b_label: str = "b") -> dict:
     """Controller A against B on the same scenarios (rows of the (scenarios, seeds) grids):
     each scenario's value is the (lower) median over its training seeds, ``inf`` when most of
-    them never settled; the median of the per-scenario differences with a bootstrap interval
-    over scenarios; the Wilcoxon signed-rank p-value (normal approximation when differences
-    tie; ``test=False``, or fewer than two non-zero pairs: NaN)."""
-    a = median(censored(a_grid), axis=1)
-    b = median(censored(b_grid), axis=1)
-    d = paired_differences(a, b)
+    them never settled; the median of the per-scenario differences with a bootstrap interval in
+    which seeds are units: per resample, one scenario draw shared by A and B (the pairs stay
+    paired), each entry's whole seeds drawn from its own stream (``keyed_rng(seed, "seeds",
+    label)``), each scenario's value the median over the drawn seeds. With one seed each the
+    interval is the scenario-only bootstrap's with the same seed. The Wilcoxon signed-rank
+    p-value is on the per-scenario medians (normal approximation when differences tie;
+    ``test=False``, or fewer than two non-zero pairs: NaN)."""
+    ga, gb = censored(a_grid), censored(b_grid)
+    d = paired_differences(median(ga, axis=1), median(gb, axis=1))
     out = {"pairs": int(d.size), "median_difference": median(d) if d.size else math.nan}
     if d.size > 1:
-        _, lo, hi = hierarchical_bootstrap([d[:, None]], median, samples, seed)
+        sc = scenario_draws(d.size, samples, np.random.default_rng(seed))
+        a = median(crossed(ga, sc, seed_draws(ga.shape[1], samples, keyed_rng(seed, "seeds", a_label)))
+                   .reshape(samples, d.size, -1), axis=2)
+        b = median(crossed(gb, sc, seed_draws(gb.shape[1], samples, keyed_rng(seed, "seeds", b_label)))
+                   .reshape(samples, d.size, -1), axis=2)
+        lo, hi = _interval(median(paired_differences(a, b), axis=1), 0.95)
     else:
         lo = hi = out["median_difference"]
     out["median_difference_ci"] = (lo, hi)

@@ -5,11 +5,23 @@ failed (crashed or terminated) episode is censored too, so a median over a set m
 censored reads "not settled" and its interval may reach ``inf``; so do the steady state and the
 ratios to the bound. Metrics that can be undefined without a failure (tracking after the
 transient, saturation share without a speed limit, travel margin without a travel limit,
-overshoot, compute time) are summarised over the episodes where they are defined. Each row
-shows the settled share with its own interval. Intervals come from the hierarchical bootstrap
-(scenarios, then training seeds within a scenario; ``stats.py``); paired comparisons with the
-baseline take one value per scenario (the median over training seeds), so ``vs_baseline_pairs``
-is the number of scenarios, and their p-values are Holm-corrected across the table. When the
+overshoot, compute time) are summarised over the episodes where they are defined.
+
+Success apart from speed: each cell gives the settled share (``success_rate``: every segment
+settled, no failure) and the completed share (``completed_share``: ran to its end without a
+failure), each with its interval; ``success_share`` is the cell's success rate, the settled
+share on a settling task and the completed share on a tracking task (``score: tracking``, which
+never settles by design). Beside the score, on the successful episodes only: the median
+settling time (``settling_success_median_s``) and the median final error
+(``final_error_success_median_mm``, the steady-state error; over completed episodes on a
+tracking task); NaN when no episode succeeded.
+
+Intervals come from the crossed bootstrap (``stats.hierarchical_bootstrap``): per resample,
+scenarios with replacement and whole training seeds with replacement, so a learned entry's
+seed spread is in its interval. Paired comparisons with the baseline (settling time) take one
+value per scenario, the median over its training seeds, so ``vs_baseline_pairs`` is the number
+of scenarios; their interval treats seeds as units too (``stats.paired_comparison``) and their
+Wilcoxon p-values, on the per-scenario medians, are Holm-corrected across the table. When the
 scenarios are noise replicates of one scenario (``scenarios.kind: paper``) the intervals are
 that scenario's spread and no p-value is given: they say nothing about other scenarios.
 """
@@ -30,6 +42,7 @@ from pipealign.benchmarks.analysis.stats import (
     paired_comparison,
 )
 from pipealign.benchmarks.spec.config import BenchConfig
+from pipealign.benchmarks.spec.scenarios import variants
 
 REPLICATES_NOTE = ("The scenarios are noise replicates of one scenario: each interval is the "
                    "within-scenario spread (a bootstrap over replicates), not uncertainty over "
@@ -40,8 +53,10 @@ def replicates_of_one_scenario(cfg: BenchConfig) -> bool:
     return cfg.scenarios.kind == "paper"
 
 
-def _grid(rows: list[dict], column: str) -> np.ndarray:
-    return grid([r[column] for r in rows], [r["scenario"] for r in rows],
+def _grid(rows: list[dict], column) -> np.ndarray:
+    """(scenarios, seeds) grid of ``column`` (a row's key, or a function of the row)."""
+    value = column if callable(column) else (lambda r: r[column])
+    return grid([value(r) for r in rows], [r["scenario"] for r in rows],
                 [r["training_seed"] for r in rows])
 
 
@@ -50,9 +65,27 @@ def _interval(rows, column, statistic, samples, seed, as_censored=True):
     return hierarchical_bootstrap([censored(g) if as_censored else g], statistic, samples, seed)
 
 
+def completed(row: dict) -> bool:
+    """The episode ran to its end: it neither crashed nor terminated on a failure."""
+    return not row["failed"] and not row["failure"]
+
+
+def _success(rows: list[dict], tracking: bool, samples: int, seed: int, settled: tuple) -> dict:
+    """The success columns of a cell (the module's docstring); ``settled``: the settled share's
+    (estimate, low, high), already drawn."""
+    done = _interval(rows, lambda r: float(completed(r)), np.mean, samples, seed, as_censored=False)
+    share = done if tracking else settled
+    wins = [r for r in rows if (completed(r) if tracking else r["success"])]
+    return {"completed_share": done[0], "completed_share_ci": done[1:],
+            "success_share": share[0], "success_share_ci": share[1:],
+            "settling_success_median_s": _median([r for r in rows if r["success"]], "settling_time_s"),
+            "final_error_success_median_mm": _median(wins, "steady_state_error_mm")}
+
+
 def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
     samples, seed = cfg.run.bootstrap_samples, cfg.run.seed
     baseline, replicates = cfg.run.baseline, replicates_of_one_scenario(cfg)
+    tracking = {v.label for v in variants(cfg) if v.score == "tracking"}
     out = []
     for variant in dict.fromkeys(r["variant"] for r in rows):
         vr = [r for r in rows if r["variant"] == variant]
@@ -83,10 +116,12 @@ def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
                 "travel_margin_min_mm": _defined(cr, "travel_margin_mm", np.min),
                 "compute_ms_median": _defined_median(cr, "compute_ms_median"),
             }
+            row.update(_success(cr, variant in tracking, samples, s0 + 6, share))
             row.update(_across_seeds(cr))
             if baseline and controller != baseline and base:
                 cmp = paired_comparison(_grid(cr, "settling_time_s"), _grid(base, "settling_time_s"),
-                                        samples, s0 + 9, test=not replicates)
+                                        samples, s0 + 9, test=not replicates, a_label=controller,
+                                        b_label=baseline)
                 row.update(vs_baseline_pairs=cmp["pairs"],
                            vs_baseline_settling_diff_s=cmp["median_difference"],
                            vs_baseline_diff_ci=cmp["median_difference_ci"],
@@ -101,7 +136,8 @@ def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
 
 def _median(rows, column) -> float:
     """Median of a column where NaN means censored or failed (settling, ratios to the bound,
-    steady state of an episode that never reached its end): NaN counts as ``+inf``."""
+    steady state of an episode that never reached its end): NaN counts as ``+inf``; NaN when
+    there is no row."""
     return median(censored([r[column] for r in rows]))
 
 
