@@ -38,6 +38,7 @@ from pipealign.benchmarks.analysis.stats import (
     hierarchical_bootstrap,
     holm,
     iqm,
+    keyed_rng,
     median,
     paired_comparison,
 )
@@ -90,9 +91,11 @@ def summary_rows(rows: list[dict], cfg: BenchConfig) -> list[dict]:
     for variant in dict.fromkeys(r["variant"] for r in rows):
         vr = [r for r in rows if r["variant"] == variant]
         base = [r for r in vr if r["controller"] == baseline]
-        for k, controller in enumerate(dict.fromkeys(r["controller"] for r in vr)):
+        for controller in dict.fromkeys(r["controller"] for r in vr):
             cr = [r for r in vr if r["controller"] == controller]
-            s0 = seed + 17 * k
+            # Keyed by the cell, not its position: an entry evaluated beside the committed ones
+            # gets the intervals a full report gives it.
+            s0 = int(keyed_rng(seed, variant, controller).integers(2**62))
             share = _interval(cr, "success", np.mean, samples, s0 + 1, as_censored=False)
             settle = _interval(cr, "settling_time_s", median, samples, s0 + 2)
             settle_iqm = _interval(cr, "settling_time_s", iqm, samples, s0 + 3)
