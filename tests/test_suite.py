@@ -5,12 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from pipealign.benchmarks.analysis.suite import (
-    ALPHA,
-    bootstrap_p,
-    discrimination_rows,
-    paired_score_difference,
-)
+from pipealign.benchmarks.analysis.suite import ALPHA, bootstrap_p, discrimination_rows
 from pipealign.benchmarks.reports import report
 from pipealign.benchmarks.running import runner
 from pipealign.benchmarks.running.provenance import provenance
@@ -33,11 +28,14 @@ def test_a_better_controller_differs_and_equal_ones_do_not():
     disc = discrimination_rows(rows, ["a", "b", "c"], 4000, 1)
     out = {(r["controller_a"], r["controller_b"]): r for r in disc}
     assert out[("a", "b")]["significant"] and out[("b", "c")]["significant"]
-    assert out[("a", "b")]["median_difference"] == pytest.approx(-0.2, abs=0.02)
-    assert not out[("a", "c")]["significant"] and out[("a", "c")]["median_difference"] == 0.0
-    # Holm's step-down: the smallest p gets alpha / 3, the next alpha / 2, the last alpha / 1.
+    assert out[("a", "b")]["iqm_difference"] == pytest.approx(-0.2, abs=0.02)
+    assert not out[("a", "c")]["significant"] and out[("a", "c")]["iqm_difference"] == 0.0
+    assert out[("a", "c")]["verdict"] == "equivalent" and out[("a", "c")]["ties"] == 25
+    # Holm's step-down: a-b and b-c tie at p = 0, so both get the strictest level, alpha / 3
+    # (in either order); the last gets alpha / 1.
+    assert out[("a", "b")]["p_bootstrap"] == out[("b", "c")]["p_bootstrap"] == 0.0
     levels = sorted(r["ci_level"] for r in out.values())
-    assert levels == pytest.approx([1 - ALPHA, 1 - ALPHA / 2, 1 - ALPHA / 3])
+    assert levels == pytest.approx([1 - ALPHA, 1 - ALPHA / 3, 1 - ALPHA / 3])
 
 
 def test_holm_keeps_the_first_failing_level_and_stops():
@@ -61,16 +59,16 @@ def test_undefined_scores_stay_out_of_the_family_and_scores_are_read_from_the_ro
     # The one defined pair is a family of one.
     assert out[("a", "b")]["significant"] and out[("a", "b")]["ci_level"] == pytest.approx(1 - ALPHA)
     # A tracking row's own score, not a settling score recomputed from its columns.
-    assert out[("a", "b")]["median_difference"] == pytest.approx(-0.3)
+    assert out[("a", "b")]["iqm_difference"] == pytest.approx(-0.3)
+    assert np.isnan(out[("a", "c")]["sign_p"]) and out[("a", "c")]["verdict"] == "undecided"
 
 
-def test_paired_difference_resamples_seeds_within_scenarios():
-    a = np.tile(np.linspace(0, 1, 10)[:, None], (1, 3))
-    est, draws = paired_score_difference(a, a, 500, 0)
-    assert est == 0.0 and np.all(draws == 0) and bootstrap_p(draws) == 1.0
-    noisy = a + np.random.default_rng(2).normal(0, 0.5, a.shape)  # seeds disagree
-    _, wide = paired_score_difference(noisy, a, 500, 0)
-    assert wide.std() > 0.05
+def test_the_bootstrap_p_counts_ties_at_zero_half():
+    assert bootstrap_p(np.zeros(100)) == 1.0
+    # Half the draws at 0, half above: P(d < 0) + P(d = 0) / 2 = 0.25, so p = 0.5 (twice the
+    # smaller tail with the ties counted whole would give 1).
+    assert bootstrap_p(np.r_[np.zeros(50), np.ones(50)]) == pytest.approx(0.5)
+    assert bootstrap_p(np.ones(100)) == 0.0 and np.isnan(bootstrap_p(np.r_[1.0, np.nan]))
 
 
 def test_log_spaced_vibration_frequencies():
@@ -104,11 +102,15 @@ def test_a_suite_writes_its_tables(tmp_path):
     assert [(r["task"], r["controller_a"], r["controller_b"]) for r in disc] == [
         ("nominal", "pid_pbvs", "mpc"), ("ramp", "pid_pbvs", "mpc"), ("large", "pid_pbvs", "mpc")]
     assert [float(r["practical_difference"]) for r in disc] == [0.02, 0.05, 0.02]
-    for r in disc:  # the verdict follows from the row's own interval and margin
+    for r in disc:  # the verdict follows from the row's own interval, record and margin
         lo, hi, m = float(r["ci_low"]), float(r["ci_high"]), float(r["practical_difference"])
+        delta, wins, losses = float(r["iqm_difference"]), int(r["wins"]), int(r["losses"])
+        record = float(r["sign_p_holm"]) < ALPHA and np.sign(wins - losses) == np.sign(delta) != 0
         want = ("different" if r["significant"] == "True" and (lo > m or hi < -m)
+                else ("different" if abs(delta) > m else "equivalent") if record
                 else "equivalent" if -m <= lo and hi <= m else "undecided")
         assert r["verdict"] == want
+        assert int(r["wins"]) + int(r["losses"]) + int(r["ties"]) == int(r["pairs"])
         assert (r["practically_different"], r["equivalent"]) == (
             str(want == "different"), str(want == "equivalent"))
     board = (tmp_path / "out" / "leaderboard.md").read_text()

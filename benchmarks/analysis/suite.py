@@ -6,22 +6,48 @@ outputs it writes:
 * ``summary.csv``: per task and controller the IQM of the episodes' normalized scores
   (``score``, the hierarchical interval ``score_ci_low``/``score_ci_high``) and the settled
   share (every segment settled, no failure), then the usual summary's columns;
-* ``discrimination.csv``: per task, every pair of non-oracle controllers: the median of the
-  per-scenario score differences A - B (each scenario's score the mean over a controller's
-  training seeds), its bootstrap interval (scenarios resampled, the pairs together, then each
-  controller's seeds within a drawn scenario), and whether it excludes 0. Holm's step-down
-  controls the family-wise error over a task's pairs: ordered by bootstrap p-value, the
-  ``i``-th pair's interval is at level ``1 - alpha / (m - i)`` (``m`` pairs), and a pair is
-  significant only when its interval and every earlier pair's exclude 0; once one does not,
-  the later ones keep its level. Against the task's ``practical_difference`` the same interval
-  says whether the pair is practically different, equivalent or undecided (``verdicts.py``);
+* ``discrimination.csv``: per task, every pair of non-oracle controllers A, B on the same
+  scenarios. The pair's statistic is the difference of the cells' own statistic, Delta =
+  IQM(A) - IQM(B), each IQM over the cell's pooled (scenarios x training seeds) episode scores,
+  so a verdict never contradicts the two cells shown. Its paired bootstrap: per task one draw
+  of scenarios with replacement, shared by every pair of the task (``keyed_rng(seed, task)``),
+  and each entry's whole training seeds drawn with replacement from its own stream
+  (``keyed_rng(seed, "seeds", label)``), the same draws in every task; each resample's Delta is
+  the difference of the two resampled grids' IQMs (every drawn seed on every drawn scenario).
+  The draws depend on neither the table's order nor what else is in it: two one-seed entries
+  with identical scores get identical rows against any third (a learned entry's seed draws are
+  its own, so two identical learned entries differ by their seed draws alone). The bootstrap
+  p-value is two-sided, resampled differences within ``TIE`` of 0 counted half (mid-p):
+  ``2 min(P(d < 0) + P(d = 0) / 2, P(d > 0) + P(d = 0) / 2)``. Holm's step-down controls the
+  family-wise error over a task's pairs: ordered by that p-value, the ``i``-th pair's interval
+  (percentile, ``inverted_cdf``) is at level ``1 - alpha / (m - i)`` (``m`` pairs, alpha
+  0.05; pairs with equal p-values share the first one's level), and a pair is ``significant``
+  only when its interval and every earlier pair's exclude 0; once one does not, the later ones
+  keep its level. Beside it, the exact sign test: each scenario's score the mean over the
+  entry's seeds, ``wins``/``losses``/``ties`` (a difference within ``TIE`` a tie),
+  ``scipy.stats.binomtest`` on wins + losses (two-sided; 1 with none), Holm-adjusted within the
+  task's pairs (``sign_p_holm``). The verdict (margin m = the task's ``practical_difference``,
+  default 0.02; ``verdicts.pair_decision``): ``different`` if significant and the interval lies
+  entirely beyond m (``decided_by`` ``interval``); else, if ``sign_p_holm`` < alpha and the
+  record's direction agrees with Delta's sign (wins > losses exactly when Delta > 0),
+  ``different`` when ``|Delta|`` > m and ``equivalent`` otherwise (``sign test``: a consistent
+  record is never undecided, its direction settled, the point estimate saying whether its size
+  matters); else ``equivalent`` if the interval lies within [-m, m] (``interval``); else
+  ``undecided`` (``decided_by`` empty). A pair with an undefined score (NaN) stays outside both
+  families and reads ``undecided``;
 * ``leaderboard.md`` / ``leaderboard.csv``: tasks x controllers, each cell the task's score
-  with its interval, and per task its pairs practically different, equivalent and undecided
-  and whether the speed limit decides it (ceiling); the aggregate over the scored tasks (the
-  mean of the tasks' IQMs, ``aggregate.py``) and the probability of improvement over the
-  baseline; the diagnostic tasks apart; the worst 10 % of scenarios (CVaR) per task and entry;
-  the ranking with each task left out; and the reason a task stays where no pair differs
-  (the task's ``kept_because``).
+  with its interval and the cell's success rate, and per task its pairs practically different,
+  equivalent and undecided and whether the speed limit decides it (ceiling:
+  ``verdicts.at_ceiling``); the aggregate over the scored tasks (the mean of the tasks' IQMs,
+  ``aggregate.py``) and the probability of improvement over the baseline; the diagnostic tasks
+  apart; success apart from speed (per task and entry the success rate, the settled share on a
+  settling task and the completed share on a tracking task, with its 95 % interval, and over
+  the successful episodes the median settling time and final error); each learned entry's
+  aggregate per training seed, their mean and spread (``verdicts.seed_aggregates``); the worst
+  10 % of scenarios (CVaR) per task and entry; the ranking with each task left out; the
+  tuning budgets; what each task adds (the Kendall tau between the entries' order on it and by
+  the mean of the other scored tasks, ``verdicts.rank_agreement``, and whether every pair is a
+  tie); and every task's ``kept_because`` (a scored task without one is named).
 """
 
 from __future__ import annotations
@@ -30,35 +56,52 @@ import itertools
 import math
 
 import numpy as np
+from scipy import stats
 
 from pipealign.benchmarks.analysis.aggregate import score_grids
+from pipealign.benchmarks.analysis.stats import crossed, holm, iqm, keyed_rng, scenario_draws, seed_draws
 from pipealign.benchmarks.analysis.verdicts import (
     CEILING_PERIODS,
+    at_ceiling,
     ceiling_gaps,
     leave_one_out,
-    pair_verdict,
+    pair_decision,
+    rank_agreement,
+    seed_aggregates,
+    ties_every_pair,
     worst_case,
 )
 
 ALPHA = 0.05
+SUCCESS_KEYS = ["success_share", "settling_success_median_s", "final_error_success_median_mm"]
+TIE = 1e-9  # a score difference within this is a tie (the sign test's, the bootstrap's mid-p)
 LEADERBOARD_NOTE = (
-    "Each cell: the IQM of the task's episode scores with its 95 % hierarchical bootstrap "
-    "interval (scenarios, then training seeds). A settling task scores each segment's "
+    "Each cell: the IQM of the task's episode scores with its 95 % bootstrap interval (per "
+    "resample, scenarios drawn with replacement and a learned entry's whole training seeds, each "
+    "seed one trained policy), then the cell's success rate (the settled share on a settling "
+    "task, the completed share on a tracking task). A settling task scores each segment's "
     "time-optimal bound over its settling time (1 at the physical limit, 0 when censored or "
     "failed); a tracking task the share of the disturbance's motion rejected after the "
     "transient (0: no better than holding the best fixed position). Per task, its pairs of "
-    "entries: 'different' when the median paired score difference is significant under Holm's "
-    "step-down within the task and its interval lies entirely beyond the task's practical "
-    "difference (default 0.02), 'equivalent' when the interval lies entirely within it, "
-    "'undecided' otherwise (discrimination.csv). 'ceiling': the best entry settles within "
+    "entries, on Delta = the difference of the two cells' IQMs with a paired bootstrap (the "
+    "same scenario draws for every pair of the task, each entry's seeds its own draws, the same "
+    "in every task) and Holm's step-down within the task: 'different' when Delta's interval "
+    "excludes 0 under Holm and lies entirely beyond the task's practical difference m (default "
+    "0.02); else, when the exact sign test of the per-scenario wins and losses (each scenario's "
+    "score the mean over seeds) is significant under Holm and agrees with Delta's sign, "
+    "'different' if |Delta| > m and 'equivalent' if not; else 'equivalent' when the interval "
+    "lies entirely within [-m, m], 'undecided' otherwise (discrimination.csv: decided_by, "
+    "wins, losses, ties). 'ceiling': the best entry settles within "
     f"{CEILING_PERIODS:g} control periods of the time-optimal bound, at the median (the speed "
     "limit decides the task). The aggregate is the mean of the scored tasks' IQMs, every task "
-    "weighing the same, its interval resampling scenarios within each task; P(better than the "
-    "baseline) is the paired probability of improvement averaged over the same tasks. "
-    "Diagnostic tasks are reported apart and enter no aggregate.\n\n")
-DISCRIMINATION_COLUMNS = ["task", "controller_a", "controller_b", "median_difference", "ci_low",
-                          "ci_high", "ci_level", "p_bootstrap", "significant", "pairs",
-                          "practical_difference", "practically_different", "equivalent", "verdict"]
+    "weighing the same, its interval resampling scenarios within each task and whole training "
+    "seeds, the same seeds in every task; P(better than the baseline) is the paired probability "
+    "of improvement averaged over the same tasks. Diagnostic tasks are reported apart and enter "
+    "no aggregate.\n\n")
+DISCRIMINATION_COLUMNS = ["task", "controller_a", "controller_b", "iqm_difference", "ci_low",
+                          "ci_high", "ci_level", "p_bootstrap", "significant", "wins", "losses",
+                          "ties", "sign_p", "sign_p_holm", "pairs", "practical_difference",
+                          "practically_different", "equivalent", "verdict", "decided_by"]
 
 
 def suite_summary_rows(summary: list[dict]) -> list[dict]:
@@ -72,80 +115,129 @@ def suite_summary_rows(summary: list[dict]) -> list[dict]:
     return out
 
 
-def paired_score_difference(a: np.ndarray, b: np.ndarray, samples: int,
-                            seed: int) -> tuple[float, np.ndarray]:
-    """(median of the per-scenario differences, its bootstrap distribution) of two (scenarios,
-    seeds) score grids on the same scenarios (rows)."""
-    rng = np.random.default_rng(seed)
-    n = a.shape[0]
-    est = np.median(a.mean(axis=1) - b.mean(axis=1))  # the usual median: A - B is -(B - A)
-    sc = rng.integers(0, n, (samples, n))
-
-    def resampled(g):
-        sd = rng.integers(0, g.shape[1], (samples, n, g.shape[1]))
-        return g[sc[:, :, None], sd].mean(axis=2)
-
-    return float(est), np.median(resampled(a) - resampled(b), axis=1)
-
-
 def bootstrap_p(draws: np.ndarray) -> float:
-    """Two-sided bootstrap p-value of a difference being 0: twice the smaller tail at 0; NaN
-    when a score is undefined (no bound, no tracking reference)."""
+    """Two-sided bootstrap p-value of a difference being 0, ties at 0 (``|d|`` <= ``TIE``)
+    counted half (mid-p): ``2 min(P(d < 0) + P(d = 0) / 2, P(d > 0) + P(d = 0) / 2)``, at most 1;
+    NaN when a score is undefined (no bound, no tracking reference)."""
     if np.isnan(draws).any():
-        return float("nan")
-    return float(min(1.0, 2 * min(np.mean(draws <= 0), np.mean(draws >= 0))))
+        return math.nan
+    zero = np.mean(np.abs(draws) <= TIE) / 2
+    return float(min(1.0, 2 * min(np.mean(draws < -TIE) + zero, np.mean(draws > TIE) + zero)))
+
+
+def sign_record(a: np.ndarray, b: np.ndarray) -> tuple[int, int, int, float]:
+    """(wins, losses, ties, p) of A against B on the same scenarios (rows of (scenarios, seeds)
+    score grids): each scenario's score the mean over the entry's seeds, a difference within
+    ``TIE`` a tie; p the exact two-sided binomial (sign) test on wins + losses, 1 with none,
+    NaN when a score is undefined."""
+    d = a.mean(axis=1) - b.mean(axis=1)
+    wins, losses = int(np.sum(d > TIE)), int(np.sum(d < -TIE))
+    ties = int(np.sum(np.abs(d) <= TIE))
+    if np.isnan(d).any():
+        return wins, losses, ties, math.nan
+    p = stats.binomtest(wins, wins + losses).pvalue if wins + losses else 1.0
+    return wins, losses, ties, float(p)
+
+
+def _holm_intervals(pairs: list[dict]) -> None:
+    """Each pair's interval at its Holm step-down level (the module's docstring), in place."""
+    m, holding, level, i = len(pairs), True, 1 - ALPHA, 0
+    ranked = sorted(pairs, key=lambda x: x["p_bootstrap"])
+    for _, group in itertools.groupby(ranked, key=lambda x: x["p_bootstrap"]):
+        group = list(group)  # tied p-values share the first one's (strictest) level
+        if holding:  # after the first group that does not differ, its level stays
+            level = 1 - ALPHA / (m - i)
+        excluded = []
+        for p in group:
+            lo, hi = np.quantile(p.pop("_draws"), [(1 - level) / 2, (1 + level) / 2],
+                                 method="inverted_cdf")
+            excluded.append(bool(lo > 0 or hi < 0))
+            p.update(ci_low=float(lo), ci_high=float(hi), ci_level=level,
+                     significant=holding and excluded[-1])
+        holding = holding and all(excluded)
+        i += len(group)
 
 
 def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
                         seed: int, margins: dict[str, float] | None = None,
                         pairs_with: str | None = None) -> list[dict]:
-    """Every task's pairs of ``controllers`` (non-oracle labels), Holm step-down within a task,
-    each pair's verdict against the task's practical difference (``margins``, default 0.02).
+    """Every task's pairs of ``controllers`` (non-oracle labels): the IQM difference, its
+    paired bootstrap interval at the Holm level, the sign test, and the verdict against the
+    task's practical difference (``margins``, default 0.02), as the module's docstring states.
     ``pairs_with``: only the pairs of that controller, one family per task (an entry evaluated
-    beside a suite's committed entries, whose own pairs keep their family)."""
+    beside a suite's committed entries, whose own pairs keep their family); its draws are those
+    it would have in the whole table (keyed streams)."""
     out = []
     present = dict.fromkeys(r["variant"] for r in rows)
     order = [v for v in (margins or {}) if v in present] + [v for v in present if v not in (margins or {})]
-    for t, task in enumerate(order):  # the config's order of tasks
-        grids = {c: score_grids([r for r in rows if r["variant"] == task], c) for c in controllers}
-        grids = {c: g[0] for c, g in grids.items() if g}
-        ids = {c: sorted({r["scenario"] for r in rows if r["variant"] == task and r["controller"] == c})
-               for c in grids}
-        pairs = []
+    seed_draw = {}  # an entry's seeds: one stream, the same draws in every task
+    for task in order:  # the config's order of tasks
+        mine = [r for r in rows if r["variant"] == task]
+        grids = {c: g[0] for c in controllers if (g := score_grids(mine, c))}
+        ids = {c: sorted({r["scenario"] for r in mine if r["controller"] == c}) for c in grids}
         combos = [(a, b) for a, b in itertools.combinations([c for c in controllers if c in grids], 2)
                   if pairs_with is None or pairs_with in (a, b)]
-        for k, (a, b) in enumerate(combos):
+        for a, b in combos:
             if ids[a] != ids[b]:
                 raise ValueError(f"{task}: {a} and {b} ran different scenarios; pairs need the same")
-            est, draws = paired_score_difference(grids[a], grids[b], samples, seed + 1000 * t + k)
+        if not combos:
+            continue
+        sc = scenario_draws(grids[combos[0][0]].shape[0], samples, keyed_rng(seed, task))
+        resampled = {}
+        for c in {x for pair in combos for x in pair}:
+            n_seeds = grids[c].shape[1]
+            if (c, n_seeds) not in seed_draw:
+                seed_draw[(c, n_seeds)] = seed_draws(n_seeds, samples, keyed_rng(seed, "seeds", c))
+            resampled[c] = np.asarray(iqm(crossed(grids[c], sc, seed_draw[(c, n_seeds)]), axis=1))
+        pairs = []
+        for a, b in combos:
+            draws = resampled[a] - resampled[b]
+            wins, losses, ties, sign_p = sign_record(grids[a], grids[b])
             pairs.append({"task": task, "controller_a": a, "controller_b": b,
-                          "median_difference": est, "p_bootstrap": bootstrap_p(draws),
-                          "pairs": int(grids[a].shape[0]), "_draws": draws})
-        undefined = [p for p in pairs if math.isnan(p["p_bootstrap"])]  # outside the family
-        for p in undefined:
-            p.pop("_draws")
-            p.update(ci_low=math.nan, ci_high=math.nan, ci_level=math.nan, significant=False)
-        pairs = [p for p in pairs if not math.isnan(p["p_bootstrap"])]
-        m, holding, level = len(pairs), True, 1 - ALPHA
-        for i, p in enumerate(sorted(pairs, key=lambda x: x["p_bootstrap"])):
-            if holding:  # after the first pair that does not differ, its level stays
-                level = 1 - ALPHA / (m - i)
-            lo, hi = np.quantile(p.pop("_draws"), [(1 - level) / 2, (1 + level) / 2],
-                                 method="inverted_cdf")
-            holding = holding and bool(lo > 0 or hi < 0)
-            p.update(ci_low=float(lo), ci_high=float(hi), ci_level=level,
-                     significant=holding)
+                          "iqm_difference": iqm(grids[a].ravel()) - iqm(grids[b].ravel()),
+                          "p_bootstrap": bootstrap_p(draws), "wins": wins, "losses": losses,
+                          "ties": ties, "sign_p": sign_p, "pairs": int(grids[a].shape[0]),
+                          "_draws": draws})
+        for p, adjusted in zip(pairs, holm([p["sign_p"] for p in pairs]), strict=True):
+            p["sign_p_holm"] = float(adjusted)
+        defined = [p for p in pairs if not math.isnan(p["p_bootstrap"])]
+        for p in pairs:  # an undefined score keeps its pair outside the family
+            if math.isnan(p["p_bootstrap"]):
+                p.pop("_draws")
+                p.update(ci_low=math.nan, ci_high=math.nan, ci_level=math.nan, significant=False)
+        _holm_intervals(defined)
         margin = (margins or {}).get(task, 0.02)
-        for p in pairs + undefined:
-            verdict = pair_verdict(p["ci_low"], p["ci_high"], p["significant"], margin)
+        for p in pairs:
+            verdict, by = pair_decision(p["ci_low"], p["ci_high"], p["significant"], margin,
+                                        p["iqm_difference"], p["sign_p_holm"] < ALPHA,
+                                        p["wins"], p["losses"])
             p.update(practical_difference=margin, practically_different=verdict == "different",
-                     equivalent=verdict == "equivalent", verdict=verdict)
-        out.extend(pairs + undefined)
+                     equivalent=verdict == "equivalent", verdict=verdict, decided_by=by)
+        out.extend(pairs)
     return out
 
 
+def _percent(v) -> str:
+    return f"{100 * v:.0f}" if isinstance(v, float | int) and math.isfinite(v) else "-"
+
+
+def _share(v) -> str:
+    text = _percent(v)
+    return text if text == "-" else text + " %"
+
+
+def _success_ci(r: dict) -> tuple[float, float]:
+    """A summary row's success interval: the tuple of a fresh summary, or the columns of a
+    committed one read back; NaN when the row has neither."""
+    ci = r.get("success_share_ci")
+    if isinstance(ci, tuple | list) and len(ci) == 2:
+        return float(ci[0]), float(ci[1])
+    return float(r.get("success_ci_low", math.nan)), float(r.get("success_ci_high", math.nan))
+
+
 def _cell(r: dict) -> str:
-    return f"{r['score']:.2f} [{r['score_ci_low']:.2f}, {r['score_ci_high']:.2f}]"
+    return (f"{r['score']:.2f} [{r['score_ci_low']:.2f}, {r['score_ci_high']:.2f}] · "
+            f"{_share(r.get('success_share'))}")
 
 
 def _verdict_counts(discrimination: list[dict], task: str) -> dict[str, int]:
@@ -167,6 +259,7 @@ def leaderboard(cfg, summary: list[dict], aggregate: list[dict], discrimination:
     order = sorted(controllers, key=lambda c: -agg[c]["score_iqm"])
     periods = {t: cfg.variant_env(variants[t]).plant()[1] for t in tasks}
     gaps = ceiling_gaps(rows, controllers, periods, [t for t in tasks if variants[t].score == "settling"])
+    taus = rank_agreement({k: r["score"] for k, r in by.items()}, tasks, scored, order)
     head = ("| task | " + " | ".join(order) + " | different | equivalent | undecided | ceiling |",
             "|" + "---|" * (len(order) + 5))
     csv_rows, blocks = [], {}
@@ -174,20 +267,23 @@ def leaderboard(cfg, summary: list[dict], aggregate: list[dict], discrimination:
         lines = list(head)
         for task in group:
             n = _verdict_counts(discrimination, task)
-            ceiling = (f"yes ({gaps[task]:.1f} periods)" if gaps.get(task, math.inf) <= CEILING_PERIODS
-                       else "-")
+            ceiling = f"yes ({gaps[task]:.1f} periods)" if at_ceiling(gaps.get(task, math.inf)) else "-"
             cells = [_cell(by[(task, c)]) if (task, c) in by else "-" for c in order]
             lines.append(f"| {task} | " + " | ".join(cells) + f" | {n['different']} | "
                          f"{n['equivalent']} | {n['undecided']} | {ceiling} |")
             for c in order:
                 if (task, c) in by:
                     r = by[(task, c)]
+                    lo, hi = _success_ci(r)
                     csv_rows.append({"task": task, "role": variants[task].role, "controller": c,
                                      "score": r["score"], "score_ci_low": r["score_ci_low"],
                                      "score_ci_high": r["score_ci_high"],
                                      "settled_share": r["settled_share"],
+                                     **{k: r.get(k, math.nan) for k in SUCCESS_KEYS},
+                                     "success_ci_low": lo, "success_ci_high": hi,
                                      "score_cvar10": worst_case(rows, task, c),
-                                     "ceiling_periods": gaps.get(task, math.nan)})
+                                     "ceiling_periods": gaps.get(task, math.nan),
+                                     "rank_agreement_tau": taus.get(task, math.nan)})
         blocks[role] = lines
     lines = blocks["scored"]
     lines.append(f"| **aggregate ({len(scored)} tasks)** | " + " | ".join(
@@ -209,16 +305,73 @@ def leaderboard(cfg, summary: list[dict], aggregate: list[dict], discrimination:
     if diagnostic:
         text += (" Diagnostic tasks, decided by construction for some entries and left out of "
                  "every aggregate:\n\n" + "\n".join(blocks["diagnostic"]) + "\n")
+    text += "\n" + _success_table(order, tasks, by, variants)
+    text += _seed_table(seed_aggregates([r for r in rows if r["controller"] in order], scored), order)
     text += "\n" + _worst_cases(order, tasks, rows) + "\n" + _left_out(by, scored, order)
     if budgets:
         text += "\n" + _budgets(budgets)
-    notes = [f"- **{v.label}**: no pair of entries is practically different. Kept because "
-             f"{v.kept_because or 'no reason was given (kept_because)'}"
-             for v in cfg.variants if v.label in tasks
-             and not _verdict_counts(discrimination, v.label)["different"]]
-    if notes:
-        text += "\nTasks on which no pair is practically different:\n\n" + "\n".join(notes) + "\n"
-    return text, csv_rows
+    return text + "\n" + _task_worth(cfg, tasks, scored, taus, discrimination), csv_rows
+
+
+def _success_table(order: list[str], tasks: list[str], by: dict, variants: dict) -> str:
+    lines = ["Success apart from speed: per task and entry the success rate with its 95 % interval "
+             "(a settling task: the settled share, every segment settled and no failure; a "
+             "tracking task, which never settles by design: the completed share, run to the end "
+             "without a failure), then over the successful episodes the median settling time and "
+             "the median final (steady-state) error.\n",
+             "| task | " + " | ".join(order) + " |", "|" + "---|" * (len(order) + 1)]
+    for task in tasks:
+        cells = []
+        for c in order:
+            r = by.get((task, c))
+            if r is None or "success_share" not in r:
+                cells.append("-")
+                continue
+            lo, hi = _success_ci(r)
+            t, e = (r.get(k, math.nan) for k in SUCCESS_KEYS[1:])
+            cells.append(f"{_share(r['success_share'])} [{_percent(lo)}, {_percent(hi)}] · "
+                         + (f"{t:.2f} s" if math.isfinite(t) else "- s")
+                         + " · " + (f"{e:.3g} mm" if math.isfinite(e) else "- mm"))
+        lines.append(f"| {task} ({variants[task].score}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _seed_table(per_seed: dict[str, dict[int, float]], order: list[str]) -> str:
+    entries = [c for c in order if c in per_seed]
+    if not entries:
+        return ""
+    seeds = sorted({s for c in entries for s in per_seed[c]})
+    lines = ["\nLearned entries by training seed: each seed's aggregate (the mean over the scored "
+             "tasks of the IQM of that seed's episodes; each seed is one trained policy), their "
+             "mean and their spread (max - min, with the range).\n",
+             "| entry | " + " | ".join(f"seed {s}" for s in seeds) + " | mean | spread |",
+             "|" + "---|" * (len(seeds) + 3)]
+    for c in entries:
+        v = per_seed[c]
+        lo, hi = min(v.values()), max(v.values())
+        lines.append(f"| {c} | " + " | ".join(f"{v[s]:.2f}" if s in v else "-" for s in seeds)
+                     + f" | {np.mean(list(v.values())):.2f} | {hi - lo:.2f} ({lo:.2f}-{hi:.2f}) |")
+    return "\n".join(lines) + "\n"
+
+
+def _task_worth(cfg, tasks: list[str], scored: list[str], taus: dict[str, float],
+                discrimination: list[dict]) -> str:
+    lines = ["What each task adds: the rank agreement with the other tasks (the Kendall tau-b "
+             "between the entries' scores on the task and their mean over the other scored "
+             "tasks; 1: it orders the entries as the others do) and whether every pair of "
+             "entries is a tie (equivalent) on it.\n",
+             "| task | role | rank agreement with the other tasks (Kendall tau) | every pair a tie |",
+             "|---|---|---|---|"]
+    for v in cfg.variants:
+        if v.label in tasks:
+            tau = taus.get(v.label, math.nan)
+            lines.append(f"| {v.label} | {v.role} | {f'{tau:.2f}' if math.isfinite(tau) else '-'} | "
+                         f"{'yes' if ties_every_pair(discrimination, v.label) else 'no'} |")
+    lines.append("\nWhy each task is kept (its kept_because):\n")
+    for v in cfg.variants:
+        if v.label in tasks and (v.kept_because or v.label in scored):
+            lines.append(f"- **{v.label}**: " + (v.kept_because or "no reason was given (kept_because)"))
+    return "\n".join(lines) + "\n"
 
 
 def _worst_cases(order: list[str], tasks: list[str], rows: list[dict]) -> str:
