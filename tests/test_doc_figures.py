@@ -13,9 +13,9 @@ from pipealign.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 
-AGGREGATE = """controller,variants,score_iqm,score_ci_low,score_ci_high,settled_share
-mpc.tuned,14,0.796788,0.779847,0.812774,0.5
-pid_pbvs,14,0.541,0.530,0.556,0.25
+AGGREGATE = """controller,variants,score_iqm,score_ci_low,score_ci_high,settled_share,diff_ci
+mpc.tuned,14,0.796788,0.779847,0.812774,0.5,"[-0.340000, -0.300000]"
+pid_pbvs,14,0.541,0.530,0.556,0.25,
 """
 PAIRS = """task,controller_a,controller_b,verdict
 nominal,a,b,different
@@ -66,6 +66,7 @@ def fig(spec: str, text: str = "?") -> str:
      "0.80 [0.78, 0.81]"),
     ("suite/aggregate.csv controller=pid_pbvs settled_share .0%", "25 %"),
     ("suite/aggregate.csv controller=pid_pbvs variants", "14"),
+    ("suite/aggregate.csv controller=mpc.tuned diff_ci .2f", "[-0.34, -0.30]"),
     ("suite/aggregate.csv variants=14.0 #", "2"),
     ("suite/discrimination.csv task=nominal verdict=different #", "1"),
     ("suite/discrimination.csv task=vibration #", "0"),
@@ -88,6 +89,8 @@ def test_a_value_marker_reads_its_cell(results, spec, expected):
     ("suite/aggregate.csv controller=mpc.tuned score_iqm d", "not a whole number"),
     ("suite/run.json timing.cpu_s", "no 'timing.cpu_s'"),
     ("../../outside.csv a=b c", "outside results/"),
+    ("configs/../../outside.yaml a", "outside configs/"),
+    ("configs/tuned/none.yaml params.gain", "configs/tuned/none.yaml does not exist"),
     ("suite/aggregate.csv 'controller=mpc", "does not parse"),
 ])
 def test_a_marker_that_cannot_be_read_is_one_line_naming_the_page_line(results, tmp_path, spec,
@@ -96,6 +99,14 @@ def test_a_marker_that_cannot_be_read_is_one_line_naming_the_page_line(results, 
     with pytest.raises(ValueError, match=re.escape(says)) as err:
         figs.stale([p], results)
     assert str(err.value).startswith("page.md:3: ") and "\n" not in str(err.value)
+
+
+def test_a_tuned_parameter_is_read_from_the_configs(results, tmp_path):
+    tuned = tmp_path / "configs" / "tuned"
+    tuned.mkdir(parents=True)
+    (tuned / "ibvs.yaml").write_text("params: {gain_zero: 3.5319, gain_inf: 4.8395}\n")
+    assert figs.resolve(figs.Results(results), "configs/tuned/ibvs.yaml params.gain_inf .2f") == (
+        "4.84", "configs/tuned/ibvs.yaml")
 
 
 def test_check_lists_each_stale_figure_and_refresh_rewrites_only_those(results, tmp_path):

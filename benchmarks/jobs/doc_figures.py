@@ -3,6 +3,9 @@
 A page quotes a result through a marker, an HTML comment that neither GitHub nor MkDocs
 renders, naming the file (relative to ``results/``) and what to read from it:
 
+A path starting ``configs/`` reads the repository's configs instead (the tuned parameters
+that ``pipealign tune`` wrote under ``configs/tuned/``).
+
 * a value, inline: ``<!--fig suite/aggregate.csv controller=mpc.tuned score_iqm .2f-->0.80<!--/fig-->``.
   The tokens (split as a shell splits, so a value may be quoted) are the file, any number of
   row filters ``column=value`` (exactly one row must match), the field, and an optional
@@ -10,7 +13,8 @@ renders, naming the file (relative to ``results/``) and what to read from it:
   one element of a list of records), ``VALUE[LOW,HIGH]`` for a value with its interval
   (``0.80 [0.78, 0.81]``), or ``#`` for the number of rows the filters match. The format is
   Python's (``.2f``, ``,d``, ``+.3f``); one ending in ``%`` writes a share in the docs'
-  style, a space before the sign (``.0%``: 0.453 -> ``45 %``); none writes the cell as stored.
+  style, a space before the sign (``.0%``: 0.453 -> ``45 %``); a cell stored as an interval,
+  ``[low, high]``, has each end formatted; no format writes the cell as stored.
 * a block, on lines of their own: ``<!--include suite/leaderboard.md table=1-->``, the
   included text, ``<!--/include-->``. The block is the ``table=N``-th table (default the
   first) of a markdown file, counted from the first line holding ``after=TEXT`` when given.
@@ -36,9 +40,12 @@ from pipealign.envs.files import atomic_write
 INLINE = re.compile(r"<!--fig (?P<spec>.*?)-->(?P<text>.*?)<!--/fig-->")
 BLOCK_BEGIN = re.compile(r"^<!--include (?P<spec>.*?)-->\s*$")
 BLOCK_END = "<!--/include-->"
+STORED_INTERVAL = re.compile(r"^\[(?P<low>[^,\]]+), *(?P<high>[^\]]+)\]$")
 CODE_SPAN = re.compile(r"(`+).+?\1")
 FENCE = re.compile(r"^\s*(```|~~~)")
 COUNT = "#"
+#: A path starting so is read from the repository's configs/ (the tuning studies' outputs).
+CONFIGS = "configs/"
 INTERVAL = re.compile(r"^(?P<value>[^\[\]]+)\[(?P<low>[^,\]]+),(?P<high>[^\]]+)\]$")
 
 
@@ -55,9 +62,14 @@ class Figure:
 
     def describe(self, root: Path) -> str:
         where = self.page.relative_to(root) if self.page.is_relative_to(root) else self.page
-        shown = self.text if "\n" not in self.text else f"{self.text.count(chr(10)) + 1}-line block"
+        held = self.text if "\n" not in self.text else f"{self.text.count(chr(10)) + 1}-line block"
         wanted = self.value if "\n" not in self.value else "its regenerated text"
-        return f"{where}:{self.line}: '{shown}' is '{wanted}' in results/{self.source}"
+        return f"{where}:{self.line}: '{held}' is '{wanted}' in {shown(self.source)}"
+
+
+def shown(name: str) -> str:
+    """A marker's file as the repository names it."""
+    return name if name.startswith(CONFIGS) else f"results/{name}"
 
 
 class Results:
@@ -69,11 +81,13 @@ class Results:
 
     def read(self, name: str) -> object:
         if name not in self._docs:
-            path = (self.dir / name).resolve()
-            if not path.is_relative_to(self.dir.resolve()):
-                raise ValueError(f"results/{name} is outside results/: name a file under it")
+            base = self.dir.parent if name.startswith(CONFIGS) else self.dir
+            top = base / "configs" if name.startswith(CONFIGS) else base
+            path = (base / name).resolve()
+            if not path.is_relative_to(top.resolve()):
+                raise ValueError(f"{shown(name)} is outside {top.name}/: name a file under it")
             if not path.is_file():
-                raise ValueError(f"results/{name} does not exist: name a committed results file")
+                raise ValueError(f"{shown(name)} does not exist: name a committed results file")
             text = path.read_text(encoding="utf-8")
             if path.suffix == ".csv":
                 self._docs[name] = list(csv.DictReader(text.splitlines()))
@@ -103,20 +117,20 @@ def _matches(record: dict, filters: dict[str, str]) -> bool:
 
 def _records(name: str, doc: object, filters: dict[str, str]) -> list[dict]:
     if not isinstance(doc, list) or not all(isinstance(r, dict) for r in doc):
-        raise ValueError(f"results/{name} holds no rows to filter: name a CSV file or a list")
+        raise ValueError(f"{shown(name)} holds no rows to filter: name a CSV file or a list")
     columns = {k for r in doc for k in r}
     for key in filters:
         if key not in columns:
-            raise ValueError(f"results/{name} has no column {key!r} (it has: "
+            raise ValueError(f"{shown(name)} has no column {key!r} (it has: "
                              f"{', '.join(sorted(columns))})")
     return [r for r in doc if _matches(r, filters)]
 
 
 def _one_row(name: str, doc: object, filters: dict[str, str]) -> dict:
     rows = _records(name, doc, filters)
-    shown = " ".join(f"{k}={v}" for k, v in filters.items()) or "(no filter)"
+    chosen = " ".join(f"{k}={v}" for k, v in filters.items()) or "(no filter)"
     if len(rows) != 1:
-        raise ValueError(f"{len(rows)} rows of results/{name} match {shown}: filter to exactly one")
+        raise ValueError(f"{len(rows)} rows of {shown(name)} match {chosen}: filter to exactly one")
     return rows[0]
 
 
@@ -129,16 +143,16 @@ def _field(name: str, doc: object, filters: dict[str, str], key: str) -> object:
         if isinstance(node, list):
             node = _one_row(name, node, filters)
         if not isinstance(node, dict) or part not in node:
-            raise ValueError(f"results/{name} has no {key!r} (no {part!r} there)")
+            raise ValueError(f"{shown(name)} has no {key!r} (no {part!r} there)")
         node = node[part]
     if isinstance(node, list) and filters:
-        raise ValueError(f"results/{name}'s {key!r} is a list: name a key inside its records")
+        raise ValueError(f"{shown(name)}'s {key!r} is a list: name a key inside its records")
     return node
 
 
 def _column(name: str, row: dict, key: str) -> object:
     if key not in row:
-        raise ValueError(f"results/{name} has no column {key!r} (it has: {', '.join(row)})")
+        raise ValueError(f"{shown(name)} has no column {key!r} (it has: {', '.join(row)})")
     return row[key]
 
 
@@ -147,6 +161,9 @@ def format_value(value: object, spec: str) -> str:
     when it reads as one."""
     if not spec:
         return str(value)
+    pair = STORED_INTERVAL.match(value) if isinstance(value, str) else None
+    if pair:  # a CSV cell holding an interval, "[low, high]": each end formatted
+        return f"[{format_value(pair['low'], spec)}, {format_value(pair['high'], spec)}]"
     if isinstance(value, str):
         try:
             value = float(value)
@@ -201,7 +218,7 @@ def markdown_table(text: str, name: str, table: int = 1, after: str | None = Non
     if after is not None:
         start = next((i for i, line in enumerate(lines) if after in line), -1)
         if start < 0:
-            raise ValueError(f"results/{name} has no line holding {after!r}")
+            raise ValueError(f"{shown(name)} has no line holding {after!r}")
     tables, current = [], []
     for line in lines[start:] + [""]:
         if line.lstrip().startswith("|"):
@@ -210,7 +227,7 @@ def markdown_table(text: str, name: str, table: int = 1, after: str | None = Non
             tables.append(current)
             current = []
     if not 1 <= table <= len(tables):
-        raise ValueError(f"results/{name} has {len(tables)} tables"
+        raise ValueError(f"{shown(name)} has {len(tables)} tables"
                          f"{f' after {after!r}' if after else ''}, not a table {table}")
     return "\n".join(tables[table - 1])
 
@@ -231,7 +248,7 @@ def include(results: Results, spec: str) -> tuple[str, str]:
         options[key] = value
     text = results.read(name)
     if not isinstance(text, str) or not name.endswith(".md"):
-        raise ValueError(f"results/{name} is not a markdown file: include a table of a .md file")
+        raise ValueError(f"{shown(name)} is not a markdown file: include a table of a .md file")
     try:
         table = int(options.get("table", "1"))
     except ValueError as exc:
