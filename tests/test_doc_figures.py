@@ -190,3 +190,57 @@ def test_every_figure_of_the_readme_and_docs_matches_the_committed_results():
     old = figs.stale(pages, REPO / "results")
     assert not old, "stale figures ('pipealign figures' rewrites them):\n" + "\n".join(
         f.describe(REPO) for f in old)
+
+
+# The guard: no score typed in the prose of these pages. A score-like figure is a two-decimal
+# number from 0.00 to 1.00 not followed by a unit, or a percentage.
+GUARDED = ["README.md", "docs/suite.md", "docs/training.md", "docs/benchmarks.md", "docs/index.md",
+           "docs/evaluate.md", "docs/tuning.md"]
+SCORE_LIKE = re.compile(r"(?<![\d.\w])(?:0\.\d\d|1\.00)(?!\d)"
+                        r"(?!\s*(?:-\s*[\d.]+\s*)?(?:mm|s|ms|Hz|/s|px|x|deg|m)\b)"
+                        r"|(?<![\d.])\d+(?:\.\d+)? ?%")
+#: Figures that look like scores and are not results: (pages, the phrase, why it stays typed).
+NOT_RESULTS = [
+    (GUARDED, r"95 %", "the intervals' level, a constant of the statistics"),
+    (["README.md"], r"(beyond|within) 0\.02", "the practical difference, a config value (suite.yaml)"),
+    (["docs/suite.md"], r"\(default 0\.02", "the practical difference's default"),
+    (["docs/suite.md"], r"worst 10 %", "CVaR's definition"),
+    (["docs/suite.md"], r"\+-20 %|\+-15 %|up to 30 % weaker", "a task's condition ranges (suite.yaml)"),
+    (["docs/training.md"], r"(gamma|lambda|tau) [\d.]+(-[\d.]+)?", "hyperparameters and their ranges"),
+    (["docs/suite.md", "docs/training.md"], r"r = 0\.99",
+     "issue 39's measurement of fast sensing against images, named there; no results file"),
+    (["docs/benchmarks.md"], r"target: 5 %|within 1 % of the speed limit|20 % dropped frames",
+     "a target, a metric's definition and a fault's size (configs)"),
+    (["docs/benchmarks.md"], r"\[0, 0\.04\] and\s+\[0\.49, 0\.54\] s",
+     "the time windows left out of the Fig. 7 comparison (seconds)"),
+    (["docs/evaluate.md"], r"\(0\.02 on the", "the lunette rig's control period, s (a constant)"),
+]
+
+
+def prose(text: str) -> str:
+    """``text`` without its markers' figures, included blocks, code blocks and code spans."""
+    text = re.sub(r"(?ms)^<!--include .*?-->$.*?^<!--/include-->$", "", text)
+    text = re.sub(r"<!--fig .*?-->.*?<!--/fig-->", "", text)
+    text = re.sub(r"(?ms)^\s*(```|~~~).*?^\s*\1", "", text)
+    return re.sub(r"(`+).+?\1", "", text)
+
+
+def test_no_score_is_typed_outside_a_marker_in_the_guarded_pages():
+    typed, used = [], set()
+    for name in GUARDED:
+        text = prose((REPO / name).read_text())
+        for k, (pages, phrase, _why) in enumerate(NOT_RESULTS):
+            if name in pages:
+                text, n = re.subn(phrase, "", text)
+                used |= {k} if n else set()
+        typed += [f"{name}: ...{text[max(0, m.start() - 50):m.end() + 10]!r}"
+                  for m in SCORE_LIKE.finditer(text)]
+    assert not typed, ("scores typed in the prose: make each a <!--fig--> marker "
+                       "(docs/reproducibility.md), or a constant in NOT_RESULTS:\n" + "\n".join(typed))
+    assert used == set(range(len(NOT_RESULTS))), "an allowed phrase no page holds any more: drop it"
+
+
+def test_the_guard_sees_a_typed_score_and_a_share(tmp_path):
+    text = prose("MPC scores 0.80 and settles 45 % of them; `0.80` in code, "
+                 f"{fig('x.csv a', '0.80')} in a marker, 0.25 mm and 0.50 s are not scores.")
+    assert [m[0] for m in SCORE_LIKE.finditer(text)] == ["0.80", "45 %"]
