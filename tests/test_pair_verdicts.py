@@ -230,3 +230,60 @@ def test_the_committed_tuned_proportional_laws_get_the_same_verdicts(committed):
     others = [c for c in keys if c not in ("pid_pbvs.tuned", "ibvs.tuned")]
     for task, c in itertools.product(tasks, others):
         assert verdict(task, "pid_pbvs.tuned", c) == verdict(task, "ibvs.tuned", c), (task, c)
+
+
+def test_the_leaderboard_shows_success_seeds_the_ceiling_and_why_each_task_stays():
+    from pipealign.benchmarks.analysis.suite import leaderboard
+    from pipealign.benchmarks.spec.config import BenchConfig
+
+    cfg = BenchConfig.model_validate({
+        "name": "m", "env": {"sensing": "fast", "resolution": 640},
+        "scenarios": {"kind": "random", "n": 4, "master_seed": 1},
+        "controllers": [{"name": "pid_pbvs"}, {"name": "mpc"}],
+        "variants": [{"label": "nominal", "kept_because": "the reference task"},
+                     {"label": "drift", "score": "tracking", "conditions": {"ramp_mm_s": [1.0, 2.0]}},
+                     {"label": "odd", "role": "diagnostic"}],
+        "run": {"report": "suite", "baseline": "pid_pbvs"}})
+    period = cfg.variant_env(cfg.variants[0]).plant()[1]
+    rows = []
+    for task in ("nominal", "drift", "odd"):
+        for i in range(4):
+            rows.append({"variant": task, "controller": "pid", "scenario": f"s{i}", "training_seed": 0,
+                         "score": 0.9, "settling_time_s": 1.0 + 2 * period, "oracle_settling_s": 1.0})
+            for seed, score in ((0, 0.8), (1, 0.4)):
+                rows.append({"variant": task, "controller": "learned", "scenario": f"s{i}",
+                             "training_seed": seed, "score": score, "settling_time_s": 3.0,
+                             "oracle_settling_s": 1.0})
+    summary = [{"task": t, "controller": "pid", "score": 0.9, "score_ci_low": 0.85, "score_ci_high": 0.95,
+                "settled_share": 1.0, "success_share": 1.0, "success_share_ci": (1.0, 1.0),
+                "settling_success_median_s": 1.04, "final_error_success_median_mm": 0.031}
+               for t in ("nominal", "drift", "odd")]
+    summary += [{"task": t, "controller": "learned", "score": 0.6, "score_ci_low": 0.4, "score_ci_high": 0.8,
+                 "settled_share": 0.7, "success_share": 0.7,
+                 "success_share_ci": "[0.500000, 0.900000]",  # a committed summary.csv read back
+                 "settling_success_median_s": 3.0, "final_error_success_median_mm": math.nan}
+                for t in ("nominal", "drift")]
+    summary.append({"task": "odd", "controller": "learned", "score": 0.6, "score_ci_low": 0.4,
+                    "score_ci_high": 0.8, "settled_share": 0.7})  # before the success keys
+    aggregate = [{"controller": c, "score_iqm": s, "score_ci_low": s, "score_ci_high": s,
+                  "poi_vs_baseline": math.nan, "poi_ci_low": math.nan, "poi_ci_high": math.nan}
+                 for c, s in (("pid", 0.9), ("learned", 0.6))]
+    disc = [{"task": t, "verdict": "different"} for t in ("nominal", "drift")] + [
+        {"task": "odd", "verdict": "equivalent"}]
+    text, board = leaderboard(cfg, summary, aggregate, disc, ["learned", "pid"], rows)
+    # A gap of two periods, as the floats compute it, is at the ceiling.
+    assert ("| nominal | 0.90 [0.85, 0.95] · 100 % | 0.60 [0.40, 0.80] · 70 % | 1 | 0 | 0 "
+            "| yes (2.0 periods) |") in text
+    assert "| odd | 0.90 [0.85, 0.95] · 100 % | 0.60 [0.40, 0.80] · - |" in text
+    assert ("| drift (tracking) | 100 % [100, 100] · 1.04 s · 0.031 mm "
+            "| 70 % [50, 90] · 3.00 s · - mm |") in text
+    assert "| learned | 0.80 | 0.40 | 0.60 | 0.40 (0.40-0.80) |" in text  # the scored tasks' seeds
+    assert "| pid |" not in text.split("Learned entries by training seed")[1].split("Worst")[0]
+    assert "- **nominal**: the reference task" in text
+    assert "- **drift**: no reason was given (kept_because)" in text and "- **odd**" not in text
+    assert "| odd | diagnostic | 1.00 | yes |" in text  # ranks as the scored tasks do
+    first = {(r["task"], r["controller"]): r for r in board}
+    assert first[("drift", "learned")]["success_ci_low"] == 0.5
+    assert first[("drift", "learned")]["settling_success_median_s"] == 3.0
+    assert math.isnan(first[("odd", "learned")]["success_share"])
+    assert "rank_agreement_tau" in first[("nominal", "pid")]

@@ -227,12 +227,17 @@ def _share(v) -> str:
 
 
 def _success_ci(r: dict) -> tuple[float, float]:
-    """A summary row's success interval: the tuple of a fresh summary, or the columns of a
-    committed one read back; NaN when the row has neither."""
+    """A summary row's success interval: the tuple of a fresh summary, or a committed
+    summary.csv's ``[low, high]`` read back; NaN when the row has neither."""
     ci = r.get("success_share_ci")
+    if isinstance(ci, str):
+        try:
+            ci = [float(x) for x in ci.strip("[] ").split(",")]
+        except ValueError:
+            ci = None
     if isinstance(ci, tuple | list) and len(ci) == 2:
         return float(ci[0]), float(ci[1])
-    return float(r.get("success_ci_low", math.nan)), float(r.get("success_ci_high", math.nan))
+    return math.nan, math.nan
 
 
 def _cell(r: dict) -> str:
