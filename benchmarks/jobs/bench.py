@@ -4,26 +4,38 @@ would do (``--dry-run``), and a results folder rebuilt from the episode store.
 A results folder is a pure function of its config's stored episodes (the runner stores them,
 ``reports.report.write_outputs`` writes the tables, report and plots from them), so ``report``
 rebuilds one without running an episode: after a change to a metric, a table or a plot, or
-when the tables were deleted.
+when the tables were deleted. ``report --from-episodes`` needs no store: it recomputes the
+statistics from the folder's own ``episodes.csv`` (:func:`rebuild_from_episodes`). Every bench
+records what it cost in ``run.json``'s ``timing`` (``provenance.RunClock``).
 """
 
 from __future__ import annotations
 
+import copy
+import csv
 import json
 import sys
 from collections import Counter
+from datetime import datetime, timezone
 from pathlib import Path
 
+from pipealign.benchmarks.analysis.episodes import COLUMNS, rows_from_csv
 from pipealign.benchmarks.analysis.summary import markdown_table, replicates_of_one_scenario
 from pipealign.benchmarks.jobs.outputs import check_bench_out, check_folder, is_committed
-from pipealign.benchmarks.reports.html_report import write_index
-from pipealign.benchmarks.reports.report import write_outputs
+from pipealign.benchmarks.reports.html_report import write_index, write_report
+from pipealign.benchmarks.reports.report import (
+    redraw_statistics_plots,
+    summary_note,
+    write_if_changed,
+    write_outputs,
+    write_tables,
+)
 from pipealign.benchmarks.running import runner
-from pipealign.benchmarks.running.provenance import provenance
+from pipealign.benchmarks.running.provenance import RunClock, git_state, provenance
 from pipealign.benchmarks.running.store import episode_path, read_stored
-from pipealign.benchmarks.spec.config import BenchConfig, first_error, load_bench_config
+from pipealign.benchmarks.spec.config import VERDICT_FIELDS, BenchConfig, first_error, load_bench_config
 from pipealign.benchmarks.spec.scenarios import scenarios
-from pipealign.envs.files import strict_json
+from pipealign.envs.files import atomic_write, strict_json
 from pipealign.envs.world.scenario import ScenarioSet
 
 #: Seconds an env step costs a worker, by sensing, as ``pipealign perf`` measured them on the
@@ -143,11 +155,27 @@ def run_bench(cfg: BenchConfig, out: Path, store: Path, workers: int | None = No
     ``out``; returns the stored episodes and the summary rows. What ``pipealign bench`` does,
     for a script (a controller the script registers takes part: see docs/evaluate.md)."""
     workers = workers or cfg.run.workers
+    clock = run_clock(cfg, Path(store), workers)
     origin = provenance(argv or ["run_bench", cfg.name])  # before any output is written
     origin["episode_code"] = episode_code(cfg)
     results = runner.run(cfg, Path(store), workers, progress=progress, backend=backend,
                          address=address, retry_failed=retry_failed)
-    return results, _write(Path(out), cfg, results, workers, origin)
+    summary = _write(Path(out), cfg, results, workers, origin)
+    add_timing(Path(out), clock)
+    return results, summary
+
+
+def run_clock(cfg: BenchConfig, store: Path, workers: int) -> RunClock:
+    """A clock on a run of ``cfg``'s episodes from ``store`` (``provenance.RunClock``)."""
+    return RunClock([episode_path(store, cfg.config_hash, t.key) for t in runner.tasks(cfg)], workers)
+
+
+def add_timing(out: Path, clock: RunClock) -> None:
+    """``run.json``'s ``timing`` (what the run cost: ``RunClock.record``), taken once its
+    report is written; not part of the config or its hash."""
+    record = json.loads((out / "run.json").read_text())
+    record["timing"] = clock.record()
+    atomic_write(out / "run.json", strict_json(record, indent=1))
 
 
 def episode_code(cfg: BenchConfig) -> dict[str, str]:
@@ -252,6 +280,10 @@ def rebuild(folder: Path, store: Path, out: Path | None = None, workers: int | N
 
 def report_command(args) -> int:
     out = Path(args.out) if args.out else Path(args.dir)
+    from_episodes = getattr(args, "from_episodes", False)
+    if getattr(args, "config", None) and not from_episodes:
+        raise ValueError("--config: only with --from-episodes (a rebuild from the store reads "
+                         "the config recorded in run.json)")
     if out.resolve() != Path(args.dir).resolve():  # elsewhere: not over another run's folder
         check_bench_out(out, read_run(Path(args.dir))[0].name)
     elif not args.out and is_committed(out):
@@ -259,9 +291,144 @@ def report_command(args) -> int:
                          f"it: say so with --out {args.dir}, or rebuild a copy with --out "
                          f"runs/{out.name}")
     check_folder(out, "--out" if args.out else "DIR")
+    if from_episodes:
+        rows, redrawn = rebuild_from_episodes(Path(args.dir), out, args.config, ["pipealign", *args.argv])
+        index = _index(out)
+        print(f"rebuilt {out}/'s tables from the {len(rows)} episodes of episodes.csv (none run; "
+              f"{len(redrawn)} plot(s) redrawn to other bytes; trajectories untouched)"
+              + (f", {index}" if index else ""))
+        return 0
     results = rebuild(Path(args.dir), Path(args.store), out, args.workers, ["pipealign", *args.argv])
     index = _index(out)
     failed = sum(not r["ok"] for r in results.values())
     print(f"rebuilt {out}/ from {len(results)} stored episodes ({failed} failed; none run)"
           + (f", {index}" if index else ""))
     return 0
+
+
+#: The files of a results folder drawn from trajectories or the training runs, which
+#: --from-episodes cannot redraw: copied as they are into another --out.
+TRAJECTORY_FILES = ("trajectories.npz", "inspect.npz", "overlay.png", "learning_curves.png",
+                    "fig7_*.png", "failure_*.png")
+
+
+def verdict_config(cfg: BenchConfig, record: dict, config: str | Path | None) -> tuple[BenchConfig, str]:
+    """``cfg`` (the recorded config) with each task's verdict fields (``VERDICT_FIELDS``: role,
+    kept_because, practical_difference and its reason, purpose; no episode reads them) taken
+    from the current config file: ``config``, or by default ``configs/<name>.yaml`` when it
+    exists and hashes as the episodes' config. Returns it and where its verdict fields come
+    from, in words. ValueError when ``config`` hashes otherwise (its episodes are other ones)."""
+    path = Path(config) if config else Path("configs") / f"{cfg.name}.yaml"
+    if config is None and not path.is_file():
+        return cfg, f"the recorded config's (no {path})"
+    try:
+        current = load_bench_config(path)
+    except ValueError as exc:
+        if config is not None:
+            raise ValueError(f"--config {path}: {exc}") from None
+        return cfg, f"the recorded config's ({path} does not load: {str(exc).splitlines()[0]})"
+    if current.config_hash != record["config_hash"]:
+        if config is not None:
+            raise ValueError(f"--config {path}: its config hash is {current.config_hash}, the "
+                             f"episodes' {record['config_hash']}: it describes other episodes; "
+                             "name the config they ran, or leave --config out")
+        return cfg, (f"the recorded config's ({path} hashes to {current.config_hash}, the "
+                     f"episodes' config to {record['config_hash']})")
+    doc = copy.deepcopy(record["config"])
+    now = {v["label"]: v for v in current.record()["variants"]}
+    for v in doc["variants"]:
+        for key in VERDICT_FIELDS:  # record() leaves a field at its default out
+            if key in now[v["label"]]:
+                v[key] = now[v["label"]][key]
+            else:
+                v.pop(key, None)
+    merged = BenchConfig.model_validate(doc)
+    if merged.config_hash != record["config_hash"]:  # verdict fields are outside the hash
+        raise ValueError(f"{path}: its verdict fields change the config hash (a version whose "
+                         "hash covers them): rebuild from the episode store")
+    return merged, str(path)
+
+
+def episode_rows(folder: Path, cfg: BenchConfig) -> list[dict]:
+    """``folder/episodes.csv`` typed (``rows_from_csv``), in its order; ValueError when it is
+    missing, lacks a column this version reads, or holds other episodes than ``cfg``'s tasks."""
+    path = Path(folder) / "episodes.csv"
+    try:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            records, header = list(reader), reader.fieldnames or []
+    except FileNotFoundError:
+        raise ValueError(f"{path}: not there, and --from-episodes reads it: rebuild from the "
+                         "episode store (pipealign report without --from-episodes)") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{path}: cannot read it ({exc})") from None
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise ValueError(f"{path}: no column {missing[0]!r} (written by an older version): "
+                         "rebuild from the episode store (pipealign report without --from-episodes)")
+    try:
+        rows = rows_from_csv(records)
+    except ValueError as exc:
+        raise ValueError(f"{path}: not a number where one belongs ({exc})") from None
+    have = [(r["variant"], r["controller"], r["scenario"], r["training_seed"]) for r in rows]
+    want = {t.key for t in runner.tasks(cfg)}
+    if len(have) != len(want) or set(have) != want:
+        extra = sorted(map(str, set(have) - want))[:1] or ["none"]
+        lost = sorted(map(str, want - set(have)))[:1] or ["none"]
+        raise ValueError(f"{path}: {len(have)} rows, not the {len(want)} episodes of its "
+                         f"config (not in the config: {extra[0]}; not in the table: {lost[0]}): "
+                         "rerun pipealign bench")
+    return rows
+
+
+def _fig7_section(summary_md: Path) -> str:
+    """The Fig. 7 section of a summary.md (drawn from a trajectory): kept as it is."""
+    text = summary_md.read_text() if summary_md.is_file() else ""
+    at = text.find("\n## Fig. 7")
+    return text[at + 1:] if at >= 0 else ""
+
+
+def rebuild_from_episodes(folder: Path, out: Path | None = None, config: str | Path | None = None,
+                          argv: list[str] | None = None) -> tuple[list[dict], list[str]]:
+    """Recompute a results folder's statistics from its own ``episodes.csv`` and ``run.json``,
+    with no episode store: ``summary.csv``/``.md``, ``aggregate.csv``, a suite's
+    ``discrimination.csv`` and leaderboard, ``report.html`` and the plots drawn from the rows
+    (``plots.statistics_plots``), a PNG rewritten only when its bytes change. The trajectories
+    (``trajectories.npz``, ``inspect.npz``) and the plots drawn from them stay as they are
+    (copied as they are into another ``out``), and so does summary.md's Fig. 7 section.
+
+    Each task's verdict fields come from the current config (:func:`verdict_config`; one line
+    on stderr says which). ``run.json`` keeps the episodes' provenance (``git_commit``, ...,
+    what ``pipealign reproduce`` and ``code_drift`` read) and gains ``tables``: the commit,
+    dirty flag and version that recomputed the statistics, ``from: episodes.csv``, the time.
+
+    episodes.csv holds 6 decimals, so the statistics can differ from a rebuild from the store
+    (full precision) in the 6th decimal. Returns the rows and the plots redrawn."""
+    import pipealign
+
+    folder = Path(folder)
+    out = Path(out) if out else folder
+    cfg, record = read_run(folder)
+    cfg, source = verdict_config(cfg, record, config)
+    print(f"verdict fields ({', '.join(VERDICT_FIELDS)}): {source}", file=sys.stderr)
+    rows = episode_rows(folder, cfg)
+    fig7 = _fig7_section(folder / "summary.md")
+    if cfg.fig7 is not None and not fig7:
+        print(f"note: {folder}/summary.md has no Fig. 7 section to keep; a rebuild from the "
+              "store draws it", file=sys.stderr)
+    out.mkdir(parents=True, exist_ok=True)
+    if out.resolve() != folder.resolve():  # a complete folder: episodes, trajectories, record
+        for name in ("episodes.csv", *TRAJECTORY_FILES):
+            for f in sorted(folder.glob(name)):
+                write_if_changed(out / f.name, f.read_bytes())
+    summary, aggregate = write_tables(out, cfg, rows, fig7)
+    state = git_state()
+    record = {**record, "config": cfg.record(), "tables": {
+        "from": "episodes.csv", "git_commit": state["git_commit"], "git_dirty": state["git_dirty"],
+        "git_dirty_paths": state["git_dirty_paths"], "version": pipealign.__version__,
+        "time": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "command_line": argv or ["rebuild_from_episodes", str(folder)], "verdict_fields": source}}
+    atomic_write(out / "run.json", strict_json(record, indent=1))
+    redrawn, _ = redraw_statistics_plots(out, cfg, rows, summary, aggregate)
+    write_report(out, cfg, summary, aggregate, record, summary_note(cfg))
+    return rows, redrawn

@@ -41,7 +41,7 @@ from pipealign.benchmarks.analysis.suite import (
     suite_summary_rows,
 )
 from pipealign.benchmarks.analysis.summary import summary_rows
-from pipealign.benchmarks.jobs.bench import read_run
+from pipealign.benchmarks.jobs.bench import add_timing, read_run, run_clock
 from pipealign.benchmarks.jobs.outputs import check_entry_out, check_folder, check_new_file
 from pipealign.benchmarks.reports.report import csv_text, tuning_budgets, write_outputs
 from pipealign.benchmarks.running import runner
@@ -217,6 +217,7 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
 
     out = check_entry_out(out, key, suite_cfg.config_hash, results)  # before any episode
     check_folder(store, "--store")
+    clock = run_clock(entry_cfg, Path(store), workers or entry_cfg.run.workers)
     origin = provenance(argv or ["evaluate", spec])  # before any output is written
     results_ = runner.run(entry_cfg, Path(store), workers or entry_cfg.run.workers, progress=progress)
     sset = ScenarioSet(name=entry_cfg.name, scenarios=tuple(split_scenarios(entry_cfg)))
@@ -234,6 +235,7 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
     atomic_write(out / "run.json", strict_json(run, indent=1))
     mine = rows_from_csv(_read_csv(out / "episodes.csv"))
     text = merge(suite_cfg, [results, out], out)
+    add_timing(out, clock)  # the run, its folder and the merged tables
     return Evaluation(out, key, mine, text)
 
 

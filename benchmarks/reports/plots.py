@@ -173,6 +173,27 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     ax[0].legend(fontsize=7)
     fig.tight_layout()
     save_png(fig, out / "overlay.png")
+    failures(out, results, rows, inspected or [False] * len(rows))
+    learning_curves(out / "learning_curves.png", cfg)
+    statistics_plots(out, cfg, rows, summary, aggregate)
+
+
+def statistics_plots(out: Path, cfg, rows: list[dict], summary: list[dict],
+                     aggregate: list[dict] | None = None) -> None:
+    """The plots drawn from the episode rows and their statistics alone (box plots, settled
+    share, profiles, a suite's aggregate and task scores, the sweep): what ``pipealign report
+    --from-episodes`` redraws without the trajectories."""
+    boxplots(out / "boxplots.png", rows)
+    settled_share(out / "settled.png", rows)
+    profiles(out / "profiles.png", rows)
+    if cfg.run.report == "suite" and aggregate:
+        suite_plots(out, cfg, rows, aggregate)
+    if len({r["variant"] for r in summary}) > 1:
+        sweep(out / "sweep.png", summary)
+
+
+def boxplots(path: Path, rows: list[dict]) -> None:
+    """Per controller, the normalized score and the steady-state error of every episode."""
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
     # Every episode: a censored one scores 0; a failed one has no steady state and is counted.
@@ -187,15 +208,7 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
                                        + ", ".join(f"{c} {n}" for c, n in missing.items() if n)))
         ax[i].tick_params(axis="x", rotation=30, labelsize=7)
     fig.tight_layout()
-    save_png(fig, out / "boxplots.png")
-    settled_share(out / "settled.png", rows)
-    profiles(out / "profiles.png", rows)
-    failures(out, results, rows, inspected or [False] * len(rows))
-    if cfg.run.report == "suite" and aggregate:
-        suite_plots(out, cfg, rows, aggregate)
-    learning_curves(out / "learning_curves.png", cfg)
-    if len({r["variant"] for r in summary}) > 1:
-        sweep(out / "sweep.png", summary)
+    save_png(fig, path)
 
 
 def learning_curves(path: Path, cfg) -> None:

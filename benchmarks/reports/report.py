@@ -165,6 +165,27 @@ def write_suite_tables(out: Path, cfg: BenchConfig, rows: list[dict], table: lis
     atomic_write(out / "leaderboard.csv", csv_text(board, list(dict.fromkeys(k for r in board for k in r))))
 
 
+def write_tables(out: Path, cfg: BenchConfig, rows: list[dict], fig7: str = "") -> tuple[list[dict],
+                                                                                     list[dict]]:
+    """The statistical files of a results folder from its episode rows: ``summary.csv``,
+    ``aggregate.csv``, a suite's ``discrimination.csv`` and leaderboard, and ``summary.md``
+    (``fig7``: its Fig. 7 section, drawn from a trajectory). Returns the summary rows (one per
+    variant and controller) and the aggregate's."""
+    summary = summary_rows(rows, cfg)
+    scored = [v.label for v in variants(cfg) if v.role == "scored"]
+    aggregate = aggregate_rows(rows, cfg.run.baseline, cfg.run.bootstrap_samples, cfg.run.seed + 101,
+                               scored)
+    table = suite_summary_rows(summary) if cfg.run.report == "suite" else summary
+    atomic_write(out / "summary.csv", csv_text(table, list(dict.fromkeys(k for r in table for k in r))))
+    atomic_write(out / "aggregate.csv", csv_text(aggregate, AGGREGATE_COLUMNS))
+    if cfg.run.report == "suite":
+        write_suite_tables(out, cfg, rows, table, aggregate)
+    atomic_write(out / "summary.md", f"# {cfg.name}: benchmark summary\n\n" + summary_note(cfg)
+                 + markdown_table(summary, replicates_of_one_scenario(cfg)) + "\n"
+                 + ("\n" + fig7 if fig7 else ""))
+    return summary, aggregate
+
+
 def _stored_dtype(name: str, small: bool):
     """float32 for a trajectory's samples (t_s stays float64), float16 for those of an episode
     kept only for inspection (times within 4 ms, a fifth of a period; segment starts float32)."""
@@ -217,20 +238,9 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     limits = lunette_limits(cfg)
     references = tracking_references(cfg)
     rows = [episode_row(k, results[k], bounds, cfg, limits, references) for k in keys]
-    summary = summary_rows(rows, cfg)
-    scored = [v.label for v in variants(cfg) if v.role == "scored"]
-    aggregate = aggregate_rows(rows, cfg.run.baseline, cfg.run.bootstrap_samples, cfg.run.seed + 101,
-                               scored)
     atomic_write(out / "episodes.csv", csv_text(rows, COLUMNS))
-    table = suite_summary_rows(summary) if cfg.run.report == "suite" else summary
-    atomic_write(out / "summary.csv", csv_text(table, list(dict.fromkeys(k for r in table for k in r))))
-    atomic_write(out / "aggregate.csv", csv_text(aggregate, AGGREGATE_COLUMNS))
-    if cfg.run.report == "suite":
-        write_suite_tables(out, cfg, rows, table, aggregate)
-    replicates = replicates_of_one_scenario(cfg)
     fig7 = fig7_report(out, cfg, results)  # the paper's figure against a run, if asked for
-    atomic_write(out / "summary.md", f"# {cfg.name}: benchmark summary\n\n" + summary_note(cfg)
-                 + markdown_table(summary, replicates) + "\n" + ("\n" + fig7 if fig7 else ""))
+    summary, aggregate = write_tables(out, cfg, rows, fig7)
     several = len({k[0] for k in keys}) > 1
     tracking = {v.label for v in variants(cfg) if v.score == "tracking"}
     kept = kept_trajectories(cfg.run.trajectories, keys, rows, tracking)
@@ -268,3 +278,34 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     plot_all(out, cfg, results, rows, summary, [inspected(r, tracking) for r in rows], aggregate)
     write_report(out, cfg, summary, aggregate, record, summary_note(cfg))
     return rows, summary
+
+
+def write_if_changed(path: Path, data: bytes) -> bool:
+    """Write ``data`` to ``path`` (atomically) unless the file there already holds these bytes;
+    whether it wrote. A committed binary redrawn to the same bytes then stays as it is."""
+    try:
+        if path.read_bytes() == data:
+            return False
+    except OSError:  # not there (or unreadable): written
+        pass
+    atomic_write(path, data)
+    return True
+
+
+def redraw_statistics_plots(out: Path, cfg: BenchConfig, rows: list[dict], summary: list[dict],
+                            aggregate: list[dict]) -> tuple[list[str], list[str]]:
+    """Redraw the plots drawn from the rows and their statistics (``plots.statistics_plots``)
+    into a scratch folder, then copy into ``out`` only those whose bytes differ (matplotlib's
+    Agg PNGs carry no date and ``save_png`` drops the version, so the same figure is the same
+    bytes). The plots drawn from trajectories are not touched. Returns the names rewritten and
+    those left as they were."""
+    import tempfile
+
+    from pipealign.benchmarks.reports.plots import statistics_plots
+
+    rewritten, unchanged = [], []
+    with tempfile.TemporaryDirectory(prefix="pipealign-plots-") as scratch:
+        statistics_plots(Path(scratch), cfg, rows, summary, aggregate)
+        for png in sorted(Path(scratch).glob("*.png")):
+            (rewritten if write_if_changed(out / png.name, png.read_bytes()) else unchanged).append(png.name)
+    return rewritten, unchanged

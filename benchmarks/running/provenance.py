@@ -21,6 +21,7 @@ import platform
 import re
 import subprocess
 import sys
+import time
 from importlib import metadata
 from pathlib import Path
 
@@ -156,3 +157,88 @@ def numerics_warnings(dirs: list[str]) -> list[str]:
             out.append(f"warning: {dirs[0]} and {d} may not share their numerics, so they agree "
                        "within the stated tolerances, not to the bit: " + "; ".join(diff))
     return out
+
+
+def _proc_stat(pid: str) -> list[str] | None:
+    """``/proc/<pid>/stat``'s fields after the command's name (state, ppid, ...); None when
+    the process is gone or there is no /proc."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return text[text.rfind(")") + 2:].split()
+
+
+def _descendants_cpu_s() -> float:
+    """User + system seconds of this process's live descendants, each with the children it has
+    waited for (``/proc``: 0 where there is none). A pool's workers are its forkserver's
+    children, which this process never waits for: ``os.times`` alone would miss them."""
+    try:
+        pids = [p for p in os.listdir("/proc") if p.isdigit()]
+    except OSError:
+        return 0.0
+    stats = {p: s for p in pids if (s := _proc_stat(p)) is not None}
+    children: dict[str, list[str]] = {}
+    for pid, s in stats.items():
+        children.setdefault(s[1], []).append(pid)
+    total, todo = 0.0, list(children.get(str(os.getpid()), []))
+    while todo:
+        pid = todo.pop()
+        s = stats[pid]
+        total += sum(int(x) for x in s[11:15])  # utime, stime, cutime, cstime
+        todo += children.get(pid, [])
+    return total / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_seconds() -> float:
+    """User + system CPU seconds so far of this process, the children it waited for and its
+    live descendants (a pool's workers included)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system + _descendants_cpu_s()
+
+
+def _load_1m() -> float | None:
+    try:
+        return round(os.getloadavg()[0], 2)
+    except OSError:  # not available on this system
+        return None
+
+
+def _signature(path: Path) -> tuple:
+    """What identifies a stored episode's files (inode, mtime, size; ``store.py``'s suffixes):
+    an episode that ran is written anew, under a new inode."""
+    out = []
+    for suffix in (".npz", ".failed.json"):
+        try:
+            st = path.with_suffix(suffix).stat()
+            out.append((st.st_ino, st.st_mtime_ns, st.st_size))
+        except OSError:
+            out.append(None)
+    return tuple(out)
+
+
+class RunClock:
+    """What a run costs, from its start to :meth:`record`: started on the store files of its
+    episodes (``store.episode_path``, without suffix) and the number of workers."""
+
+    def __init__(self, episode_files: list[Path], workers: int):
+        self.files, self.workers = list(episode_files), workers
+        self.before = [_signature(p) for p in self.files]
+        self.load_start = _load_1m()
+        self.cpu_start = cpu_seconds()
+        self.wall_start = time.perf_counter()
+
+    def record(self) -> dict:
+        """``wall_s`` (the run: episodes and report), ``cpu_s`` (user + system of this process
+        and its descendants: a remote Ray cluster's is not seen), ``workers``, ``cpu_count``,
+        ``load_1m_start`` / ``_end`` (``os.getloadavg``: what else the machine ran), and
+        ``episodes_run`` / ``episodes_reused``: a stored episode whose files are unchanged was
+        reused, any other ran (its files are written anew)."""
+        wall = time.perf_counter() - self.wall_start
+        cpu = max(cpu_seconds() - self.cpu_start, 0.0)
+        reused = sum(a == b and a != (None, None)
+                     for a, b in zip(self.before, map(_signature, self.files), strict=True))
+        return {"wall_s": round(wall, 3), "cpu_s": round(cpu, 3), "workers": self.workers,
+                "cpu_count": os.cpu_count() or 1, "load_1m_start": self.load_start,
+                "load_1m_end": _load_1m(), "episodes_run": len(self.files) - reused,
+                "episodes_reused": reused}

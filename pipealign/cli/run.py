@@ -36,6 +36,14 @@ def report_arguments(p: argparse.ArgumentParser) -> None:
                    "itself; refused as bench's --out is)")
     p.add_argument("--workers", type=workers, default=None,
                    help="processes for the segments' time-optimal bounds (default: the config's)")
+    p.add_argument("--from-episodes", action="store_true", help="no episode store: recompute "
+                   "the statistics (summary, aggregate, a suite's discrimination and "
+                   "leaderboard, report.html, the plots drawn from them) from DIR's own "
+                   "episodes.csv (6 decimals); trajectories and their plots are kept as they are")
+    p.add_argument("--config", default=None, help="with --from-episodes: the config whose "
+                   "tasks' verdict fields (role, practical_difference, purpose, ...) the tables "
+                   "use; it must hash as the episodes' config (default configs/<name>.yaml when "
+                   "it does, else the recorded config)")
 
 
 def compare_arguments(p: argparse.ArgumentParser) -> None:
@@ -90,8 +98,9 @@ def reproduce_arguments(p: argparse.ArgumentParser) -> None:
 VERBS = (
     Verb("bench", "run a benchmark config: every controller on every scenario",
          bench_arguments, job("jobs.bench", "bench_command")),
-    Verb("report", "rebuild a results folder's tables, report and plots from the episode store "
-         "(runs nothing)", report_arguments, job("jobs.bench", "report_command")),
+    Verb("report", "rebuild a results folder's tables, report and plots from the episode store, "
+         "or its statistics from its episodes.csv (runs nothing)", report_arguments,
+         job("jobs.bench", "report_command")),
     Verb("compare", "side-by-side table of benchmark output folders", compare_arguments, cmd_compare),
     Verb("index", "results/index.html: the suite's leaderboard, then every shipped benchmark",
          index_arguments, cmd_index),
