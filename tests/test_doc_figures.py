@@ -146,6 +146,14 @@ def test_a_block_that_cannot_be_read_is_refused(results, tmp_path, marker, says)
         figs.stale([p], results)
 
 
+def test_a_marker_that_starts_a_line_is_refused(results, tmp_path):
+    # A comment at a line's start is an HTML block: the paragraph would end before it.
+    p = page(tmp_path, "MPC scores\n  " + fig("suite/aggregate.csv controller=mpc.tuned score_iqm .2f")
+             + " on the aggregate\n")
+    with pytest.raises(ValueError, match="page.md:2: a marker starts the line"):
+        figs.stale([p], results)
+
+
 def test_an_unterminated_block_is_refused(results, tmp_path):
     p = page(tmp_path, "x\n<!--include suite/leaderboard.md-->\n| a |\n")
     with pytest.raises(ValueError, match=r"page.md:2: .* has no <!--/include-->"):
@@ -162,9 +170,9 @@ def test_markers_in_code_are_examples_never_read(results, tmp_path):
 
 def test_a_bad_marker_leaves_every_page_as_it_was(results, tmp_path):
     first = tmp_path / "a.md"
-    first.write_text(fig("suite/aggregate.csv controller=pid_pbvs score_iqm .2f", "0.55"))
+    first.write_text("PID " + fig("suite/aggregate.csv controller=pid_pbvs score_iqm .2f", "0.55"))
     second = tmp_path / "b.md"
-    second.write_text(fig("suite/aggregate.csv controller=nobody score_iqm .2f", "0.55"))
+    second.write_text("nobody " + fig("suite/aggregate.csv controller=nobody score_iqm .2f", "0.55"))
     with pytest.raises(ValueError, match="b.md:1"):
         figs.refresh([first, second], results)
     assert "0.55" in first.read_text()
@@ -172,14 +180,14 @@ def test_a_bad_marker_leaves_every_page_as_it_was(results, tmp_path):
 
 def test_the_verb_exits_1_on_stale_figures_and_2_on_a_bad_marker(tmp_path, capsys):
     # The verb reads the repository's results/: a page of figures that cannot match them.
-    stale_page = page(tmp_path, fig("suite/aggregate.csv controller=mpc.tuned variants",
-                                    "no such count"))
+    stale_page = page(tmp_path, "tasks: " + fig("suite/aggregate.csv controller=mpc.tuned variants",
+                                                "no such count"))
     assert main(["figures", "--check", str(stale_page)]) == 1
     out = capsys.readouterr()
     assert "page.md:1: 'no such count' is '" in out.out and "1 stale figure" in out.err
     assert stale_page.read_text().endswith("no such count<!--/fig-->")
     bad = tmp_path / "bad.md"
-    bad.write_text(fig("suite/aggregate.csv controller=nobody variants"))
+    bad.write_text("tasks: " + fig("suite/aggregate.csv controller=nobody variants"))
     assert main(["figures", "--check", str(bad)]) == 2
     assert "bad.md:1: 0 rows of results/suite/aggregate.csv" in capsys.readouterr().err
     assert main(["figures", str(tmp_path / "absent.md")]) == 2

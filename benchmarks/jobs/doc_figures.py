@@ -19,7 +19,9 @@ that ``pipealign tune`` wrote under ``configs/tuned/``).
   included text, ``<!--/include-->``. The block is the ``table=N``-th table (default the
   first) of a markdown file, counted from the first line holding ``after=TEXT`` when given.
 
-Markers inside code spans and fenced code blocks are examples, never read. :func:`refresh`
+Markers inside code spans and fenced code blocks are examples, never read. A value marker
+never starts a line: CommonMark and MkDocs read a comment there as an HTML block, which ends
+the paragraph. :func:`refresh`
 rewrites every marked figure from the files; :func:`stale` lists those that differ. A marker
 naming a missing file, row, column or table is a ValueError naming the page's line.
 """
@@ -41,6 +43,7 @@ INLINE = re.compile(r"<!--fig (?P<spec>.*?)-->(?P<text>.*?)<!--/fig-->")
 BLOCK_BEGIN = re.compile(r"^<!--include (?P<spec>.*?)-->\s*$")
 BLOCK_END = "<!--/include-->"
 STORED_INTERVAL = re.compile(r"^\[(?P<low>[^,\]]+), *(?P<high>[^\]]+)\]$")
+LINE_START = re.compile(r"^\s*<!--fig ")
 CODE_SPAN = re.compile(r"(`+).+?\1")
 FENCE = re.compile(r"^\s*(```|~~~)")
 COUNT = "#"
@@ -290,6 +293,9 @@ def scan(page: Path, results: Results) -> tuple[list[Figure], str]:
             i = end + 1
             continue
         code = _code_spans(line)
+        if LINE_START.match(line):
+            raise ValueError(f"{where}:{i + 1}: a marker starts the line, which Markdown reads as "
+                             "an HTML block that ends the paragraph: move a word before it")
         pieces, last = [], 0
         for m in INLINE.finditer(line):
             if any(a <= m.start() < b for a, b in code):
