@@ -117,7 +117,11 @@ def test_the_verdict_rule(args, want):
     assert pair_decision(*args) == want
 
 
-def test_a_consistent_tiny_win_is_equivalent_and_a_contradicting_record_is_not_read():
+def test_a_learned_entrys_consistent_record_does_not_decide_its_pair():
+    """Seeds far apart whose mean beats B by a hair in every scenario: the record is consistent
+    over scenarios, but another training run could land anywhere in the seeds' spread, so only
+    the interval (which holds that spread) may decide: undecided. The same per-scenario means
+    as one seed are consistent and small: not different."""
     rng = np.random.default_rng(8)
     base = rng.uniform(0.55, 0.65, 30)
     spread = np.array([-0.2, -0.1, 0.0, 0.1, 0.2])  # seeds far apart, their mean 0
@@ -126,7 +130,10 @@ def test_a_consistent_tiny_win_is_equivalent_and_a_contradicting_record_is_not_r
     assert (r["wins"], r["losses"]) == (30, 0) and r["sign_p_holm"] < 1e-6
     assert not r["ci_low"] >= -0.02 or not r["ci_high"] <= 0.02  # the interval alone: undecided
     assert abs(r["iqm_difference"]) < 0.02
-    assert (r["verdict"], r["decided_by"]) == ("equivalent", "sign test")
+    assert (r["verdict"], r["decided_by"]) == ("undecided", "")
+    one = discrimination_rows(_rows("t", "a", tiny.mean(axis=1)) + _rows("t", "b", base), ["a", "b"],
+                              2000, 2)[0]
+    assert one["verdict"] == "equivalent"
     # Most scenarios a hair worse, a few much better: the record says B, the IQMs say A.
     c = base - 0.001
     c[np.argsort(base)[12:18]] += 0.4  # middle scenarios, inside both IQMs' windows

@@ -28,7 +28,9 @@ outputs it writes:
   ``scipy.stats.binomtest`` on wins + losses (two-sided; 1 with none), Holm-adjusted within the
   task's pairs (``sign_p_holm``). The verdict (margin m = the task's ``practical_difference``,
   default 0.02; ``verdicts.pair_decision``): ``different`` if significant and the interval lies
-  entirely beyond m (``decided_by`` ``interval``); else, if ``sign_p_holm`` < alpha and the
+  entirely beyond m (``decided_by`` ``interval``); else, if both entries have one training seed
+  (the sign test's units are scenarios: it cannot see a learned entry's other training runs,
+  whose spread only the interval holds), ``sign_p_holm`` < alpha and the
   record's direction agrees with Delta's sign (wins > losses exactly when Delta > 0),
   ``different`` when ``|Delta|`` > m and ``equivalent`` otherwise (``sign test``: a consistent
   record is never undecided, its direction settled, the point estimate saying whether its size
@@ -88,7 +90,9 @@ LEADERBOARD_NOTE = (
     "in every task) and Holm's step-down within the task: 'different' when Delta's interval "
     "excludes 0 under Holm and lies entirely beyond the task's practical difference m (default "
     "0.02); else, when the exact sign test of the per-scenario wins and losses (each scenario's "
-    "score the mean over seeds) is significant under Holm and agrees with Delta's sign, "
+    "score the mean over seeds) is significant under Holm and agrees with Delta's sign, and both "
+    "entries have one training seed (a learned entry's pairs are decided by the interval alone, "
+    "which holds its seeds' spread), "
     "'different' if |Delta| > m and 'equivalent' if not; else 'equivalent' when the interval "
     "lies entirely within [-m, m], 'undecided' otherwise (discrimination.csv: decided_by, "
     "wins, losses, ties). 'ceiling': the best entry settles within "
@@ -207,9 +211,13 @@ def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
                 p.update(ci_low=math.nan, ci_high=math.nan, ci_level=math.nan, significant=False)
         _holm_intervals(defined)
         margin = (margins or {}).get(task, 0.02)
+        # The sign test's units are scenarios: it can settle a pair of one-seed entries, never a
+        # learned entry's, whose other training runs it cannot see (their spread is the interval's).
+        one_seed = {c: grids[c].shape[1] == 1 for c in grids}
         for p in pairs:
             verdict, by = pair_decision(p["ci_low"], p["ci_high"], p["significant"], margin,
-                                        p["iqm_difference"], p["sign_p_holm"] < ALPHA,
+                                        p["iqm_difference"], p["sign_p_holm"] < ALPHA
+                                        and one_seed[p["controller_a"]] and one_seed[p["controller_b"]],
                                         p["wins"], p["losses"])
             p.update(practical_difference=margin, practically_different=verdict == "different",
                      equivalent=verdict == "equivalent", verdict=verdict, decided_by=by)

@@ -12,7 +12,7 @@ settled, no failure) and the completed share (``completed_share``: ran to its en
 failure), each with its interval; ``success_share`` is the cell's success rate, the settled
 share on a settling task and the completed share on a tracking task (``score: tracking``, which
 never settles by design). Beside the score, on the successful episodes only: the median
-settling time (``settling_success_median_s``) and the median final error
+settling time (``settling_success_median_s``, NaN on a tracking task) and the median final error
 (``final_error_success_median_mm``, the steady-state error; over completed episodes on a
 tracking task); NaN when no episode succeeded.
 
@@ -79,7 +79,9 @@ def _success(rows: list[dict], tracking: bool, samples: int, seed: int, settled:
     wins = [r for r in rows if (completed(r) if tracking else r["success"])]
     return {"completed_share": done[0], "completed_share_ci": done[1:],
             "success_share": share[0], "success_share_ci": share[1:],
-            "settling_success_median_s": _median([r for r in rows if r["success"]], "settling_time_s"),
+            # A tracking task never settles by design: no settling time to report on it.
+            "settling_success_median_s": math.nan if tracking else _median(
+                [r for r in rows if r["success"]], "settling_time_s"),
             "final_error_success_median_mm": _median(wins, "steady_state_error_mm")}
 
 

@@ -56,7 +56,8 @@ def pair_decision(low: float, high: float, significant: bool, margin: float, dif
     """(verdict, decided_by) of a pair: ``different`` by the interval when it is significant and
     lies entirely beyond ``margin``; else, when the sign test of the record is significant and
     its direction agrees with the difference's sign (wins > losses exactly when
-    ``difference`` > 0; a difference of 0 agrees with no record), ``different`` when
+    ``difference`` > 0; a difference of 0 agrees with no record; the caller asks it only of
+    one-seed entries), ``different`` when
     ``|difference|`` > ``margin`` and ``equivalent`` otherwise, by the sign test; else the
     interval's ``equivalent`` or ``undecided`` (``decided_by`` then ``interval`` or empty)."""
     if not (math.isfinite(low) and math.isfinite(high) and math.isfinite(difference)):

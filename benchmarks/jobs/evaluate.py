@@ -139,13 +139,19 @@ def _read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+_TEXT_COLUMNS = {"task", "controller", "controller_a", "controller_b", "verdict", "decided_by",
+                 "role"}  # kept as written, an empty one too (never NaN)
+
+
 def _typed(records: list[dict[str, str]]) -> list[dict]:
     """A committed table's rows with numbers as floats and flags as bools, for the merge."""
     out = []
     for rec in records:
         row = {}
         for k, v in rec.items():
-            if v in ("True", "False"):
+            if k in _TEXT_COLUMNS:
+                row[k] = v
+            elif v in ("True", "False"):
                 row[k] = v == "True"
             elif v.lstrip("-").isdigit():
                 row[k] = int(v)

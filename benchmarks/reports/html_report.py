@@ -24,6 +24,7 @@ from pathlib import Path
 from jinja2 import Environment, select_autoescape
 
 from pipealign.benchmarks.analysis.summary import cell, replicates_of_one_scenario, table_columns
+from pipealign.benchmarks.analysis.verdicts import at_ceiling
 from pipealign.envs.files import atomic_write
 
 _ENV = Environment(autoescape=select_autoescape(default=True), trim_blocks=True, lstrip_blocks=True)
@@ -197,7 +198,7 @@ def suite_board(folder: Path, cfg_record: dict) -> dict | None:
         for t in mine:
             purpose = (variants.get(t) or {}).get("purpose") or ""
             gap = first[t].get("ceiling_periods") or ""
-            ceiling = "yes" if gap not in ("", "nan") and float(gap) <= 2.0 else "-"
+            ceiling = "yes" if gap not in ("", "nan") and at_ceiling(float(gap)) else "-"
             rows.append(f'<tr data-task="{t}"><td>{t}<span class="purpose">{purpose}</span></td>'
                         + "".join(score_cell(cells.get((t, c))) for c in entries)
                         + "".join(f"<td>{counts[t][v]}</td>" for v in ("different", "equivalent", "undecided"))
@@ -212,7 +213,8 @@ def suite_board(folder: Path, cfg_record: dict) -> dict | None:
         for d in disc:
             if d["task"] == t and d.get("verdict") == "different":
                 a, b = d["controller_a"], d["controller_b"]
-                diff.append(f"{a} > {b}" if float(d["median_difference"]) > 0 else f"{b} > {a}")
+                delta = d.get("iqm_difference", d.get("median_difference"))  # an older table's column
+                diff.append(f"{a} > {b}" if float(delta) > 0 else f"{b} > {a}")
         pairs.append({"task": t, "different": ", ".join(diff) or "none", **{
             k: counts[t][k] for k in ("equivalent", "undecided")}})
     note = ("Each cell: the task's IQM score with its 95 % interval, red (0) to green (1); the "
