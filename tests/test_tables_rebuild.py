@@ -127,6 +127,8 @@ def test_the_tables_rebuilt_from_episodes_are_the_benchs_own(made_quick, quick, 
     assert main(["report", str(out), "--from-episodes", "--store", str(out / "nowhere")]) == 0
     said = capsys.readouterr()
     assert "from the 6 episodes of episodes.csv" in said.out
+    plots = re.search(r"plots: (\d+) written, (\d+) the same bytes", said.out)
+    assert plots and int(plots[1]) + int(plots[2]) == 3  # box plots, settled share, profiles
     assert "verdict fields" in said.err and "the recorded config's" in said.err
     for name in ("summary.csv", "aggregate.csv"):
         _same_table(made_quick / name, out / name)
@@ -212,6 +214,20 @@ def test_a_committed_folder_is_rebuilt_in_place_only_when_out_names_it(capsys):
     assert _bytes(REPO / "results" / "quick") == before
 
 
+def test_a_checkouts_committed_folder_is_rebuilt_when_out_names_it(quick, monkeypatch, capsys):
+    root = quick.parent
+    (root / "results").mkdir()
+    (root / "results" / "manifest.yaml").write_text("artefacts: []\n")
+    shutil.move(quick, root / "results" / "quick")
+    monkeypatch.chdir(root)
+    (Path("results/quick") / "summary.csv").unlink()
+    assert main(["report", "results/quick", "--from-episodes"]) == 2
+    assert "a committed results folder" in capsys.readouterr().err
+    assert not Path("results/quick/summary.csv").exists()
+    assert main(["report", "results/quick", "--from-episodes", "--out", "results/quick"]) == 0
+    assert Path("results/quick/summary.csv").is_file()
+
+
 def test_a_rebuild_elsewhere_is_a_whole_folder_and_the_source_is_untouched(quick, capsys):
     src, out = quick, quick.parent / "copy"
     before = _bytes(src)
@@ -230,8 +246,8 @@ def test_same_figures_are_same_bytes_and_are_not_rewritten(suite, capsys):
     assert main(["report", str(out), "--from-episodes"]) == 0
     capsys.readouterr()
     stamps = {p.name: p.stat().st_mtime_ns for p in out.glob("*.png")}
-    rows, redrawn = bench.rebuild_from_episodes(out)
-    assert redrawn == []
+    rows, (written, same) = bench.rebuild_from_episodes(out)
+    assert written == [] and "boxplots.png" in same and "task_scores.png" in same
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.png")} == stamps
     png = (out / "boxplots.png").read_bytes()
     assert b"tEXt" not in png and b"tIME" not in png  # no metadata chunk, no time stamp
@@ -318,3 +334,14 @@ def test_cpu_seconds_count_a_live_grandchild(tmp_path):
     finally:
         child.stdin.close()
         child.wait()
+
+
+def test_a_rebuild_from_the_store_replaces_the_tables_record(made, made_quick, tmp_path, capsys):
+    out = tmp_path / "quick"
+    shutil.copytree(made_quick, out)
+    assert main(["report", str(out), "--from-episodes"]) == 0
+    assert "tables" in json.loads((out / "run.json").read_text())
+    assert main(["report", str(out), "--store", str(made / "store")]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert "tables" not in record and record["report_rebuilt"]["command_line"][:2] == ["pipealign", "report"]
+    assert (out / "summary.csv").read_bytes() == (made_quick / "summary.csv").read_bytes()

@@ -265,7 +265,8 @@ def rebuild(folder: Path, store: Path, out: Path | None = None, workers: int | N
         print(f"note: {stale} of {len(keys)} stored episodes of {cfg.name!r} were made by other "
               "code than this checkout's; the rebuilt tables are theirs (pipealign bench with "
               "this --store reruns them)", file=sys.stderr)
-    origin = {k: v for k, v in record.items() if k not in RUN_KEYS}
+    # An earlier --from-episodes record names tables this rebuild replaces.
+    origin = {k: v for k, v in record.items() if k not in (*RUN_KEYS, "tables")}
     now = provenance(argv or ["rebuild", str(folder)])
     origin["report_rebuilt"] = {k: now[k] for k in ("command_line", "git_commit", "git_dirty")}
     if stale:
@@ -292,11 +293,12 @@ def report_command(args) -> int:
                          f"runs/{out.name}")
     check_folder(out, "--out" if args.out else "DIR")
     if from_episodes:
-        rows, redrawn = rebuild_from_episodes(Path(args.dir), out, args.config, ["pipealign", *args.argv])
+        rows, (written, same) = rebuild_from_episodes(Path(args.dir), out, args.config,
+                                                      ["pipealign", *args.argv])
         index = _index(out)
         print(f"rebuilt {out}/'s tables from the {len(rows)} episodes of episodes.csv (none run; "
-              f"{len(redrawn)} plot(s) redrawn to other bytes; trajectories untouched)"
-              + (f", {index}" if index else ""))
+              f"plots: {len(written)} written, {len(same)} the same bytes, left as they were; "
+              "trajectories untouched)" + (f", {index}" if index else ""))
         return 0
     results = rebuild(Path(args.dir), Path(args.store), out, args.workers, ["pipealign", *args.argv])
     index = _index(out)
@@ -389,7 +391,8 @@ def _fig7_section(summary_md: Path) -> str:
 
 
 def rebuild_from_episodes(folder: Path, out: Path | None = None, config: str | Path | None = None,
-                          argv: list[str] | None = None) -> tuple[list[dict], list[str]]:
+                          argv: list[str] | None = None) -> tuple[list[dict], tuple[list[str],
+                                                                                     list[str]]]:
     """Recompute a results folder's statistics from its own ``episodes.csv`` and ``run.json``,
     with no episode store: ``summary.csv``/``.md``, ``aggregate.csv``, a suite's
     ``discrimination.csv`` and leaderboard, ``report.html`` and the plots drawn from the rows
@@ -403,7 +406,8 @@ def rebuild_from_episodes(folder: Path, out: Path | None = None, config: str | P
     dirty flag and version that recomputed the statistics, ``from: episodes.csv``, the time.
 
     episodes.csv holds 6 decimals, so the statistics can differ from a rebuild from the store
-    (full precision) in the 6th decimal. Returns the rows and the plots redrawn."""
+    (full precision) in the 6th decimal. Returns the rows and the plots' names: those written
+    (new bytes) and those left as they were (the same bytes)."""
     import pipealign
 
     folder = Path(folder)
@@ -429,6 +433,6 @@ def rebuild_from_episodes(folder: Path, out: Path | None = None, config: str | P
         "time": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "command_line": argv or ["rebuild_from_episodes", str(folder)], "verdict_fields": source}}
     atomic_write(out / "run.json", strict_json(record, indent=1))
-    redrawn, _ = redraw_statistics_plots(out, cfg, rows, summary, aggregate)
+    plots = redraw_statistics_plots(out, cfg, rows, summary, aggregate)
     write_report(out, cfg, summary, aggregate, record, summary_note(cfg))
-    return rows, redrawn
+    return rows, plots

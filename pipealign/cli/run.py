@@ -39,7 +39,8 @@ def report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--from-episodes", action="store_true", help="no episode store: recompute "
                    "the statistics (summary, aggregate, a suite's discrimination and "
                    "leaderboard, report.html, the plots drawn from them) from DIR's own "
-                   "episodes.csv (6 decimals); trajectories and their plots are kept as they are")
+                   "episodes.csv (6 decimals); trajectories and their plots are kept as they are "
+                   "(--store and --workers are not read)")
     p.add_argument("--config", default=None, help="with --from-episodes: the config whose "
                    "tasks' verdict fields (role, practical_difference, purpose, ...) the tables "
                    "use; it must hash as the episodes' config (default configs/<name>.yaml when "
