@@ -52,7 +52,7 @@ variants:
     purpose: every realism factor on and a perturbed truth lens, the rig commissioned by a lens-refining snapshot calibration
     env: {render: {realism: all}, calibration: snapshot-lens}
     truth_lens: {kind: perturbed, seed: 8}
-    kept_because: a controller must survive the richer world's measurement errors; a tie here says none of them is hurt by them more than another
+    kept_because: the only task whose frames carry every realism factor (texture, a weld seam, reflections, speckle, motion blur, compression, a lens off the assumed one) - whether a controller survives the measurement errors the ideal renderer cannot make
   - label: large-offsets
     purpose: offsets of 380-430 mm, near the 450 mm travel limit and the edge of the lens's view
     conditions: {seed: 9, offset_radius_mm: [380.0, 430.0]}
@@ -70,7 +70,7 @@ variants:
   - label: precision
     purpose: a 0.2 mm settling band instead of 1 mm, with the sensor's real noise (about 0.02 mm std at 640 px); the final approach decides
     band_mm: 0.2
-    kept_because: the only task whose band is below the sensor's 1 mm task band - the final approach and the measurement noise decide, and it ranks the designed PID unlike the other tasks
+    kept_because: the only task with a band five times narrower than the others' - the final approach and the measurement noise decide, and it ranks the designed PID unlike the other tasks
   - label: hard-rig
     purpose: several conditions at once, as a worn line poses them - a drive 1-3x slower and up to 30 % weaker than the model, 1-3 frames of latency, backlash, a deadband, dropped frames, an occluded arc, 2-4x the noise
     conditions: {seed: 13, tau_scale: [1.0, 3.0], speed_limit_scale: [0.7, 1.0], motor_gain: [0.85, 1.15], latency_steps: [1, 3], backlash_mm: [0.5, 1.5], deadband_mm_s: [0.0, 1.0], dropped_bursts: [0, 2], occlusion_deg: [0.0, 120.0], noise_scale: [2.0, 4.0]}

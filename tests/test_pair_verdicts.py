@@ -282,8 +282,8 @@ def test_the_leaderboard_shows_success_seeds_the_ceiling_and_why_each_task_stays
     assert ("| nominal | 0.90 [0.85, 0.95] · 100 % | 0.60 [0.40, 0.80] · 70 % | 1 | 0 | 0 "
             "| yes (2.0 periods) |") in text
     assert "| odd | 0.90 [0.85, 0.95] · 100 % | 0.60 [0.40, 0.80] · - |" in text
-    assert ("| drift (tracking) | 100 % [100, 100] · 1.04 s · 0.031 mm "
-            "| 70 % [50, 90] · 3.00 s · - mm |") in text
+    # A tracking task never settles: its cells carry no settling time.
+    assert "| drift (tracking) | 100 % [100, 100] · 0.03 mm | 70 % [50, 90] · - mm |" in text
     assert "| learned | 0.80 | 0.40 | 0.60 | 0.40 (0.40-0.80) |" in text  # the scored tasks' seeds
     assert "| pid |" not in text.split("Learned entries by training seed")[1].split("Worst")[0]
     assert "- **nominal**: the reference task" in text

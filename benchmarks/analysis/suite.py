@@ -330,8 +330,8 @@ def _success_table(order: list[str], tasks: list[str], by: dict, variants: dict)
     lines = ["Success apart from speed: per task and entry the success rate with its 95 % interval "
              "(a settling task: the settled share, every segment settled and no failure; a "
              "tracking task, which never settles by design: the completed share, run to the end "
-             "without a failure), then over the successful episodes the median settling time and "
-             "the median final (steady-state) error.\n",
+             "without a failure), then over the successful episodes the median settling time (none "
+             "on a tracking task) and the median final (steady-state) error.\n",
              "| task | " + " | ".join(order) + " |", "|" + "---|" * (len(order) + 1)]
     for task in tasks:
         cells = []
@@ -342,9 +342,10 @@ def _success_table(order: list[str], tasks: list[str], by: dict, variants: dict)
                 continue
             lo, hi = _success_ci(r)
             t, e = (r.get(k, math.nan) for k in SUCCESS_KEYS[1:])
-            cells.append(f"{_share(r['success_share'])} [{_percent(lo)}, {_percent(hi)}] · "
-                         + (f"{t:.2f} s" if math.isfinite(t) else "- s")
-                         + " · " + (f"{e:.3g} mm" if math.isfinite(e) else "- mm"))
+            tracking = variants[task].score == "tracking"  # never settles: no settling time
+            cells.append(f"{_share(r['success_share'])} [{_percent(lo)}, {_percent(hi)}]"
+                         + ("" if tracking else " · " + (f"{t:.2f} s" if math.isfinite(t) else "- s"))
+                         + " · " + (f"{e:.2f} mm" if math.isfinite(e) else "- mm"))
         lines.append(f"| {task} ({variants[task].score}) | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
