@@ -45,7 +45,8 @@ outputs it writes:
   apart; success apart from speed (per task and entry the success rate, the settled share on a
   settling task and the completed share on a tracking task, with its 95 % interval, and over
   the successful episodes the median settling time and final error); each learned entry's
-  aggregate per training seed, their mean and spread (``verdicts.seed_aggregates``); the worst
+  aggregate per training seed, their mean and spread (``verdicts.seed_aggregates``; in the csv
+  as ``task: aggregate, role: seed`` rows with their ``training_seed``); the worst
   10 % of scenarios (CVaR) per task and entry; the ranking with each task left out; the
   tuning budgets; what each task adds (the Kendall tau between the entries' order on it and by
   the mean of the other scored tasks, ``verdicts.rank_agreement``, and whether every pair is a
@@ -319,7 +320,12 @@ def leaderboard(cfg, summary: list[dict], aggregate: list[dict], discrimination:
         text += (" Diagnostic tasks, decided by construction for some entries and left out of "
                  "every aggregate:\n\n" + "\n".join(blocks["diagnostic"]) + "\n")
     text += "\n" + _success_table(order, tasks, by, variants)
-    text += _seed_table(seed_aggregates([r for r in rows if r["controller"] in order], scored), order)
+    per_seed = seed_aggregates([r for r in rows if r["controller"] in order], scored)
+    text += _seed_table(per_seed, order)
+    for c in order:  # the per-seed aggregates in the csv too: prose quotes them from there
+        for sd, value in (per_seed.get(c) or {}).items():
+            csv_rows.append({"task": "aggregate", "role": "seed", "controller": c,
+                             "training_seed": sd, "score": value})
     text += "\n" + _worst_cases(order, tasks, rows) + "\n" + _left_out(by, scored, order)
     if budgets:
         text += "\n" + _budgets(budgets)

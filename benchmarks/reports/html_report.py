@@ -170,7 +170,8 @@ def suite_board(folder: Path, cfg_record: dict) -> dict | None:
     board = _read_csv(folder / "leaderboard.csv")
     disc = _read_csv(folder / "discrimination.csv") if (folder / "discrimination.csv").is_file() else []
     variants = {v["label"]: v for v in cfg_record.get("variants", [])}
-    agg = {r["controller"]: r for r in board if r["task"] in ("aggregate", "all")}  # "all": 0.1's
+    agg = {r["controller"]: r for r in board  # "all": 0.1's; a "seed" row is one seed's aggregate
+           if r["task"] in ("aggregate", "all") and r.get("role") != "seed"}
     entries = sorted(agg, key=lambda c: -float(agg[c]["score"]))
     tasks = list(dict.fromkeys(r["task"] for r in board if r["task"] not in ("aggregate", "all")))
     if not entries or not tasks:
@@ -184,8 +185,10 @@ def suite_board(folder: Path, cfg_record: dict) -> dict | None:
         if r is None:
             return "<td>-</td>"
         s = float(r["score"])
+        share = r.get("success_share") or ""  # success beside the score (none on an aggregate)
+        success = f" · {float(share):.0%}".replace("%", " %") if share not in ("", "nan") else ""
         return (f'<td class="score" style="background:{_colour(s)}">{s:.2f} '
-                f'[{float(r["score_ci_low"]):.2f}, {float(r["score_ci_high"]):.2f}]</td>')
+                f'[{float(r["score_ci_low"]):.2f}, {float(r["score_ci_high"]):.2f}]{success}</td>')
 
     rows = ['<table class="leaderboard"><tr><th>task</th>'
             + "".join(f'<th data-controller="{c}">{c}</th>' for c in entries)
@@ -217,7 +220,8 @@ def suite_board(folder: Path, cfg_record: dict) -> dict | None:
                 diff.append(f"{a} > {b}" if float(delta) > 0 else f"{b} > {a}")
         pairs.append({"task": t, "different": ", ".join(diff) or "none", **{
             k: counts[t][k] for k in ("equivalent", "undecided")}})
-    note = ("Each cell: the task's IQM score with its 95 % interval, red (0) to green (1); the "
+    note = ("Each cell: the task's IQM score with its 95 % interval, red (0) to green (1), then "
+            "its success rate (settled share; completed share on a tracking task); the "
             "aggregate is the mean over the scored tasks. 'different', 'equivalent', 'undecided': "
             "the task's pairs of entries against its practical difference; 'ceiling': the best "
             "entry settles within two control periods of the time-optimal bound (leaderboard.md "
