@@ -368,6 +368,12 @@ def episode_rows(folder: Path, cfg: BenchConfig) -> list[dict]:
     if missing:
         raise ValueError(f"{path}: no column {missing[0]!r} (written by an older version): "
                          "rebuild from the episode store (pipealign report without --from-episodes)")
+    for line, rec in enumerate(records, start=2):
+        # DictReader fills a short (truncated) row with None and keys a long one's extra cells None.
+        if None in rec or None in rec.values():
+            raise ValueError(f"{path}: row {line} has {'more' if None in rec else 'fewer'} cells than "
+                             "the header (a truncated or corrupted file): rerun pipealign bench, or "
+                             "rebuild from the episode store (pipealign report without --from-episodes)")
     try:
         rows = rows_from_csv(records)
     except ValueError as exc:
