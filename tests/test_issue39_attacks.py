@@ -2,9 +2,12 @@
 --from-episodes``, and the suite's statistics on inputs that make a verdict or an ordering
 depend on what else is in the table."""
 
+import itertools
+import math
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pipealign.cli import main
@@ -29,3 +32,62 @@ def test_a_truncated_or_ragged_episodes_csv_is_one_line(quick, capsys, damage, s
     assert main(["report", str(quick), "--from-episodes"]) == 2
     err = capsys.readouterr().err
     assert says in err and "row 7" in err and "Traceback" not in err
+
+
+def _rows(task, controller, grid):
+    """Episode rows of a (scenarios, seeds) grid of scores."""
+    g = np.asarray(grid, float)
+    return [{"variant": task, "controller": controller, "scenario": f"s{i:02d}", "training_seed": k,
+             "failed": False, "score": float(g[i, k])} for i in range(g.shape[0]) for k in range(g.shape[1])]
+
+
+def _table(seed=0, tasks=("t1", "t2", "t3")):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for t in tasks:
+        rows += _rows(t, "pid", rng.uniform(size=(10, 1))) + _rows(t, "learned", rng.uniform(size=(10, 3)))
+    return rows
+
+
+def test_an_aggregate_interval_does_not_depend_on_the_order_of_the_rows_tasks():
+    from pipealign.benchmarks.analysis.aggregate import aggregate_rows
+
+    rows = _table()
+    again = sorted(rows, key=lambda r: r["variant"] != "t3")  # t3's rows first
+    a, b = (aggregate_rows(x, "pid", 500, 3, ["t1", "t2", "t3"]) for x in (rows, again))
+    keys = ("score_iqm", "score_ci_low", "score_ci_high", "poi_ci_low", "poi_ci_high")
+    flat = [[r[k] for r in x for k in keys] for x in (a, b)]
+    assert flat[0] == pytest.approx(flat[1], nan_ok=True)
+
+
+def test_an_entry_with_no_episode_on_a_scored_task_has_no_aggregate():
+    from pipealign.benchmarks.analysis.aggregate import aggregate_rows
+
+    rows = [r for r in _table() if not (r["controller"] == "learned" and r["variant"] == "t3")]
+    agg = {r["controller"]: r for r in aggregate_rows(rows, "pid", 300, 3, ["t1", "t2", "t3"])}
+    assert agg["learned"]["variants"] == 2 and math.isnan(agg["learned"]["score_iqm"])
+    assert math.isnan(agg["learned"]["score_ci_low"]) and math.isnan(agg["learned"]["poi_vs_baseline"])
+    assert math.isfinite(agg["pid"]["score_iqm"])
+
+
+@pytest.mark.parametrize("controllers", list(itertools.permutations(["a", "b", "c"])))
+def test_an_undefined_aggregate_ranks_last_whatever_the_entries_order(controllers):
+    from pipealign.benchmarks.analysis.suite import leaderboard
+    from pipealign.benchmarks.spec.config import BenchConfig
+
+    cfg = BenchConfig.model_validate({
+        "name": "m", "env": {"sensing": "fast", "resolution": 640},
+        "scenarios": {"kind": "random", "n": 2, "master_seed": 1},
+        "controllers": [{"name": "pid_pbvs"}], "variants": [{"label": "nominal"}],
+        "run": {"report": "suite", "baseline": "pid_pbvs"}})
+    scores = {"a": 0.4, "b": math.nan, "c": 0.8}
+    rows = [{"variant": "nominal", "controller": c, "scenario": f"s{i}", "training_seed": 0,
+             "score": 0.5, "settling_time_s": 2.0, "oracle_settling_s": 1.0}
+            for c in scores for i in range(2)]
+    summary = [{"task": "nominal", "controller": c, "score": 0.5, "score_ci_low": 0.4, "score_ci_high": 0.6,
+                "settled_share": 1.0} for c in scores]
+    aggregate = [{"controller": c, "score_iqm": s, "score_ci_low": s, "score_ci_high": s,
+                  "poi_vs_baseline": math.nan, "poi_ci_low": math.nan, "poi_ci_high": math.nan}
+                 for c, s in scores.items()]
+    text, _ = leaderboard(cfg, summary, aggregate, [], list(controllers), rows)
+    assert text.splitlines()[0].startswith("| task | c | a | b |")

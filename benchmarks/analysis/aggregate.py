@@ -144,11 +144,16 @@ def aggregate_rows(rows: list[dict], baseline: str | None, samples: int, seed: i
     normalized score, with its crossed-bootstrap interval (seeded by the controller's label:
     the same whatever other controllers are in ``rows`` and in whatever order), and the
     probability of improvement over ``baseline`` averaged over the same tasks (seeds as units,
-    its draws keyed by task and label)."""
+    its draws keyed by task and label). The bootstrap draws the tasks in the order of their
+    labels (episodes.csv's), whatever the rows' order. An entry with no episode on a task that
+    others have gets a NaN aggregate (undefined: a mean over fewer tasks would rank it beside
+    the others' as if it were theirs); ``variants`` counts the tasks it has."""
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     if tasks is not None:
         rows = [r for r in rows if r["variant"] in set(tasks)]
+    present = sorted({r["variant"] for r in rows})  # the draws' order: not the rows'
     grids = {c: _task_grids(rows, c) for c in controllers}
+    grids = {c: {t: g[t] for t in present if t in g} for c, g in grids.items()}
     out = []
     for c in controllers:
         if not grids[c]:
@@ -156,6 +161,8 @@ def aggregate_rows(rows: list[dict], baseline: str | None, samples: int, seed: i
         mine = list(grids[c].values())
         entry_seed = int(keyed_rng(seed, c).integers(2**63))
         est, lo, hi = task_mean_bootstrap(mine, iqm, samples, entry_seed)
+        if len(mine) < len(present):  # no episode on some task: no aggregate over them all
+            est = lo = hi = math.nan
         row = {"controller": c, "variants": len(mine),
                "episodes": int(sum(g.size for g in mine)),
                "score_iqm": est, "score_ci_low": lo, "score_ci_high": hi,

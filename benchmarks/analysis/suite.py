@@ -270,7 +270,9 @@ def leaderboard(cfg, summary: list[dict], aggregate: list[dict], discrimination:
     diagnostic = [t for t in tasks if t not in scored]
     by = {(r["task"], r["controller"]): r for r in summary}
     agg = {r["controller"]: r for r in aggregate}
-    order = sorted(controllers, key=lambda c: -agg[c]["score_iqm"])
+    # An undefined aggregate (NaN) last: a NaN key would leave the order to the input's.
+    order = sorted(controllers, key=lambda c: -agg[c]["score_iqm"] if math.isfinite(agg[c]["score_iqm"])
+                   else math.inf)
     periods = {t: cfg.variant_env(variants[t]).plant()[1] for t in tasks}
     gaps = ceiling_gaps(rows, controllers, periods, [t for t in tasks if variants[t].score == "settling"])
     taus = rank_agreement({k: r["score"] for k, r in by.items()}, tasks, scored, order)
