@@ -4,6 +4,7 @@ depend on what else is in the table."""
 
 import itertools
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -91,3 +92,45 @@ def test_an_undefined_aggregate_ranks_last_whatever_the_entries_order(controller
                  for c, s in scores.items()]
     text, _ = leaderboard(cfg, summary, aggregate, [], list(controllers), rows)
     assert text.splitlines()[0].startswith("| task | c | a | b |")
+
+
+@pytest.fixture
+def results(tmp_path) -> Path:
+    d = tmp_path / "results" / "suite"
+    d.mkdir(parents=True)
+    (d / "aggregate.csv").write_text("controller,score_iqm\nmpc,0.796788\npid,0.541\n")
+    (d / "leaderboard.md").write_text("# b\n\n| t | a |\n|---|---|\n| n | 0.95 |\n\nx\n\n"
+                                      "| t | b |\n|---|---|\n")
+    return tmp_path / "results"
+
+
+MPC = "<!--fig suite/aggregate.csv controller=mpc score_iqm .2f-->"
+PID = "<!--fig suite/aggregate.csv controller=pid score_iqm .2f-->0.50<!--/fig-->"
+
+
+@pytest.mark.parametrize("text, says", [
+    (f"MPC scores {MPC}0.80 and more\n", "no <!--/fig--> after it"),  # would be left unpinned
+    (f"MPC {MPC}0.80 beats {PID}\n", "no <!--/fig--> after it"),  # would swallow PID's marker
+    ("a\n<!--include suite/leaderboard.md-->\nold\n\nprose kept\n<!--include suite/leaderboard.md "
+     "table=2-->\n| t | b |\n<!--/include-->\n", "before the next include marker"),
+    ("w <!--fig suite/aggregate.csv controller=mpc score_iqm 99999999999f-->0.80<!--/fig-->\n",
+     "width or precision of 100"),  # was a MemoryError traceback
+])
+def test_an_unterminated_marker_or_a_huge_format_is_refused_and_no_page_changes(results, tmp_path,
+                                                                                  text, says):
+    from pipealign.benchmarks.jobs import doc_figures as figs
+
+    page = tmp_path / "page.md"
+    page.write_text(text)
+    with pytest.raises(ValueError, match=re.escape(says)):
+        figs.refresh([page], results)
+    assert page.read_text() == text
+
+
+def test_a_marker_example_in_code_beside_a_real_one_is_still_an_example(results, tmp_path):
+    from pipealign.benchmarks.jobs import doc_figures as figs
+
+    page = tmp_path / "page.md"
+    page.write_text(f"write `<!--fig FILE FIELD` then {PID}\n")
+    assert figs.refresh([page], results) == {page: 1}
+    assert page.read_text() == f"write `<!--fig FILE FIELD` then {PID.replace('0.50', '0.54')}\n"

@@ -39,7 +39,11 @@ import yaml
 
 from pipealign.envs.files import atomic_write
 
-INLINE = re.compile(r"<!--fig (?P<spec>.*?)-->(?P<text>.*?)<!--/fig-->")
+# Neither the spec nor the text holds another comment: an unterminated marker never swallows
+# the next one (and the prose between) into its text.
+INLINE = re.compile(r"<!--fig (?P<spec>(?:(?!-->|<!--).)*?)-->(?P<text>(?:(?!<!--).)*?)<!--/fig-->")
+INLINE_OPEN = "<!--fig "
+MAX_FORMAT_DIGITS = 2  # a width or precision of 100 or more is no figure's (and can exhaust memory)
 BLOCK_BEGIN = re.compile(r"^<!--include (?P<spec>.*?)-->\s*$")
 BLOCK_END = "<!--/include-->"
 STORED_INTERVAL = re.compile(r"^\[(?P<low>[^,\]]+), *(?P<high>[^\]]+)\]$")
@@ -174,6 +178,9 @@ def format_value(value: object, spec: str) -> str:
             raise ValueError(f"{value!r} is not a number: drop the format {spec!r}") from exc
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"{value!r} is not a number: drop the format {spec!r}")
+    if re.search(rf"\d{{{MAX_FORMAT_DIGITS + 1},}}", spec):
+        raise ValueError(f"the format {spec!r} asks for a width or precision of 100 or more: "
+                         "name a figure's, such as '.2f'")
     if spec.endswith("d") or spec == ",":
         if not float(value).is_integer():
             raise ValueError(f"{value!r} is not a whole number: use a format such as ',.0f'")
@@ -280,9 +287,11 @@ def scan(page: Path, results: Results) -> tuple[list[Figure], str]:
             continue
         begin = BLOCK_BEGIN.match(line)
         if begin:
-            end = next((j for j in range(i + 1, len(lines)) if lines[j].strip() == BLOCK_END), None)
-            if end is None:
-                raise ValueError(f"{where}:{i + 1}: the include marker has no {BLOCK_END} after it")
+            end = next((j for j in range(i + 1, len(lines))
+                        if lines[j].strip() == BLOCK_END or BLOCK_BEGIN.match(lines[j])), None)
+            if end is None or lines[end].strip() != BLOCK_END:  # never the next block's end
+                raise ValueError(f"{where}:{i + 1}: the include marker has no {BLOCK_END} after it "
+                                 "before the next include marker: close it")
             try:
                 value, source = include(results, begin["spec"])
             except ValueError as exc:
@@ -297,6 +306,11 @@ def scan(page: Path, results: Results) -> tuple[list[Figure], str]:
             raise ValueError(f"{where}:{i + 1}: a marker starts the line, which Markdown reads as "
                              "an HTML block that ends the paragraph: move a word before it")
         pieces, last = [], 0
+        starts = {m.start() for m in INLINE.finditer(line)}
+        for at in (k for k in range(len(line)) if line.startswith(INLINE_OPEN, k)):
+            if at not in starts and not any(a <= at < b for a, b in code):
+                raise ValueError(f"{where}:{i + 1}: a value marker has no <!--/fig--> after it on "
+                                 "its line (a marker and its figure stay on one line): close it")
         for m in INLINE.finditer(line):
             if any(a <= m.start() < b for a, b in code):
                 continue
