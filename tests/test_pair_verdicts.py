@@ -127,7 +127,8 @@ def test_a_learned_entrys_consistent_record_does_not_decide_its_pair():
     spread = np.array([-0.2, -0.1, 0.0, 0.1, 0.2])  # seeds far apart, their mean 0
     tiny = base[:, None] + 0.005 + spread[None, :]  # every scenario's seed mean 0.005 above
     r = discrimination_rows(_rows("t", "a", tiny) + _rows("t", "b", base), ["a", "b"], 2000, 2)[0]
-    assert (r["wins"], r["losses"]) == (30, 0) and r["sign_p_holm"] < 1e-6
+    # Consistent over scenarios (the record is reported), but never tested: not a one-seed pair.
+    assert (r["wins"], r["losses"]) == (30, 0) and r["sign_p"] < 1e-6 and math.isnan(r["sign_p_holm"])
     assert not r["ci_low"] >= -0.02 or not r["ci_high"] <= 0.02  # the interval alone: undecided
     assert abs(r["iqm_difference"]) < 0.02
     assert (r["verdict"], r["decided_by"]) == ("undecided", "")
@@ -294,3 +295,18 @@ def test_the_leaderboard_shows_success_seeds_the_ceiling_and_why_each_task_stays
     assert first[("drift", "learned")]["settling_success_median_s"] == 3.0
     assert math.isnan(first[("odd", "learned")]["success_share"])
     assert "rank_agreement_tau" in first[("nominal", "pid")]
+
+
+def test_a_one_seed_pairs_sign_test_does_not_depend_on_the_learned_entries_beside_it():
+    """The sign test's Holm family is the pairs it may decide (one-seed entries'): adding learned
+    entries to the table leaves a one-seed pair's adjusted p and verdict as they were."""
+    rng = np.random.default_rng(3)
+    a = rng.uniform(0.5, 0.7, 30)
+    b = a - 0.03 * (rng.uniform(size=30) > 0.3)  # a consistent record, 0.02-0.03 in size
+    rows = _rows("t", "a", a) + _rows("t", "b", b)
+    alone = discrimination_rows(rows, ["a", "b"], 1000, 4)[0]
+    learned = [_rows("t", f"l{k}", rng.uniform(0.0, 1.0, (30, 5))) for k in range(4)]
+    crowd = discrimination_rows(rows + sum(learned, []), ["a", "b", "l0", "l1", "l2", "l3"], 1000, 4)
+    beside = _pairs(crowd)[("t", "a", "b")]
+    assert beside["sign_p_holm"] == alone["sign_p_holm"] and beside["verdict"] == alone["verdict"]
+    assert all(math.isnan(r["sign_p_holm"]) for r in crowd if "l0" in (r["controller_a"], r["controller_b"]))

@@ -26,7 +26,8 @@ outputs it writes:
   keep its level. Beside it, the exact sign test: each scenario's score the mean over the
   entry's seeds, ``wins``/``losses``/``ties`` (a difference within ``TIE`` a tie),
   ``scipy.stats.binomtest`` on wins + losses (two-sided; 1 with none), Holm-adjusted within the
-  task's pairs (``sign_p_holm``). The verdict (margin m = the task's ``practical_difference``,
+  task's pairs of one-seed entries, the only ones it may decide (``sign_p_holm``; NaN for a
+  learned entry's pair). The verdict (margin m = the task's ``practical_difference``,
   default 0.02; ``verdicts.pair_decision``): ``different`` if significant and the interval lies
   entirely beyond m (``decided_by`` ``interval``); else, if both entries have one training seed
   (the sign test's units are scenarios: it cannot see a learned entry's other training runs,
@@ -203,7 +204,15 @@ def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
                           "p_bootstrap": bootstrap_p(draws), "wins": wins, "losses": losses,
                           "ties": ties, "sign_p": sign_p, "pairs": int(grids[a].shape[0]),
                           "_draws": draws})
-        for p, adjusted in zip(pairs, holm([p["sign_p"] for p in pairs]), strict=True):
+        # The sign test's units are scenarios: it can settle a pair of one-seed entries, never a
+        # learned entry's, whose other training runs it cannot see (their spread is the
+        # interval's). Its Holm family is the pairs it may decide, so a one-seed pair's
+        # verdict does not depend on how many learned entries share the table.
+        one_seed = {c: grids[c].shape[1] == 1 for c in grids}
+        tested = [p for p in pairs if one_seed[p["controller_a"]] and one_seed[p["controller_b"]]]
+        for p in pairs:
+            p["sign_p_holm"] = math.nan
+        for p, adjusted in zip(tested, holm([p["sign_p"] for p in tested]), strict=True):
             p["sign_p_holm"] = float(adjusted)
         defined = [p for p in pairs if not math.isnan(p["p_bootstrap"])]
         for p in pairs:  # an undefined score keeps its pair outside the family
@@ -212,13 +221,9 @@ def discrimination_rows(rows: list[dict], controllers: list[str], samples: int,
                 p.update(ci_low=math.nan, ci_high=math.nan, ci_level=math.nan, significant=False)
         _holm_intervals(defined)
         margin = (margins or {}).get(task, 0.02)
-        # The sign test's units are scenarios: it can settle a pair of one-seed entries, never a
-        # learned entry's, whose other training runs it cannot see (their spread is the interval's).
-        one_seed = {c: grids[c].shape[1] == 1 for c in grids}
         for p in pairs:
             verdict, by = pair_decision(p["ci_low"], p["ci_high"], p["significant"], margin,
-                                        p["iqm_difference"], p["sign_p_holm"] < ALPHA
-                                        and one_seed[p["controller_a"]] and one_seed[p["controller_b"]],
+                                        p["iqm_difference"], p["sign_p_holm"] < ALPHA,
                                         p["wins"], p["losses"])
             p.update(practical_difference=margin, practically_different=verdict == "different",
                      equivalent=verdict == "equivalent", verdict=verdict, decided_by=by)

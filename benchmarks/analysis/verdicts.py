@@ -33,7 +33,7 @@ import numpy as np
 from scipy import stats
 
 from pipealign.benchmarks.analysis.aggregate import score_grids
-from pipealign.benchmarks.analysis.stats import cvar, iqm
+from pipealign.benchmarks.analysis.stats import cvar, iqm, median
 
 CEILING_PERIODS = 2.0  # within this many control periods of the bound: the speed limit decides
 CEILING_TOLERANCE = 1e-9  # periods: a gap of exactly two periods computes as 2.0000000000000018
@@ -88,7 +88,7 @@ def ceiling_gaps(rows: list[dict], controllers: list[str], periods_s: dict[str, 
                     if r["variant"] == task and r["controller"] == c]
             gaps = [g if math.isfinite(g) else math.inf for g in gaps]
             if gaps:
-                best = min(best, float(np.median(gaps)))
+                best = min(best, median(np.asarray(gaps, float)))  # the lower median, as stats.py's
         out[task] = best / periods_s[task]
     return out
 
