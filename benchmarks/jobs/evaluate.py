@@ -43,7 +43,8 @@ from pipealign.benchmarks.analysis.suite import (
 from pipealign.benchmarks.analysis.summary import summary_rows
 from pipealign.benchmarks.jobs.bench import add_timing, read_run, run_clock
 from pipealign.benchmarks.jobs.outputs import check_entry_out, check_folder, check_new_file
-from pipealign.benchmarks.reports.report import csv_text, tuning_budgets, write_outputs
+from pipealign.benchmarks.reports.html_report import write_report
+from pipealign.benchmarks.reports.report import csv_text, summary_note, tuning_budgets, write_outputs
 from pipealign.benchmarks.running import runner
 from pipealign.benchmarks.running.provenance import provenance
 from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
@@ -227,7 +228,8 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
     origin = provenance(argv or ["evaluate", spec])  # before any output is written
     results_ = runner.run(entry_cfg, Path(store), workers or entry_cfg.run.workers, progress=progress)
     sset = ScenarioSet(name=entry_cfg.name, scenarios=tuple(split_scenarios(entry_cfg)))
-    write_outputs(out, entry_cfg, results_, committed_bounds(results), sset.content_hash, origin)
+    _, summary = write_outputs(out, entry_cfg, results_, committed_bounds(results), sset.content_hash,
+                               origin)
     inner = getattr(cls, "wrapped", cls)
     run = json.loads((out / "run.json").read_text())
     run["entry"] = {"spec": spec, "label": key, "class": f"{inner.__module__}.{inner.__qualname__}",
@@ -241,6 +243,9 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
     atomic_write(out / "run.json", strict_json(run, indent=1))
     mine = rows_from_csv(_read_csv(out / "episodes.csv"))
     text = merge(suite_cfg, [results, out], out)
+    # The entry's page opens with the comparison, which exists only now that merge wrote it.
+    write_report(out, entry_cfg, summary, _typed(_read_csv(out / "aggregate.csv")), run,
+                 summary_note(entry_cfg), entry=key)
     add_timing(out, clock)  # the run, its folder and the merged tables
     return Evaluation(out, key, mine, text)
 

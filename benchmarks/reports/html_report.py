@@ -22,6 +22,7 @@ import math
 from pathlib import Path
 
 from jinja2 import Environment, select_autoescape
+from markupsafe import escape
 
 from pipealign.benchmarks.analysis.summary import cell, replicates_of_one_scenario, table_columns
 from pipealign.benchmarks.analysis.verdicts import at_ceiling
@@ -44,6 +45,8 @@ td.score { text-align: center; white-space: nowrap; }
 table.benchmarks td:nth-child(2) { text-align: left; }
 tr.aggregate td { font-weight: bold; }
 details { margin: 0.4em 0; } summary { cursor: pointer; font-weight: 600; }
+th.entry, td.entry { outline: 3px solid #1a5fb4; outline-offset: -3px; font-weight: bold; }
+td.verdict-better { background: #d6f5d6; } td.verdict-worse { background: #f8d7d7; }
 """
 
 _SCRIPT = """
@@ -60,8 +63,15 @@ _REPORT = _ENV.from_string("""<!DOCTYPE html>
 <style>{{ style }}</style><script>{{ script | safe }}</script></head>
 <body data-report="{{ name }}">
 <h1>{{ name }}</h1>
-{% if board %}
+{% if entry %}
+<p class="note" data-entry="{{ entry.label }}"><b>{{ entry.label }}</b>, evaluated on this suite's frozen
+split ({{ entry.episodes }} episodes), beside its committed entries, which were read, never rerun:
+it ranks {{ entry.rank }} by aggregate score. Its column is marked in the merged leaderboard.</p>
+<h2>Merged leaderboard</h2>
+{% elif board %}
 <h2>Leaderboard</h2>
+{% endif %}
+{% if board %}
 <p class="note">{{ board.note }}</p>
 {{ board.table | safe }}
 <h2>Practically different pairs</h2>
@@ -71,6 +81,28 @@ how many pairs are equivalent (interval within it) or undecided.</p>
 <table class="pairs"><tr><th>task</th><th>practically different</th><th>equivalent</th><th>undecided</th></tr>
 {% for p in board.pairs %}<tr><td>{{ p.task }}</td><td>{{ p.different }}</td><td>{{ p.equivalent }}</td><td>{{ p.undecided }}</td></tr>
 {% endfor %}</table>
+{% endif %}
+{% if entry %}
+<h2>{{ entry.label }} against each committed entry</h2>
+<p class="note">Per task, the pair's verdict seen from {{ entry.label }}: better or worse where
+practically different (significant, Holm within the entry's pairs of the task, and beyond the
+task's practical difference), else equivalent (interval within it) or undecided; then the IQM
+score difference, {{ entry.label }} minus the committed entry, with its 95 % interval.</p>
+<table class="verdicts"><tr><th>task</th>{% for c in entry.others %}<th data-controller="{{ c }}">{{ c }}</th>{% endfor %}</tr>
+{% for v in entry.verdicts %}<tr data-task="{{ v.task }}"><td>{{ v.task }}</td>{% for word, size in v.cells %}<td class="verdict-{{ word }}">{{ word }} {{ size }}</td>{% endfor %}</tr>
+{% endfor %}<tr class="aggregate"><td>tasks better / worse / equivalent / undecided</td>{% for c, t in entry.tally %}<td>{{ t.better }} / {{ t.worse }} / {{ t.equivalent }} / {{ t.undecided }}</td>{% endfor %}</tr>
+</table>
+<h2>{{ entry.label }} per task</h2>
+<table class="entry-scores"><tr><th>task</th><th>score IQM</th><th>95 % CI</th><th>success</th><th>rank</th></tr>
+{% for r in entry.scores %}<tr data-task="{{ r.task }}"><td>{{ r.task }}</td><td>{{ r.score }}</td><td>{{ r.ci }}</td><td>{{ r.success }}</td><td>{{ r.rank }}</td></tr>
+{% endfor %}</table>
+<h2>{{ entry.label }}'s worst episodes</h2>
+<table class="worst"><tr><th>task</th><th>scenario</th><th>training seed</th><th>score</th><th>settled</th><th>failure</th></tr>
+{% for r in entry.worst %}<tr><td>{{ r.task }}</td><td>{{ r.scenario }}</td><td>{{ r.seed }}</td><td>{{ r.score }}</td><td>{{ r.success }}</td><td>{{ r.failure }}</td></tr>
+{% endfor %}</table>
+{% for title, uri in entry.plots %}<figure><img src="{{ uri }}" alt="{{ title }}"><figcaption>{{ title }}</figcaption></figure>
+{% endfor %}
+<h2>{{ entry.label }}'s own tables</h2>
 {% endif %}
 <p class="note">{{ note }}</p>
 {% for variant, purpose, rows, cols in variants %}
@@ -84,13 +116,17 @@ how many pairs are equivalent (interval within it) or undecided.</p>
 <h2>Across variants</h2>
 <p class="note">The mean over the scored variants of each one's IQM normalized score
 (time-optimal bound / settling time, 0 when censored; a tracking task's share of the
-disturbance rejected), with its 95 % interval, and the probability of improvement over the
-baseline{% if baseline %} ({{ baseline }}){% endif %}.</p>
+disturbance rejected), with its {{ "within-scenario spread" if replicates else "95 % interval" }},
+and the probability of improvement over the
+baseline{% if baseline %} ({{ baseline }}){% endif %}{% if replicates %}: here the share of
+paired noise replicates of the one scenario on which it does better, printed without an
+interval, as no p-value is given: it says nothing about other scenarios{% endif %}.</p>
 <table class="aggregate"><tr><th>controller</th><th>episodes</th><th>score IQM</th>
-<th>95 % CI</th><th>P(better than baseline)</th><th>95 % CI</th></tr>
+<th>{{ "within-scenario spread" if replicates else "95 % CI" }}</th><th>P(better than baseline)</th>
+{% if not replicates %}<th>95 % CI</th>{% endif %}</tr>
 {% for a in aggregate %}<tr data-controller="{{ a.controller }}"><td>{{ a.controller }}</td>
 <td>{{ a.episodes }}</td><td>{{ a.score }}</td><td>{{ a.score_ci }}</td><td>{{ a.poi }}</td>
-<td>{{ a.poi_ci }}</td></tr>
+{% if not replicates %}<td>{{ a.poi_ci }}</td>{% endif %}</tr>
 {% endfor %}</table>
 <h2>Plots</h2>
 {% for title, uri in images %}<figure><img src="{{ uri }}" alt="{{ title }}"><figcaption>{{ title }}</figcaption></figure>
@@ -162,13 +198,16 @@ def _read_csv(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def suite_board(folder: Path, cfg_record: dict) -> dict | None:
+def suite_board(folder: Path, cfg_record: dict, prefix: str = "", highlight: str | None = None
+                ) -> dict | None:
     """The leaderboard of a suite's folder as an HTML table, from its leaderboard.csv and
-    discrimination.csv (None when the folder holds no suite)."""
-    if not (folder / "leaderboard.csv").is_file():
+    discrimination.csv (``prefix`` ``merged_``: an entry folder's merged tables), the column of
+    ``highlight`` marked; None when the folder holds no suite."""
+    if not (folder / f"{prefix}leaderboard.csv").is_file():
         return None
-    board = _read_csv(folder / "leaderboard.csv")
-    disc = _read_csv(folder / "discrimination.csv") if (folder / "discrimination.csv").is_file() else []
+    board = _read_csv(folder / f"{prefix}leaderboard.csv")
+    path = folder / f"{prefix}discrimination.csv"
+    disc = _read_csv(path) if path.is_file() else []
     variants = {v["label"]: v for v in cfg_record.get("variants", [])}
     agg = {r["controller"]: r for r in board  # "all": 0.1's; a "seed" row is one seed's aggregate
            if r["task"] in ("aggregate", "all") and r.get("role") != "seed"}
@@ -187,11 +226,16 @@ def suite_board(folder: Path, cfg_record: dict) -> dict | None:
         s = float(r["score"])
         share = r.get("success_share") or ""  # success beside the score (none on an aggregate)
         success = f" · {float(share):.0%}".replace("%", " %") if share not in ("", "nan") else ""
-        return (f'<td class="score" style="background:{_colour(s)}">{s:.2f} '
+        mark = " entry" if r["controller"] == highlight else ""
+        return (f'<td class="score{mark}" style="background:{_colour(s)}">{s:.2f} '
                 f'[{float(r["score_ci_low"]):.2f}, {float(r["score_ci_high"]):.2f}]{success}</td>')
 
+    def head(c: str) -> str:
+        return (f'<th class="entry" data-controller="{escape(c)}">{escape(c)} (this entry)</th>'
+                if c == highlight else f'<th data-controller="{escape(c)}">{escape(c)}</th>')
+
     rows = ['<table class="leaderboard"><tr><th>task</th>'
-            + "".join(f'<th data-controller="{c}">{c}</th>' for c in entries)
+            + "".join(head(c) for c in entries)
             + "<th>different</th><th>equivalent</th><th>undecided</th><th>ceiling</th></tr>"]
     for role in ("scored", "diagnostic"):
         mine = [t for t in tasks if (first[t].get("role") or "scored") == role]
@@ -226,11 +270,97 @@ def suite_board(folder: Path, cfg_record: dict) -> dict | None:
             "the task's pairs of entries against its practical difference; 'ceiling': the best "
             "entry settles within two control periods of the time-optimal bound (leaderboard.md "
             "says how each is counted).")
-    return {"name": folder.name, "table": "".join(rows), "pairs": pairs, "note": note}
+    return {"name": folder.name, "table": "".join(rows), "pairs": pairs, "note": note,
+            "entries": entries, "aggregate": agg, "cells": cells, "tasks": tasks, "disc": disc}
+
+
+def _num(v: str) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def pair_verdict(d: dict, label: str) -> tuple[str, str]:
+    """A pair's verdict seen from ``label`` (a side of it): the word, with the direction where
+    it is different, and its IQM difference with the interval, ``label`` minus the other."""
+    sign = 1.0 if d["controller_a"] == label else -1.0  # the table's difference is a - b
+    delta = sign * _num(d.get("iqm_difference", d.get("median_difference")))
+    lo, hi = sorted((sign * _num(d.get("ci_low")), sign * _num(d.get("ci_high"))))
+    verdict = d.get("verdict") or "undecided"
+    word = ("better" if delta > 0 else "worse") if verdict == "different" else verdict
+    interval = f" [{_signed(lo)}, {_signed(hi)}]" if math.isfinite(lo) and math.isfinite(hi) else ""
+    return word, f"{_signed(delta)}{interval}" if math.isfinite(delta) else "-"
+
+
+def _signed(v: float) -> str:
+    text = f"{v:+.2f}"
+    return "+0.00" if text == "-0.00" else text  # a tie reads as one, whichever side it is seen from
+
+
+WORST_SHOWN = 5  # an entry's worst episodes listed by name
+
+
+def entry_section(out: Path, label: str, cfg_record: dict) -> dict | None:
+    """What an entry folder of ``pipealign evaluate`` opens with, from its merged tables: the
+    merged leaderboard with the entry's column marked, its rank, its verdict against each
+    committed entry per task (better / worse when practically different, else equivalent or
+    undecided, with the IQM difference, entry minus committed), its per-task scores and success
+    rates with its rank on each task, and its worst episodes with the failure plots beside them.
+    None when the folder holds no merged leaderboard."""
+    board = suite_board(out, cfg_record, prefix="merged_", highlight=label)
+    if board is None or label not in board["entries"]:
+        return None
+    others = [c for c in board["entries"] if c != label]
+    disc = [d for d in board["disc"] if label in (d["controller_a"], d["controller_b"])]
+    verdicts, tally = [], {c: dict.fromkeys(("better", "worse", "equivalent", "undecided"), 0)
+                           for c in others}
+    for t in board["tasks"]:
+        cells = {}
+        for d in (d for d in disc if d["task"] == t):
+            other = d["controller_b"] if d["controller_a"] == label else d["controller_a"]
+            word, size = pair_verdict(d, label)
+            cells[other] = (word, size)
+            if other in tally:
+                tally[other][word] = tally[other].get(word, 0) + 1
+        verdicts.append({"task": t, "cells": [cells.get(c, ("-", "")) for c in others]})
+    scores = []
+    for t in board["tasks"]:
+        mine = board["cells"].get((t, label))
+        if mine is None:
+            continue
+        ranked = sorted((_num(board["cells"][(t, c)]["score"]) for c in board["entries"]
+                         if (t, c) in board["cells"]), reverse=True)
+        score = _num(mine["score"])
+        share = _num(mine.get("success_share"))
+        scores.append({"task": t, "score": f"{score:.3f}", "ci": f"[{_num(mine['score_ci_low']):.3f}, "
+                       f"{_num(mine['score_ci_high']):.3f}]",
+                       "success": "-" if not math.isfinite(share) else f"{share:.0%}".replace("%", " %"),
+                       "rank": f"{1 + sum(v > score for v in ranked)} of {len(ranked)}"})
+    episodes = _read_csv(out / "episodes.csv") if (out / "episodes.csv").is_file() else []
+    mine = [r for r in episodes if r.get("controller") == label]
+    # Worst first: a crash, then a failure, then the lowest score (NaN as the lowest).
+    mine.sort(key=lambda r: (r.get("failed") != "True", not r.get("failure"),
+                             _num(r.get("score")) if math.isfinite(_num(r.get("score"))) else -1.0))
+    worst = [{"task": r["variant"], "scenario": r["scenario"], "seed": r.get("training_seed", ""),
+              "score": r.get("score", ""), "success": r.get("success", ""),
+              "failure": "crashed" if r.get("failed") == "True" else (r.get("failure") or "-")}
+             for r in mine[:WORST_SHOWN]]
+    mine_score = _num(board["aggregate"][label]["score"])  # NaN (no episode on a task): last
+    place = len(board["entries"]) if not math.isfinite(mine_score) else 1 + sum(
+        _num(board["aggregate"][c]["score"]) > mine_score for c in others)
+    return {"label": label, "board": board, "others": others, "verdicts": verdicts,
+            "tally": [(c, tally[c]) for c in others], "scores": scores, "worst": worst,
+            "episodes": len(mine), "rank": f"{place} of {len(board['entries'])}",
+            "plots": [(p.stem, _data_uri(p)) for p in sorted(out.glob("failure_*.png"))]}
 
 
 def write_report(out: Path, cfg, summary: list[dict], aggregate: list[dict], record: dict,
-                 note: str) -> None:
+                 note: str, entry: str | None = None) -> None:
+    """``report.html`` of a results folder. ``entry``: the label of the entry whose folder of
+    ``pipealign evaluate`` this is; its page then opens with where it stands among the committed
+    entries (:func:`entry_section`, from the folder's merged tables) instead of its own
+    one-column leaderboard."""
     replicates = replicates_of_one_scenario(cfg)
     spec = {v.label: v for v in cfg.variants}
     variants = []
@@ -245,14 +375,17 @@ def write_report(out: Path, cfg, summary: list[dict], aggregate: list[dict], rec
             "score_ci": f"[{_f(a['score_ci_low'])}, {_f(a['score_ci_high'])}]",
             "poi": _f(a["poi_vs_baseline"]),
             "poi_ci": f"[{_f(a['poi_ci_low'])}, {_f(a['poi_ci_high'])}]"} for a in aggregate]
-    images = [(p.stem, _data_uri(p)) for p in sorted(out.glob("*.png"))]
+    section = entry_section(out, entry, record["config"]) if entry else None
+    shown = {"failure_*.png"} if section else set()  # already beside the worst episodes
+    images = [(p.stem, _data_uri(p)) for p in sorted(out.glob("*.png"))
+              if not any(p.match(g) for g in shown)]
     keys = ("git_commit", "git_dirty", "command_line", "config_hash", "scenario_hash", "python",
             "machine", "cpus", "versions")
     prov = [(k, json.dumps(record.get(k)) if isinstance(record.get(k), dict | list)
              else str(record.get(k))) for k in keys]
-    html = _REPORT.render(name=cfg.name, note=note.strip(), variants=variants,
-                          board=suite_board(out, record["config"]),
-                          aggregate=agg, baseline=cfg.run.baseline,
+    html = _REPORT.render(name=cfg.name, note=note.strip(), variants=variants, entry=section,
+                          board=section["board"] if section else suite_board(out, record["config"]),
+                          aggregate=agg, baseline=cfg.run.baseline, replicates=replicates,
                           images=images, provenance=prov, style=_STYLE, script=_SCRIPT,
                           config=json.dumps(record["config"], indent=1))
     atomic_write(out / "report.html", html)
