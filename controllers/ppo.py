@@ -29,6 +29,8 @@ from __future__ import annotations
 import io
 import pickle
 import warnings
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -56,6 +58,34 @@ def resolve_model_dir(path: str) -> Path:
     """A model directory as given, else relative to the repository (configs name it so)."""
     p = Path(path)
     return p if p.is_absolute() or p.exists() else _REPO / p
+
+
+def missing_models(path: str) -> str | None:
+    """One line naming a models folder that is neither where ``path`` points nor in the
+    repository, and how to get it (an installed package carries no models); None when it is."""
+    if resolve_model_dir(path).is_dir():
+        return None
+    name = Path(path).name
+    recipe = name if (_REPO / "configs" / f"{name}.yaml").is_file() else "<its training config>"
+    return (f"models_dir {path}: no such folder, here or in {_REPO} (the installed package carries "
+            f"no models): run from a checkout of the repository, which has them, or train them with "
+            f"`pipealign train {recipe}` and point models_dir at the run")
+
+
+# Off while a committed suite's config is read to rank an entry beside it: its learned entries
+# are never rerun, so their models need not be here (benchmarks/jobs/evaluate.py).
+_models_needed: ContextVar[bool] = ContextVar("models_needed", default=True)
+
+
+@contextmanager
+def models_not_needed():
+    """Within it, a learned config validates without its models folder (the entry is read, not
+    run); the models are still checked where one is loaded."""
+    token = _models_needed.set(False)
+    try:
+        yield
+    finally:
+        _models_needed.reset(token)
 
 
 NORMALISATION = "vecnormalize.npz"  # plain arrays, read with allow_pickle=False
@@ -274,6 +304,11 @@ class LearnedConfig(ControllerConfig):
 
     @model_validator(mode="after")
     def _model_exists(self):
+        if not _models_needed.get():
+            return self
+        missing = missing_models(self.models_dir)
+        if missing is not None:
+            raise ValueError(missing)
         check_model_dir(self.model_dir, self.algorithm)
         return self
 

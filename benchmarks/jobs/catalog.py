@@ -10,6 +10,7 @@ from pathlib import Path
 
 import yaml
 
+from pipealign.benchmarks.spec.packaged import CONFIGS
 from pipealign.benchmarks.spec.purpose import config_purpose
 from pipealign.envs.files import strict_json
 
@@ -55,8 +56,13 @@ def _type_name(annotation) -> str:
 
 def configs(folder: Path = Path("configs")) -> list[dict]:
     """The YAML configs in ``folder`` (not ``parts/`` and ``tuned/``, which configs include),
-    with their kind (bench, train or tune, from their top-level keys) and purpose."""
+    with their kind (bench, train or tune, from their top-level keys) and purpose. Where the
+    working folder has no ``configs/`` (outside a checkout), the package's, each listed by the
+    name that runs it (``pipealign bench quick``)."""
     paths = sorted(Path(folder).glob("*.yaml"))
+    by_name = not paths and Path(folder) == Path("configs")
+    if by_name:
+        paths = sorted(CONFIGS.glob("*.yaml"))
     if not paths:
         raise ValueError(f"--configs {folder}: no configs (*.yaml) in it")
     out = []
@@ -68,7 +74,8 @@ def configs(folder: Path = Path("configs")) -> list[dict]:
         keys = set(doc) if isinstance(doc, dict) else set()
         kind = ("train" if keys & {"train", "ppo", "randomisation", "algorithm"}
                 else "tune" if "tuning" in keys else "bench")
-        out.append({"config": str(path), "kind": kind, "purpose": config_purpose(path)})
+        out.append({"config": path.stem if by_name else str(path), "kind": kind,
+                    "purpose": config_purpose(path)})
     return out
 
 

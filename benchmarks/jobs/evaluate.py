@@ -49,8 +49,10 @@ from pipealign.benchmarks.running import runner
 from pipealign.benchmarks.running.provenance import provenance
 from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
 from pipealign.benchmarks.spec.names import path_name
+from pipealign.benchmarks.spec.packaged import suite_reference
 from pipealign.benchmarks.spec.scenarios import scenarios as split_scenarios
 from pipealign.controllers import controller_class
+from pipealign.controllers.ppo import models_not_needed
 from pipealign.controllers.registry import source_digest
 from pipealign.envs.files import atomic_write, strict_json
 from pipealign.envs.world.scenario import ScenarioSet
@@ -114,7 +116,8 @@ def _source(cls) -> str | None:
 
 
 def _committed(suite: BenchConfig, results: Path) -> tuple[BenchConfig, dict]:
-    cfg, record = read_run(results)
+    with models_not_needed():  # its learned entries' models stay in the repository
+        cfg, record = read_run(results)
     if record["config_hash"] != suite.config_hash:
         raise ValueError(f"{results}: made from another suite config (config hash "
                          f"{record['config_hash']}; {suite.name}'s is {suite.config_hash} here): "
@@ -191,10 +194,14 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
     write ``out`` (the module's docstring); what ``pipealign evaluate`` does, for a notebook."""
     if not isinstance(spec, str):
         spec, workers = _spec_of(spec, workers)
-    suite_cfg = load_bench_config(suite)
+    with models_not_needed():  # the committed entries are read, never run: no models needed
+        suite_cfg = load_bench_config(suite)
     if suite_cfg.run.report != "suite":
         raise ValueError(f"--suite {suite}: not a suite (run.report is {suite_cfg.run.report!r})")
-    results = Path(results or Path("results") / suite_cfg.name)
+    # The suite's reference: --results, else the working folder's results/<suite> (a checkout's,
+    # so a maintainer's rebuild is seen), else the package's copy (pyproject.toml's package data).
+    results, where = (Path(results), "--results") if results else suite_reference(suite_cfg.name)
+    print(f"the suite's reference: {results}/ ({where})", flush=True)
     committed_cfg, record = _committed(suite_cfg, results)
     cls = controller_class(spec)  # ValueError naming the spec
     if cls.uses_ground_truth:

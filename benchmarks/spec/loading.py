@@ -3,7 +3,8 @@
 A config file may list ``include:`` parts (paths relative to it); they are deep-merged in
 order, then the file's own keys on top, then ``--set key.path=value`` overrides, each value
 parsed as a YAML scalar (``yaml.safe_load``; nothing is ever evaluated). The result is
-validated once; every error names the field (``env.pipe_diameter_mm: ...``).
+validated once; every error names the field (``env.pipe_diameter_mm: ...``). A config is
+named by its file or, for one the package ships, by its name (``quick``: ``packaged.py``).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from pathlib import Path
 
 import yaml
 from pydantic import BaseModel, ValidationError
+
+from pipealign.benchmarks.spec.packaged import config_path
 
 
 def first_error(where: str, exc: ValidationError) -> str:
@@ -89,12 +92,14 @@ def apply_set(doc: dict, assignment: str) -> dict:
 
 def load_validated(model, path: str | Path, overrides: list[str] = (), resolve=None):
     """Read, compose, override (``resolve``: a last pass over the document) and validate a
-    config file as ``model`` (ValueError naming the field)."""
-    doc = _read(Path(path).resolve())
+    config file as ``model`` (ValueError naming the field). ``path`` is a file, else a packaged
+    config's name (``quick``; :func:`~pipealign.benchmarks.spec.packaged.config_path`)."""
+    path = config_path(path)
+    doc = _read(path.resolve())
     for s in overrides:
         doc = apply_set(doc, s)
     if resolve is not None:
-        doc = resolve(doc, Path(path).resolve().parent)
+        doc = resolve(doc, path.resolve().parent)
     doc.setdefault("name", Path(path).stem)
     try:
         return model.model_validate(doc)
