@@ -43,6 +43,7 @@ from pipealign.benchmarks.analysis.suite import (
 from pipealign.benchmarks.analysis.summary import summary_rows
 from pipealign.benchmarks.jobs.bench import add_timing, read_run, run_clock
 from pipealign.benchmarks.jobs.outputs import check_entry_out, check_folder, check_new_file
+from pipealign.benchmarks.jobs.verify import verified
 from pipealign.benchmarks.reports.html_report import write_report
 from pipealign.benchmarks.reports.report import csv_text, summary_note, tuning_budgets, write_outputs
 from pipealign.benchmarks.running import runner
@@ -265,6 +266,7 @@ def merge(suite: BenchConfig, folders: list[Path], out: Path | None = None) -> s
     committed = rows_from_csv(_read_csv(base / "episodes.csv"))
     keys = [c.key for c in committed_cfg.controllers if not controller_class(c.name).uses_ground_truth]
     entry_rows, entry_keys, budgets = [], [], tuning_budgets(committed_cfg)
+    checked: dict[str, dict] = {}  # the entries pipealign verify checked, by label
     for folder in entries:
         run = json.loads((folder / "run.json").read_text()) if (folder / "run.json").is_file() else {}
         entry = run.get("entry") if isinstance(run.get("entry"), dict) else None
@@ -287,6 +289,8 @@ def merge(suite: BenchConfig, folders: list[Path], out: Path | None = None) -> s
             raise ValueError(f"{folder}: entry {clash[0]!r} is already on the leaderboard")
         entry_rows += rows
         entry_keys += labels
+        if (record := verified(folder, run)) is not None:
+            checked[labels[0]] = record
         tuning = (entry.get("declared_tuning") or {})
         if tuning.get("tuned_file"):
             budgets.append({"entry": labels[0], **{k: tuning.get(k) for k in (
@@ -327,13 +331,33 @@ def merge(suite: BenchConfig, folders: list[Path], out: Path | None = None) -> s
                f"a slice of {len({s for _, s in ids})} scenarios per task: every cell and pair "
                "recomputed on it, so no committed number applies. ")
             + "The committed entries' episodes are read from episodes.csv (6 decimals), never rerun.\n\n")
-    text = f"# {cfg.name}: merged leaderboard\n\n" + note + LEADERBOARD_NOTE + text
+    text = f"# {cfg.name}: merged leaderboard\n\n" + note + _verified_note(checked) + LEADERBOARD_NOTE \
+        + _mark_verified(text, checked)
     if out is not None:
         atomic_write(out / "merged_leaderboard.md", text)
         atomic_write(out / "merged_leaderboard.csv",
                      csv_text(board, list(dict.fromkeys(k for r in board for k in r))))
         atomic_write(out / "merged_discrimination.csv", csv_text(disc, DISCRIMINATION_COLUMNS))
     return text
+
+
+def _verified_note(checked: dict[str, dict]) -> str:
+    return "".join(f"{label} (verified): pipealign verify reran {len(r['episodes_rerun'])} of its "
+                   f"{r['episodes_total']} episodes (seed {r['seed']}) from its source and they "
+                   f"agreed within the stated tolerances (pipealign {r.get('pipealign')}, commit "
+                   f"{str(r.get('git_commit'))[:12]}, {r.get('at')}).\n\n"
+                   for label, r in checked.items())
+
+
+def _mark_verified(text: str, checked: dict[str, dict]) -> str:
+    """The tables' header rows with "(verified)" beside each checked entry's name."""
+    lines = text.split("\n")
+    for i, line in enumerate(lines):
+        if line.startswith("| task |"):
+            for label in checked:
+                line = line.replace(f"| {label} |", f"| {label} (verified) |")
+            lines[i] = line
+    return "\n".join(lines)
 
 
 def evaluate_command(args) -> int:

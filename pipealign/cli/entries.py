@@ -1,7 +1,8 @@
 """Your own controller: conformance (``check``), an entry evaluated on a suite's frozen split
-beside its committed entries (``evaluate``), and entry folders merged into one leaderboard
-(``leaderboard``). A controller is named as anywhere else: a registered name, an installed
-plugin's entry point, ``package.module:Class`` or ``path/to/file.py:Class``."""
+beside its committed entries (``evaluate``), entry folders merged into one leaderboard
+(``leaderboard``) and an entry folder's episodes rerun from its source (``verify``). A
+controller is named as anywhere else: a registered name, an installed plugin's entry point,
+``package.module:Class`` or ``path/to/file.py:Class``."""
 
 from __future__ import annotations
 
@@ -76,6 +77,28 @@ def leaderboard_arguments(p: argparse.ArgumentParser) -> None:
                    "outside the committed results/ (default: print it)")
 
 
+def _share(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a share: {text!r} (e.g. 0.05 for 5 %)") from None
+    if not (0 < value <= 1):
+        raise argparse.ArgumentTypeError(f"a share above 0 and at most 1, got {text}")
+    return value
+
+
+def verify_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("entry_dir", help="a folder written by pipealign evaluate")
+    p.add_argument("--share", type=_share, default=0.05,
+                   help="the share of its episodes rerun (default 0.05, at least one episode)")
+    p.add_argument("--seed", type=int, default=None, help="the sample's seed (default: drawn, "
+                   "so a sender cannot know it; printed and recorded)")
+    p.add_argument("--results", default=None, help="the suite's committed results folder whose "
+                   "bounds score the episodes (default the one its run.json names)")
+    p.add_argument("--workers", type=workers, default=None, help="processes (default: this one "
+                   "for a sample under 20 episodes, else the suite's)")
+
+
 VERBS = (
     Verb("check", "run a controller's conformance checks (finite, within limits, reset, lost "
          "frames, compute time, no ground truth); exit 0 only when all pass",
@@ -85,4 +108,7 @@ VERBS = (
          evaluate_arguments, job("jobs.evaluate", "evaluate_command")),
     Verb("leaderboard", "merge entry folders of pipealign evaluate into the suite's leaderboard",
          leaderboard_arguments, job("jobs.evaluate", "leaderboard_command")),
+    Verb("verify", "rerun a seeded random share of an entry folder's episodes from the source "
+         "its run.json names and check them against its episodes.csv; exit 1 naming any that "
+         "disagree", verify_arguments, job("jobs.verify", "verify_command")),
 )
