@@ -10,7 +10,7 @@ from typing import Literal
 import numpy as np
 import yaml
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_serializer, model_validator
 
 from .rig import PRESETS, LunetteConfig
 from .sensing.calibration import load_calibration
@@ -35,14 +35,46 @@ def refuse_non_finite(doc, where: str = "") -> None:
         refuse_non_finite(value, f"{where}.{key}" if where else str(key))
 
 
+#: The fields of the ``settle`` reward: dropped from a ``measured`` reward's record, so a config
+#: written before them dumps (and hashes) as it did.
+SETTLE_FIELDS = ("kind", "band_mm", "dwell_s")
+
+
 class RewardConfig(BaseModel):
+    """The env's reward, for RL (benchmarks use the metrics). ``kind``: ``measured`` (the default,
+    as before ``settle`` existed: terms on the measured error, ``PipeAlignEnv``'s docstring) or
+    ``settle`` (what the suite scores, on the simulator's truth: :func:`settle_step`; only
+    ``band_mm`` and ``dwell_s`` act, the measured terms are not read)."""
+
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    kind: Literal["measured", "settle"] = "measured"
+    band_mm: float = Field(1.0, gt=0, description="settle: the task's settling band (the "
+                           "suite's metrics.band_mm or a task's own band_mm)")
+    dwell_s: float = Field(1.0, ge=0, description="settle: how long the true error must stay in "
+                           "the band to count as settled (the suite's metrics.dwell_s)")
     error_scale_mm: float = Field(100.0, gt=0)
     effort_weight: float = Field(0.01, ge=0)
     bonus_band_mm: float = Field(1.0, gt=0)
     bonus: float = Field(0.1, ge=0)
     invalid_penalty: float = Field(1.0, ge=0)
     log_weight: float = Field(0.0, ge=0, description="precision term: log(1 + |e| / bonus band)")
+
+    @model_validator(mode="after")
+    def _settle_fields_act_under_settle(self):
+        if self.kind == "measured":
+            stray = sorted({"band_mm", "dwell_s"} & self.model_fields_set)
+            if stray:
+                raise ValueError(f"{', '.join(stray)}: acts only with kind 'settle' (the measured "
+                                 "reward's band is bonus_band_mm)")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _record(self, handler):
+        doc = handler(self)
+        if self.kind == "measured":  # the record of a config older than the settle reward
+            for key in SETTLE_FIELDS:
+                doc.pop(key, None)
+        return doc
 
     def reward(self, error_mm: float, command_sq: float, u_max: float, valid: bool) -> float:
         """The env's reward (its docstring has the formula); ``command_sq``: ``|u|^2``."""
@@ -52,6 +84,12 @@ class RewardConfig(BaseModel):
         """What :func:`reward_of` takes of this config."""
         return np.array([self.error_scale_mm, self.log_weight, self.effort_weight,
                          self.bonus_band_mm, self.bonus, self.invalid_penalty])
+
+    def settle_params(self, u_max: float, dt_s: float, horizon_steps: int) -> np.ndarray:
+        """What :func:`settle_step` takes of this config on a rig: the band (mm), the dwell
+        (steps), the farthest a step at the speed limit moves the pipe (mm) and a failure's cost
+        (the whole episode's steps: at least the rest of it, whenever the failure comes)."""
+        return np.array([self.band_mm, round(self.dwell_s / dt_s), u_max * dt_s, float(horizon_steps)])
 
 
 @njit(cache=True)
@@ -79,6 +117,54 @@ def step_reward(x, y, held: bool, command, u_max: float, valid: bool, params) ->
     effort (``command @ command``, numpy's dot)."""
     err = measured_error_mm(x, y) if held else 500.0
     return reward_of(err, np.dot(command, command), u_max, valid, params)
+
+
+@njit(cache=True)
+def settle_potential(x, y, params) -> float:
+    """The shaping's potential: minus the steps the larger axis's error outside the band needs
+    at the speed limit (each axis has its own limit: about the time-optimal steps to the band)."""
+    return -max(max(abs(x), abs(y)) - params[0], 0.0) / params[2]
+
+
+@njit(cache=True)
+def settle_start(x, y, state, params) -> None:
+    """Set ``state`` (steps in band so far, potential) from the episode's first true centre."""
+    error_mm = math.hypot(x, y)  # compiled: the single env and the batched one agree to the bit
+    state[0] = 1.0 if error_mm <= params[0] else 0.0
+    state[1] = settle_potential(x, y, params)
+
+
+@njit(cache=True)
+def settle_step(x, y, failed: bool, state, params) -> float:
+    """One step's ``settle`` reward (``params``: :meth:`RewardConfig.settle_params`), ``(x, y)``
+    the true centre after the step; updates ``state`` (:func:`settle_start`).
+
+    ``-1`` for every step not yet settled (the error outside the band, or in it for no more
+    than the dwell: the suite's settling time with its dwell, in steps), plus the shaping
+    ``Phi(s') - Phi(s)`` toward the band (:func:`settle_potential`: a step at the speed limit
+    toward the band earns +1, so the time-optimal approach costs nothing until the band),
+    minus the failure's cost (the episode's steps) on the step that ends it by failure: more
+    than staying outside the band for the rest of the episode would cost."""
+    error_mm = math.hypot(x, y)
+    state[0] = state[0] + 1.0 if error_mm <= params[0] else 0.0
+    phi = settle_potential(x, y, params)
+    r = phi - state[1] - (0.0 if state[0] > params[1] else 1.0)
+    state[1] = phi
+    return r - params[3] if failed else r
+
+
+@njit(cache=True)
+def settle_starts(which, truth, states, params) -> None:
+    """:func:`settle_start` of the batched env's sub-envs ``which`` (``truth[i, :2]`` the true centre)."""
+    for i in which:
+        settle_start(truth[i, 0], truth[i, 1], states[i], params)
+
+
+@njit(cache=True)
+def settle_steps(which, truth, failures, states, params, rewards) -> None:
+    """:func:`settle_step` of the batched env's sub-envs ``which`` into ``rewards``."""
+    for i in which:
+        rewards[i] = settle_step(truth[i, 0], truth[i, 1], failures[i] != 0, states[i], params)
 
 
 class RenderConfig(BaseModel):

@@ -30,7 +30,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector.utils import batch_space
 
-from .config import EnvConfig, load_env_config
+from .config import EnvConfig, load_env_config, settle_starts, settle_steps
 from .pipe_align_env import PipeAlignEnv
 from .sensors import FAST_NOISE_BANK, FastSensing
 from .vector_kernel import (
@@ -135,6 +135,7 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
         self.truncated = np.zeros(n, np.bool_)
         self.applied = np.zeros((n, 2))
         self.truth = np.zeros((n, 4))
+        self._settle, self._settle_state = t.settle, np.zeros((n, 2))  # the settle reward's
         self.scenarios: list[Scenario | None] = [None] * n
         self.episodes = np.zeros(n, np.int64)
         self._autoreset = np.zeros(n, np.bool_)
@@ -245,6 +246,8 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
                    self.sense_i, self.sense_f, self.rings, self.geo, self.lenses, self.invpols,
                    self._sensor, FAST_NOISE_BANK, self.history, self.held, self.counters,
                    self.obs_f, self.obs_valid, self.truth)
+        if self._settle is not None:
+            settle_starts(which, self.truth, self._settle_state, self._settle)
 
     def _reset_some(self, which, options: dict | None = None) -> None:
         for i in which:
@@ -291,6 +294,8 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
                   self.lenses, self.invpols, self._sensor, FAST_NOISE_BANK, self.history,
                   self.held, self.counters, self.obs_f, self.obs_valid, self.prev_command,
                   self.rewards, self.failures, self.truncated, self.applied, self.truth)
+        if self._settle is not None:
+            settle_steps(live, self.truth, self.failures, self._settle_state, self._settle, self.rewards)
         terminated, truncated = self.failures != 0, self.truncated.copy()
         rewards = self.rewards.copy()
         if len(restart):
