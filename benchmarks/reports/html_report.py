@@ -87,7 +87,8 @@ how many pairs are equivalent (interval within it) or undecided.</p>
 <p class="note">Per task, the pair's verdict seen from {{ entry.label }}: better or worse where
 practically different (significant, Holm within the entry's pairs of the task, and beyond the
 task's practical difference), else equivalent (interval within it) or undecided; then the IQM
-score difference, {{ entry.label }} minus the committed entry, with its 95 % interval.</p>
+score difference, {{ entry.label }} minus the committed entry, with its interval at the
+Holm-adjusted level that decided the pair (merged_discrimination.csv: ci_level).</p>
 <table class="verdicts"><tr><th>task</th>{% for c in entry.others %}<th data-controller="{{ c }}">{{ c }}</th>{% endfor %}</tr>
 {% for v in entry.verdicts %}<tr data-task="{{ v.task }}"><td>{{ v.task }}</td>{% for word, size in v.cells %}<td class="verdict-{{ word }}">{{ word }} {{ size }}</td>{% endfor %}</tr>
 {% endfor %}<tr class="aggregate"><td>tasks better / worse / equivalent / undecided</td>{% for c, t in entry.tally %}<td>{{ t.better }} / {{ t.worse }} / {{ t.equivalent }} / {{ t.undecided }}</td>{% endfor %}</tr>
@@ -118,9 +119,9 @@ score difference, {{ entry.label }} minus the committed entry, with its 95 % int
 (time-optimal bound / settling time, 0 when censored; a tracking task's share of the
 disturbance rejected), with its {{ "within-scenario spread" if replicates else "95 % interval" }},
 and the probability of improvement over the
-baseline{% if baseline %} ({{ baseline }}){% endif %}{% if replicates %}: here the share of
-paired noise replicates of the one scenario on which it does better, printed without an
-interval, as no p-value is given: it says nothing about other scenarios{% endif %}.</p>
+baseline{% if baseline %} ({{ baseline }}){% endif %}{% if replicates %}: here over paired
+noise replicates of the one scenario, so it is printed without an interval and, like the tables
+above, says nothing about other scenarios{% endif %}.</p>
 <table class="aggregate"><tr><th>controller</th><th>episodes</th><th>score IQM</th>
 <th>{{ "within-scenario spread" if replicates else "95 % CI" }}</th><th>P(better than baseline)</th>
 {% if not replicates %}<th>95 % CI</th>{% endif %}</tr>
