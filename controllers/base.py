@@ -19,6 +19,7 @@ controller module; ``make_controller`` builds one by name.
 
 from __future__ import annotations
 
+import difflib
 import time
 from abc import ABC, abstractmethod
 from pathlib import Path
@@ -34,6 +35,47 @@ REGISTRY: dict[str, type[Controller]] = {}
 
 class ControllerConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ObservationKeyError(KeyError):
+    """A key the observation does not have: the message lists the keys it has (a KeyError, so
+    ``except KeyError`` still catches it)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class Observation(dict):
+    """The observation as a controller reads it: a plain ``dict`` whose missing key raises
+    :class:`ObservationKeyError` naming the key, the closest key it has and all of them."""
+
+    @classmethod
+    def of(cls, observation):
+        """``observation`` as an ``Observation`` (a shallow copy: the same arrays); anything
+        but a plain dict is passed through as it is."""
+        return cls(observation) if type(observation) is dict else observation
+
+    def __missing__(self, key):
+        keys = [str(k) for k in self]
+        close = difflib.get_close_matches(str(key), keys, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ObservationKeyError(f"the observation has no key {key!r}{hint}; its keys: "
+                                  f"{', '.join(keys)}")
+
+
+def as_command(u) -> np.ndarray:
+    """What a law returned as a float array of two speeds (any shape of two numbers passes, as
+    the env takes it); ValueError naming what it was otherwise."""
+    if u is None:
+        raise ValueError("act returned None, want 2 speeds (mm/s: horizontal, vertical)")
+    try:
+        out = np.asarray(u, float)
+    except (TypeError, ValueError):
+        raise ValueError(f"act returned {type(u).__name__} {u!r:.60}, want 2 speeds "
+                         "(mm/s: horizontal, vertical)") from None
+    if out.size != 2:
+        raise ValueError(f"act returned shape {out.shape}, want (2,)")
+    return out
 
 
 class Controller(ABC):
@@ -54,18 +96,23 @@ class Controller(ABC):
         self._reset()
 
     def act(self, observation: dict, info: dict | None = None) -> np.ndarray:
+        """The law's command for ``observation``, timed, as a float array with every
+        non-finite value replaced by 0. ValueError naming what the law returned when it is not
+        two numbers (``act returned shape (3,), want (2,)``); a key the observation lacks raises
+        :class:`ObservationKeyError`, listing the keys it has."""
         if info is not None and not self.uses_ground_truth:
             raise ValueError(f"{self.name}: reads observations only; info (ground truth) is for "
                              "controllers that declare uses_ground_truth (oracles)")
+        observation = Observation.of(observation)
         t0 = time.perf_counter()
         u = self._act(observation, info) if self.uses_ground_truth else self._act(observation)
         self.compute_times_s.append(time.perf_counter() - t0)
-        u = np.asarray(u, float)
+        u = as_command(u)
         return np.where(np.isfinite(u), u, 0.0)  # never a non-finite command
 
     def raw_act(self, observation: dict) -> np.ndarray:
         """What the law returns, neither timed nor made finite (``pipealign check`` reads it)."""
-        return self._act(observation)
+        return self._act(Observation.of(observation))
 
     @property
     def wants_teaching(self) -> bool:

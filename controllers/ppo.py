@@ -384,11 +384,22 @@ class SACConfig(LearnedConfig):
 
 @register
 class SACController(LearnedController):
+    """SAC's policy; its action mapped to the command by the squashing the model was trained
+    with (``sac_policy``: ``signed-square`` for a model older than the choice)."""
+
     name = "sac"
     Config = SACConfig
 
     def action(self, x):
-        return self.model.policy.actor(x, deterministic=True)  # tanh of the mean
+        import torch
+
+        from .sac_policy import interface_action
+
+        y = self.model.policy.actor(x, deterministic=True)  # tanh of the mean
+        squashing = getattr(self.model.policy, "squashing", "signed-square")
+        if squashing == "signed-square":
+            return y  # the committed models' command, to the bit
+        return torch.from_numpy(interface_action(y.numpy(), squashing))
 
 
 class RecurrentPPOConfig(LearnedConfig):

@@ -140,6 +140,10 @@ def adapt(obj, spec: str) -> type[Controller]:
     if config is not None and not (inspect.isclass(config) and issubclass(config, ControllerConfig)):
         raise ValueError(f"controller {spec!r}: {obj.__name__}.Config must subclass "
                          "pipealign.controllers.ControllerConfig (a frozen pydantic model)")
+    try:  # the constructor's signature, before any episode builds it
+        constructor_arguments(obj, None, None)
+    except TypeError as exc:
+        raise ValueError(f"controller {spec!r}: {exc}") from None
     LOADED.add(spec)
     return type(f"Adapted{obj.__name__}", (Adapted,), {
         "name": name, "Config": config or ControllerConfig,
@@ -166,15 +170,28 @@ class Adapted(Controller):
         return (_rebuild, (self.spec, self.rig, self.config))
 
 
+#: The constructors a plain class may have, as a TypeError names them.
+SIGNATURES = "(rig, config), (rig), (config) or ()"
+
+
 def constructor_arguments(cls: type, rig, config) -> tuple:
     """What a plain class's constructor takes, by its positional parameters' names: ``config``
     (or ``cfg``) alone gets the config, otherwise the first gets the rig and a second the
-    config; keyword-only parameters keep their defaults."""
+    config; keyword-only parameters keep their defaults. TypeError naming the constructor and
+    the signatures accepted (:data:`SIGNATURES`) when it cannot be called so."""
     kinds = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
-    names = [p.name for p in inspect.signature(cls).parameters.values() if p.kind in kinds]
-    if names and names[0] in ("config", "cfg"):
-        return (config,)
-    return (rig, config)[:min(len(names), 2)]
+    try:
+        signature = inspect.signature(cls)
+    except (TypeError, ValueError):  # a builtin's: it takes what it takes
+        return (rig, config)
+    names = [p.name for p in signature.parameters.values() if p.kind in kinds]
+    args = (config,) if names and names[0] in ("config", "cfg") else (rig, config)[:min(len(names), 2)]
+    try:
+        signature.bind(*args)
+    except TypeError as exc:
+        raise TypeError(f"{cls.__name__}{signature}: {exc}; a controller's constructor takes "
+                        f"{SIGNATURES} (other parameters need defaults)") from None
+    return args
 
 
 def source_digest(cls: type) -> str | None:
@@ -208,9 +225,17 @@ def controller_config(name: str, config: ControllerConfig | dict | None = None) 
     try:
         return cls.Config(**(config or {}))
     except ValidationError as exc:
-        lines = [f"{'.'.join([name, *map(str, e['loc'])])}: {e['msg'].removeprefix('Value error, ')}"
-                 for e in exc.errors()]
-        raise ValueError("invalid controller config:\n  " + "\n  ".join(lines)) from None
+        raise ValueError("invalid controller config: " + "; ".join(
+            _config_error(name, cls.Config, e) for e in exc.errors())) from None
+
+
+def _config_error(name: str, model, e: dict) -> str:
+    """One of pydantic's errors as ``name.field: what is wrong`` (an unknown key: the fields
+    the config has)."""
+    msg = e["msg"].removeprefix("Value error, ")
+    if e["type"] == "extra_forbidden" and len(e["loc"]) == 1:
+        msg = f"unknown key; allowed: {', '.join(model.model_fields) or 'none (it takes no config)'}"
+    return f"{'.'.join([name, *map(str, e['loc'])])}: {msg}"
 
 
 def make_controller(name: str, rig: RigModel, config: ControllerConfig | dict | None = None

@@ -229,13 +229,23 @@ def compare_table(dirs: list[str], metric: str) -> str:
     import csv
     from pathlib import Path
 
-    runs = []
+    runs, columns = [], {}  # columns: every folder's, in order
     for d in dirs:
         path = Path(d) / "summary.csv"
         if not path.is_file():
             raise ValueError(f"{d}: no summary.csv (not a benchmark output folder)")
         with path.open() as f:
-            runs.append((Path(d).name, list(csv.DictReader(f))))
+            reader = csv.DictReader(f)
+            runs.append((Path(d).name, list(reader)))
+            columns.update(dict.fromkeys(reader.fieldnames or ()))
+    if metric not in columns:  # a table of dashes would say nothing
+        import difflib
+
+        close = difflib.get_close_matches(metric, list(columns), n=1)
+        raise ValueError(f"--metric {metric!r} is not a column of summary.csv"
+                         + (f" (did you mean {close[0]!r}?)" if close else "")
+                         + f"; its columns: {', '.join(columns)}")
+
     def task(r: dict) -> str:
         return r.get("task") or r.get("variant") or ""
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from pipealign.benchmarks.analysis.episodes import COLUMNS, rows_from_csv
 from pipealign.benchmarks.analysis.summary import markdown_table, replicates_of_one_scenario
+from pipealign.benchmarks.jobs.failures import Failures
 from pipealign.benchmarks.jobs.outputs import check_bench_out, check_folder, is_committed
 from pipealign.benchmarks.reports.html_report import write_index, write_report
 from pipealign.benchmarks.reports.report import (
@@ -141,10 +142,14 @@ def bench_command(args) -> int:
                                  argv=["pipealign", *args.argv],
                                  retry_failed=getattr(args, "retry_failed", False))
     print(markdown_table(summary, replicates_of_one_scenario(cfg)))
-    failed = sum(not r["ok"] for r in results.values())
+    failures = Failures.of_results(results)
     index = _index(out)
-    print(f"\nwrote {out}/ ({len(results)} episodes, {failed} failed; report.html)"
+    print(f"\nwrote {out}/ ({len(results)} episodes, {failures.failed} failed; report.html)"
           + (f", {index}" if index else ""))
+    if failures.verdict():  # an entry that failed every episode: a table of zeros, no result
+        raise RuntimeError(failures.verdict())
+    if failures.failed:
+        print(failures.line())
     return 0
 
 

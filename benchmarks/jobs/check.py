@@ -38,13 +38,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipealign.benchmarks.jobs.failures import reason
 from pipealign.benchmarks.running.episode import (
     CALL_TIMEOUT_S,
     ControllerCalls,
     ControllerFault,
     handed_over,
 )
-from pipealign.controllers import controller_class, make_controller
+from pipealign.controllers import controller_class, controller_config, make_controller
 
 RIG = {"preset": "lunette", "resolution": 640, "sensing": "fast", "horizon_steps": 300}
 
@@ -54,6 +55,7 @@ class Check:
     name: str
     ok: bool
     detail: str
+    usage: bool = False  # failed on the input itself (a spec or config): exit 2, as other verbs
 
     def line(self) -> str:
         return f"{'PASS' if self.ok else 'FAIL'}  {self.name}: {self.detail}"
@@ -130,6 +132,10 @@ def _checks(spec: str, config: dict | None, calls: Calls) -> list[Check]:
 
     out: list[Check] = []
     base, faulty = _scenarios()
+    try:  # a spec that names no controller, a config it refuses: bad input, one line
+        controller_config(spec, config or {})
+    except ValueError as exc:
+        return [Check("builds", False, str(exc), usage=True)]
     try:
         cls = controller_class(spec)
         env = PipeAlignEnv(config=RIG)
@@ -208,8 +214,7 @@ def _first_difference(a: np.ndarray, b: np.ndarray) -> str:
 def _why(exc: BaseException) -> str:
     if isinstance(exc, ControllerFault):
         return str(exc)
-    last = traceback.format_exception_only(type(exc), exc)[-1].strip()
-    return last.replace("\n", " ")
+    return reason("".join(traceback.format_exception_only(type(exc), exc)))
 
 
 def supervised_checks(spec: str, config: dict | None = None,
@@ -231,12 +236,20 @@ def supervised_checks(spec: str, config: dict | None = None,
 
 
 def check_command(args) -> int:
-    """``pipealign check``: print one line per check; 0 only when all pass."""
+    """``pipealign check``: print one line per check, then one that counts the failed checks
+    and gives the first one's reason; 0 only when all pass, 1 when one fails, 2 (ValueError)
+    when the spec or the config is refused before anything runs."""
     limit = getattr(args, "call_timeout_s", None) or CALL_TIMEOUT_S
+    if args.config_json is not None:  # refused here, before a worker starts for the checks
+        controller_config(args.controller, args.config_json)
     checks = supervised_checks(args.controller, args.config_json, limit)
+    if checks and checks[0].usage:
+        raise ValueError(checks[0].detail)
     for c in checks:
         print(c.line())
-    failed = [c.name for c in checks if not c.ok]
+    failed = [c for c in checks if not c.ok]
     print(f"{args.controller}: " + ("every check passed" if not failed else
-                                    f"{len(failed)} failed ({', '.join(failed)})"))
+                                    f"{len(failed)} of {len(checks)} checks failed "
+                                    f"({', '.join(c.name for c in failed)}); the first: "
+                                    f"{failed[0].name}: {failed[0].detail}"))
     return 0 if not failed else 1

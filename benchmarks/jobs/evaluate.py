@@ -26,6 +26,7 @@ from __future__ import annotations
 import csv
 import inspect
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,6 +43,7 @@ from pipealign.benchmarks.analysis.suite import (
 )
 from pipealign.benchmarks.analysis.summary import summary_rows
 from pipealign.benchmarks.jobs.bench import add_timing, read_run, run_clock
+from pipealign.benchmarks.jobs.failures import Failures
 from pipealign.benchmarks.jobs.outputs import check_entry_out, check_folder, check_new_file
 from pipealign.benchmarks.jobs.verify import verified
 from pipealign.benchmarks.reports.html_report import write_report
@@ -54,7 +56,7 @@ from pipealign.benchmarks.spec.packaged import suite_reference
 from pipealign.benchmarks.spec.scenarios import scenarios as split_scenarios
 from pipealign.controllers import controller_class
 from pipealign.controllers.ppo import models_not_needed
-from pipealign.controllers.registry import source_digest
+from pipealign.controllers.registry import controller_config, source_digest
 from pipealign.envs.files import atomic_write, strict_json
 from pipealign.envs.world.scenario import ScenarioSet
 
@@ -186,6 +188,33 @@ def _spec_of(cls: type, workers: int | None) -> tuple[str, int | None]:
     return spec, 1
 
 
+def unguarded_main_script() -> bool:
+    """Whether this call comes from a script's top level outside ``if __name__ ==
+    "__main__":``: a benchmark worker (forkserver) imports the main script, and would run the
+    call again, and die. Read from the caller's line in the script's own syntax tree."""
+    import ast
+
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if not path:  # a notebook, a REPL, python -c: no script for a worker to import
+        return False
+    frame = inspect.currentframe()
+    while frame is not None and not (frame.f_globals is vars(main) and frame.f_code.co_name == "<module>"):
+        frame = frame.f_back
+    if frame is None:  # not called from the script's top level (a thread, a callback)
+        return False
+    try:
+        tree = ast.parse(Path(path).read_text())
+    except (OSError, SyntaxError, UnicodeDecodeError, ValueError):
+        return False
+    line = frame.f_lineno
+    for node in tree.body:
+        if isinstance(node, ast.If) and node.lineno <= line <= (node.end_lineno or node.lineno) \
+                and "__name__" in ast.unparse(node.test) and "__main__" in ast.unparse(node.test):
+            return False
+    return True
+
+
 def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "runs/entry",
              *, config: dict | None = None, label: str | None = None, tuned: str | Path | None = None,
              scenarios: int | None = None, results: str | Path | None = None,
@@ -195,6 +224,10 @@ def evaluate(spec, suite: str | Path = "configs/suite.yaml", out: str | Path = "
     write ``out`` (the module's docstring); what ``pipealign evaluate`` does, for a notebook."""
     if not isinstance(spec, str):
         spec, workers = _spec_of(spec, workers)
+    if workers != 1 and unguarded_main_script():  # a worker would run the script's call again
+        print("note: pipealign.evaluate runs in this process (1 worker): the script calls it "
+              'outside `if __name__ == "__main__":` (add the guard to use more)', file=sys.stderr)
+        workers = 1
     with models_not_needed():  # the committed entries are read, never run: no models needed
         suite_cfg = load_bench_config(suite)
     if suite_cfg.run.report != "suite":
@@ -361,21 +394,37 @@ def _mark_verified(text: str, checked: dict[str, dict]) -> str:
 
 
 def evaluate_command(args) -> int:
-    """``pipealign evaluate``: the entry's run, its folder and the merged leaderboard."""
+    """``pipealign evaluate``: the entry's run, its folder and the merged leaderboard, then a
+    line counting the failed episodes with the first one's reason. Exit 1 (RuntimeError) when
+    every episode of the entry failed; a bad ``--config`` is one line naming the field (exit 2)
+    before anything runs."""
+    if args.config_json is not None:  # the field named as check names it, not the suite's dump
+        controller_config(args.controller, args.config_json)
     ev = evaluate(args.controller, args.suite, args.out, config=args.config_json, label=args.label,
                   tuned=args.tuned, scenarios=args.scenarios, results=args.results,
                   workers=args.workers, store=args.store, progress=not args.no_progress,
                   argv=["pipealign", *args.argv])
     board = ev.leaderboard
     print(board[board.index("| task |"):].split("\n\n")[0])
-    print(f"\nwrote {ev.folder}/ ({len(ev.rows)} episodes of {ev.label}; merged_leaderboard.md)")
+    failures = Failures.of_rows(ev.rows)
+    print(f"\nwrote {ev.folder}/ ({len(ev.rows)} episodes of {ev.label}, {failures.failed} "
+          "failed; merged_leaderboard.md)")
+    if failures.verdict():
+        raise RuntimeError(failures.verdict())
+    if failures.failed:
+        print(failures.line())
     return 0
 
 
 def leaderboard_command(args) -> int:
-    """``pipealign leaderboard``: merge entry folders into the suite's leaderboard."""
+    """``pipealign leaderboard``: merge entry folders into the suite's leaderboard; a folder
+    that does not exist is named as such (exit 2)."""
     if args.out:
         check_new_file(args.out, "--out")
+    for folder in (args.suite_dir, *args.entries):
+        if not Path(folder).is_dir():
+            raise ValueError(f"{folder}: the folder does not exist" if not Path(folder).exists()
+                             else f"{folder}: not a folder")
     cfg, _ = read_run(Path(args.suite_dir))
     text = merge(cfg, [Path(args.suite_dir), *map(Path, args.entries)])
     if args.out:

@@ -113,6 +113,17 @@ def evaluation_env(cfg: TrainConfig):
                                                 cfg.split.eval_episodes, monitor=False)]))
 
 
+def sac_interface(cfg: TrainConfig, venv):
+    """``venv`` as a SAC recipe's actions meet it: through its squashing
+    (``controllers.sac_policy.SquashedActions``) unless that is the signed square, which the
+    policy interface applies itself; any other algorithm's ``venv`` as it is."""
+    if cfg.algorithm != "sac" or cfg.sac_.squashing == "signed-square":
+        return venv
+    from pipealign.controllers.sac_policy import SquashedActions
+
+    return SquashedActions(venv, cfg.sac_.squashing)
+
+
 def build_model(cfg: TrainConfig, venv, seed: int):
     """A fresh model of ``cfg.algorithm`` on ``venv`` (its reward normalised, the features not:
     a running mean would break the symmetric networks' oddness)."""
@@ -127,12 +138,14 @@ def build_model(cfg: TrainConfig, venv, seed: int):
         from pipealign.controllers.sac_policy import SymmetricSACPolicy
 
         h = cfg.sac_
-        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=h.gamma)
+        venv = VecNormalize(sac_interface(cfg, venv), norm_obs=False, norm_reward=True, gamma=h.gamma)
+        kwargs = {"net_arch": list(h.net_arch), "log_std_init": h.log_std_init}
+        if h.squashing != "signed-square":  # the older models' policy_kwargs as they were
+            kwargs["squashing"] = h.squashing
         model = SAC(SymmetricSACPolicy, venv, learning_rate=h.learning_rate, buffer_size=h.buffer_size,
                     learning_starts=h.learning_starts, batch_size=h.batch_size, tau=h.tau,
                     gamma=h.gamma, train_freq=h.train_freq, gradient_steps=h.gradient_steps,
-                    ent_coef=h.ent_coef, **common,
-                    policy_kwargs={"net_arch": list(h.net_arch), "log_std_init": h.log_std_init})
+                    ent_coef=h.ent_coef, **common, policy_kwargs=kwargs)
         return model, venv
     p = cfg.ppo_
     venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=p.gamma)
@@ -185,7 +198,8 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     torch.set_num_threads(1)
     n = cfg.train.n_envs
     venv = training_envs(cfg)
-    eval_env = VecNormalize(evaluation_env(cfg), norm_obs=False, norm_reward=False, training=False)
+    eval_env = VecNormalize(sac_interface(cfg, evaluation_env(cfg)), norm_obs=False, norm_reward=False,
+                            training=False)
     model, venv = _resume(cfg, Path(resume), venv) if resume is not None else build_model(cfg, venv, seed)
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     if curve is None and cfg.curve is not None:
@@ -221,6 +235,8 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
               "curve_scoring_s": round(scoring, 1), "training_time_s": round(wall - scoring, 1),
               "env_steps": int(steps), "steps_per_s": round(steps / max(wall - scoring, 1e-9), 1),
               "total_timesteps": int(model.num_timesteps), **origin}
+    if cfg.algorithm == "sac" and cfg.sac_.squashing != "signed-square":
+        record["squashing"] = cfg.sac_.squashing  # the model's policy_kwargs have it too
     if curve is not None and curve.points:
         record["final_curve_score"] = curve.points[-1]["score"]
     if kept:

@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_serializer, model_validator
 
 from pipealign.benchmarks.spec.config import load_validated
 from pipealign.envs.config import EnvConfig
@@ -57,6 +57,16 @@ class SACHyperparameters(_Strict):
     ent_coef: str | float = Field("auto", description="'auto' (learned) or a fixed coefficient")
     net_arch: list[int] = [64, 64]
     log_std_init: float = -3.0
+    squashing: Literal["signed-square", "tanh"] = Field(
+        "signed-square", description="the command of the actor's tanh (controllers/sac_policy.py): "
+        "signed-square, the committed models'; tanh, plain tanh reaching the speed limit")
+
+    @model_serializer(mode="wrap")
+    def _record(self, handler):
+        doc = handler(self)
+        if self.squashing == "signed-square":  # recorded as before the choice: studies keep their names
+            doc.pop("squashing", None)
+        return doc
 
 
 class RecurrentSpec(_Strict):

@@ -74,7 +74,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except ValueError as exc:  # bad input: one clear line, no traceback
-        return _fail(args, str(exc), 2)
+        return _fail(args, errors.usage(exc), 2)
     except KeyboardInterrupt:
         return _fail(args, errors.interrupted(args), 130)
     except ConnectionError as exc:  # before OSError, its base: a server's address is the cause

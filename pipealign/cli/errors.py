@@ -29,6 +29,20 @@ def _store_note(args) -> str:
     return ""
 
 
+def usage(exc: ValueError) -> str:
+    """Bad input's line (exit 2): the error's own message; a pydantic ``ValidationError`` that
+    reached ``main`` unworded gives its first error as ``field.path: what is wrong``, never
+    pydantic's dump with its input and URL."""
+    errors = getattr(exc, "errors", None)
+    if type(exc).__name__ == "ValidationError" and callable(errors) and errors():
+        found = errors()
+        loc = ".".join(map(str, found[0]["loc"]))
+        msg = found[0]["msg"].removeprefix("Value error, ")
+        more = f" (and {len(found) - 1} more)" if len(found) > 1 else ""
+        return f"{loc}: {msg}{more}" if loc else f"{msg}{more}"
+    return str(exc) or type(exc).__name__
+
+
 def os_error(args, exc: OSError) -> str:
     """``PATH: reason (ECODE): what to do`` for an OSError (a write refused, a disk full)."""
     path = exc.filename if exc.filename is not None else "a file"
