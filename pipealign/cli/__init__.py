@@ -62,7 +62,8 @@ DEBUG_VARIABLE = "PIPEALIGN_DEBUG"
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one verb. Exit status: 0 done; 2 bad input (usage, a config, a file's contents);
     1 the world failed it (a file that cannot be written, a dead worker, no server, out of
-    memory); 130 interrupted (Ctrl-C). Every failure is one line on stderr naming its cause
+    memory) or a run failed (an entry that failed every episode, a failed check); 130
+    interrupted (Ctrl-C). Every failure is one line on stderr naming its cause
     and the way out; ``PIPEALIGN_DEBUG=1`` prints the traceback above it."""
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
