@@ -53,6 +53,7 @@ plugins:
             show_source: false
             show_root_heading: true
             docstring_style: sphinx
+            extensions: [docs/hooks/sphinx_roles.py:SphinxRoles]  # roles as cross-references
             members_order: source
             show_if_no_docstring: false
             filters: ["!^_"]

@@ -32,7 +32,7 @@ from pipealign.benchmarks.reports.report import (
     write_tables,
 )
 from pipealign.benchmarks.running import runner
-from pipealign.benchmarks.running.provenance import RunClock, git_state, provenance
+from pipealign.benchmarks.running.provenance import RunClock, git_state, provenance, uses_torch
 from pipealign.benchmarks.running.store import episode_path, read_stored
 from pipealign.benchmarks.spec.config import VERDICT_FIELDS, BenchConfig, first_error, load_bench_config
 from pipealign.benchmarks.spec.scenarios import scenarios
@@ -161,11 +161,11 @@ def run_bench(cfg: BenchConfig, out: Path, store: Path, workers: int | None = No
     for a script (a controller the script registers takes part: see docs/evaluate.md)."""
     workers = workers or cfg.run.workers
     clock = run_clock(cfg, Path(store), workers)
-    origin = provenance(argv or ["run_bench", cfg.name])  # before any output is written
+    origin = provenance(argv or ["run_bench", cfg.name], uses_torch(cfg))  # before any output
     origin["episode_code"] = episode_code(cfg)
     results = runner.run(cfg, Path(store), workers, progress=progress, backend=backend,
                          address=address, retry_failed=retry_failed)
-    summary = _write(Path(out), cfg, results, workers, origin)
+    summary = _write(Path(out), cfg, results, workers, origin, Path(store))
     add_timing(Path(out), clock)
     return results, summary
 
@@ -192,8 +192,9 @@ def episode_code(cfg: BenchConfig) -> dict[str, str]:
             for t in all_tasks}
 
 
-def _write(out: Path, cfg: BenchConfig, results: dict, workers: int, origin: dict) -> list[dict]:
-    bounds = runner.oracle_bounds(cfg, workers)
+def _write(out: Path, cfg: BenchConfig, results: dict, workers: int, origin: dict,
+           store: Path | None = None) -> list[dict]:
+    bounds = runner.oracle_bounds(cfg, workers, store)  # read from the store where solved before
     sset = ScenarioSet(name=cfg.name, scenarios=tuple(scenarios(cfg)))
     return write_outputs(out, cfg, results, bounds, sset.content_hash, origin)[1]
 
@@ -272,7 +273,7 @@ def rebuild(folder: Path, store: Path, out: Path | None = None, workers: int | N
               "this --store reruns them)", file=sys.stderr)
     # An earlier --from-episodes record names tables this rebuild replaces.
     origin = {k: v for k, v in record.items() if k not in (*RUN_KEYS, "tables")}
-    now = provenance(argv or ["rebuild", str(folder)])
+    now = provenance(argv or ["rebuild", str(folder)], torch=False)  # its commit and tree
     origin["report_rebuilt"] = {k: now[k] for k in ("command_line", "git_commit", "git_dirty")}
     if stale:
         origin["report_rebuilt"]["stale_episodes"] = stale
@@ -280,7 +281,8 @@ def rebuild(folder: Path, store: Path, out: Path | None = None, workers: int | N
         origin["git_dirty"] = True
         origin["git_dirty_paths"] = list(dict.fromkeys([*origin.get("git_dirty_paths", []),
                                                         *now.get("git_dirty_paths", [])]))
-    _write(Path(out) if out else Path(folder), cfg, results, workers or cfg.run.workers, origin)
+    _write(Path(out) if out else Path(folder), cfg, results, workers or cfg.run.workers, origin,
+           store)
     return results
 
 

@@ -8,6 +8,7 @@ ring was lost).
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import tempfile
@@ -240,6 +241,52 @@ def store_key_benchmark(repeats: int = 5) -> dict:
             "quick_total_ms": round(keys_ms + len(todo) * read_ms, 1), "episodes": len(todo)}
 
 
+def _load_1m() -> float | None:
+    try:
+        return round(os.getloadavg()[0], 2)
+    except OSError:
+        return None
+
+
+def small_run_benchmark(root: Path) -> dict:
+    """The fixed costs of a small run, each beside the 1-minute load average it started at
+    (``os.getloadavg``: on a shared machine the figures are the load's as much as the code's):
+    ``pipealign bench configs/quick.yaml`` from an empty store and again from the full one,
+    ``pipealign report`` rebuilding its folder, each in a fresh process; and the phases every
+    run pays: importing the bench job (a fresh process), the segments' time-optimal bounds
+    solved (the first run) and read back from the store (every later one), and the numerics
+    record of a run without a learned entry (torch not imported)."""
+    from pipealign.benchmarks.running import provenance, runner
+    from pipealign.benchmarks.spec.config import load_bench_config
+
+    repo = Path(__file__).resolve().parents[2]
+    store, out = root / "store", root / "quick"
+    commands = {"bench_quick_empty_store": ["bench", str(repo / "configs/quick.yaml"), "--store",
+                                            str(store), "--out", str(out), "--no-progress"],
+                "bench_quick_full_store": ["bench", str(repo / "configs/quick.yaml"), "--store",
+                                           str(store), "--out", str(out), "--no-progress"],
+                "report_rebuild": ["report", str(out), "--store", str(store)],
+                "import_bench_job": None}
+    figures = {}
+    for name, argv in commands.items():
+        load, t0 = _load_1m(), time.perf_counter()
+        command = ([sys.executable, "-m", "pipealign.cli", *argv] if argv else
+                   [sys.executable, "-c", "import pipealign.benchmarks.jobs.bench"])
+        done = subprocess.run(command, cwd=repo, stdout=subprocess.DEVNULL)
+        if done.returncode:  # its own message is on stderr above
+            raise ValueError(f"--long: `{' '.join(command[2:5])}` failed (exit {done.returncode})")
+        figures[name] = {"wall_s": round(time.perf_counter() - t0, 2), "load_1m": load}
+    cfg = load_bench_config(repo / "configs/quick.yaml")
+    for name, where in (("bounds_solved", None), ("bounds_from_store", store)):
+        load, t0 = _load_1m(), time.perf_counter()
+        runner.oracle_bounds(cfg, cfg.run.workers, where)
+        figures[name] = {"wall_s": round(time.perf_counter() - t0, 2), "load_1m": load}
+    load, t0 = _load_1m(), time.perf_counter()
+    provenance.numerics(torch=provenance.uses_torch(cfg))
+    figures["numerics_record"] = {"wall_s": round(time.perf_counter() - t0, 2), "load_1m": load}
+    return figures
+
+
 def workload_benchmark(root: Path) -> dict:
     """Whole jobs timed as a user runs them (together about 17 minutes): ``pipealign bench
     configs/paper.yaml`` from an empty episode store on its 2 workers (report included),
@@ -294,6 +341,7 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1,
     out["store"] = {"quick_key": store_key_benchmark()}
     if long:
         with tempfile.TemporaryDirectory(prefix="pipealign-perf-") as root:
+            out["small_run"] = small_run_benchmark(Path(root))
             out["workloads"] = workload_benchmark(Path(root))
     return out
 
@@ -309,14 +357,16 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
            ("workloads", "ppo_suite_tuned_seed"): "<= 300 s",
            ("workloads", "sac_suite_tuned_seed"): "<= 300 s",
            ("serve", "op0_1920"): ">= 30 frames/s",
-           ("store", "quick_key"): "<= 250 ms (5 % of a 5 s quick bench)"}
+           ("store", "quick_key"): "<= 250 ms (5 % of a 5 s quick bench)",
+           ("small_run", "bench_quick_empty_store"): "<= 5 s idle",
+           ("small_run", "report_rebuild"): "<= 2 s idle"}
 #: The batched env's sizes ``pipealign perf`` measures (one core), beside the single fast env.
 VECTOR_SIZES = (1, 16, 64, 256)
 
 
 def format_table(results: dict) -> str:
     sensing = {k: v for k, v in results.items()
-               if k not in ("controllers", "serve", "batched", "workloads", "store")}
+               if k not in ("controllers", "serve", "batched", "workloads", "store", "small_run")}
     lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in sensing)
              + "   [env steps/s: episode mean, median frame]"]
     stages = next(iter(sensing.values())).keys()
@@ -339,6 +389,10 @@ def format_table(results: dict) -> str:
     for name, fig in results.get("batched", {}).items():
         target = TARGETS.get(("batched", name))
         lines.append(f"{name:<22}{fig['steps_per_s']:>18.0f} env steps/s (one core)"
+                     + (f"  target: {target}" if target else ""))
+    for name, fig in results.get("small_run", {}).items():
+        target = TARGETS.get(("small_run", name))
+        lines.append(f"small run: {name:<24}{fig['wall_s']:>8.2f} s wall at load {fig['load_1m']}"
                      + (f"  target: {target}" if target else ""))
     for name, fig in results.get("workloads", {}).items():
         lines.append(f"{name:<22}{fig['wall_s']:>18.1f} s wall ({fig.get('on', '')})  "

@@ -15,6 +15,17 @@ from matplotlib.ticker import EngFormatter  # noqa: E402
 
 from pipealign.envs.files import atomic_write  # noqa: E402
 
+#: A title at a fixed height above its axes: placing it above the tick labels (matplotlib's
+#: default) measures every axis again at each draw, 60 % of a Fig. 7 panel's time. None of
+#: these plots has ticks above an axis.
+STYLE = {"axes.titley": 1.0}
+
+
+def _subplots(*args, **kwargs):
+    """``plt.subplots`` in ``STYLE`` (read when the axes are made)."""
+    with plt.rc_context(STYLE):
+        return plt.subplots(*args, **kwargs)
+
 
 def save_png(fig, path: Path) -> None:
     buf = io.BytesIO()
@@ -23,10 +34,27 @@ def save_png(fig, path: Path) -> None:
     atomic_write(path, buf.getvalue())
 
 
-def fig7(path: Path, title: str, arrays: dict) -> None:
-    """Horizontal and vertical true error against time, and the XY path (the paper's Fig. 7)."""
+def _fixed_layout(fig, width_in: float, height_in: float, suptitle: bool = False,
+                  gap_in: float = 0.9) -> None:
+    """Margins (and ``gap_in`` between panels) fixed in inches, for figures whose labels are
+    known: ``tight_layout`` draws the whole figure once more to measure them (40 % of a small
+    run's plotting time)."""
+    n = len(fig.axes)
+    left, right = 0.8 / width_in, 1 - 0.15 / width_in
+    panel = ((right - left) * width_in - (n - 1) * gap_in) / n
+    fig.subplots_adjust(left=left, right=right, bottom=0.55 / height_in,
+                        top=1 - (0.62 if suptitle else 0.35) / height_in, wspace=gap_in / panel)
+
+
+def fig7(path: Path, title: str, arrays: dict, band_mm: float | None = None) -> None:
+    """Horizontal and vertical true error against time, and the XY path (the paper's Fig. 7).
+    With ``band_mm`` (a failure's plot), a fourth panel: the distance from the axis against
+    time on a log scale, the task's settling band drawn on it, so the plot shows when (or by
+    how much) the centre missed the band."""
     t, xy = arrays["t_s"], arrays["true_centre_mm"]
-    fig, ax = plt.subplots(1, 3, figsize=(12, 3.4))
+    panels = 3 if band_mm is None else 4
+    width = 4.0 * panels
+    fig, ax = _subplots(1, panels, figsize=(width, 3.4))
     for i, name in enumerate(("horizontal", "vertical")):
         ax[i].plot(t, xy[:, i], lw=1.4)
         ax[i].axhline(0, color="k", lw=0.6)
@@ -36,8 +64,16 @@ def fig7(path: Path, title: str, arrays: dict) -> None:
     ax[2].plot(xy[:, 0], xy[:, 1], lw=1.2)
     ax[2].plot([0], [0], "k+", ms=10)
     ax[2].set(xlabel="x (mm)", ylabel="y (mm)", title="(c) XY path", aspect="equal")
+    if band_mm is not None:
+        error = np.linalg.norm(xy, axis=1)
+        ax[3].semilogy(t, np.maximum(error, 1e-3), lw=1.2)
+        ax[3].axhline(band_mm, color="r", ls="--", lw=1.0, label=f"band {band_mm:g} mm")
+        for s in arrays["segments_s"][1:]:
+            ax[3].axvline(s, color="grey", ls=":", lw=0.8)
+        ax[3].set(xlabel="t (s)", ylabel="distance from the axis (mm)", title="(d) error and band")
+        ax[3].legend(fontsize=7, loc="upper right")
     fig.suptitle(title)
-    fig.tight_layout()
+    _fixed_layout(fig, width, 3.4, suptitle=True)
     save_png(fig, path)
 
 
@@ -45,7 +81,7 @@ def sweep(path: Path, summary: list[dict]) -> None:
     """Each controller's IQM normalized score across the variants, with its 95 % interval
     (censored episodes score 0, so the curve never hides a variant where a controller fails)."""
     variants = list(dict.fromkeys(r["variant"] for r in summary))
-    fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(variants)), 3.8))
+    fig, ax = _subplots(figsize=(max(6, 0.9 * len(variants)), 3.8))
     x = np.arange(len(variants))
     for controller in dict.fromkeys(r["controller"] for r in summary):
         rows = {r["variant"]: r for r in summary if r["controller"] == controller}
@@ -68,7 +104,7 @@ def settled_share(path: Path, rows: list[dict]) -> None:
     segments = [("settling_time_s", "first segment")]
     if any(np.isfinite(r["oracle_recovery_s"]) for r in rows):  # a second segment exists
         segments.append(("recovery_time_s", "after the disturbance"))
-    fig, axes = plt.subplots(1, len(segments), figsize=(5.5 * len(segments), 3.6), squeeze=False)
+    fig, axes = _subplots(1, len(segments), figsize=(5.5 * len(segments), 3.6), squeeze=False)
     for ax, (col, title) in zip(axes[0], segments, strict=True):
         horizon = max([r[col] for r in rows if np.isfinite(r[col])], default=1.0) * 1.1 + 0.1
         t = np.linspace(0.0, horizon, 400)
@@ -79,7 +115,7 @@ def settled_share(path: Path, rows: list[dict]) -> None:
         ax.set(xlabel="time from the segment's start (s)", ylabel="share settled", ylim=(-0.02, 1.02),
                title=f"settled share, {title}")
         ax.legend(fontsize=7)
-    fig.tight_layout()
+    _fixed_layout(fig, 5.5 * len(segments), 3.6)
     save_png(fig, path)
 
 
@@ -87,20 +123,22 @@ def profiles(path: Path, rows: list[dict]) -> None:
     """Performance profiles (rliable): the share of episodes whose normalized score exceeds tau."""
     from pipealign.benchmarks.analysis.aggregate import TAUS, performance_profile, score_grids
 
-    fig, ax = plt.subplots(figsize=(6, 3.8))
+    fig, ax = _subplots(figsize=(6, 3.8))
     for c in dict.fromkeys(r["controller"] for r in rows):
         ax.plot(TAUS, performance_profile(score_grids(rows, c)), lw=1.3, label=c)
     ax.set(xlabel="tau (normalized score: bound / settling time)", ylabel="share of episodes > tau",
            ylim=(-0.02, 1.02), title="performance profiles")
     ax.legend(fontsize=7)
-    fig.tight_layout()
+    _fixed_layout(fig, 6, 3.8)
     save_png(fig, path)
 
 
-def failures(out: Path, results: dict, rows: list[dict], inspected: list[bool]) -> None:
+def failures(out: Path, results: dict, rows: list[dict], inspected: list[bool],
+             band_mm) -> None:
     """Per entry with any episode to inspect (``report.inspected``: failed, or unsettled on a
     settling task), its worst one (the lowest score, then the first by key), as
-    ``failure_<entry>.png``: report.html shows them."""
+    ``failure_<entry>.png``: report.html shows them. Each shows its task's settling band,
+    ``band_mm(task)`` (``BenchConfig.band_mm``), on ``fig7``'s fourth panel."""
     worst: dict = {}
     for r, bad in zip(rows, inspected, strict=True):
         key = (r["variant"], r["controller"], r["scenario"], r["training_seed"])
@@ -112,7 +150,8 @@ def failures(out: Path, results: dict, rows: list[dict], inspected: list[bool]) 
         res = results[key]
         why = res["failure"] or "a segment never settled"
         fig7(out / f"failure_{controller}.png", f"{controller} on {key[0]}/{key[2]}"
-             + (f" seed {key[3]}" if key[3] else "") + f": {why}", res["arrays"])
+             + (f" seed {key[3]}" if key[3] else "") + f": {why}", res["arrays"],
+             band_mm=band_mm(key[0]))
 
 
 def suite_plots(out: Path, cfg, rows: list[dict], aggregate: list[dict]) -> None:
@@ -121,7 +160,7 @@ def suite_plots(out: Path, cfg, rows: list[dict], aggregate: list[dict]) -> None
     (``task_scores.png``)."""
     agg = sorted((a for a in aggregate if not a["controller"].endswith("_oracle")),
                  key=lambda a: a["score_iqm"])
-    fig, ax = plt.subplots(figsize=(7, 0.45 * len(agg) + 1.2))
+    fig, ax = _subplots(figsize=(7, 0.45 * len(agg) + 1.2))
     y = np.arange(len(agg))
     est = np.array([a["score_iqm"] for a in agg])
     lo, hi = np.array([a["score_ci_low"] for a in agg]), np.array([a["score_ci_high"] for a in agg])
@@ -134,7 +173,7 @@ def suite_plots(out: Path, cfg, rows: list[dict], aggregate: list[dict]) -> None
     tasks = [v.label for v in cfg.variants]
     entries = [a["controller"] for a in reversed(agg)]
     cols = 4
-    fig, axes = plt.subplots(-(-len(tasks) // cols), cols, figsize=(14, 2.6 * -(-len(tasks) // cols)),
+    fig, axes = _subplots(-(-len(tasks) // cols), cols, figsize=(14, 2.6 * -(-len(tasks) // cols)),
                              squeeze=False)
     for ax, task in zip(axes.ravel(), tasks, strict=False):
         data = [[r["score"] for r in rows if r["variant"] == task and r["controller"] == c
@@ -158,7 +197,7 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     first_seed = {}
     for k in keys:  # a trained controller is drawn with its first training seed
         first_seed.setdefault(k[1], k[3])
-    fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
+    fig, ax = _subplots(1, 2, figsize=(11, 3.6))
     for k in keys:
         if k[0] != variant or k[2] != scenario or k[3] != first_seed[k[1]]:
             continue
@@ -171,9 +210,9 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     ax[0].set(xlabel="t (s)", ylabel="true error (mm)", title=f"controllers on {scenario}")
     ax[1].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title="XY paths")
     ax[0].legend(fontsize=7)
-    fig.tight_layout()
+    _fixed_layout(fig, 11, 3.6)
     save_png(fig, out / "overlay.png")
-    failures(out, results, rows, inspected or [False] * len(rows))
+    failures(out, results, rows, inspected or [False] * len(rows), cfg.band_mm)
     learning_curves(out / "learning_curves.png", cfg)
     statistics_plots(out, cfg, rows, summary, aggregate)
 
@@ -195,7 +234,7 @@ def statistics_plots(out: Path, cfg, rows: list[dict], summary: list[dict],
 def boxplots(path: Path, rows: list[dict]) -> None:
     """Per controller, the normalized score and the steady-state error of every episode."""
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
-    fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
+    fig, ax = _subplots(1, 2, figsize=(11, 3.6))
     # Every episode: a censored one scores 0; a failed one has no steady state and is counted.
     for i, (col, label) in enumerate((("score", "normalized score (every episode)"),
                                       ("steady_state_error_mm", "steady-state error (mm)"))):
@@ -239,7 +278,7 @@ def learning_curves(path: Path, cfg) -> None:
     if not curves:
         path.unlink(missing_ok=True)  # an earlier run's, now stale
         return
-    fig, axes = plt.subplots(1, len(curves), figsize=(4.6 * len(curves), 3.4), squeeze=False)
+    fig, axes = _subplots(1, len(curves), figsize=(4.6 * len(curves), 3.4), squeeze=False)
     for ax, (entry, seeds) in zip(axes[0], curves.items(), strict=True):
         for seed, (steps, score, kept) in sorted(seeds.items()):
             line, = ax.plot(steps, score, "o-", ms=3, lw=1.1, label=f"seed {seed}")

@@ -94,9 +94,16 @@ def _torch() -> dict | None:
             "blas": blas.group(1) if blas else None, "mkl_version": mkl.group(1) if mkl else None}
 
 
-def numerics() -> dict:
+#: ``numerics``' torch record for a run none of whose entries runs torch: importing it only to
+#: record its kernels cost 2.5 s on a small run; its version is in ``versions`` all the same.
+TORCH_NOT_LOADED = "not loaded: no entry of the run uses torch"
+
+
+def numerics(torch: bool = True) -> dict:
     """The BLAS libraries (numpy's, scipy's, OpenCV's), the CPU, torch's kernels and the steering
-    environment variables: what can change a last bit between two machines."""
+    environment variables: what can change a last bit between two machines. ``torch=False``
+    (a run of no learned entry) records torch's kernels only if torch is already imported, and
+    ``TORCH_NOT_LOADED`` otherwise, without importing it."""
     # Load every BLAS the runs use (numpy's, scipy's, OpenCV's own OpenBLAS), so the record does
     # not depend on what happened to be imported before it was taken.
     import cv2  # noqa: F401
@@ -107,29 +114,50 @@ def numerics() -> dict:
              "version": i.get("version"), "core_type": i.get("architecture")}
             for i in threadpool_info() if i.get("user_api") == "blas"]
     blas.sort(key=lambda b: b["file"])
-    return {"blas": blas, "cpu": _cpu(), "torch": _torch(),
+    kernels = _torch() if torch or "torch" in sys.modules else TORCH_NOT_LOADED
+    return {"blas": blas, "cpu": _cpu(), "torch": kernels,
             "env": {k: os.environ[k] for k in NUMERICS_ENV if k in os.environ}}
 
 
 def numerics_differences(a: dict | None, b: dict | None) -> list[str]:
-    """What differs between two runs' ``numerics`` (library file names aside), one line each."""
+    """What differs between two runs' ``numerics`` (library file names aside), one line each.
+    torch's kernels are compared only when both runs loaded torch: a run that did not cannot
+    depend on them."""
     if not a or not b:
         return ["one of them records no numerics (made before run.json recorded them)"]
     def blas(n):
         return sorted((x["library"], x["version"], x["core_type"]) for x in n.get("blas", []))
     out = []
+    torch_a, torch_b = a.get("torch"), b.get("torch")
+    if TORCH_NOT_LOADED in (torch_a, torch_b):
+        torch_a = torch_b = None
     for what, x, y in (("BLAS (library, version, core type)", blas(a), blas(b)),
                        ("CPU", a.get("cpu", {}).get("model"), b.get("cpu", {}).get("model")),
                        ("SIMD flags", a.get("cpu", {}).get("simd"), b.get("cpu", {}).get("simd")),
-                       ("torch", a.get("torch"), b.get("torch")),
+                       ("torch", torch_a, torch_b),
                        ("environment", a.get("env"), b.get("env"))):
         if x != y:
             out.append(f"{what}: {x} against {y}")
     return out
 
 
-def provenance(argv: list[str]) -> dict:
-    """Commit and tree state, command line, package versions, machine and its numerics."""
+def uses_torch(cfg) -> bool:
+    """Whether an entry of ``cfg`` (a ``BenchConfig``) may run torch: a learned one, or one from
+    outside pipealign (its code is not known here). Decides ``provenance``'s ``torch``."""
+    from pipealign.controllers import controller_class
+    from pipealign.controllers.ppo import LearnedController
+
+    for c in cfg.controllers:
+        cls = getattr(controller_class(c.name), "wrapped", controller_class(c.name))
+        if not getattr(cls, "__module__", "").startswith("pipealign.") or (
+                isinstance(cls, type) and issubclass(cls, LearnedController)):
+            return True
+    return False
+
+
+def provenance(argv: list[str], torch: bool = True) -> dict:
+    """Commit and tree state, command line, package versions, machine and its numerics
+    (``numerics(torch)``: ``uses_torch`` of the run's config says whether torch's kernels count)."""
     def version(pkg):
         try:
             return metadata.version(pkg)
@@ -138,7 +166,7 @@ def provenance(argv: list[str]) -> dict:
     return {**git_state(), "command_line": argv,
             "versions": {p: version(p) for p in PACKAGES},
             "python": sys.version.split()[0], "machine": platform.platform(),
-            "cpus": os.cpu_count(), "numerics": numerics()}
+            "cpus": os.cpu_count(), "numerics": numerics(torch)}
 
 
 def numerics_warnings(dirs: list[str]) -> list[str]:

@@ -15,6 +15,7 @@ module or script registers runs in the workers too.
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import json
 import math
 import pickle
@@ -46,6 +47,7 @@ from pipealign.benchmarks.running.workers import (
 from pipealign.benchmarks.spec.config import BenchConfig
 from pipealign.benchmarks.spec.scenarios import variant_scenarios, variants
 from pipealign.controllers import controller_class
+from pipealign.envs.files import atomic_write, strict_json
 
 
 def tasks(cfg: BenchConfig) -> list[Task]:
@@ -286,8 +288,20 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
     return {t.key: results[t.key] for t in all_tasks}
 
 
-def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], list[float]]:
-    """The time-optimal bound (s) of every segment, per (variant, scenario id)."""
+#: Up to this many distinct segment problems are solved in this process: a pool's start (about
+#: a second per worker on 2 cores) costs more than it saves on a few LPs of about 0.5 s each.
+IN_PROCESS_BOUNDS = 4
+
+
+def oracle_bounds(cfg: BenchConfig, workers: int = 1,
+                  store: Path | None = None) -> dict[tuple[str, str], list[float]]:
+    """The time-optimal bound (s) of every segment, per (variant, scenario id).
+
+    Scenarios that pose the same problem are solved once. With ``store``, each problem's bounds
+    are read from ``<store>/bounds/`` where an earlier run left them (keyed by the problem and
+    the oracle's code key, so other code solves anew) and the new ones are written there; a
+    few problems are solved in this process, more in a pool of ``workers``. The bounds are the
+    same floats whichever way they were found (JSON keeps a float's every bit)."""
     jobs = {}
     for var in variants(cfg):
         env_cfg = cfg.variant_env(var)
@@ -309,9 +323,10 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], l
     unique = {}
     for key, job in jobs.items():
         unique.setdefault(_job_key(job), []).append(key)
-    results = {}
-    items = list(unique)
-    if workers > 1:
+    cache = BoundsCache(Path(store)) if store is not None else None
+    results = {jk: got for jk in unique if cache and (got := cache.get(jk)) is not None}
+    items = [jk for jk in unique if jk not in results]
+    if workers > 1 and len(items) > IN_PROCESS_BOUNDS:
         with process_pool(workers) as pool:
             for jk, val in zip(items, pool.map(_bound, [jobs[unique[jk][0]] for jk in items]),
                                strict=True):
@@ -319,7 +334,48 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1) -> dict[tuple[str, str], l
     else:
         for jk in items:
             results[jk] = _bound(jobs[unique[jk][0]])
+    if cache:
+        for jk in items:
+            cache.put(jk, results[jk])
     return {key: results[jk] for jk, keys in unique.items() for key in keys}
+
+
+class BoundsCache:
+    """Solved segment problems under ``<store>/bounds/``: one JSON file per problem, named by
+    the digest of the problem (``_job_key``), the oracle's code key and scipy's version (its
+    HiGHS solves the LPs), holding the problem itself, which a read compares. A missing,
+    unreadable or foreign file is solved again (and replaced)."""
+
+    def __init__(self, store: Path):
+        from pipealign.controllers.oracle import TimeOptimalOracle
+
+        scipy_version = importlib.metadata.version("scipy")
+        self.folder = store / "bounds"
+        self.code = f"{episode_code_key(TimeOptimalOracle)} scipy {scipy_version}"
+
+    def _path(self, job_key: str) -> Path:
+        digest = hashlib.sha256(f"{self.code}\n{job_key}".encode()).hexdigest()[:24]
+        return self.folder / f"{digest}.json"
+
+    def get(self, job_key: str) -> list[float] | None:
+        try:
+            doc = json.loads(self._path(job_key).read_text())
+        except (OSError, ValueError):
+            return None
+        if not isinstance(doc, dict) or doc.get("job") != job_key or doc.get("code") != self.code:
+            return None
+        bounds = doc.get("bounds_s")
+        if not isinstance(bounds, list):
+            return None
+        return [math.nan if b is None else float(b) for b in bounds]
+
+    def put(self, job_key: str, bounds: list[float]) -> None:
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            atomic_write(self._path(job_key), strict_json(
+                {"job": job_key, "code": self.code, "bounds_s": bounds}))
+        except OSError:  # a read-only store: the bounds were found, only not kept
+            pass
 
 
 def _job_key(job) -> str:
