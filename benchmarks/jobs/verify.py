@@ -54,7 +54,9 @@ from pipealign.envs.files import atomic_write, strict_json
 from pipealign.envs.world.scenario import ScenarioSet
 
 DEFAULT_SHARE = 0.05
-IN_PROCESS = 20  # episodes: a sample under this runs without worker processes (by default)
+# A sample under this many episodes runs in this process by default: starting workers costs
+# more than they save there (24 episodes on this 2-core box at load 7: 39 s here, 70 s in two).
+IN_PROCESS = 60
 
 
 def _sha256(path: Path) -> str:
@@ -229,7 +231,6 @@ def verify(folder: str | Path, share: float = DEFAULT_SHARE, seed: int | None = 
     seed = secrets.randbelow(2**31) if seed is None else seed
     # Drawn from the sorted keys (episodes.csv's order), so the seed alone names the sample.
     chosen = sample(sorted(k for k in tasks if counted.get(k) == 1), share, seed)
-    # A small sample runs in this process: starting workers costs more than they save.
     got = rerun(cfg, [tasks[k] for k in chosen], bounds,
                 workers or (1 if len(chosen) < IN_PROCESS else cfg.run.workers))
     wanted = {_where(k) for k in chosen}

@@ -96,7 +96,7 @@ def verify_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--results", default=None, help="the suite's committed results folder whose "
                    "bounds score the episodes (default the one its run.json names)")
     p.add_argument("--workers", type=workers, default=None, help="processes (default: this one "
-                   "for a sample under 20 episodes, else the suite's)")
+                   "for a sample under 60 episodes, else the suite's)")
 
 
 VERBS = (
