@@ -42,9 +42,9 @@ SETTLE_FIELDS = ("kind", "band_mm", "dwell_s")
 
 class RewardConfig(BaseModel):
     """The env's reward, for RL (benchmarks use the metrics). ``kind``: ``measured`` (the default,
-    as before ``settle`` existed: terms on the measured error, ``PipeAlignEnv``'s docstring) or
-    ``settle`` (what the suite scores, on the simulator's truth: :func:`settle_step`; only
-    ``band_mm`` and ``dwell_s`` act, the measured terms are not read)."""
+    as before ``settle`` existed: terms on the measured error, :func:`reward_of`) or ``settle``
+    (what the suite scores, on the simulator's truth: :func:`settle_step`; only ``band_mm`` and
+    ``dwell_s`` act, the measured terms are not read)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     kind: Literal["measured", "settle"] = "measured"
@@ -77,7 +77,7 @@ class RewardConfig(BaseModel):
         return doc
 
     def reward(self, error_mm: float, command_sq: float, u_max: float, valid: bool) -> float:
-        """The env's reward (its docstring has the formula); ``command_sq``: ``|u|^2``."""
+        """The ``measured`` reward (:func:`reward_of`); ``command_sq``: ``|u|^2``."""
         return reward_of(error_mm, command_sq, u_max, valid, self.params())
 
     def params(self) -> np.ndarray:
@@ -91,11 +91,32 @@ class RewardConfig(BaseModel):
         (the whole episode's steps: at least the rest of it, whenever the failure comes)."""
         return np.array([self.band_mm, round(self.dwell_s / dt_s), u_max * dt_s, float(horizon_steps)])
 
+    def settle(self, u_max: float, dt_s: float, horizon_steps: int) -> SettleReward | None:
+        """The ``settle`` reward of one env on a rig, None for the ``measured`` kind."""
+        return SettleReward(self.settle_params(u_max, dt_s, horizon_steps)) if self.kind == "settle" else None
+
+
+class SettleReward:
+    """One env's ``settle`` reward: its params (:meth:`RewardConfig.settle_params`) and state
+    (steps in band, potential), for :func:`settle_start` and :func:`settle_step`."""
+
+    def __init__(self, params: np.ndarray):
+        self.params, self.state = params, np.zeros(2)
+
+    def start(self, x: float, y: float) -> None:
+        settle_start(x, y, self.state, self.params)
+
+    def step(self, x: float, y: float, failed: bool) -> float:
+        return settle_step(x, y, failed, self.state, self.params)
+
 
 @njit(cache=True)
 def reward_of(error_mm: float, command_sq: float, u_max: float, valid: bool, params) -> float:
-    """The reward of ``RewardConfig`` (``params``: its :meth:`~RewardConfig.params`), compiled:
-    the single env and the batched one both call it."""
+    """The ``measured`` reward of ``RewardConfig`` (``params``: its :meth:`~RewardConfig.params`),
+    compiled (the single env and the batched one both call it): ``-min(|e|, 500) / error_scale_mm
+    - log_weight log(1 + min(|e|, 500) / bonus_band_mm) - effort_weight (|u| / u_max)^2 + bonus
+    [valid and |e| < bonus_band_mm] - invalid_penalty [invalid]``, ``e`` the *measured* centre
+    error (the log term keeps a gradient down to the last tenth of a millimetre)."""
     e = min(error_mm, 500.0)
     return (-e / params[0]
             - params[1] * math.log1p(e / params[3])

@@ -12,13 +12,8 @@ Observation (``Dict``), only what the sensor measured, held from the last valid 
     Ground truth (true centre, disturbance, faults) is in ``info`` only.
 Action: speed commands for the horizontal and vertical axes, mm/s (``Box``), clipped to the
     lunette's speed limit (``info["clipped"]``); a non-finite action raises ValueError.
-Reward (for RL; benchmarks use the metrics), ``reward.kind``: ``measured`` (the default)
-    ``-min(|e|, 500) / error_scale_mm
-    - log_weight log(1 + min(|e|, 500) / bonus_band_mm) - effort_weight (|u| / u_max)^2
-    + bonus [|e| < bonus_band_mm] - invalid_penalty [invalid]``, ``e`` the *measured* centre
-    error (the log term keeps a gradient down to the last tenth of a millimetre); ``settle``
-    what the suite scores, on the *true* error (``config.settle_step``: -1 a step until settled
-    in ``band_mm`` for ``dwell_s``, shaping toward the band, a failure costing the episode's steps).
+Reward (for RL; benchmarks use the metrics), ``reward.kind``: ``measured`` (the default, on the
+    measured error: ``config.reward_of``) or ``settle`` (the suite's score on the truth: ``settle_step``).
 Start: the scenario's initial offset (``reset(options={"scenario": ...})``, else the configured
     one: ``"paper"``, or ``"random"``, drawn from the env's seeded generator at each reset).
 End: truncation at the fixed horizon; termination only on failure: the travel limit hit, the
@@ -53,16 +48,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .config import (
-    EnvConfig,
-    RenderConfig,
-    RewardConfig,
-    UnityConfig,
-    load_env_config,
-    settle_start,
-    settle_step,
-    step_reward,
-)
+from .config import EnvConfig, RenderConfig, RewardConfig, UnityConfig, load_env_config, step_reward
 from .rig import RigModel
 from .seed_protocol.client import SeedClient
 from .seed_protocol.remote import ServedWorld
@@ -121,9 +107,7 @@ class PipeAlignEnv(gym.Env):
         self.frame_budget = self.delay + 27  # measurements kept for latency faults
         self.scenario: Scenario | None = None
         self.reward_params = cfg.reward.params()
-        self.settle = (cfg.reward.settle_params(self.u_max, self.dt, self.horizon)
-                       if cfg.reward.kind == "settle" else None)
-        self.settle_state = np.zeros(2)  # the settle reward's: steps in band, potential
+        self.settle = cfg.reward.settle(self.u_max, self.dt, self.horizon)  # None: the measured kind
 
     def _sensing(self) -> Sensing:
         cfg = self.cfg
@@ -202,8 +186,7 @@ class PipeAlignEnv(gym.Env):
             self.render_options = replace(self.render_options,
                                           realism=self.render_options.realism.with_seed(place))
         self.sensing.reset(self.nominal, self.render_options, self.world.camera)
-        if self.settle is not None:
-            settle_start(*self.state.centre_mm, self.settle_state, self.settle)
+        self.settle and self.settle.start(*self.state.centre_mm)
         self.lost_steps = 0
         self.prev_command = np.zeros(2)
         self._held: Measurement | None = None
@@ -262,10 +245,8 @@ class PipeAlignEnv(gym.Env):
         if self.lost_steps > self.cfg.max_lost_steps and not failure and self.cfg.sensing != "none":
             failure = f"ring lost for {self.lost_steps} steps"
         c = obs["centre_mm"]
-        reward = step_reward(c[0], c[1], self._held is not None, cmd, self.u_max, valid,
-                             self.reward_params)
-        if self.settle is not None:  # on the truth: a training signal, never an observation
-            reward = settle_step(*self.state.centre_mm, bool(failure), self.settle_state, self.settle)
+        reward = (self.settle.step(*self.state.centre_mm, bool(failure)) if self.settle else  # the truth
+                  step_reward(c[0], c[1], self._held is not None, cmd, self.u_max, valid, self.reward_params))
         terminated = bool(failure)
         truncated = self.state.step >= self.horizon and not terminated
         clipped = bool(cmd[0] != a[0] or cmd[1] != a[1])

@@ -135,7 +135,8 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
         self.truncated = np.zeros(n, np.bool_)
         self.applied = np.zeros((n, 2))
         self.truth = np.zeros((n, 4))
-        self._settle, self._settle_state = t.settle, np.zeros((n, 2))  # the settle reward's
+        self._settle = None if t.settle is None else t.settle.params  # the settle reward's
+        self._settle_state = np.zeros((n, 2))  # per sub-env: steps in band, potential
         self.scenarios: list[Scenario | None] = [None] * n
         self.episodes = np.zeros(n, np.int64)
         self._autoreset = np.zeros(n, np.bool_)
