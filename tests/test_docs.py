@@ -1,15 +1,16 @@
 """The documentation: the site builds strictly, a browser opens it, and the commands on the
 pages a newcomer follows (getting started, the tutorials) run as written.
 
-A tested page's ``bash`` and ``python`` blocks run in order, in one empty folder that holds a
-copy of ``configs/`` and of the committed suite's tables (so ``configs/quick.yaml`` means what
-it says, ``pipealign evaluate`` finds ``results/suite/``, and results land in the folder, never
-in the repository's ``results/``). ``console`` and ``text`` blocks are shown,
-not run; ``pip install`` lines are skipped (the tests run installed)."""
+A tested page's ``bash`` and ``python`` blocks run in order, in one truly empty folder outside
+the checkout, as a user with only the installed package runs them: ``configs/quick.yaml`` and
+the suite's reference (``results/suite/``) come from the package's data
+(``benchmarks/spec/packaged.py``), and results land in the folder, never in the repository's
+``results/``. ``console`` and ``text`` blocks are shown, not run; ``pip install`` lines are
+skipped (the tests run installed; tests/test_installed_package.py checks and evaluates a
+controller file the same way against the built wheel)."""
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -44,12 +45,7 @@ def test_the_tested_pages_have_commands_and_the_fence_finds_them():
 
 @pytest.mark.parametrize("page", TESTED_PAGES)
 def test_a_pages_commands_run_as_written(page, tmp_path):
-    shutil.copytree(ROOT / "configs", tmp_path / "configs")
-    # The committed suite's tables, which pipealign evaluate reads (its trajectories it does not).
-    (tmp_path / "results" / "suite").mkdir(parents=True)
-    for name in ("run.json", "episodes.csv", "summary.csv", "aggregate.csv", "discrimination.csv",
-                 "leaderboard.csv"):
-        shutil.copy(ROOT / "results" / "suite" / name, tmp_path / "results" / "suite" / name)
+    assert not any(tmp_path.iterdir())  # nothing of the checkout copied in: what a user has
     env = {**os.environ, "COLUMNS": "100",
            "PATH": os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])}
     for i, (kind, code) in enumerate(blocks(page), 1):

@@ -7,6 +7,7 @@ the editable checkout) on the path, and in an empty folder outside the checkout 
 file checked and evaluated on one scenario per task."""
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -93,6 +94,20 @@ def test_the_suite_reference_is_the_working_folders_else_the_packages(tmp_path, 
     assert suite_reference("suite") == (Path("results/suite"), "the working folder's")
 
 
+def test_tuned_files_are_the_packages_outside_a_checkout(tmp_path, monkeypatch):
+    """The merged leaderboard's tuning budgets read the committed entries' tuned files."""
+    from pipealign.benchmarks.jobs.bench import read_run
+
+    monkeypatch.chdir(tmp_path)
+    with models_not_needed():
+        committed, _ = read_run(ROOT / "results" / "suite")
+    tuned = [c for c in committed.controllers if c.tuned_from]
+    assert tuned and all(committed.tuned_file(c) == ROOT / "configs" / c.tuned_from for c in tuned)
+    by_name = load_bench_config("paper_tuned")
+    assert [by_name.tuned_file(c) for c in by_name.controllers if c.tuned_from] == \
+        [ROOT / "configs" / c.tuned_from for c in by_name.controllers if c.tuned_from] != []
+
+
 def test_missing_models_are_one_line_naming_the_folder_and_how_to_get_it():
     with pytest.raises(ValueError) as exc:
         controller_config("ppo", {"models_dir": "results/models/ppo_suite_tuned_gone"})
@@ -129,13 +144,29 @@ def test_the_package_data_is_every_config_and_the_suites_small_files():
     assert not [f for f in data if f.endswith((".npz", ".html", ".png")) or "models" in f]
 
 
+def _reuse_compiled_kernels(package: Path) -> None:
+    """numba's compiled kernels of the checkout beside the wheel's byte-identical sources, which
+    get the checkout's mtimes (a kernel is valid while its source's mtime and size are), as
+    .ci/run does: else every kernel compiles again. A kernel missed is compiled, never wrong."""
+    for room in ("envs", "controllers", "benchmarks"):
+        for kernel in (REPO / room).rglob("*.nb[ic]"):
+            twin = package / kernel.relative_to(REPO)
+            twin.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(kernel, twin)
+        for source in (REPO / room).rglob("*.py"):
+            twin = package / source.relative_to(REPO)
+            if twin.is_file():
+                stat = source.stat()
+                os.utime(twin, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+
+
 def _run(argv, cwd, env, timeout=600):
     return subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.slow  # a wheel built and a fresh install's numba kernels compiled: about a minute
+@pytest.mark.slow  # a wheel built and installed, a check and 15 episodes: about a minute
 def test_the_wheel_checks_and_evaluates_a_controller_in_an_empty_folder(tmp_path):
-    built = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+    built = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
                   "-w", str(tmp_path / "dist"), str(REPO)], REPO, os.environ)
     assert built.returncode == 0, built.stderr[-2000:]
     wheel, = (tmp_path / "dist").glob("pipealign-*.whl")
@@ -147,6 +178,7 @@ def test_the_wheel_checks_and_evaluates_a_controller_in_an_empty_folder(tmp_path
     done = _run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site),
                  str(wheel)], tmp_path, os.environ)
     assert done.returncode == 0, done.stderr[-2000:]
+    _reuse_compiled_kernels(site / "pipealign")
     # The wheel's code ahead of the editable checkout (PYTHONPATH comes before site-packages,
     # where the editable install's finder sits); the environment's dependencies as they are.
     env = {**os.environ, "PYTHONPATH": str(site), "COLUMNS": "120"}

@@ -19,6 +19,7 @@ from pipealign.envs.world.lens import TruthLens
 
 from .loading import apply_set, first_error, load_validated  # noqa: F401 (the schema's API)
 from .names import PathName, path_name
+from .packaged import CONFIGS, config_path
 
 #: The most scenarios a config may draw (``scenarios.n``, ``noisy_runs``, ``tuning.scenarios``):
 #: 10,000, a hundred times the largest shipped config's, hours of episodes per controller; a
@@ -227,10 +228,11 @@ class BenchConfig(_Strict):
 
     def tuned_file(self, spec: ControllerSpec) -> Path | None:
         """The tuned file an entry's parameters came from (``tuned_from``, beside the config it
-        was loaded from; ``configs/`` for a config rebuilt from a run.json), if it is there."""
+        was loaded from; the package's ``configs/`` for a config rebuilt from a run.json), if it
+        is there."""
         if spec.tuned_from is None:
             return None
-        path = (self._folder or Path("configs")) / spec.tuned_from
+        path = (self._folder or CONFIGS) / spec.tuned_from
         return path if path.is_file() else None
 
     @model_validator(mode="before")
@@ -405,7 +407,7 @@ def load_bench_config(path: str | Path, overrides: list[str] = ()) -> BenchConfi
     and ``keep_variants: [label, ...]`` keeps those of the (included) variants, in that order."""
     cfg = load_validated(BenchConfig, path, overrides, lambda doc, folder: _finite(
         _resolve_tuned(_keep_variants(doc), folder)))
-    cfg._folder = Path(path).resolve().parent
+    cfg._folder = config_path(path).resolve().parent  # a packaged config's name: the package's
     return cfg
 
 
