@@ -95,7 +95,7 @@ def _torch() -> dict | None:
 
 
 #: ``numerics``' torch record for a run none of whose entries runs torch: importing it only to
-#: record its kernels cost 2.5 s on a small run; its version is in ``versions`` all the same.
+#: record its kernels took about 2.4 s of a small run; its version is in ``versions`` all the same.
 TORCH_NOT_LOADED = "not loaded: no entry of the run uses torch"
 
 
