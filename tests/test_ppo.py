@@ -152,7 +152,9 @@ def test_missing_or_bad_model_is_a_clear_error(tmp_path):
     bench = tmp_path / "b.yaml"
     bench.write_text(f"controllers:\n  - {{name: ppo, config: {{models_dir: {tmp_path / 'none'}}}, "
                      "training_seeds: [0, 1]}\n")
-    with pytest.raises(ValueError, match=r"controllers\.0\.config: model: .*not found"):
+    # A models folder not there at all: named, with how to get one (a checkout, or training).
+    with pytest.raises(ValueError, match=r"controllers\.0\.config: models_dir .*none: no such "
+                       r"folder.*checkout of the repository.*pipealign train"):
         load_bench_config(bench)
     bench.write_text("controllers:\n  - {name: pid_pbvs, training_seeds: [0, 1]}\n")
     with pytest.raises(ValueError, match="not a trained controller"):
