@@ -346,7 +346,8 @@ class LearnedController(Controller):
 
             torch.set_num_threads(1)  # a small MLP: threads cost more than they give
             self.model, self.normalise = load_policy(self.config.model_dir, self.Config.algorithm)
-            self.memory = FeatureHistory(history_of(self.model.observation_space.shape[0]))
+            # the input size says the history, and whether the control period is an input
+            self.memory = FeatureHistory.for_inputs(self.model.observation_space.shape[0], self.rig.dt_s)
         self.memory.reset()
 
     def features(self, observation: dict) -> np.ndarray:

@@ -10,6 +10,12 @@ input's norm stays that of about two frames whatever ``k``: unscaled, a tanh net
 layer saturated and PPO learned far slower (held-out return after 250k steps -1464 against
 -1115 scaled, the memoryless policy about -900). ``history: 0`` is the memoryless policy: the
 frame alone.
+
+Control period (opt-in, a recipe's ``period_feature``): one more input after the stacked
+frames, the control period over ``PERIOD_SCALE_S`` (0.2 at the nominal 20 ms, 0.8 at 80 ms), so
+one policy can serve cameras of several rates; the age and the history count steps, and a step
+is that long. A policy with it has ``8 (k + 1) + 1`` inputs, one without ``8 (k + 1)``: the
+input size says which (:func:`has_period`), and models trained before it are unchanged.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from gymnasium import spaces
 
 N_FEATURES = 8  # one frame's features
 COARSE_MM, FINE_MM, AGE_STEPS = 100.0, 2.0, 20.0
+PERIOD_SCALE_S = 0.1  # the control period's input: dt / this
 #: The point reflection through the camera's axis, on one frame: offset and command flip.
 MIRROR = (-1.0,) * 6 + (1.0, 1.0)
 
@@ -33,32 +40,63 @@ def policy_features(observation: dict, speed_limit: float) -> np.ndarray:
     return np.array([*(e / COARSE_MM), *np.tanh(e / FINE_MM), *u, valid, age], np.float32)
 
 
-def n_features(history: int) -> int:
-    """The policy's input size with ``history`` earlier frames."""
-    return N_FEATURES * (history + 1)
+def batch_features(observation: dict, speed_limit: float) -> np.ndarray:
+    """:func:`policy_features` of each row of a batched observation (the arrays' first axis),
+    (rows, N_FEATURES), the same numbers row by row, in one pass."""
+    e = np.asarray(observation["centre_mm"], np.float64)
+    u = np.asarray(observation["previous_command"], np.float64) / speed_limit
+    valid = np.asarray(observation["valid"], np.float64)[:, :1]
+    age = np.minimum(np.asarray(observation["age_steps"], np.float64)[:, :1], AGE_STEPS) / AGE_STEPS
+    return np.concatenate([e / COARSE_MM, np.tanh(e / FINE_MM), u, valid, age], axis=1).astype(np.float32)
+
+
+def n_features(history: int, period: bool = False) -> int:
+    """The policy's input size with ``history`` earlier frames (and the control period)."""
+    return N_FEATURES * (history + 1) + int(period)
+
+
+def has_period(n: int) -> bool:
+    """Whether a policy of ``n`` inputs takes the control period (one input after its frames)."""
+    return n % N_FEATURES == 1 and n > N_FEATURES
 
 
 def history_of(n: int) -> int:
     """The history a policy with ``n`` inputs was trained with (ValueError if none fits)."""
-    if n < N_FEATURES or n % N_FEATURES:
-        raise ValueError(f"a policy of {n} inputs: not a whole number of {N_FEATURES}-feature frames")
-    return n // N_FEATURES - 1
+    frames = n - int(has_period(n))
+    if frames < N_FEATURES or frames % N_FEATURES:
+        raise ValueError(f"a policy of {n} inputs: not a whole number of {N_FEATURES}-feature "
+                         "frames (and at most the control period)")
+    return frames // N_FEATURES - 1
 
 
 def mirror(n: int) -> tuple[float, ...]:
-    """``MIRROR`` on each of the ``n // N_FEATURES`` stacked frames."""
-    return MIRROR * (history_of(n) + 1)
+    """``MIRROR`` on each of the stacked frames; the control period, if any, is not flipped."""
+    return MIRROR * (history_of(n) + 1) + (1.0,) * int(has_period(n))
 
 
 class FeatureHistory:
     """The current frame's features and the last ``history`` frames' behind them, for ``rows``
-    environments at once (a batched env's sub-envs; 1 for a single env or a controller)."""
+    environments at once (a batched env's sub-envs; 1 for a single env or a controller); with
+    ``period_s``, the control period's input after them."""
 
-    def __init__(self, history: int, rows: int = 1):
+    def __init__(self, history: int, rows: int = 1, period_s: float | None = None):
         if history < 0:
             raise ValueError(f"history: at least 0, got {history}")
+        if period_s is not None and not period_s > 0:
+            raise ValueError(f"period_s: a control period is positive, got {period_s}")
         self.history = history
         self.frames = np.zeros((rows, history + 1, N_FEATURES), np.float32)
+        self.period = None if period_s is None else np.float32(period_s / PERIOD_SCALE_S)
+
+    @classmethod
+    def for_inputs(cls, n: int, period_s: float, rows: int = 1) -> FeatureHistory:
+        """The history a policy of ``n`` inputs reads (:func:`history_of`), its control period
+        ``period_s`` as its last input if it takes one (:func:`has_period`)."""
+        return cls(history_of(n), rows, period_s if has_period(n) else None)
+
+    @property
+    def size(self) -> int:
+        return n_features(self.history, self.period is not None)
 
     def reset(self, rows=slice(None)) -> None:
         """Forget ``rows``' earlier frames (a new episode)."""
@@ -74,7 +112,10 @@ class FeatureHistory:
         out = f.copy()
         if self.history:
             out[:, 1:] *= np.float32(1.0 / np.sqrt(self.history))
-        return out.reshape(len(f), -1)
+        out = out.reshape(len(f), -1)
+        if self.period is not None:
+            out = np.concatenate([out, np.full((len(f), 1), self.period, np.float32)], axis=1)
+        return out
 
 
 def command_of_action(action: np.ndarray, speed_limit: float) -> np.ndarray:
@@ -84,14 +125,15 @@ def command_of_action(action: np.ndarray, speed_limit: float) -> np.ndarray:
 
 
 class PolicyInterface(gym.Wrapper):
-    """``PipeAlign-v0`` as the policy meets it: features (with ``history`` earlier frames) in, a
-    fraction of the speed limit out."""
+    """``PipeAlign-v0`` as the policy meets it: features (with ``history`` earlier frames, and
+    with ``period_s`` the control period) in, a fraction of the speed limit out."""
 
-    def __init__(self, env: gym.Env, speed_limit: float, history: int = 0):
+    def __init__(self, env: gym.Env, speed_limit: float, history: int = 0,
+                 period_s: float | None = None):
         super().__init__(env)
         self.speed_limit = float(speed_limit)
-        self.memory = FeatureHistory(history)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (n_features(history),), np.float32)
+        self.memory = FeatureHistory(history, period_s=period_s)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self.memory.size,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
 
     def _features(self, obs: dict) -> np.ndarray:

@@ -57,7 +57,7 @@ def test_the_history_stacks_the_newest_frame_first_on_zeros_and_forgets_on_reset
     np.testing.assert_array_equal(x[1, ::N_FEATURES], [9.0, 4.0 * scale, 3.0 * scale])
     assert mirror(3 * N_FEATURES) == mirror(N_FEATURES) * 3
     with pytest.raises(ValueError, match="not a whole number"):
-        mirror(N_FEATURES + 1)
+        mirror(N_FEATURES + 2)  # + 1 is the control period's input (ppo_features.has_period)
 
 
 def test_without_history_the_policy_sees_exactly_todays_features():

@@ -321,6 +321,41 @@ def workload_benchmark(root: Path) -> dict:
     return out
 
 
+#: ``pipealign perf --long``'s training figures: (recipe, overrides, env steps). The ``batched``
+#: one is PPO's learner on the batched env alone (the recipe's nominal family only).
+TRAINING_RUNS = {"ppo_suite_fast": ("configs/ppo_suite_fast.yaml", [], 100_000),
+                 "ppo_suite_fast_batched": ("configs/ppo_suite_fast.yaml",
+                                            ["randomisation.families=[{label: nominal}]"], 100_000),
+                 "sac_suite_fast": ("configs/sac_suite_fast.yaml", ["sac.learning_starts=1000"], 40_000)}
+
+
+def training_benchmark(recipe: str, overrides: list[str], steps: int) -> dict:
+    """Training env steps per second of a recipe's learner (``model.learn``: rollouts or
+    replay, and updates; no evaluation, checkpoint or curve) over ``steps`` env steps in this
+    process, with the machine's load average beside it (a shared machine's figure is read
+    with its load)."""
+    import os
+
+    import torch
+
+    from pipealign.benchmarks.jobs.training import build_model, training_envs
+    from pipealign.benchmarks.spec.train_config import load_train_config
+
+    repo = Path(__file__).resolve().parents[2]
+    cfg = load_train_config(repo / recipe, overrides)
+    torch.set_num_threads(cfg.train.torch_threads)
+    model, venv = build_model(cfg, training_envs(cfg), seed=0)
+    load = os.getloadavg()[0]
+    t0, c0 = time.perf_counter(), time.process_time()
+    model.learn(steps)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    venv.close()
+    return {"steps_per_s": round(model.num_timesteps / wall, 1),
+            "steps_per_cpu_s": round(model.num_timesteps / cpu, 1), "env_steps": int(model.num_timesteps),
+            "n_envs": cfg.train.n_envs, "load_before": round(load, 2),
+            "load_after": round(os.getloadavg()[0], 2)}
+
+
 def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1,
         long: bool = False) -> dict:
     """All figures of ``pipealign perf``, keyed by resolution ("1920x1920", ...); ``long`` adds
@@ -340,6 +375,7 @@ def run(resolutions=(1920, 640), repeats: int = 300, env_episodes: int = 1,
     out["serve"] = {"op0_1920": serve_benchmark(1920)}
     out["store"] = {"quick_key": store_key_benchmark()}
     if long:
+        out["training"] = {name: training_benchmark(*args) for name, args in TRAINING_RUNS.items()}
         with tempfile.TemporaryDirectory(prefix="pipealign-perf-") as root:
             out["small_run"] = small_run_benchmark(Path(root))
             out["workloads"] = workload_benchmark(Path(root))
@@ -357,6 +393,8 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
            ("workloads", "ppo_suite_tuned_seed"): "<= 300 s",
            ("workloads", "sac_suite_tuned_seed"): "<= 300 s",
            ("serve", "op0_1920"): ">= 30 frames/s",
+           ("training", "ppo_suite_fast"): ">= 20000/s", ("training", "ppo_suite_fast_batched"): ">= 20000/s",
+           ("training", "sac_suite_fast"): ">= 1500/s (5 x the tuned SAC's 300)",
            ("store", "quick_key"): "<= 250 ms (5 % of a 5 s quick bench)",
            ("small_run", "bench_quick_empty_store"): "<= 5 s idle",
            ("small_run", "report_rebuild"): "<= 2 s idle"}
@@ -366,7 +404,8 @@ VECTOR_SIZES = (1, 16, 64, 256)
 
 def format_table(results: dict) -> str:
     sensing = {k: v for k, v in results.items()
-               if k not in ("controllers", "serve", "batched", "workloads", "store", "small_run")}
+               if k not in ("controllers", "serve", "batched", "workloads", "store", "small_run",
+                             "training")}
     lines = [f"{'stage':<22}" + "".join(f"{k + ' median/p90 ms':>30}" for k in sensing)
              + "   [env steps/s: episode mean, median frame]"]
     stages = next(iter(sensing.values())).keys()
@@ -394,6 +433,10 @@ def format_table(results: dict) -> str:
         target = TARGETS.get(("small_run", name))
         lines.append(f"small run: {name:<24}{fig['wall_s']:>8.2f} s wall at load {fig['load_1m']}"
                      + (f"  target: {target}" if target else ""))
+    for name, fig in results.get("training", {}).items():
+        lines.append(f"train {name:<16}{fig['steps_per_s']:>18.0f} env steps/s ({fig['steps_per_cpu_s']:.0f} "
+                     f"a CPU second, {fig['n_envs']} envs, load {fig['load_before']:.1f}-"
+                     f"{fig['load_after']:.1f})  target: {TARGETS[('training', name)]}")
     for name, fig in results.get("workloads", {}).items():
         lines.append(f"{name:<22}{fig['wall_s']:>18.1f} s wall ({fig.get('on', '')})  "
                      f"target: {TARGETS[('workloads', name)]}")

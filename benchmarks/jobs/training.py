@@ -62,15 +62,19 @@ class ScenarioStream(gym.Wrapper):
 
 
 def _env_factory(cfg: TrainConfig, master_seed: int, first: int, stride: int,
-                 cycle: int | None = None, monitor: bool = True):
+                 cycle: int | None = None, monitor: bool = True, env_config=None, spec=None):
+    """A single env's maker: ``env_config`` (default the recipe's) on the stream of ``spec``
+    (default the recipe's randomisation), with the control period among its features when the
+    recipe has ``period_feature``."""
     def make():
         from stable_baselines3.common.monitor import Monitor
 
         from pipealign.envs.pipe_align_env import PipeAlignEnv
 
-        env = PipeAlignEnv(config=cfg.env)
-        stream = ScenarioStream(env, cfg.randomisation, master_seed, first, stride, cycle)
-        policy_env = PolicyInterface(stream, env.rig_model().speed_limit, cfg.history)
+        env = PipeAlignEnv(config=env_config or cfg.env)
+        stream = ScenarioStream(env, spec or cfg.randomisation, master_seed, first, stride, cycle)
+        policy_env = PolicyInterface(stream, env.rig_model().speed_limit, cfg.history,
+                                     env.dt if cfg.period_feature else None)
         return Monitor(policy_env) if monitor else policy_env
     return make
 
@@ -91,11 +95,18 @@ def batched_training_env(cfg: TrainConfig):
     from pipealign.benchmarks.jobs.sb3_vec import BatchedPolicyVecEnv
     from pipealign.envs.vector_env import PipeAlignVectorEnv
 
+    if cfg.randomisation.families:
+        from pipealign.benchmarks.jobs.family_envs import family_training_env
+
+        def single_env(first, stride, env, spec):
+            return _env_factory(cfg, cfg.split.train_seed, first, stride, monitor=False,
+                                env_config=env, spec=spec)
+        return VecMonitor(family_training_env(cfg, single_env))
     n, spec, seed = cfg.train.n_envs, cfg.randomisation, cfg.split.train_seed
     venv = PipeAlignVectorEnv(n, config=cfg.env, autoreset_mode="same-step")
     horizon_s = venv.horizon * venv.dt
     venv.scenario_stream = lambda i, k: training_scenario(spec, seed, i + n * k, horizon_s)
-    return VecMonitor(BatchedPolicyVecEnv(venv, cfg.history))
+    return VecMonitor(BatchedPolicyVecEnv(venv, cfg.history, cfg.period_feature))
 
 
 def training_envs(cfg: TrainConfig):
@@ -106,11 +117,16 @@ def training_envs(cfg: TrainConfig):
 
 
 def evaluation_env(cfg: TrainConfig):
-    """The held-out evaluation episodes in one ``VecMonitor`` (never a ``Monitor`` under it)."""
+    """The held-out evaluation episodes in one ``VecMonitor`` (never a ``Monitor`` under it);
+    with ``families``, of the families on the recipe's own env (the others' envs differ)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
+    spec = cfg.randomisation
+    if spec.families:
+        spec = spec.model_copy(update={"families": [f for f in spec.families
+                                                    if not f.env and f.band_mm is None]})
     return VecMonitor(DummyVecEnv([_env_factory(cfg, cfg.split.eval_seed, 0, 1,
-                                                cfg.split.eval_episodes, monitor=False)]))
+                                                cfg.split.eval_episodes, monitor=False, spec=spec)]))
 
 
 def sac_interface(cfg: TrainConfig, venv):
@@ -195,7 +211,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     for stale in ("model_last.zip", "vecnormalize_last.npz", "vecnormalize_last.pkl"):  # a keep: best run's
         (out / stale).unlink(missing_ok=True)
     shutil.rmtree(out / "curve_best", ignore_errors=True)
-    torch.set_num_threads(1)
+    torch.set_num_threads(cfg.train.torch_threads)  # the updates' threads; 1 by default
     n = cfg.train.n_envs
     venv = training_envs(cfg)
     eval_env = VecNormalize(sac_interface(cfg, evaluation_env(cfg)), norm_obs=False, norm_reward=False,
@@ -230,6 +246,8 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     eval_env.close()
     scoring = curve.seconds if curve is not None else 0.0
     record = {"seed": seed, "algorithm": cfg.algorithm, "history": cfg.history,
+              "period_feature": cfg.period_feature,
+              "families": [f.label for f in cfg.randomisation.families],
               "split": cfg.split.model_dump(), "tuned": cfg.tuned,
               "resumed_from": str(resume) if resume else None, "wall_time_s": round(wall, 1),
               "curve_scoring_s": round(scoring, 1), "training_time_s": round(wall - scoring, 1),

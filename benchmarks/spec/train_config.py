@@ -122,13 +122,15 @@ class SplitSpec(_Strict):
 
 class TrainRunSpec(_Strict):
     total_timesteps: int = Field(300_000, ge=1)
-    n_envs: int = Field(4, ge=1, le=64)
+    n_envs: int = Field(4, ge=1, le=512)
     vec_env: Literal["subproc", "dummy", "batched"] = Field(
         "subproc", description="subproc or dummy: SB3's vec envs of single envs (the shipped "
         "models'); batched: the native batched env (envs/vector_env.py), fast sensing only")
     eval_freq: int = Field(25_000, ge=1, description="environment steps between evaluations")
     checkpoint_freq: int = Field(50_000, ge=1, description="environment steps between checkpoints")
     seeds: list[int] = [0, 1, 2]
+    torch_threads: int = Field(1, ge=1, le=64, description="torch's intra-op threads for the "
+                               "updates (the rollout's small batches gain nothing from more)")
 
 
 class TrainConfig(_Strict):
@@ -137,6 +139,8 @@ class TrainConfig(_Strict):
     name: str
     algorithm: Literal["ppo", "sac", "recurrent_ppo"] = "ppo"
     history: int = Field(0, ge=0, le=32, description="earlier frames stacked behind the current one")
+    period_feature: bool = Field(False, description="the control period as one more input "
+                                 "(controllers/ppo_features.py): a policy for several camera rates")
     env: EnvConfig = EnvConfig(sensing="fast")
     randomisation: TrainingRandomisation = TrainingRandomisation()
     split: SplitSpec = SplitSpec()
@@ -157,6 +161,9 @@ class TrainConfig(_Strict):
             if getattr(self, name) is not None and name in self.model_fields_set:
                 raise ValueError(f"{name}: acts only with another algorithm, and algorithm is "
                                  f"{self.algorithm!r} (drop an included one with {name}: null)")
+        if self.randomisation.families and self.train.vec_env != "batched":
+            raise ValueError("randomisation.families: each family's env is built by the batched "
+                             f"training env; set train.vec_env: batched (got {self.train.vec_env!r})")
         return self
 
     @property

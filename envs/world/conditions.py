@@ -211,19 +211,65 @@ def apply_conditions(cond: Conditions, scenario: Scenario, key: Sequence[int],
     return Scenario.model_validate(doc)
 
 
+#: The conditions that draw a deviation of the true lunette (``Scenario.plant``).
+PLANT_CONDITIONS = ("tau_scale", "speed_limit_scale", "motor_gain", "command_delay_steps",
+                    "backlash_mm", "deadband_mm_s", "stiction_mm_s")
+
+
+def deviates_plant(cond: Conditions | None) -> bool:
+    """Whether scenarios under ``cond`` carry a plant deviation (what the batched env refuses)."""
+    return cond is not None and any(getattr(cond, name) is not None for name in PLANT_CONDITIONS)
+
+
+class TrainingFamily(BaseModel):
+    """One task family of RL training, as a suite's task poses it: the task's ``label``, its
+    ``env`` overrides laid over the recipe's env as a variant's are over a suite's (a heavier
+    lunette, another camera rate; ``horizon_steps`` is training's own), its ``conditions``
+    (None: the base randomisation alone) and its settling band (``band_mm``: the reward's band
+    for its episodes; None: the recipe's)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    label: str = Field(min_length=1)
+    env: dict = {}
+    conditions: Conditions | None = None
+    band_mm: float | None = Field(None, gt=0)
+
+
 class TrainingRandomisation(Randomisation):
     """RL training's randomisation (:class:`~pipealign.envs.world.scenario.Randomisation`) with
     ``conditions``: each scenario of the stream takes one of them, or none, with equal chances
-    (its own draw), so training covers the conditions of a suite's tasks."""
+    (its own draw), so training covers the conditions of a suite's tasks; or with ``families``
+    (:class:`TrainingFamily`, each a suite task's env, conditions and band): each scenario
+    takes one of them, equal chances, none left out (``benchmarks/jobs/training.py`` gives each
+    env of its own config its share of the training envs)."""
 
     conditions: list[Conditions] = []
+    families: list[TrainingFamily] = []
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        if self.conditions and self.families:
+            raise ValueError("families: a recipe lists its conditions or its families, not both "
+                             "(drop an included list with conditions: [])")
+        labels = [f.label for f in self.families]
+        if len(set(labels)) != len(labels):
+            twice = sorted({x for x in labels if labels.count(x) > 1})
+            raise ValueError(f"families: each label once, {twice} repeated")
+        return self
 
 
 def training_scenario(spec: Randomisation, master_seed: int, index: int, horizon_s: float) -> Scenario:
     """Scenario ``index`` of the training stream ``master_seed``: ``randomised_scenario``, then,
     with :class:`TrainingRandomisation`'s conditions, one of them drawn (or none) and applied,
-    keyed ``[master_seed, index]``; without conditions the scenario is ``randomised_scenario``'s."""
+    keyed ``[master_seed, index]`` (with its families, one family drawn and its conditions
+    applied); without either the scenario is ``randomised_scenario``'s."""
     sc = randomised_scenario(spec, master_seed, index, horizon_s)
+    families = getattr(spec, "families", [])
+    if families:  # one family each, equal chances, keyed as the conditions' pick
+        pick = np.random.default_rng(np.random.SeedSequence([master_seed, index, len(families)]))
+        cond = families[int(pick.integers(len(families)))].conditions
+        return sc if cond is None else apply_conditions(cond, sc, [master_seed, index], horizon_s)
     conditions = getattr(spec, "conditions", [])
     if not conditions:
         return sc
