@@ -382,3 +382,13 @@ def test_a_mutated_config_loads_or_is_refused_naming_a_field(mutations):
     assert isinstance(cfg, BenchConfig)
     assert len(cfg.config_hash) == 16
 
+
+
+def test_a_set_into_an_index_past_a_lists_end_is_one_line():
+    """``--set controllers=[] --set controllers.0.config=...`` names the index (it raised an
+    IndexError traceback: hypothesis found it)."""
+    from pipealign.benchmarks.spec.loading import apply_set
+
+    doc = apply_set({"controllers": [{"name": "pid_pbvs"}]}, "controllers=[]")
+    with pytest.raises(ValueError, match=r"controllers\.0 is not an index of a list of 0"):
+        apply_set(doc, "controllers.0.config=.inf")

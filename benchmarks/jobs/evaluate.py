@@ -425,7 +425,8 @@ def leaderboard_command(args) -> int:
         if not Path(folder).is_dir():
             raise ValueError(f"{folder}: the folder does not exist" if not Path(folder).exists()
                              else f"{folder}: not a folder")
-    cfg, _ = read_run(Path(args.suite_dir))
+    with models_not_needed():  # the committed entries are read, never run: no models needed
+        cfg, _ = read_run(Path(args.suite_dir))
     text = merge(cfg, [Path(args.suite_dir), *map(Path, args.entries)])
     if args.out:
         atomic_write(Path(args.out), text)

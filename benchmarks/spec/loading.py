@@ -64,7 +64,10 @@ def apply_set(doc: dict, assignment: str) -> dict:
     out = dict(doc)
     node = out
     for i, p in enumerate(parts[:-1]):
-        child = node[int(p)] if isinstance(node, list) and p.isdigit() else (
+        if isinstance(node, list) and not (p.isdigit() and int(p) < len(node)):
+            raise ValueError(f"--set {assignment!r}: {'.'.join(parts[:i + 1])} is not an "
+                             f"index of a list of {len(node)}")
+        child = node[int(p)] if isinstance(node, list) else (
             node.get(p) if isinstance(node, dict) else None)
         if isinstance(child, list):
             child = list(child)
