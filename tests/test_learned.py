@@ -324,3 +324,20 @@ def test_the_leaderboards_budget_table_gives_a_learned_entry_its_study_and_its_f
     assert sac["final_training"].startswith("5 x ") and rows["ppo.memoryless"]["trials"] == "-"
     assert re.match(r"5 x [\d,]+ steps", rows["ppo.memoryless"]["final_training"])
     assert "final_training" not in rows["mpc.tuned"]  # a classical entry has no training
+
+
+@pytest.mark.parametrize("tuned", ["ppo", "sac"])
+def test_the_committed_learned_studies_keep_their_names(tuned):
+    """A study's name is its identity (a resumed study must find it): fields added to the
+    training config since, at the values that train as before, leave it as committed."""
+    import yaml
+
+    from pipealign.benchmarks.jobs.learned_tuning import recipe_study_name
+    from pipealign.benchmarks.spec.config import load_bench_config
+    from pipealign.benchmarks.spec.train_config import load_train_config
+
+    root = Path(__file__).resolve().parents[1]
+    doc = yaml.safe_load((root / "configs" / "tuned" / "suite" / f"{tuned}.yaml").read_text())
+    bench = load_bench_config(root / "configs" / f"{doc['study']['config']}.yaml")
+    recipe = load_train_config(root / doc["recipe"])
+    assert recipe_study_name(bench, recipe) == doc["study"]["name"]

@@ -20,6 +20,8 @@ controller's in ``tune.py``.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from pathlib import Path
 
@@ -112,13 +114,40 @@ def recipe_with(recipe: TrainConfig, overlay: dict, steps: int | None = None) ->
     return TrainConfig.model_validate(doc)
 
 
+#: TrainConfig's fields newer than the committed studies, at the value that trains as before:
+#: left out of a study's identity so that a study made before them keeps its name (resumes).
+NEWER_DEFAULTS = {("train", "torch_threads"): 1, ("period_feature",): False,
+                  ("randomisation", "families"): []}
+
+
+def drop_newer_defaults(identity: dict) -> dict:
+    """``identity`` (a recipe's ``model_dump``) without :data:`NEWER_DEFAULTS` where they hold."""
+    for path, unset in NEWER_DEFAULTS.items():
+        node = identity
+        for key in path[:-1]:
+            node = node.get(key) if isinstance(node, dict) else None
+        if isinstance(node, dict) and node.get(path[-1], unset) == unset:
+            node.pop(path[-1], None)
+    return identity
+
+
+def recipe_study_name(bench: BenchConfig, recipe: TrainConfig) -> str:
+    """``<config>-<algorithm>-<digest>``: the study's identity, what changes a trial's value or
+    the sampler's path (not the budget: a larger one extends the study; not a newer field at the
+    value that trains as before, :data:`NEWER_DEFAULTS`)."""
+    identity = recipe.model_dump(mode="json")
+    identity["tuning"] = {k: v for k, v in identity["tuning"].items() if k != "budget_steps"}
+    drop_newer_defaults(identity)
+    doc = {"bench": bench.config_hash, "tuning": bench.tuning.model_dump(mode="json"),
+           "recipe": identity, "algorithm": recipe.algorithm}
+    digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:10]
+    return f"{bench.name}-{recipe.algorithm}-{digest}"
+
+
 def tune_recipe(bench: BenchConfig, recipe: TrainConfig, recipe_path: str, store: Path, out: Path,
                 argv: list[str] = (), progress: bool = True) -> dict:
     """Run (or resume) the study of ``recipe``'s algorithm on ``bench``'s tuning split (the
     module's docstring); write ``out``; return the document written."""
-    import hashlib
-    import json
-
     import optuna
     import yaml
     from optuna.trial import TrialState
@@ -133,14 +162,7 @@ def tune_recipe(bench: BenchConfig, recipe: TrainConfig, recipe_path: str, store
     origin = provenance(list(argv))
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     algorithm = recipe.algorithm
-    # The study's identity: what changes a trial's value or the sampler's path (not the budget:
-    # a larger one extends the study).
-    identity = recipe.model_dump(mode="json")
-    identity["tuning"] = {k: v for k, v in identity["tuning"].items() if k != "budget_steps"}
-    doc = {"bench": bench.config_hash, "tuning": bench.tuning.model_dump(mode="json"),
-           "recipe": identity, "algorithm": algorithm}
-    digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:10]
-    sname = f"{bench.name}-{algorithm}-{digest}"
+    sname = recipe_study_name(bench, recipe)
     store = Path(store)
     store.mkdir(parents=True, exist_ok=True)
     storage = optuna.storages.RDBStorage(f"sqlite:///{(store / f'{sname}.db').resolve()}")
