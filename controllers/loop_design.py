@@ -19,8 +19,18 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
-import control as ct
+if TYPE_CHECKING:
+    import control as ct
+
+
+def _control():
+    """python-control, imported on the first design: it pulls in matplotlib's pyplot (about a
+    second), which a controller built with explicit gains, or a report, never needs."""
+    import control
+
+    return control
 
 
 def loop_delay_s(rig) -> float:
@@ -33,6 +43,7 @@ def axis_plant(rig) -> ct.TransferFunction:
 
 
 def _axis_plant(tau: float, delay_s: float) -> ct.TransferFunction:
+    ct = _control()
     s = ct.tf("s")
     g = 1 / s if tau == 0 else 1 / (s * (tau * s + 1))
     num, den = ct.pade(delay_s, 3)
@@ -60,6 +71,7 @@ def design(rig, phase_margin_deg: float = 60.0, integral: bool | None = None) ->
 def _design(tau: float, delay_s: float, phase_margin_deg: float, integral: bool) -> tuple:
     """The unit plant's gains, cached: the search costs ~0.1 s, once per rig."""
     plant = _axis_plant(tau, delay_s)
+    ct = _control()
     s = ct.tf("s")
 
     def margins(kp):
