@@ -13,32 +13,14 @@ import pytest
 from pipealign.benchmarks.jobs import evaluate as E
 from pipealign.benchmarks.reports import html_report as H
 from pipealign.benchmarks.spec.config import BenchConfig
-from pipealign.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 LEADLAG = f"{ROOT}/examples/leadlag_controller.py:LeadLag"
 
-SUITE = """
-name: tinysuite
-env: {preset: lunette, resolution: 640, sensing: fast, horizon_steps: 200}
-scenarios: {kind: random, n: 2, master_seed: 41, radius_mm: 80, step_radius_mm: 40}
-controllers:
-  - {name: pid_pbvs}
-  - {name: mpc}
-variants:
-  - {label: nominal}
-  - {label: laggy, conditions: {seed: 2, latency_steps: [1, 2]}}
-run: {workers: 1, baseline: pid_pbvs, report: suite, bootstrap_samples: 200}
-"""
-
-
 @pytest.fixture(scope="module")
-def entry(tmp_path_factory):
-    """A tiny suite's committed folder and a controller of its own evaluated on one scenario."""
-    root = tmp_path_factory.mktemp("entry_report")
-    (root / "tinysuite.yaml").write_text(SUITE)
-    assert main(["bench", str(root / "tinysuite.yaml"), "--out", str(root / "committed"),
-                 "--store", str(root / "store"), "--no-progress"]) == 0
+def entry(tiny_suite):
+    """The tiny suite's committed folder and a controller of its own evaluated on one scenario."""
+    root = tiny_suite
     ev = E.evaluate(LEADLAG, root / "tinysuite.yaml", root / "leadlag", results=root / "committed",
                     store=root / "store", scenarios=1)
     return ev.folder

@@ -16,28 +16,11 @@ from pipealign.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
-SUITE = """
-name: tinysuite
-env: {preset: lunette, resolution: 640, sensing: fast, horizon_steps: 200}
-scenarios: {kind: random, n: 2, master_seed: 41, radius_mm: 80, step_radius_mm: 40}
-controllers:
-  - {name: pid_pbvs}
-  - {name: mpc}
-variants:
-  - {label: nominal}
-  - {label: laggy, conditions: {seed: 2, latency_steps: [1, 2]}}
-run: {workers: 1, baseline: pid_pbvs, report: suite, bootstrap_samples: 200}
-"""
-
-
 @pytest.fixture(scope="module")
-def suite(tmp_path_factory):
-    """A tiny suite's committed folder and an entry evaluated on it from a file of its own."""
-    root = tmp_path_factory.mktemp("verify")
-    (root / "tinysuite.yaml").write_text(SUITE)
+def suite(tiny_suite):
+    """The tiny suite's committed folder and an entry evaluated on it from a file of its own."""
+    root = tiny_suite
     shutil.copy(ROOT / "examples" / "leadlag_controller.py", root / "leadlag.py")
-    assert main(["bench", str(root / "tinysuite.yaml"), "--out", str(root / "committed"),
-                 "--store", str(root / "store"), "--no-progress"]) == 0
     E.evaluate(f"{root}/leadlag.py:LeadLag", root / "tinysuite.yaml", root / "entry",
                results=root / "committed", store=root / "store")
     return root
