@@ -35,6 +35,33 @@ def test_a_truncated_or_ragged_episodes_csv_is_one_line(quick, capsys, damage, s
     assert says in err and "row 7" in err and "Traceback" not in err
 
 
+def _edit_cell(text: str, column: str, value: str, row: int = 1) -> str:
+    """episodes.csv's ``text`` with one cell replaced (``row`` 1: the first episode)."""
+    lines = text.splitlines()
+    col = lines[0].split(",").index(column)
+    cells = lines[row].split(",")
+    cells[col] = value
+    lines[row] = ",".join(cells)
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("column, value, says", [
+    ("score", "5.0", "score 5.0 is outside [0, 1]"),
+    ("score", "-0.5", "score -0.5 is outside [0, 1]"),
+    ("score", "inf", "score inf is outside [0, 1]"),
+    ("success", "yes", "success is 'yes', not True or False"),
+    ("failed", "", "failed is '', not True or False"),
+])
+def test_an_edited_cell_out_of_its_range_is_one_line(quick, capsys, column, value, says):
+    """A score outside [0, 1] or a flag that is not True/False was read silently (a flag as
+    False); it is an edited or corrupted file, named with its row."""
+    path = quick / "episodes.csv"
+    path.write_text(_edit_cell(path.read_text(), column, value))
+    assert main(["report", str(quick), "--from-episodes"]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "row 2" in err and "Traceback" not in err
+
+
 def _rows(task, controller, grid):
     """Episode rows of a (scenarios, seeds) grid of scores."""
     g = np.asarray(grid, float)

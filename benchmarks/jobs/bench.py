@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import csv
 import json
+import math
 import sys
 from collections import Counter
 from datetime import datetime, timezone
@@ -381,10 +382,17 @@ def episode_rows(folder: Path, cfg: BenchConfig) -> list[dict]:
             raise ValueError(f"{path}: row {line} has {'more' if None in rec else 'fewer'} cells than "
                              "the header (a truncated or corrupted file): rerun pipealign bench, or "
                              "rebuild from the episode store (pipealign report without --from-episodes)")
+        for col in ("success", "failed"):  # rows_from_csv would read any other text as False
+            if rec[col] not in ("True", "False"):
+                raise ValueError(f"{path}: row {line}: {col} is {rec[col]!r}, not True or False")
     try:
         rows = rows_from_csv(records)
     except ValueError as exc:
         raise ValueError(f"{path}: not a number where one belongs ({exc})") from None
+    for line, r in enumerate(rows, start=2):  # a score is a share: within [0, 1], or undefined
+        if not (math.isnan(r["score"]) or 0.0 <= r["score"] <= 1.0):
+            raise ValueError(f"{path}: row {line}: score {r['score']} is outside [0, 1] (an edited "
+                             "or corrupted file): rerun pipealign bench")
     have = [(r["variant"], r["controller"], r["scenario"], r["training_seed"]) for r in rows]
     want = {t.key for t in runner.tasks(cfg)}
     if len(have) != len(want) or set(have) != want:
