@@ -168,6 +168,18 @@ def test_markers_in_code_are_examples_never_read(results, tmp_path):
     assert p.read_text() == text
 
 
+def test_a_fence_closes_only_on_its_own_kind_and_indented_code_is_code(results, tmp_path):
+    """A ``~~~`` line inside a ``` block (or a shorter fence) does not close it, and a block
+    indented by four spaces after a blank line is code: their markers are examples. The
+    marker after the real close is read (stale here: it is checked)."""
+    bad = fig("suite/nowhere.csv a=b c")
+    text = (f"````markdown\n~~~\n{bad}\n```\n{bad}\n````\n\nsome text\n\n    {bad}\n\n"
+            "read " + fig("suite/aggregate.csv controller=pid_pbvs score_iqm .2f", "0.00") + "\n")
+    p = page(tmp_path, text)
+    stale = figs.stale([p], results)
+    assert [f.line for f in stale] == [text.split("\n").index(text.split("\n")[-2]) + 1]
+
+
 def test_a_bad_marker_leaves_every_page_as_it_was(results, tmp_path):
     first = tmp_path / "a.md"
     first.write_text("PID " + fig("suite/aggregate.csv controller=pid_pbvs score_iqm .2f", "0.55"))

@@ -49,7 +49,7 @@ BLOCK_END = "<!--/include-->"
 STORED_INTERVAL = re.compile(r"^\[(?P<low>[^,\]]+), *(?P<high>[^\]]+)\]$")
 LINE_START = re.compile(r"^\s*<!--fig ")
 CODE_SPAN = re.compile(r"(`+).+?\1")
-FENCE = re.compile(r"^\s*(```|~~~)")
+FENCE = re.compile(r"^ {0,3}(`{3,}|~{3,})")  # CommonMark: up to 3 spaces, then 3+ of one char
 COUNT = "#"
 #: A path starting so is read from the repository's configs/ (the tuning studies' outputs).
 CONFIGS = "configs/"
@@ -271,17 +271,33 @@ def _code_spans(line: str) -> list[tuple[int, int]]:
     return [m.span() for m in CODE_SPAN.finditer(line)]
 
 
+def _indented_code(lines: list[str], i: int) -> bool:
+    """Whether ``lines[i]`` is an indented code block's line (4 spaces or a tab, after a blank
+    line or another such line, not a list item's continuation: the pages indent those by 2)."""
+    line = lines[i]
+    if not (line.startswith("    ") or line.startswith("\t")) or not line.strip():
+        return False
+    j = i - 1
+    while j >= 0 and (lines[j].startswith("    ") or lines[j].startswith("\t")) and lines[j].strip():
+        j -= 1
+    return j < 0 or not lines[j].strip()
+
+
 def scan(page: Path, results: Results) -> tuple[list[Figure], str]:
     """Every marked figure of ``page`` and the page's text with each rewritten from the
     results. ValueError names the page's line for a marker that cannot be read."""
     lines = page.read_text(encoding="utf-8").split("\n")
-    figures, out, fenced, i = [], [], False, 0
+    figures, out, fence, i = [], [], None, 0
     where = page.name
     while i < len(lines):
         line = lines[i]
-        if FENCE.match(line):
-            fenced = not fenced
-        if fenced or FENCE.match(line):
+        opens = FENCE.match(line)
+        if fence is None and opens:
+            fence = opens.group(1)  # closed only by the same character, at least as many
+        elif fence is not None and opens and opens.group(1)[0] == fence[0] \
+                and len(opens.group(1)) >= len(fence) and not line.strip().strip(fence[0]):
+            fence, opens = None, True
+        if fence is not None or opens or _indented_code(lines, i):
             out.append(line)
             i += 1
             continue
