@@ -126,24 +126,32 @@ def command_of_action(action: np.ndarray, speed_limit: float) -> np.ndarray:
 
 class PolicyInterface(gym.Wrapper):
     """``PipeAlign-v0`` as the policy meets it: features (with ``history`` earlier frames, and
-    with ``period_s`` the control period) in, a fraction of the speed limit out."""
+    with ``period_s`` the control period) in, a fraction of the speed limit out; with
+    ``residual`` (a ``residual.ResidualLaw``), the action a correction on its law's command."""
 
     def __init__(self, env: gym.Env, speed_limit: float, history: int = 0,
-                 period_s: float | None = None):
+                 period_s: float | None = None, residual=None):
         super().__init__(env)
         self.speed_limit = float(speed_limit)
         self.memory = FeatureHistory(history, period_s=period_s)
+        self.residual, self._law = residual, None
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.memory.size,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
 
     def _features(self, obs: dict) -> np.ndarray:
+        if self.residual is not None:  # the law's command for this observation, as it would act
+            self._law = self.residual.command(obs)
         return self.memory.push(policy_features(obs, self.speed_limit))[0]
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         self.memory.reset()
+        if self.residual is not None:
+            self.residual.reset()
         return self._features(obs), info
 
     def step(self, action):
-        obs, reward, term, trunc, info = self.env.step(command_of_action(action, self.speed_limit))
+        command = (command_of_action(action, self.speed_limit) if self.residual is None
+                   else self.residual.add(self._law, action))
+        obs, reward, term, trunc, info = self.env.step(command)
         return self._features(obs), reward, term, trunc, info

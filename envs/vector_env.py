@@ -104,16 +104,16 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(t.action_space, num_envs)
         self.dt, self.horizon, self.delay, self.u_max = t.dt, t.horizon, t.delay, t.u_max
         lun = t.lunette_cfg
-        self._plant_params = plant_params(lun, self.dt)
-        self._limits = np.array([np.inf if lun.speed_limit_mm_s is None else lun.speed_limit_mm_s,
-                                 lun.deadband_mm_s])
+        self._drive_cache: dict = {}
         sensing: FastSensing = t.sensing
         self._noise_px = sensing.noise_px
         self._sensor = self._sensor_arrays(sensing)
         self._inputs: dict = {}
         n, H = num_envs, t.frame_budget
         self.plant = np.zeros((n, 6))
-        self.queue = np.zeros((n, lun.command_delay_steps, 2))
+        # Each sub-env's true lunette (its scenario's plant deviation): drive, plant, delay.
+        self.drives, self.plant_params = np.zeros((n, 4)), np.zeros((n, 5))
+        self.queue, self.queue_len = np.zeros((n, lun.command_delay_steps, 2)), np.zeros(n, np.int64)
         self.plant_noise = np.zeros((n, self.horizon, 2))
         self.dist, self.n_dist = np.zeros((n, 1, 8)), np.zeros(n, np.int64)
         self.paths, self._path_keys = np.zeros((0, 1, 2)), {}
@@ -180,14 +180,30 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
         env.np_random = self._rngs[i]
         return env.pick_scenario({"scenario": sc})
 
+    def _drive(self, deviation) -> tuple:
+        """The true lunette's drive (speed limit, deadband, motor gain, stiction), its
+        ``plant_params`` and command delay: ``World.reset``'s ``scenario.plant.lunette``."""
+        if deviation not in self._drive_cache:
+            if len(self._drive_cache) >= 4 * self.num_envs:  # drawn deviations rarely repeat
+                self._drive_cache = {}
+            lun = self.template.lunette_cfg
+            true = lun if deviation is None else deviation.lunette(lun)
+            gain, stiction = (1.0, 0.0) if deviation is None else (deviation.motor_gain,
+                                                                   deviation.stiction_mm_s)
+            lim = np.inf if true.speed_limit_mm_s is None else true.speed_limit_mm_s
+            self._drive_cache[deviation] = (np.array([lim, true.deadband_mm_s, gain, stiction]),
+                                            plant_params(true, self.dt), true.command_delay_steps)
+        return self._drive_cache[deviation]
+
     def _load(self, i: int, sc: Scenario) -> None:
         """Sub-env ``i``'s scenario into the arrays (``World.reset``'s part)."""
-        if sc.plant is not None:
-            raise ValueError(f"scenario {sc.id!r}: plant deviations (scenario.plant) are the "
-                             "single env's; the batched env steps the nominal lunette")
         self.scenarios[i] = sc
         lun = self.template.lunette_cfg
         self.plant[i] = (*sc.initial_offset_mm, 0.0, 0.0, *sc.initial_offset_mm)
+        self.drives[i], self.plant_params[i], delay = self._drive(sc.plant)
+        if delay > self.queue.shape[1]:
+            self.queue = np.pad(self.queue, ((0, 0), (0, delay - self.queue.shape[1]), (0, 0)))
+        self.queue_len[i] = delay
         self.queue[i] = 0.0
         noise = lun.speed_noise_mm_s * sc.noise_scale
         self.plant_noise[i] = (np.random.default_rng(sc.plant_seed).standard_normal((self.horizon, 2))
@@ -287,9 +303,9 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
         restart = np.flatnonzero(self._autoreset)
         live = np.flatnonzero(~self._autoreset) if len(restart) else self._all
         step_envs(live, np.ascontiguousarray(a), self.dt, self.delay, self.horizon, self.u_max,
-                  self._limits, self._plant_params,
+                  self.drives, self.plant_params,
                   self.cfg.pipe_diameter_mm / 2 - self.cfg.wall_margin_mm, self.cfg.max_lost_steps,
-                  self.template.reward_params, self.plant, self.queue, self.plant_noise,
+                  self.template.reward_params, self.plant, self.queue, self.queue_len, self.plant_noise,
                   self.dist, self.n_dist, self.paths, self.faults, self.n_faults, self.dropped,
                   self.cfg.render.laser_power, self.sense_i, self.sense_f, self.rings, self.geo,
                   self.lenses, self.invpols, self._sensor, FAST_NOISE_BANK, self.history,

@@ -164,16 +164,20 @@ def reset_envs(which, dt, delay, plant, dist, n_dist, paths, faults, n_faults, d
 
 
 @njit(cache=True)
-def step_envs(which, actions, dt, delay, horizon, u_max, command_limits, plant_params, wall_mm,
-              max_lost, reward_params, plant, queue, plant_noise, dist, n_dist, paths, faults,
+def step_envs(which, actions, dt, delay, horizon, u_max, drives, plant_params, wall_mm,
+              max_lost, reward_params, plant, queue, queue_len, plant_noise, dist, n_dist, paths, faults,
               n_faults, dropped, laser_power, sense_i, sense_f, rings, geo, lenses, invpols, sensor,
               bank, history, held, counters, obs_f, obs_valid, prev_command, rewards, failures,
               truncated, applied_out, truth) -> None:
     """One step of the envs in ``which``: ``PipeAlignEnv.step`` (the world's step, sensing,
-    observation, reward, the episode's end) in arrays."""
-    cmd, limited, applied, noise = np.empty(2), np.empty(2), np.empty(2), np.empty(2)
+    observation, reward, the episode's end) in arrays.
+
+    Each env's true lunette is its own (the scenario's plant deviation, ``World.step``):
+    ``drives`` (N, 4) its speed limit, deadband, motor gain and stiction; ``plant_params``
+    (N, 5) :func:`~pipealign.envs.world.lunette.plant_params`; ``queue_len`` (N) its command
+    delay in steps, a ring of the last ``queue_len[i]`` commands in ``queue[i]``."""
+    cmd, arrived, applied, noise = np.empty(2), np.empty(2), np.empty(2), np.empty(2)
     new_out, d, m = np.empty(2), np.empty(2), np.empty(M_COLUMNS)
-    Q = queue.shape[1]
     for i in which:
         step = counters[i, C_STEP]
         t0 = step * dt
@@ -185,20 +189,26 @@ def step_envs(which, actions, dt, delay, horizon, u_max, command_limits, plant_p
                     stall_x = True
                 else:
                     stall_y = True
+        gain, stiction = drives[i, 2], drives[i, 3]
         for a in range(2):
             cmd[a] = min(max(actions[i, a], -u_max), u_max)
-        limit_command(cmd, command_limits[0], command_limits[1], limited)
-        if Q == 0:
-            applied[:] = limited
-        else:  # the drive's command delay: a ring of the last Q commands
+            arrived[a] = cmd[a] * gain if gain != 1.0 else cmd[a]
+        Q = queue_len[i]
+        if Q > 0:  # the drive's command delay: a ring of the last Q commands
             head = counters[i, C_QUEUE]
-            applied[0], applied[1] = queue[i, head, 0], queue[i, head, 1]
-            queue[i, head, 0], queue[i, head, 1] = limited[0], limited[1]
+            late0, late1 = queue[i, head, 0], queue[i, head, 1]
+            queue[i, head, 0], queue[i, head, 1] = arrived[0], arrived[1]
+            arrived[0], arrived[1] = late0, late1
             counters[i, C_QUEUE] = (head + 1) % Q
-        noise[0], noise[1] = plant_noise[i, step, 0], plant_noise[i, step, 1]
         p = plant[i]
+        if stiction > 0.0:  # an axis at rest ignores a command below its static friction
+            for a in range(2):
+                if abs(p[2 + a]) < 0.1 * stiction and abs(arrived[a]) < stiction:
+                    arrived[a] = 0.0
+        limit_command(arrived, drives[i, 0], drives[i, 1], applied)
+        noise[0], noise[1] = plant_noise[i, step, 0], plant_noise[i, step, 1]
         hit = move_axes(p[0:2], p[2:4], p[4:6], new_out, applied, noise, stall_x, stall_y,
-                        plant_params)
+                        plant_params[i])
         p[4], p[5] = new_out[0], new_out[1]
         step += 1
         counters[i, C_STEP] = step

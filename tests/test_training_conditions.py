@@ -19,7 +19,7 @@ from pipealign.controllers.ppo_features import (
     mirror,
     policy_features,
 )
-from pipealign.envs.world.conditions import TrainingRandomisation, deviates_plant, training_scenario
+from pipealign.envs.world.conditions import TrainingRandomisation, training_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 #: The recipes that train on the suite's families.
@@ -87,9 +87,10 @@ def test_every_family_has_its_share_of_the_training_envs():
     assert [g.first for g in groups] == list(np.cumsum([0] + [g.n_envs for g in groups])[:-1])
     for g in groups:
         assert g.n_envs == 48 * len(g.families) // 12  # 4 envs a family
-        assert g.batched == (not any(deviates_plant(f.conditions) for f in g.families))
-    assert {f.label for g in groups if not g.batched for f in g.families} == {
-        "plant-mismatch", "actuator", "heavy-pipe", "hard-rig"}
+    # One group per env config: the plant deviations step batched beside the nominal plant.
+    assert [[f.label for f in g.families] for g in groups] == [
+        ["nominal", "plant-mismatch", "vibration", "ramp", "latency", "actuator", "sensing",
+         "large-offsets", "hard-rig"], ["heavy-pipe"], ["low-rate"], ["precision"]]
     with pytest.raises(ValueError, match="train.n_envs"):
         family_groups(_recipe("configs/ppo_suite_fast.yaml", ["train.n_envs=3"]))
 

@@ -17,6 +17,7 @@ from pipealign.envs.world.scenario import (
     LaserPowerDrop,
     Misalignment,
     Occlusion,
+    PlantDeviation,
     Ramp,
     Randomisation,
     RandomWalk,
@@ -59,8 +60,26 @@ def _same(a, b):
                                                          "command_delay_steps": 2},
                                             "reward": {"log_weight": 0.3}, "max_lost_steps": 5}])
 def test_bit_identical_to_single_envs_across_an_autoreset(overrides):
-    n = 6
-    scs = scenarios(n)
+    _against_single_envs(scenarios(6), overrides)
+
+
+def test_each_sub_env_steps_its_own_true_lunette_to_the_bit():
+    """Plant deviations (a scenario's true lunette: lag, speed limit, motor gain, command
+    delay, backlash, deadband, stiction) side by side with the nominal plant in one batched env,
+    as single envs step them: the families of training run batched."""
+    base = scenarios(3)
+    deviations = [PlantDeviation(tau_scale=2.5, speed_limit_scale=0.8, motor_gain=1.15,
+                                 extra_command_delay_steps=2),
+                  PlantDeviation(backlash_mm=1.5, deadband_mm_s=2.0, stiction_mm_s=3.0,
+                                 motor_gain=0.85),
+                  PlantDeviation(tau_scale=0.5, extra_command_delay_steps=4, stiction_mm_s=1.0)]
+    scs = [*base, *(sc.model_copy(update={"plant": d, "id": f"{sc.id}-plant{k}"})
+                    for k, (sc, d) in enumerate(zip(base, deviations, strict=True)))]
+    _against_single_envs(scs, {"lunette": {"command_delay_steps": 1}})
+
+
+def _against_single_envs(scs, overrides):
+    n = len(scs)
     singles = [PipeAlignEnv(**ENV, **overrides) for _ in range(n)]
     venv = gym.make_vec("PipeAlign-v0", num_envs=n, vectorization_mode="vector_entry_point",
                         **ENV, **overrides)

@@ -12,6 +12,7 @@ the tuning split only); during a study (``learned_tuning.py``) its points feed t
 from __future__ import annotations
 
 import csv
+import json
 import shutil
 import time
 from pathlib import Path
@@ -35,7 +36,7 @@ class SplitScore:
     """A learned policy's score on ``bench``'s tuning split (its first ``scenarios`` scenarios)."""
 
     def __init__(self, bench: BenchConfig, algorithm: str, every: int, scenarios: int | None = None,
-                 trial=None, keep_best: bool = False):
+                 trial=None, keep_best: bool = False, residual=None):
         t = bench.tuning
         if t is None:
             raise ValueError(f"curve.config: {bench.name} has no tuning split")
@@ -48,13 +49,14 @@ class SplitScore:
         self.seconds = 0.0  # spent scoring, not training
         self.trial, self.pruned = trial, False  # a study's trial: each point is reported to it
         self.keep_best = keep_best
+        self.residual = residual  # a residual recipe's law: its models' folders name it
         self.best: dict | None = None  # the kept point (env_steps, score), with keep_best
 
     @classmethod
     def of(cls, cfg: TrainConfig) -> SplitScore:
         c = cfg.curve
-        return cls(load_bench_config(c.config), cfg.algorithm, c.every, c.scenarios,
-                   keep_best=c.keep == "best")
+        return cls(load_bench_config(c.config), cfg.controller, c.every, c.scenarios,
+                   keep_best=c.keep == "best", residual=cfg.residual)
 
     def score(self, models_dir: Path, training_seed: int = 0) -> tuple[float, list[dict]]:
         """The objective of ``models_dir/seed<training_seed>``'s policy on the split."""
@@ -77,6 +79,9 @@ class SplitScore:
         target.mkdir(parents=True, exist_ok=True)
         model.save(target / "model.zip")
         save_normalisation(model.get_vec_normalize_env(), target / NORMALISATION)  # never a pickle
+        if self.residual is not None:
+            law = {"residual": self.residual.model_dump(mode="json")}  # the entry reads its law here
+            atomic_write(target / "config.json", json.dumps(law))
         # Loading the saved policy builds a network, which draws from torch's global generator,
         # the one the training samples its actions from (SAC its replay batches from numpy's): the
         # curve must observe the training, not shift its random streams.

@@ -8,11 +8,11 @@ families of one env config share a group; a group's sub-envs draw among its fami
 equal chances (``training_scenario``), and each group has a share of the ``train.n_envs``
 sub-envs in proportion to its families, so every family gets about the same share of the
 training steps. Every episode keeps the recipe's length in seconds (``horizon_steps`` follows
-the family's control period unless the family sets it). A group steps on the batched env
-(``envs/vector_env.py``) unless its conditions draw a deviation of the true lunette, which the
-batched env does not step: those run as single envs in one ``DummyVecEnv``. Sub-env ``i`` of
-the whole (groups in order) plays scenarios ``i, i + n_envs, ...`` of the training stream, so
-no two sub-envs share a scenario, whatever their group.
+the family's control period unless the family sets it). Every group steps on the batched env
+(``envs/vector_env.py``), whose sub-envs each step their scenario's own true lunette (a plant
+deviation), so the families that draw one share a group with the nominal plant. Sub-env ``i``
+of the whole (groups in order) plays scenarios ``i, i + n_envs, ...`` of the training stream,
+so no two sub-envs share a scenario, whatever their group.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from pydantic import ValidationError
 from pipealign.benchmarks.spec.loading import first_error
 from pipealign.benchmarks.spec.train_config import TrainConfig
 from pipealign.envs.config import EnvConfig
-from pipealign.envs.world.conditions import TrainingFamily, deviates_plant, training_scenario
+from pipealign.envs.world.conditions import TrainingFamily, training_scenario
 
 
 def family_env(cfg: TrainConfig, family: TrainingFamily) -> EnvConfig:
@@ -51,24 +51,22 @@ def family_env(cfg: TrainConfig, family: TrainingFamily) -> EnvConfig:
 
 @dataclass(frozen=True)
 class FamilyGroup:
-    """Families of one env config: ``n_envs`` sub-envs from ``first`` (an index of the whole),
-    ``batched`` unless they draw plant deviations."""
+    """Families of one env config: ``n_envs`` sub-envs from ``first`` (an index of the whole)."""
 
     env: EnvConfig
     families: tuple[TrainingFamily, ...]
-    batched: bool
     first: int
     n_envs: int
 
 
 def family_groups(cfg: TrainConfig) -> list[FamilyGroup]:
-    """The recipe's families grouped by env config and stepping (in the families' order), with
-    their shares of ``train.n_envs`` (largest remainders, at least one each)."""
+    """The recipe's families grouped by env config (in the families' order), with their shares
+    of ``train.n_envs`` (largest remainders, at least one each)."""
     families = cfg.randomisation.families
-    keyed: dict[tuple[str, bool], list] = {}
+    keyed: dict[str, list] = {}
     for f in families:
         env = family_env(cfg, f)
-        key = (json.dumps(env.model_dump(mode="json"), sort_keys=True), not deviates_plant(f.conditions))
+        key = json.dumps(env.model_dump(mode="json"), sort_keys=True)
         keyed.setdefault(key, [env, []])[1].append(f)
     n = cfg.train.n_envs
     if n < len(keyed):
@@ -83,18 +81,15 @@ def family_groups(cfg: TrainConfig) -> list[FamilyGroup]:
     while sum(sizes) > n:  # the minimum of one each took more than the floors left
         sizes[sizes.index(max(sizes))] -= 1
     groups, first = [], 0
-    for ((_, batched), (env, fs)), size in zip(keyed.items(), sizes, strict=True):
-        groups.append(FamilyGroup(env, tuple(fs), batched, first, size))
+    for (env, fs), size in zip(keyed.values(), sizes, strict=True):
+        groups.append(FamilyGroup(env, tuple(fs), first, size))
         first += size
     return groups
 
 
-def family_training_env(cfg: TrainConfig, single_env):
-    """One SB3 vec env of every family group (:func:`family_groups`), in order (no monitor:
-    the caller's ``VecMonitor`` goes on top); ``single_env(first, stride, env, spec)`` makes a
-    single env's maker for the groups the batched env cannot step."""
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
+def family_training_env(cfg: TrainConfig):
+    """One SB3 vec env of every family group (:func:`family_groups`), in order, each a batched
+    env (no monitor: the caller's ``VecMonitor`` goes on top)."""
     from pipealign.benchmarks.jobs.sb3_vec import BatchedPolicyVecEnv, ConcatVecEnv
     from pipealign.envs.vector_env import PipeAlignVectorEnv
 
@@ -102,27 +97,10 @@ def family_training_env(cfg: TrainConfig, single_env):
     parts = []
     for g in family_groups(cfg):
         spec = cfg.randomisation.model_copy(update={"families": list(g.families)})
-        if g.batched:
-            venv = PipeAlignVectorEnv(g.n_envs, config=g.env, autoreset_mode="same-step")
-            venv.scenario_stream = _stream(spec, seed, g.first, n, venv.horizon * venv.dt)
-            parts.append(BatchedPolicyVecEnv(venv, cfg.history, cfg.period_feature))
-        else:
-            parts.append(DummyVecEnv([_lean(single_env(g.first + j, n, g.env, spec))
-                                      for j in range(g.n_envs)]))
+        venv = PipeAlignVectorEnv(g.n_envs, config=g.env, autoreset_mode="same-step")
+        venv.scenario_stream = _stream(spec, seed, g.first, n, venv.horizon * venv.dt)
+        parts.append(BatchedPolicyVecEnv(venv, cfg.history, cfg.period_feature, cfg.residual))
     return ConcatVecEnv(parts)
-
-
-def _lean(make):
-    """``make``'s env with its step's info cut to what training reads (the failure): SB3's
-    ``DummyVecEnv`` deep-copies every info every step, a third of a single env's step."""
-    import gymnasium as gym
-
-    class LeanInfo(gym.Wrapper):
-        def step(self, action):
-            obs, reward, term, trunc, info = self.env.step(action)
-            return obs, reward, term, trunc, {"failure": info.get("failure", "")}
-
-    return lambda: LeanInfo(make())
 
 
 def _stream(spec, seed: int, first: int, stride: int, horizon_s: float):

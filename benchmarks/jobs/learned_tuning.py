@@ -117,7 +117,7 @@ def recipe_with(recipe: TrainConfig, overlay: dict, steps: int | None = None) ->
 #: TrainConfig's fields newer than the committed studies, at the value that trains as before:
 #: left out of a study's identity so that a study made before them keeps its name (resumes).
 NEWER_DEFAULTS = {("train", "torch_threads"): 1, ("period_feature",): False,
-                  ("randomisation", "families"): []}
+                  ("randomisation", "families"): [], ("residual",): None}
 
 
 def drop_newer_defaults(identity: dict) -> dict:

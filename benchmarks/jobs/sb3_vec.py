@@ -18,6 +18,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from pipealign.controllers.ppo_features import FeatureHistory, batch_features, command_of_action
+from pipealign.controllers.residual import ResidualLaw
 from pipealign.envs.vector_env import PipeAlignVectorEnv
 
 
@@ -28,12 +29,16 @@ def batched_features(obs: dict, speed_limit: float) -> np.ndarray:
 
 
 class BatchedPolicyVecEnv(VecEnv):
-    def __init__(self, venv: PipeAlignVectorEnv, history: int = 0, period: bool = False):
+    def __init__(self, venv: PipeAlignVectorEnv, history: int = 0, period: bool = False,
+                 residual=None):
         if not venv.same_step:
             raise ValueError("autoreset_mode: SB3 needs the batched env built with 'same-step'")
         self.venv = venv
         self.speed_limit = float(venv.rig_model().speed_limit)
         self.memory = FeatureHistory(history, venv.num_envs, venv.dt if period else None)
+        # A residual recipe's law (controllers/residual.py), one per sub-env, and its commands.
+        self.residual = None if residual is None else ResidualLaw(residual, venv.rig_model(), venv.num_envs)
+        self._law = np.zeros((venv.num_envs, 2))
         super().__init__(venv.num_envs,
                          spaces.Box(-np.inf, np.inf, (self.memory.size,), np.float32),
                          spaces.Box(-1.0, 1.0, (2,), np.float32))
@@ -44,6 +49,9 @@ class BatchedPolicyVecEnv(VecEnv):
         obs, _ = self.venv.reset(seed=self._seed)
         self._seed = None  # seeded once, as SB3's own vec envs are
         self.memory.reset()
+        if self.residual is not None:
+            self.residual.reset()
+            self._law = self.residual.commands(obs)
         return self.memory.push(batched_features(obs, self.speed_limit))
 
     def seed(self, seed: int | None = None):
@@ -52,7 +60,8 @@ class BatchedPolicyVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         a = np.asarray(actions, np.float64).reshape(self.num_envs, 2)
-        self._actions = command_of_action(a, self.speed_limit)  # elementwise: all rows at once
+        self._actions = (command_of_action(a, self.speed_limit) if self.residual is None  # all rows at once
+                         else self.residual.add(self._law, a))
 
     def step_wait(self):
         obs, rewards, term, trunc, info = self.venv.step(self._actions)
@@ -61,6 +70,9 @@ class BatchedPolicyVecEnv(VecEnv):
         if dones.any():  # the ended episodes' last frames, then their rows start afresh
             final = self.memory.push(batched_features(info["final_obs"], self.speed_limit)[dones], dones)
             self.memory.reset(dones)
+        if self.residual is not None:  # a row just reset: its law starts afresh on the first frame
+            self.residual.reset(np.flatnonzero(dones))
+            self._law = self.residual.commands(obs)
         # A row just reset pushes its new episode's first frame onto zeros; the others, their next.
         features = self.memory.push(batched_features(obs, self.speed_limit))
         if dones.any():

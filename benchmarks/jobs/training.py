@@ -69,12 +69,14 @@ def _env_factory(cfg: TrainConfig, master_seed: int, first: int, stride: int,
     def make():
         from stable_baselines3.common.monitor import Monitor
 
+        from pipealign.controllers.residual import ResidualLaw
         from pipealign.envs.pipe_align_env import PipeAlignEnv
 
         env = PipeAlignEnv(config=env_config or cfg.env)
         stream = ScenarioStream(env, spec or cfg.randomisation, master_seed, first, stride, cycle)
+        law = None if cfg.residual is None else ResidualLaw(cfg.residual, env.rig_model())
         policy_env = PolicyInterface(stream, env.rig_model().speed_limit, cfg.history,
-                                     env.dt if cfg.period_feature else None)
+                                     env.dt if cfg.period_feature else None, law)
         return Monitor(policy_env) if monitor else policy_env
     return make
 
@@ -98,15 +100,12 @@ def batched_training_env(cfg: TrainConfig):
     if cfg.randomisation.families:
         from pipealign.benchmarks.jobs.family_envs import family_training_env
 
-        def single_env(first, stride, env, spec):
-            return _env_factory(cfg, cfg.split.train_seed, first, stride, monitor=False,
-                                env_config=env, spec=spec)
-        return VecMonitor(family_training_env(cfg, single_env))
+        return VecMonitor(family_training_env(cfg))
     n, spec, seed = cfg.train.n_envs, cfg.randomisation, cfg.split.train_seed
     venv = PipeAlignVectorEnv(n, config=cfg.env, autoreset_mode="same-step")
     horizon_s = venv.horizon * venv.dt
     venv.scenario_stream = lambda i, k: training_scenario(spec, seed, i + n * k, horizon_s)
-    return VecMonitor(BatchedPolicyVecEnv(venv, cfg.history, cfg.period_feature))
+    return VecMonitor(BatchedPolicyVecEnv(venv, cfg.history, cfg.period_feature, cfg.residual))
 
 
 def training_envs(cfg: TrainConfig):
@@ -143,6 +142,7 @@ def sac_interface(cfg: TrainConfig, venv):
 def build_model(cfg: TrainConfig, venv, seed: int):
     """A fresh model of ``cfg.algorithm`` on ``venv`` (its reward normalised, the features not:
     a running mean would break the symmetric networks' oddness)."""
+    import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
     from pipealign.controllers.ppo_policy import SymmetricPolicy
@@ -179,8 +179,12 @@ def build_model(cfg: TrainConfig, venv, seed: int):
             "lstm_hidden_size": r.lstm_hidden_size, "n_lstm_layers": r.n_lstm_layers}), venv
     from stable_baselines3 import PPO
 
-    return PPO(SymmetricPolicy, venv, **kwargs,
-               policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init}), venv
+    model = PPO(SymmetricPolicy, venv, **kwargs,
+                policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init})
+    if cfg.residual is not None:  # no correction at first: training starts from the law's score
+        with torch.no_grad():
+            model.policy.action_net.weight.zero_()
+    return model, venv
 
 
 def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,

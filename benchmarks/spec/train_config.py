@@ -17,6 +17,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, model_serializer, model_validator
 
 from pipealign.benchmarks.spec.config import load_validated
+from pipealign.controllers.residual import ResidualSpec
 from pipealign.envs.config import EnvConfig
 from pipealign.envs.world.conditions import TrainingRandomisation
 
@@ -151,6 +152,8 @@ class TrainConfig(_Strict):
     curve: CurveSpec | None = None
     tuning: LearnedTuningSpec | None = None
     tuned: str | None = Field(None, description="a pipealign tune output whose params it trains with")
+    residual: ResidualSpec | None = Field(None, description="a residual policy: the classical law "
+                                          "whose command the action corrects (controllers/residual.py)")
 
     @model_validator(mode="after")
     def _one_algorithm(self):
@@ -161,10 +164,18 @@ class TrainConfig(_Strict):
             if getattr(self, name) is not None and name in self.model_fields_set:
                 raise ValueError(f"{name}: acts only with another algorithm, and algorithm is "
                                  f"{self.algorithm!r} (drop an included one with {name}: null)")
+        if self.residual is not None and self.algorithm != "ppo":
+            raise ValueError(f"residual: a correction trained by PPO (controller ppo_residual); "
+                             f"algorithm is {self.algorithm!r}")
         if self.randomisation.families and self.train.vec_env != "batched":
             raise ValueError("randomisation.families: each family's env is built by the batched "
                              f"training env; set train.vec_env: batched (got {self.train.vec_env!r})")
         return self
+
+    @property
+    def controller(self) -> str:
+        """The controller that runs this recipe's models (``ppo_residual`` for a residual one)."""
+        return "ppo_residual" if self.residual is not None else self.algorithm
 
     @property
     def ppo_(self) -> PPOHyperparameters:
@@ -183,15 +194,44 @@ def load_train_config(path: str | Path, overrides: list[str] = ()) -> TrainConfi
     """Read, compose, override and validate a training config (ValueError naming the field);
     a ``tuned`` file's ``params`` (a ``pipealign tune`` output) laid over the recipe."""
     cfg = load_validated(TrainConfig, path, overrides)
-    return with_tuned(cfg, Path(path)) if cfg.tuned else cfg
+    cfg = with_tuned(cfg, Path(path)) if cfg.tuned else cfg
+    return with_residual_law(cfg, Path(path)) if cfg.residual and cfg.residual.tuned else cfg
+
+
+def _tuned_file(name: str, path: Path) -> Path:
+    tuned = Path(name)  # as given, else from the repository (configs name files so)
+    return tuned if tuned.is_file() else path.resolve().parent.parent / name
+
+
+def with_residual_law(cfg: TrainConfig, path: Path) -> TrainConfig:
+    """``residual.tuned``'s params (a classical ``pipealign tune`` output of ``residual.controller``)
+    under the recipe's own ``residual.params``."""
+    import yaml
+
+    r = cfg.residual
+    try:
+        doc = yaml.safe_load(_tuned_file(r.tuned, path).read_text())
+    except OSError:
+        raise ValueError(f"residual.tuned: {r.tuned} not found") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("params"), dict):
+        raise ValueError(f"residual.tuned: {r.tuned} is not a pipealign tune output (no params)")
+    if doc.get("controller") != r.controller:
+        raise ValueError(f"residual.tuned: {r.tuned} tuned {doc.get('controller')!r}, and "
+                         f"residual.controller is {r.controller!r}")
+    params = {**doc["params"], **r.params}
+    try:
+        from pipealign.controllers import controller_config
+
+        controller_config(r.controller, params)
+    except ValueError as exc:
+        raise ValueError(f"residual.tuned: {r.tuned}'s params: {exc}") from None
+    return cfg.model_copy(update={"residual": r.model_copy(update={"params": params})})
 
 
 def with_tuned(cfg: TrainConfig, path: Path) -> TrainConfig:
     import yaml
 
-    tuned = Path(cfg.tuned)
-    if not tuned.is_file():
-        tuned = path.resolve().parent.parent / cfg.tuned  # configs name files from the repository
+    tuned = _tuned_file(cfg.tuned, path)
     try:
         doc = yaml.safe_load(tuned.read_text())
     except OSError:

@@ -211,16 +211,6 @@ def apply_conditions(cond: Conditions, scenario: Scenario, key: Sequence[int],
     return Scenario.model_validate(doc)
 
 
-#: The conditions that draw a deviation of the true lunette (``Scenario.plant``).
-PLANT_CONDITIONS = ("tau_scale", "speed_limit_scale", "motor_gain", "command_delay_steps",
-                    "backlash_mm", "deadband_mm_s", "stiction_mm_s")
-
-
-def deviates_plant(cond: Conditions | None) -> bool:
-    """Whether scenarios under ``cond`` carry a plant deviation (what the batched env refuses)."""
-    return cond is not None and any(getattr(cond, name) is not None for name in PLANT_CONDITIONS)
-
-
 class TrainingFamily(BaseModel):
     """One task family of RL training, as a suite's task poses it: the task's ``label``, its
     ``env`` overrides laid over the recipe's env as a variant's are over a suite's (a heavier
