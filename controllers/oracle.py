@@ -29,7 +29,6 @@ from functools import lru_cache
 import numpy as np
 import scipy.sparse as sp
 from pydantic import Field
-from scipy.optimize import linprog
 
 from .base import Controller, ControllerConfig, register
 
@@ -110,6 +109,8 @@ def _plant_lp(offset_mm, lunette, dt: float, steps: int, settle_at: int, band: f
 
 
 def _feasible(offset_mm, lunette, dt, settle_at, band, mode, lunette0_mm, substeps):
+    from scipy.optimize import linprog  # here: a run whose bounds are stored never imports it
+
     steps = settle_at + TAIL_STEPS
     A_eq, b_eq, A_in, lo, hi, bounds, nw, per_axis = _plant_lp(
         offset_mm, lunette, dt, steps, settle_at, band, mode, lunette0_mm, substeps)

@@ -195,8 +195,28 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
                                             plant_params(true, self.dt), true.command_delay_steps)
         return self._drive_cache[deviation]
 
+    def _compact_paths(self, loading: int) -> None:
+        """Keep only the random walks' paths another sub-env's scenario still reads (sub-env
+        ``loading`` is taking a new one), their slots renumbered in those envs' tables."""
+        key_of = {slot: key for key, slot in self._path_keys.items()}
+        kept, keys = {}, {}
+        for j in range(self.num_envs):
+            if j == loading:
+                continue
+            for r in range(self.n_dist[j]):
+                if self.dist[j, r, 0] == 3.0:  # a random walk's row: column 7 is its slot
+                    old = int(self.dist[j, r, 7])
+                    if old not in kept:
+                        kept[old] = len(kept)
+                        keys[key_of[old]] = kept[old]
+                    self.dist[j, r, 7] = kept[old]
+        self.paths = self.paths[list(kept)] if kept else self.paths[:0]
+        self._path_keys = keys
+
     def _load(self, i: int, sc: Scenario) -> None:
         """Sub-env ``i``'s scenario into the arrays (``World.reset``'s part)."""
+        if len(self._path_keys) >= 4 * self.num_envs:  # forget the walks no env reads
+            self._compact_paths(i)
         self.scenarios[i] = sc
         lun = self.template.lunette_cfg
         self.plant[i] = (*sc.initial_offset_mm, 0.0, 0.0, *sc.initial_offset_mm)
@@ -249,10 +269,8 @@ class PipeAlignVectorEnv(gym.vector.VectorEnv):
     def _path_slot(self, walk, path: np.ndarray) -> int:
         key = (walk.seed, walk.sigma_mm_per_sqrt_s)
         if key not in self._path_keys:
-            if len(self._path_keys) >= 4 * self.num_envs:  # forget walks no env holds
+            if self.paths.shape[1:] != path.shape:  # the horizon's: the same for every episode
                 self.paths, self._path_keys = np.zeros((0,) + path.shape), {}
-            if self.paths.shape[1:] != path.shape:
-                self.paths = np.zeros((0,) + path.shape)
             self._path_keys[key] = len(self.paths)
             self.paths = np.concatenate([self.paths, path[None]])
         return self._path_keys[key]

@@ -96,8 +96,9 @@ def _same_episodes(one: dict, two: dict) -> None:
                 np.testing.assert_array_equal(arr, two[k]["arrays"][name])
 
 
-def test_results_do_not_depend_on_the_number_of_workers_or_the_backend(tiny, tmp_path):
+def test_results_do_not_depend_on_the_number_of_workers_or_the_backend(tiny, tmp_path, monkeypatch):
     # One in-process run, compared with two local workers and (where installed) two Ray workers.
+    monkeypatch.setattr(runner, "IN_PROCESS_EPISODES", 0)  # a few episodes would run in-process
     cfg = load_bench_config(tiny)
     one = runner.run(cfg, tmp_path / "a", workers=1, progress=False)
     _same_episodes(one, runner.run(cfg, tmp_path / "b", workers=2, progress=False))
@@ -257,3 +258,19 @@ def test_the_paper_bench_regenerates_every_committed_cell(tmp_path):
     assert main(["bench", str(CONFIGS / "paper.yaml"), "--store", str(tmp_path / "s"),
                  "--out", str(out), "--no-progress"]) == 0
     _check_against_committed("paper.yaml", out, PAPER)
+
+
+def test_a_few_episodes_of_own_controllers_run_in_process_and_a_plugins_in_workers():
+    """The pool's start costs more than a few episodes: they run here; another's controller
+    (a plugin's spec) always runs in workers, where a hang is stopped."""
+    cfg = load_bench_config(Path(__file__).resolve().parents[1] / "configs" / "quick.yaml")
+    todo = runner.tasks(cfg)
+    assert len(todo) <= runner.IN_PROCESS_EPISODES and runner._few_own(todo)
+    assert not runner._few_own(todo * 2)  # too many
+    from pipealign.controllers.registry import LOADED
+
+    LOADED.add("pid_pbvs")  # as if a plugin's spec had registered the name
+    try:
+        assert not runner._few_own(todo)
+    finally:
+        LOADED.discard("pid_pbvs")

@@ -198,3 +198,24 @@ def test_perf_prints_the_fixed_costs_of_a_small_run():
         "report_rebuild": {"wall_s": 1.5, "load_1m": 0.2}}})
     assert "bench_quick_empty_store" in table and "4.50 s wall at load 0.3" in table
     assert "target: <= 2 s idle" in table
+
+
+def test_a_plot_of_the_same_inputs_is_not_drawn_again_unless_its_png_changed(tmp_path, monkeypatch):
+    calls = []
+    real = plots.save_png
+    monkeypatch.setattr(plots, "save_png", lambda fig, path: (calls.append(path.name), real(fig, path)))
+    rows = [{"controller": c, "score": s, "steady_state_error_mm": 0.1}
+            for c, s in (("a", 0.5), ("b", 0.7))]
+    path = tmp_path / "boxplots.png"
+    plots.boxplots(path, rows)
+    first = path.read_bytes()
+    plots.boxplots(path, rows)  # the same rows: kept as drawn
+    assert calls == ["boxplots.png"] and path.read_bytes() == first
+    path.write_bytes(first[:-10])  # a PNG damaged since: drawn again
+    plots.boxplots(path, rows)
+    assert len(calls) == 2 and path.read_bytes() == first
+    plots.boxplots(path, [{**rows[0], "score": 0.1}, rows[1]])  # other rows: drawn again
+    assert len(calls) == 3 and path.read_bytes() != first
+    (tmp_path / plots.PLOT_SOURCES).write_text("{not json")  # an unreadable record: drawn again
+    plots.boxplots(path, rows)
+    assert len(calls) == 4 and path.read_bytes() == first

@@ -194,3 +194,40 @@ def test_sb3_adapter_steps_and_reports_episode_ends():
     assert (obs[:, 7] == 0).all()  # the next episode's first observation: age 0
     with pytest.raises(ValueError, match="autoreset_mode"):
         BatchedPolicyVecEnv(PipeAlignVectorEnv(2, **ENV))
+
+
+def test_random_walks_stay_right_when_their_pool_is_compacted():
+    """Each episode a new random walk: the pool of their paths is compacted once it holds four
+    per sub-env, and the walks other sub-envs still read keep their paths (before, the pool
+    was emptied, and a sub-env in mid-episode read another's path, or past the pool's end).
+    Sub-env 0 drives into the travel limit within a step or two, so it takes walk after walk
+    while the others hold theirs."""
+    n, horizon = 3, 12
+
+    def scenario(i, k):
+        return Scenario(id=f"walk-{i}-{k}", initial_offset_mm=(448.0 if i == 0 else 5.0 * i, -3.0),
+                        disturbances=(RandomWalk(t_s=0.0, sigma_mm_per_sqrt_s=20.0, seed=100 * i + k),),
+                        noise_seed=i, plant_seed=k)
+
+    env = dict(sensing="fast", resolution=640, horizon_steps=horizon)
+    venv = PipeAlignVectorEnv(n, autoreset_mode="same-step", scenario_stream=scenario, **env)
+    venv.reset(seed=0)
+    singles = [PipeAlignEnv(**env) for _ in range(n)]
+    episode = [0] * n
+    for i, e in enumerate(singles):
+        e.reset(options={"scenario": scenario(i, 0)})
+    actions = np.zeros((n, 2))
+    actions[0] = (100.0, 0.0)
+    pool_sizes = set()
+    for _ in range(horizon * 8):
+        _, _, term, trunc, info = venv.step(actions)
+        pool_sizes.add(len(venv.paths))
+        for i, e in enumerate(singles):
+            _, _, t, tr, sinfo = e.step(actions[i])
+            assert bool(term[i] or trunc[i]) == (t or tr)
+            np.testing.assert_array_equal(info["final_info"]["true_centre_mm"][i] if t or tr
+                                          else info["true_centre_mm"][i], sinfo["true_centre_mm"])
+            if t or tr:
+                episode[i] += 1
+                e.reset(options={"scenario": scenario(i, episode[i])})
+    assert max(pool_sizes) <= 4 * n + 1 and episode[0] > 4 * n and episode[1:] == [8, 8]

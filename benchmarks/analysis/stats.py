@@ -26,7 +26,6 @@ import hashlib
 import math
 
 import numpy as np
-from scipy import stats
 
 
 def censored(x) -> np.ndarray:
@@ -229,5 +228,6 @@ def paired_comparison(a_grid: np.ndarray, b_grid: np.ndarray, samples: int, seed
     if test and nz.size >= 2:
         x = _finite_stand_in(nz)
         ties = np.unique(np.abs(x)).size < x.size  # the exact null assumes none
+        from scipy import stats  # imported here: 0.8 s a process, paid only by the tests that need it
         out["wilcoxon_p"] = float(stats.wilcoxon(x, method="approx" if ties else "auto").pvalue)
     return out

@@ -60,7 +60,6 @@ import itertools
 import math
 
 import numpy as np
-from scipy import stats
 
 from pipealign.benchmarks.analysis.aggregate import score_grids
 from pipealign.benchmarks.analysis.stats import crossed, holm, iqm, keyed_rng, scenario_draws, seed_draws
@@ -141,6 +140,7 @@ def sign_record(a: np.ndarray, b: np.ndarray) -> tuple[int, int, int, float]:
     ties = int(np.sum(np.abs(d) <= TIE))
     if np.isnan(d).any():
         return wins, losses, ties, math.nan
+    from scipy import stats  # imported here: 0.8 s a process, paid only by the tests that need it
     p = stats.binomtest(wins, wins + losses).pvalue if wins + losses else 1.0
     return wins, losses, ties, float(p)
 

@@ -30,7 +30,6 @@ import warnings
 from collections import defaultdict
 
 import numpy as np
-from scipy import stats
 
 from pipealign.benchmarks.analysis.aggregate import score_grids
 from pipealign.benchmarks.analysis.stats import cvar, iqm, median
@@ -147,6 +146,7 @@ def rank_agreement(task_scores: dict[tuple[str, str], float], tasks: list[str], 
         if len(x) > 1:
             with warnings.catch_warnings():  # a constant order: NaN, said in the docstring
                 warnings.simplefilter("ignore")
+                from scipy import stats  # imported here: 0.8 s a process, paid only by the tests that need it
                 tau = float(stats.kendalltau(x, y).statistic)
         out[task] = tau
     return out

@@ -3,7 +3,11 @@ on one scenario, and box plots of settling time and steady-state error."""
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import io
+import json
+import pickle
 from pathlib import Path
 
 import matplotlib
@@ -34,6 +38,48 @@ def save_png(fig, path: Path) -> None:
     atomic_write(path, buf.getvalue())
 
 
+#: Beside a folder's plots: what each was drawn from (a digest of its inputs and of this code)
+#: and the digest of the PNG that gave. Not committed (``.gitignore``): a clone draws anew.
+PLOT_SOURCES = ".plot_sources.json"
+
+
+@functools.cache
+def _code_digest() -> bytes:
+    return hashlib.sha256(Path(__file__).read_bytes() + matplotlib.__version__.encode()).digest()
+
+
+def _read_sources(path: Path) -> dict:
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return doc if isinstance(doc, dict) else {}
+
+
+def kept_if_unchanged(draw):
+    """``draw(path, ...)``, one PNG at ``path``, skipped when the PNG there is the one this code
+    drew from the same inputs (:data:`PLOT_SOURCES`): rebuilding a report from the same
+    episodes draws nothing again (the plots were half a small run's time). A PNG edited or
+    replaced since is drawn again."""
+    @functools.wraps(draw)
+    def drawn(path: Path, *args, **kwargs):
+        path = Path(path)
+        blob = pickle.dumps((draw.__name__, args, kwargs), pickle.HIGHEST_PROTOCOL)
+        inputs = hashlib.sha256(blob + _code_digest()).hexdigest()
+        index_path = path.parent / PLOT_SOURCES
+        seen = _read_sources(index_path).get(path.name)
+        if (isinstance(seen, dict) and seen.get("inputs") == inputs and path.is_file()
+                and hashlib.sha256(path.read_bytes()).hexdigest() == seen.get("png")):
+            return
+        draw(path, *args, **kwargs)
+        if not path.is_file():  # nothing written (a test's save_png)
+            return
+        index = _read_sources(index_path)
+        index[path.name] = {"inputs": inputs, "png": hashlib.sha256(path.read_bytes()).hexdigest()}
+        atomic_write(index_path, json.dumps(index, indent=0, sort_keys=True).encode())
+    return drawn
+
+
 def _fixed_layout(fig, width_in: float, height_in: float, suptitle: bool = False,
                   gap_in: float = 0.9) -> None:
     """Margins (and ``gap_in`` between panels) fixed in inches, for figures whose labels are
@@ -46,6 +92,7 @@ def _fixed_layout(fig, width_in: float, height_in: float, suptitle: bool = False
                         top=1 - (0.62 if suptitle else 0.35) / height_in, wspace=gap_in / panel)
 
 
+@kept_if_unchanged
 def fig7(path: Path, title: str, arrays: dict, band_mm: float | None = None) -> None:
     """Horizontal and vertical true error against time, and the XY path (the paper's Fig. 7).
     With ``band_mm`` (a failure's plot), a fourth panel: the distance from the axis against
@@ -77,6 +124,7 @@ def fig7(path: Path, title: str, arrays: dict, band_mm: float | None = None) -> 
     save_png(fig, path)
 
 
+@kept_if_unchanged
 def sweep(path: Path, summary: list[dict]) -> None:
     """Each controller's IQM normalized score across the variants, with its 95 % interval
     (censored episodes score 0, so the curve never hides a variant where a controller fails)."""
@@ -98,6 +146,7 @@ def sweep(path: Path, summary: list[dict]) -> None:
     save_png(fig, path)
 
 
+@kept_if_unchanged
 def settled_share(path: Path, rows: list[dict]) -> None:
     """Kaplan-Meier-style: the share of a controller's episodes settled by each time after the
     segment's start (censored episodes never are), per segment."""
@@ -119,6 +168,7 @@ def settled_share(path: Path, rows: list[dict]) -> None:
     save_png(fig, path)
 
 
+@kept_if_unchanged
 def profiles(path: Path, rows: list[dict]) -> None:
     """Performance profiles (rliable): the share of episodes whose normalized score exceeds tau."""
     from pipealign.benchmarks.analysis.aggregate import TAUS, performance_profile, score_grids
@@ -160,24 +210,36 @@ def suite_plots(out: Path, cfg, rows: list[dict], aggregate: list[dict]) -> None
     (``task_scores.png``)."""
     agg = sorted((a for a in aggregate if not a["controller"].endswith("_oracle")),
                  key=lambda a: a["score_iqm"])
+    aggregate_intervals(out / "aggregate.png", [(a["controller"], a["score_iqm"], a["score_ci_low"],
+                                                 a["score_ci_high"]) for a in agg])
+    tasks = [v.label for v in cfg.variants]
+    entries = [a["controller"] for a in reversed(agg)]
+    task_scores(out / "task_scores.png", tasks, entries,
+                [(r["variant"], r["controller"], r["score"]) for r in rows])
+
+
+@kept_if_unchanged
+def aggregate_intervals(path: Path, agg: list[tuple]) -> None:
     fig, ax = _subplots(figsize=(7, 0.45 * len(agg) + 1.2))
     y = np.arange(len(agg))
-    est = np.array([a["score_iqm"] for a in agg])
-    lo, hi = np.array([a["score_ci_low"] for a in agg]), np.array([a["score_ci_high"] for a in agg])
+    est = np.array([a[1] for a in agg])
+    lo, hi = np.array([a[2] for a in agg]), np.array([a[3] for a in agg])
     ax.errorbar(est, y, xerr=[est - lo, hi - est], fmt="o", capsize=4, lw=2)
-    ax.set(yticks=y, yticklabels=[a["controller"] for a in agg], xlabel="aggregate score: the "
+    ax.set(yticks=y, yticklabels=[a[0] for a in agg], xlabel="aggregate score: the "
            "mean of the scored tasks' IQMs (95 % interval)", title="the suite's aggregate")
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
-    save_png(fig, out / "aggregate.png")
-    tasks = [v.label for v in cfg.variants]
-    entries = [a["controller"] for a in reversed(agg)]
+    save_png(fig, path)
+
+
+@kept_if_unchanged
+def task_scores(path: Path, tasks: list[str], entries: list[str], scores: list[tuple]) -> None:
     cols = 4
     fig, axes = _subplots(-(-len(tasks) // cols), cols, figsize=(14, 2.6 * -(-len(tasks) // cols)),
                              squeeze=False)
     for ax, task in zip(axes.ravel(), tasks, strict=False):
-        data = [[r["score"] for r in rows if r["variant"] == task and r["controller"] == c
-                 and np.isfinite(r["score"])] or [np.nan] for c in entries]
+        data = [[x for t, c, x in scores if t == task and c == e and np.isfinite(x)] or [np.nan]
+                for e in entries]
         ax.boxplot(data, tick_labels=entries, orientation="horizontal")
         ax.set(title=task, xlim=(-0.02, 1.02))
         ax.tick_params(labelsize=6)
@@ -185,7 +247,7 @@ def suite_plots(out: Path, cfg, rows: list[dict], aggregate: list[dict]) -> None
         ax.axis("off")
     fig.suptitle("episode scores per task and entry")
     fig.tight_layout()
-    save_png(fig, out / "task_scores.png")
+    save_png(fig, path)
 
 
 def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict],
@@ -197,24 +259,33 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     first_seed = {}
     for k in keys:  # a trained controller is drawn with its first training seed
         first_seed.setdefault(k[1], k[3])
-    fig, ax = _subplots(1, 2, figsize=(11, 3.6))
+    paths = {}
     for k in keys:
         if k[0] != variant or k[2] != scenario or k[3] != first_seed[k[1]]:
             continue
         a = results[k]["arrays"]
         fig7(out / f"fig7_{k[1]}.png", f"{k[1]} on {scenario}", a)
-        e = np.linalg.norm(a["true_centre_mm"], axis=1)
-        ax[0].semilogy(a["t_s"], np.maximum(e, 1e-3), label=k[1], lw=1.1)
-        ax[1].plot(a["true_centre_mm"][:, 0], a["true_centre_mm"][:, 1], label=k[1], lw=1.1)
-    ax[0].axhline(cfg.band_mm(variant), color="k", ls="--", lw=0.8)
+        paths[k[1]] = (a["t_s"], a["true_centre_mm"])
+    overlay(out / "overlay.png", scenario, cfg.band_mm(variant), paths)
+    failures(out, results, rows, inspected or [False] * len(rows), cfg.band_mm)
+    learning_curves(out / "learning_curves.png", cfg)
+    statistics_plots(out, cfg, rows, summary, aggregate)
+
+
+@kept_if_unchanged
+def overlay(path: Path, scenario: str, band_mm: float, paths: dict) -> None:
+    """Every entry's true error against time and XY path on one scenario."""
+    fig, ax = _subplots(1, 2, figsize=(11, 3.6))
+    for label, (t, xy) in paths.items():
+        e = np.linalg.norm(xy, axis=1)
+        ax[0].semilogy(t, np.maximum(e, 1e-3), label=label, lw=1.1)
+        ax[1].plot(xy[:, 0], xy[:, 1], label=label, lw=1.1)
+    ax[0].axhline(band_mm, color="k", ls="--", lw=0.8)
     ax[0].set(xlabel="t (s)", ylabel="true error (mm)", title=f"controllers on {scenario}")
     ax[1].set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal", title="XY paths")
     ax[0].legend(fontsize=7)
     _fixed_layout(fig, 11, 3.6)
-    save_png(fig, out / "overlay.png")
-    failures(out, results, rows, inspected or [False] * len(rows), cfg.band_mm)
-    learning_curves(out / "learning_curves.png", cfg)
-    statistics_plots(out, cfg, rows, summary, aggregate)
+    save_png(fig, path)
 
 
 def statistics_plots(out: Path, cfg, rows: list[dict], summary: list[dict],
@@ -231,6 +302,7 @@ def statistics_plots(out: Path, cfg, rows: list[dict], summary: list[dict],
         sweep(out / "sweep.png", summary)
 
 
+@kept_if_unchanged
 def boxplots(path: Path, rows: list[dict]) -> None:
     """Per controller, the normalized score and the steady-state error of every episode."""
     controllers = list(dict.fromkeys(r["controller"] for r in rows))

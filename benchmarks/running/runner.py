@@ -274,7 +274,7 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
     try:
         if backend == "ray":
             _run_ray(todo, address, workers, done)
-        elif workers == 1:
+        elif workers == 1 or _few_own(todo):
             init_worker()
             for t in todo:
                 done(t, run_episode(t))
@@ -286,6 +286,23 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
     finally:
         bar.close()
     return {t.key: results[t.key] for t in all_tasks}
+
+
+#: Up to this many episodes of pipealign's own controllers run in this process whatever the
+#: workers: a pool's start (about a second per worker on 2 cores) costs more than it saves on a
+#: few episodes (quick.yaml's 6: 7.4 s in-process against 9.8 s with 2 workers). Another's
+#: controller (a plugin, a user's class) always runs in workers, where a hang is stopped.
+IN_PROCESS_EPISODES = 8
+
+
+def _few_own(todo: list[Task]) -> bool:
+    from pipealign.controllers import REGISTRY
+    from pipealign.controllers.registry import LOADED
+
+    def own(name: str) -> bool:
+        return name not in LOADED and REGISTRY.get(name, object).__module__.startswith("pipealign.")
+
+    return len(todo) <= IN_PROCESS_EPISODES and all(own(t.controller.name) for t in todo)
 
 
 #: Up to this many distinct segment problems are solved in this process: a pool's start (about

@@ -34,7 +34,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares, minimize_scalar
 
 from ..files import atomic_write, strict_json
 from .camera import OcamCamera
@@ -42,6 +41,20 @@ from .geometry import OCAM_TO_RIG, LaserPlane, SensorGeometry, rotation_zyx
 from .lens_fit import LENS_PARAMETERS, LensPrior, corrected_camera, corrected_rays
 from .target_features import CalibrationError, Features, extract_features
 from .target_model import CalibrationTarget, wall_hits
+
+
+# scipy.optimize on first use: every run imports this module, few calibrate (0.3 s an import).
+def least_squares(*args, **kwargs):
+    from scipy.optimize import least_squares as solve
+
+    return solve(*args, **kwargs)
+
+
+def minimize_scalar(*args, **kwargs):
+    from scipy.optimize import minimize_scalar as solve
+
+    return solve(*args, **kwargs)
+
 
 PARAMETERS = ("camera_pitch_deg", "camera_yaw_deg", "camera_roll_deg", "target_x_mm",
               "target_y_mm", "target_depth_mm", "laser_pitch_deg", "laser_roll_deg",

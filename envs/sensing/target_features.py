@@ -14,10 +14,16 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from .camera import OcamCamera
 from .perception import laser_score, polar_samples
+
+
+def gaussian_filter1d(*args, **kwargs):
+    """scipy's, imported on first use (0.15 s an import: every run loads this module, few calibrate)."""
+    from scipy.ndimage import gaussian_filter1d as smooth
+
+    return smooth(*args, **kwargs)
 
 
 class CalibrationError(ValueError):
