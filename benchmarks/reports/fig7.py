@@ -119,8 +119,9 @@ def markdown(label: str, result: dict, left_out_s) -> str:
 def plot_overlay(path: Path, label: str, arrays: dict, initial_mm, result: dict,
                  digitized: dict | None = None) -> None:
     """The paper's three panels: x and y against time, the XY path; digitized and simulated."""
-    from pipealign.benchmarks.reports.plots import plt, save_png
+    from pipealign.benchmarks.reports.plots import pyplot, save_png
 
+    plt = pyplot()
     digitized = load_digitized() if digitized is None else digitized
     t, xy = simulated_curve(arrays, initial_mm)
     fig, ax = plt.subplots(1, 3, figsize=(11, 3.3))

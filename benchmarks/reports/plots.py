@@ -11,13 +11,9 @@ import pickle
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.ticker import EngFormatter  # noqa: E402
-
-from pipealign.envs.files import atomic_write  # noqa: E402
+from pipealign.envs.files import atomic_write
 
 #: A title at a fixed height above its axes: placing it above the tick labels (matplotlib's
 #: default) measures every axis again at each draw, 60 % of a Fig. 7 panel's time. None of
@@ -25,8 +21,18 @@ from pipealign.envs.files import atomic_write  # noqa: E402
 STYLE = {"axes.titley": 1.0}
 
 
+def pyplot():
+    """matplotlib's pyplot on the Agg backend, imported at the first plot drawn (0.6 s): a
+    report rebuilt from the same episodes draws none (:func:`kept_if_unchanged`)."""
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def _subplots(*args, **kwargs):
     """``plt.subplots`` in ``STYLE`` (read when the axes are made)."""
+    plt = pyplot()
     with plt.rc_context(STYLE):
         return plt.subplots(*args, **kwargs)
 
@@ -34,7 +40,7 @@ def _subplots(*args, **kwargs):
 def save_png(fig, path: Path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    pyplot().close(fig)
     atomic_write(path, buf.getvalue())
 
 
@@ -360,6 +366,8 @@ def learning_curves(path: Path, cfg) -> None:
         marked = " (*: kept)" if any(point for *_, point in seeds.values()) else ""
         ax.set(xlabel="environment steps", ylabel="tuning split's score", ylim=(0, 1),
                title=f"{entry}: learning curves{marked}")
+        from matplotlib.ticker import EngFormatter
+
         ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 400k, not 400000 run into its neighbour
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)

@@ -44,6 +44,7 @@ def _module_file(name: str) -> Path | None:
     return Path(spec.origin)
 
 
+@cache  # each file parsed once a process, whatever the roots that reach it
 def _imports(name: str, path: Path, packages: tuple[str, ...]) -> set[str]:
     """The modules of ``packages`` that module ``name`` (file ``path``) names in its imports,
     function bodies included (lazy imports run in episodes too)."""
@@ -58,6 +59,8 @@ def _imports(name: str, path: Path, packages: tuple[str, ...]) -> set[str]:
                 target = f"{base}.{node.module}" if node.module else base
             else:
                 target = node.module or ""
+            if target.split(".")[0] not in packages:  # another's (scipy): never looked up, which
+                continue                                # would import it (find_spec imports parents)
             subs = {f"{target}.{a.name}" for a in node.names}
             subs = {m for m in subs if _module_file(m) is not None}  # `from pkg import module`
             found.update(subs)
@@ -146,7 +149,7 @@ def _code_digest(cls: type) -> str:
 
 def forget() -> None:
     """Drop the cached digests (for a process that edits sources and runs again: tests)."""
-    for cached in (_closure, _world_files, _code_digest, _module_file):
+    for cached in (_closure, _imports, _world_files, _code_digest, _module_file):
         cached.cache_clear()
 
 
