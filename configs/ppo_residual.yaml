@@ -9,3 +9,6 @@ include: [ppo_suite_fast.yaml]
 name: ppo_residual
 residual: {controller: pid_pbvs, tuned: configs/tuned/suite/pid_pbvs.yaml, bound: 0.5}
 ppo: {ent_coef: 0.0, log_std_init: -2.3}
+# 3M steps a seed: one seed's learning curve on the tuning split was flat from 1M (0.706 at 1M,
+# 0.704 at 2.5M, the law alone 0.699 on the same 24 episodes).
+train: {total_timesteps: 3000000}
