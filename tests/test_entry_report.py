@@ -135,3 +135,18 @@ def test_replicates_of_one_scenario_print_no_interval_for_p_better(tmp_path):
     # Scenarios drawn at random: the interval is printed, as a 95 % one.
     table = _aggregate_page(tmp_path, "random")
     assert "[1.000, 1.000]" in table and "95 % CI" in table
+
+
+def test_an_entry_rebuilt_from_its_episodes_keeps_its_comparison(entry, tmp_path, capsys):
+    """``pipealign report ENTRY --from-episodes --out COPY`` rebuilds the entry's own tables, and
+    its page still opens with the merged leaderboard (the merged tables travel with it)."""
+    from pipealign.cli import main
+
+    copy = tmp_path / "copy"
+    assert main(["report", str(entry), "--from-episodes", "--out", str(copy)]) == 0
+    capsys.readouterr()
+    assert (copy / "merged_leaderboard.md").read_bytes() == (entry / "merged_leaderboard.md").read_bytes()
+    text, tables = _page(copy)
+    assert "Merged leaderboard" in text and text.index("Merged leaderboard") < text.index("own tables")
+    assert ("leadlag", "entry") in [(a.get("data-controller"), a.get("class"))
+                                    for _, a, _ in tables["leaderboard"][0]]

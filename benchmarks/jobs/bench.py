@@ -442,8 +442,10 @@ def rebuild_from_episodes(folder: Path, out: Path | None = None, config: str | P
         print(f"note: {folder}/summary.md has no Fig. 7 section to keep; a rebuild from the "
               "store draws it", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
+    entry = record.get("entry") if isinstance(record.get("entry"), dict) else None
     if out.resolve() != folder.resolve():  # a complete folder: episodes, trajectories, record
-        for name in ("episodes.csv", *TRAJECTORY_FILES):
+        # An evaluated entry's merged tables (its comparison with the committed entries) too.
+        for name in ("episodes.csv", *TRAJECTORY_FILES, *(("merged_*",) if entry else ())):
             for f in sorted(folder.glob(name)):
                 write_if_changed(out / f.name, f.read_bytes())
     summary, aggregate = write_tables(out, cfg, rows, fig7)
@@ -455,5 +457,7 @@ def rebuild_from_episodes(folder: Path, out: Path | None = None, config: str | P
         "command_line": argv or ["rebuild_from_episodes", str(folder)], "verdict_fields": source}}
     atomic_write(out / "run.json", strict_json(record, indent=1))
     plots = redraw_statistics_plots(out, cfg, rows, summary, aggregate)
-    write_report(out, cfg, summary, aggregate, record, summary_note(cfg))
+    # An evaluated entry's page opens with its comparison, as pipealign evaluate wrote it.
+    shown = entry.get("label") if entry and (out / "merged_leaderboard.md").is_file() else None
+    write_report(out, cfg, summary, aggregate, record, summary_note(cfg), entry=shown)
     return rows, plots
