@@ -1,6 +1,7 @@
 """The learned baselines given the same chance: a feature history, SAC, RecurrentPPO, one Monitor,
 learning curves in the suite's units and the study of a learned recipe."""
 
+import json
 import re
 import warnings
 from pathlib import Path
@@ -220,6 +221,32 @@ def test_a_study_of_a_learned_recipe_writes_a_recipe_a_training_config_reads(tmp
     assert again["params"] == doc["params"] and again["study"]["trials"] == s["trials"]
 
 
+def test_a_trial_is_the_mean_over_its_seeds_and_may_choose_no_history(tmp_path):
+    """``tuning.seeds_per_trial``: each trial trains that many seeds and its value is their
+    mean (one seed's luck chose before); ``tuning.histories`` may offer 0, the memoryless policy."""
+    import optuna
+
+    from pipealign.benchmarks.jobs.learned_tuning import recipe_study_name, tune_recipe
+    from pipealign.benchmarks.spec.config import load_bench_config
+
+    recipe = tiny("ppo", tuning={"budget_steps": 256, "trial_steps": 128, "report_every": 10**6,
+                                 "report_scenarios": 1, "startup_trials": 1, "pruner_startup_trials": 1,
+                                 "seeds_per_trial": 2, "histories": [0, 5]})
+    bench = load_bench_config(ROOT / "configs" / "tune_suite.yaml",
+                              ["tuning.scenarios=1", "tuning.variants=[nominal]"])
+    doc = tune_recipe(bench, recipe, "tiny.yaml", tmp_path / "store", tmp_path / "ppo.yaml", progress=False)
+    assert doc["study"]["seeds_per_trial"] == 2 and doc["study"]["histories"] == [0, 5]
+    name = recipe_study_name(bench, recipe)
+    storage = f"sqlite:///{tmp_path / 'store' / (name + '.db')}"
+    trial = optuna.load_study(study_name=name, storage=storage).trials[0]
+    values = trial.user_attrs["seed_values"]
+    assert len(values) == 2 and trial.value == pytest.approx(np.mean(values), abs=1e-6)
+    assert sorted(p.name for p in (tmp_path / "store" / name / "trial0").iterdir()) == ["seed0", "seed1"]
+    assert trial.params["history"] in (0, 5) and doc["params"]["history"] in (0, 5)
+    with pytest.raises(ValueError, match="histories"):
+        tiny("ppo", tuning={"budget_steps": 1, "trial_steps": 1, "histories": [5, 5]})
+
+
 def test_keep_variants_runs_an_included_configs_tasks_on_the_same_scenarios(tmp_path):
     from pipealign.benchmarks.spec.config import load_bench_config
     from pipealign.benchmarks.spec.scenarios import variant_scenarios
@@ -341,3 +368,25 @@ def test_the_committed_learned_studies_keep_their_names(tuned):
     bench = load_bench_config(root / "configs" / f"{doc['study']['config']}.yaml")
     recipe = load_train_config(root / doc["recipe"])
     assert recipe_study_name(bench, recipe) == doc["study"]["name"]
+
+
+def test_every_seed_of_one_train_records_the_code_its_process_loaded(tmp_path, monkeypatch):
+    """The provenance is taken once, as the process starts: a later seed runs the code loaded
+    then, so a tree edited while the first seed trains does not make the second claim it."""
+    from pipealign.benchmarks.running import provenance as P
+    from pipealign.cli import main
+
+    real, taken = P.provenance, []
+
+    def counted(argv, torch=True):
+        taken.append(argv)
+        return {**real(argv, torch), "git_commit": f"loaded-{len(taken)}"}
+
+    monkeypatch.setattr(P, "provenance", counted)
+    recipe = tmp_path / "tiny.yaml"
+    recipe.write_text(yaml.safe_dump(tiny("ppo").model_dump(mode="json", exclude_unset=True)))
+    assert main(["train", str(recipe), "--seed", "0", "--seed", "1", "--out", str(tmp_path / "run"),
+                 "--no-progress"]) == 0
+    commits = {json.loads((tmp_path / "run" / f"seed{s}" / "run.json").read_text())["git_commit"]
+               for s in (0, 1)}
+    assert len(taken) == 1 and commits == {"loaded-1"}

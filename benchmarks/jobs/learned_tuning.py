@@ -33,15 +33,17 @@ from pipealign.benchmarks.spec.config import BenchConfig, load_bench_config
 from pipealign.benchmarks.spec.train_config import TrainConfig, load_train_config
 from pipealign.envs.files import atomic_write
 
-HISTORIES = (5, 8, 12)  # at least the training conditions' largest latency (4 steps) plus one
+#: The committed studies' histories: at least the training conditions' largest latency (4 steps)
+#: plus one. A recipe's ``tuning.histories`` may offer others, 0 (memoryless) among them.
+HISTORIES = (5, 8, 12)
 
 
-def suggest_recipe(trial, algorithm: str) -> dict:
+def suggest_recipe(trial, algorithm: str, histories=HISTORIES) -> dict:
     """A trial's recipe overlay: rl-baselines3-zoo's search space for the algorithm (its
     ``hyperparams_opt.py``), trimmed to what an hour can explore, plus the feature history."""
     size = trial.suggest_categorical("net_arch", ["small", "medium"])
     arch = {"small": [64, 64], "medium": [128, 128]}[size]
-    history = trial.suggest_categorical("history", list(HISTORIES))
+    history = trial.suggest_categorical("history", list(histories))
     gamma = trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995])
     lr = trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True)
     if algorithm == "sac":
@@ -73,7 +75,7 @@ def recipe_params(recipe: TrainConfig) -> dict:
     range's floor; the shipped recipes' other values are all choices)."""
     h = recipe.sac_ if recipe.algorithm == "sac" else recipe.ppo_
     trial = _Nearest()
-    suggest_recipe(trial, recipe.algorithm)  # the search's choices and ranges, as it asks them
+    suggest_recipe(trial, recipe.algorithm, _histories(recipe))  # the search's choices and ranges
     wanted = {"net_arch": {(64, 64): "small", (128, 128): "medium"}.get(tuple(h.net_arch), "small"),
               "history": recipe.history, **{k: getattr(h, k) for k in trial.space
                                             if k not in ("net_arch", "history")}}
@@ -104,6 +106,10 @@ class _Nearest:
         return min(numbers, key=lambda c: abs(c - value)) if numbers else domain[0]
 
 
+def _histories(recipe: TrainConfig) -> tuple[int, ...]:
+    return tuple(recipe.tuning.histories) if recipe.tuning is not None else HISTORIES
+
+
 def recipe_with(recipe: TrainConfig, overlay: dict, steps: int | None = None) -> TrainConfig:
     doc = recipe.model_dump(mode="json", exclude_unset=True)
     for key, value in overlay.items():
@@ -117,7 +123,8 @@ def recipe_with(recipe: TrainConfig, overlay: dict, steps: int | None = None) ->
 #: TrainConfig's fields newer than the committed studies, at the value that trains as before:
 #: left out of a study's identity so that a study made before them keeps its name (resumes).
 NEWER_DEFAULTS = {("train", "torch_threads"): 1, ("period_feature",): False,
-                  ("randomisation", "families"): [], ("residual",): None}
+                  ("randomisation", "families"): [], ("residual",): None,
+                  ("tuning", "seeds_per_trial"): 1, ("tuning", "histories"): list(HISTORIES)}
 
 
 def drop_newer_defaults(identity: dict) -> dict:
@@ -185,37 +192,46 @@ def tune_recipe(bench: BenchConfig, recipe: TrainConfig, recipe_path: str, store
     def spent() -> int:  # a failed trial counts what it was given: a study that fails ends
         return sum(tr.user_attrs.get("steps", 0) for tr in study.get_trials(deepcopy=False))
 
-    full = SplitScore(bench, algorithm, every=10**12)
+    full = SplitScore(bench, recipe.controller, every=10**12, residual=recipe.residual)
     started = time.perf_counter()
     while spent() < t.budget_steps:
         study = optuna.load_study(study_name=sname, storage=storage, pruner=pruner,
                                   sampler=sampler(len(finished())))
         trial = study.ask()
-        cfg = recipe_with(recipe, suggest_recipe(trial, algorithm), t.trial_steps)
+        cfg = recipe_with(recipe, suggest_recipe(trial, algorithm, _histories(recipe)), t.trial_steps)
         folder = store / sname / f"trial{trial.number}"
-        early = SplitScore(bench, algorithm, t.report_every, t.report_scenarios, trial=trial)
-        try:
-            record = train(cfg, folder / "seed0", 0, progress=False, curve=early)
+        early = SplitScore(bench, recipe.controller, t.report_every, t.report_scenarios, trial=trial,
+                           residual=recipe.residual)
+        records = []
+        try:  # seed 0 under the pruner's eye; the others only if it was not pruned
+            for seed in range(t.seeds_per_trial):
+                records.append(train(cfg, folder / f"seed{seed}", seed, progress=False,
+                                     curve=early if seed == 0 else None))
+                if early.pruned:
+                    break
         except Exception as exc:  # a diverging recipe (NaN in the networks): recorded, not fatal
-            trial.set_user_attr("steps", t.trial_steps)
+            trial.set_user_attr("steps", t.trial_steps * t.seeds_per_trial)
             trial.set_user_attr("error", f"{type(exc).__name__}: {exc}"[:300])
             study.tell(trial, state=TrialState.FAIL)
             print(f"trial {trial.number}: failed ({type(exc).__name__}: {exc})", flush=True)
             continue
-        trial.set_user_attr("steps", record["env_steps"])
-        trial.set_user_attr("training_s", record["training_time_s"])
+        trial.set_user_attr("steps", sum(r["env_steps"] for r in records))
+        trial.set_user_attr("training_s", round(sum(r["training_time_s"] for r in records), 1))
         if early.pruned:
             study.tell(trial, state=TrialState.PRUNED)
-        else:
-            value, rows = full.score(folder)
+        else:  # the mean over the trial's seeds, each scored on the whole split
+            scored = [full.score(folder, seed) for seed in range(t.seeds_per_trial)]
+            value = float(np.mean([v for v, _ in scored]))
+            rows = [r for _, seed_rows in scored for r in seed_rows]
+            trial.set_user_attr("seed_values", [round(v, 6) for v, _ in scored])
             trial.set_user_attr("settled_share", settled_share(rows))
             trial.set_user_attr("episodes", len(rows))
             study.tell(trial, value)
         if progress:
-            print(f"trial {trial.number}: {record['env_steps']} steps, "
+            print(f"trial {trial.number}: {sum(r['env_steps'] for r in records)} steps, "
                   f"{study.trials[-1].state.name.lower()}, spent {spent()} of {t.budget_steps}", flush=True)
     best = study.best_trial
-    overlay = suggest_recipe(optuna.trial.FixedTrial(best.params), algorithm)
+    overlay = suggest_recipe(optuna.trial.FixedTrial(best.params), algorithm, _histories(recipe))
     trials = study.get_trials(deepcopy=False)
     count = {s.name.lower(): sum(tr.state == s for tr in trials)
              for s in (TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL)}
@@ -234,6 +250,7 @@ def tune_recipe(bench: BenchConfig, recipe: TrainConfig, recipe_path: str, store
             "config": bench.name, "tuning_split": {"master_seed": bench.tuning.master_seed,
                                                    "scenarios": bench.tuning.scenarios},
             "budget_steps": t.budget_steps, "trial_steps": t.trial_steps,
+            "seeds_per_trial": t.seeds_per_trial, "histories": list(_histories(recipe)),
             "steps_run": spent(), "trials": len(finished()), **{f"trials_{k}": v for k, v in count.items()},
             "trials_time_s": round(seconds, 1),
             "wall_time_this_session_s": round(time.perf_counter() - started, 1),

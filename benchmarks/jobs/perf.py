@@ -326,7 +326,8 @@ def workload_benchmark(root: Path) -> dict:
 TRAINING_RUNS = {"ppo_suite_fast": ("configs/ppo_suite_fast.yaml", [], 100_000),
                  "ppo_suite_fast_batched": ("configs/ppo_suite_fast.yaml",
                                             ["randomisation.families=[{label: nominal}]"], 100_000),
-                 "sac_suite_fast": ("configs/sac_suite_fast.yaml", ["sac.learning_starts=1000"], 40_000)}
+                 "sac_suite_fast": ("configs/sac_suite_fast.yaml", ["sac.learning_starts=1000"], 40_000),
+                 "ppo_residual": ("configs/ppo_residual.yaml", [], 100_000)}
 
 
 def training_benchmark(recipe: str, overrides: list[str], steps: int) -> dict:

@@ -189,10 +189,12 @@ def build_model(cfg: TrainConfig, venv, seed: int):
 
 def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
           progress: bool = True, argv: list[str] | None = None, extra_callbacks=(),
-          curve=None) -> dict:
+          curve=None, origin: dict | None = None) -> dict:
     """Train one seed into ``out`` (or continue from the checkpoint ``resume``); the run record.
     ``curve``: a ``curves.SplitScore`` (the learning curve; ``cfg.curve``'s by default);
-    ``extra_callbacks``: more SB3 callbacks (a tuner's pruning)."""
+    ``extra_callbacks``: more SB3 callbacks (a tuner's pruning); ``origin``: the provenance of
+    the code this process loaded (taken once when it started: a later seed of the same
+    process runs that code, whatever the tree holds by then), else taken now."""
     import torch
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.logger import configure
@@ -209,7 +211,7 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     if resume is not None and cfg.curve is not None and cfg.curve.keep == "best":
         raise ValueError("--resume: curve.keep: best chooses among the whole run's points, which a "
                          "resumed run did not score; train the seed anew")
-    origin = provenance(argv or [])  # before this run writes anything
+    origin = origin or provenance(argv or [])  # before this run writes anything
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("model_last.zip", "vecnormalize_last.npz", "vecnormalize_last.pkl"):  # a keep: best run's
@@ -370,9 +372,14 @@ def train_command(args) -> int:
     if args.resume and len(seeds) != 1:
         raise ValueError("--resume continues one run: give exactly one --seed")
     out = Path(args.out or Path("runs") / "train" / cfg.name)
+    from pipealign.benchmarks.running.provenance import provenance
+
+    # Once, before any seed: every seed of this process runs the code loaded now, and its
+    # record says so even if the tree changes while the seeds train.
+    origin = provenance(["pipealign", *args.argv])
     for seed in seeds:
         rec = train(cfg, out / f"seed{seed}", seed, Path(args.resume) if args.resume else None,
-                    progress=not args.no_progress, argv=["pipealign", *args.argv])
+                    progress=not args.no_progress, argv=["pipealign", *args.argv], origin=origin)
         print(f"seed {seed}: {rec['env_steps']} steps in {rec['wall_time_s']:.0f} s "
               f"({rec['steps_per_s']:.0f} steps/s) -> {out / f'seed{seed}'}")
     return 0

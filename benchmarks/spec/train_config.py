@@ -104,6 +104,17 @@ class LearnedTuningSpec(_Strict):
     sampler_seed: int = 0
     startup_trials: int = Field(5, ge=0)
     pruner_startup_trials: int = Field(3, ge=0)
+    seeds_per_trial: int = Field(1, ge=1, le=5, description="training seeds a trial trains: its "
+                                 "value is their mean (one seed's luck chose before; the pruner "
+                                 "reads the first seed's curve)")
+    histories: list[int] = Field([5, 8, 12], min_length=1, description="the feature histories "
+                                 "the search may choose; 0 is the memoryless policy")
+
+    @model_validator(mode="after")
+    def _histories(self):
+        if any(h < 0 or h > 32 for h in self.histories) or len(set(self.histories)) != len(self.histories):
+            raise ValueError(f"histories: distinct frame counts of 0-32, got {self.histories}")
+        return self
 
 
 class SplitSpec(_Strict):
