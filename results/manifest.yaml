@@ -134,6 +134,28 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (7-8
     minutes a seed on one core: one gradient step per env step; its learning curve included)'
+- name: models-ppo_residual
+  path: results/models/ppo_residual
+  command:
+  - train
+  - configs/ppo_residual.yaml
+  inputs:
+  - configs/ppo_residual.yaml
+  - configs/tuned/suite/pid_pbvs.yaml
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_residual/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    7 minutes a seed on one core, its learning curve included)'
 - name: models-ppo_suite_history
   path: results/models/ppo_suite_history
   command:
@@ -472,6 +494,7 @@ artefacts:
   - results/models/ppo_suite
   - results/models/ppo_suite_tuned
   - results/models/sac_suite_tuned
+  - results/models/ppo_residual
   provenance:
   - results/suite/run.json
   check: episodes
@@ -489,6 +512,7 @@ artefacts:
   - results/models/ppo_suite_history
   - results/models/ppo_suite_tuned
   - results/models/recurrent_ppo_suite
+  - results/models/ppo_residual
   - results/models/sac_suite_tuned
   provenance:
   - results/ablation_learned/run.json

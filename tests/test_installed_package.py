@@ -6,6 +6,7 @@ The slow test is CI's wheel step (``.ci/run``) for a developer: the wheel built,
 the editable checkout) on the path, and in an empty folder outside the checkout a controller
 file checked and evaluated on one scenario per task."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -48,7 +49,8 @@ def test_a_config_is_found_by_name_outside_a_checkout(tmp_path, monkeypatch):
         assert config_path(name) == ROOT / "configs" / "quick.yaml", name
     shipped = load_bench_config(REPO / "configs" / "quick.yaml")
     assert load_bench_config("quick").config_hash == shipped.config_hash
-    assert load_bench_config("suite").config_hash == "fc6b0a3e2264ddbf"
+    committed = json.loads((REPO / "results" / "suite" / "run.json").read_text())["config_hash"]
+    assert load_bench_config("suite").config_hash == committed  # the packaged suite, as committed
     # A tuned config reads its tuned/ files beside the packaged config.
     assert load_bench_config("paper_tuned").config_hash == \
         load_bench_config(REPO / "configs" / "paper_tuned.yaml").config_hash
