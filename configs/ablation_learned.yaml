@@ -3,9 +3,7 @@
 # keep_variants keeps them of suite.yaml). The rows: the memoryless PPO (ppo_suite.yaml), PPO with
 # 8 frames of history (ppo_suite_history.yaml, untuned), PPO with history tuned (the suite's entry,
 # ppo_suite_tuned.yaml), RecurrentPPO (recurrent_ppo_suite.yaml) and SAC with history tuned
-# (sac_suite_tuned.yaml) and PPO's bounded correction on the tuned PID-PBVS (ppo_residual.yaml: the
-# settle reward, the suite's families, the fast learner), beside the best tuned classical entry,
-# MPC; each row over its seeds.
+# (sac_suite_tuned.yaml), beside the best tuned classical entry, MPC; each row over its seeds.
 #   pipealign bench configs/ablation_learned.yaml   ->  results/ablation_learned/
 include: [suite.yaml]
 keep_variants: [latency, plant-mismatch]
@@ -16,5 +14,4 @@ controllers:
   - {name: ppo, label: ppo.history-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite_tuned}}
   - {name: recurrent_ppo, label: recurrent_ppo, training_seeds: [0, 1, 2], config: {models_dir: results/models/recurrent_ppo_suite}}
   - {name: sac, label: sac.history-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/sac_suite_tuned}}
-  - {name: ppo_residual, label: ppo_residual.pid-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_residual}}
 run: {baseline: ppo.memoryless}

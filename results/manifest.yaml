@@ -512,7 +512,6 @@ artefacts:
   - results/models/ppo_suite_history
   - results/models/ppo_suite_tuned
   - results/models/recurrent_ppo_suite
-  - results/models/ppo_residual
   - results/models/sac_suite_tuned
   provenance:
   - results/ablation_learned/run.json
