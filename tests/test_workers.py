@@ -94,6 +94,7 @@ def test_a_bench_after_an_image_env_finishes(tmp_path):
         from pipealign.envs.pipe_align_env import PipeAlignEnv
 
         if __name__ == "__main__":
+            runner.IN_PROCESS_EPISODES = 0  # the pool, as a larger run's (six would run here)
             env = PipeAlignEnv(resolution=640, sensing="image")  # starts the libraries' threads
             env.reset(seed=0)
             cfg = load_bench_config({str(cfg)!r})
@@ -189,6 +190,7 @@ def test_a_script_read_from_stdin_is_a_clear_error(tmp_path):
         from pipealign.benchmarks.running import runner
         from pipealign.benchmarks.spec.config import load_bench_config
 
+        runner.IN_PROCESS_EPISODES = 0  # the pool, as a larger run's
         try:
             runner.run(load_bench_config({str(tiny(tmp_path))!r}), {str(tmp_path / "s")!r},
                        workers=2, progress=False)
@@ -196,3 +198,18 @@ def test_a_script_read_from_stdin_is_a_clear_error(tmp_path):
             print(json.dumps({{"error": str(exc)}}))
         """, how="stdin", timeout=60)
     assert "the main script '<stdin>' is no file" in doc["error"]
+
+
+def test_a_few_episodes_from_a_stdin_script_run_in_its_process(tmp_path):
+    """A small run of pipealign's own controllers needs no pool, so a script read from stdin
+    (which a pool cannot start from) runs it."""
+    doc = python(tmp_path, f"""
+        import json
+        from pipealign.benchmarks.running import runner
+        from pipealign.benchmarks.spec.config import load_bench_config
+
+        res = runner.run(load_bench_config({str(tiny(tmp_path))!r}), {str(tmp_path / "s")!r},
+                         workers=2, progress=False)
+        print(json.dumps({{"ok": [r["ok"] for r in res.values()]}}))
+        """, how="stdin", timeout=120)
+    assert doc == {"ok": [True] * 6}
