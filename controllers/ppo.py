@@ -77,6 +77,11 @@ def missing_models(path: str) -> str | None:
 _models_needed: ContextVar[bool] = ContextVar("models_needed", default=True)
 
 
+def models_needed() -> bool:
+    """False within :func:`models_not_needed`: a config read, not run, needs no models folder."""
+    return _models_needed.get()
+
+
 @contextmanager
 def models_not_needed():
     """Within it, a learned config validates without its models folder (the entry is read, not

@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from pipealign.envs.rig import RigModel
 
 from .base import register
-from .ppo import LearnedConfig, LearnedController, _models_needed
+from .ppo import LearnedConfig, LearnedController, models_needed
 
 
 class ResidualSpec(BaseModel):
@@ -110,7 +110,7 @@ class ResidualConfig(LearnedConfig):
 
     @model_validator(mode="after")
     def _names_its_law(self):
-        if _models_needed.get() and residual_of(self.model_dir) is None:
+        if models_needed() and residual_of(self.model_dir) is None:
             raise ValueError(f"models_dir: {self.model_dir / 'config.json'} names no residual law "
                              "(a pure policy's model: use controller ppo)")
         return self

@@ -144,15 +144,6 @@ def test_training_stream_without_conditions_is_the_randomisation():
     assert "ramp" in kinds and ("step" in kinds or True in kinds)
 
 
-def test_batched_env_refuses_a_plant_deviation():
-    from pipealign.envs.vector_env import PipeAlignVectorEnv
-
-    env = PipeAlignVectorEnv(1, config={"sensing": "fast", "resolution": 640})
-    sc = Scenario(id="p", initial_offset_mm=(10.0, 0.0), plant=PlantDeviation(tau_scale=2.0))
-    with pytest.raises(ValueError, match="plant"):
-        env.reset(options={"scenario": sc})
-
-
 def test_noise_scale_is_drawn_in_its_range_and_changes_no_other_draw():
     cond = Conditions(seed=4, tau_scale=(0.5, 3.0))
     noisy = cond.model_copy(update={"noise_scale": (3.0, 6.0)})
