@@ -38,6 +38,9 @@ def refuse_non_finite(doc, where: str = "") -> None:
 #: The fields of the ``settle`` reward: dropped from a ``measured`` reward's record, so a config
 #: written before them dumps (and hashes) as it did.
 SETTLE_FIELDS = ("kind", "band_mm", "dwell_s")
+#: The fine-error shaping's fields: dropped from the record while it is off (``fine_weight`` 0),
+#: so a settle reward written before them dumps (and hashes) as it did.
+FINE_FIELDS = ("fine_weight", "fine_mm")
 
 
 class RewardConfig(BaseModel):
@@ -52,6 +55,10 @@ class RewardConfig(BaseModel):
                            "suite's metrics.band_mm or a task's own band_mm)")
     dwell_s: float = Field(1.0, ge=0, description="settle: how long the true error must stay in "
                            "the band to count as settled (the suite's metrics.dwell_s)")
+    fine_weight: float = Field(0.0, ge=0, description="settle: weight c of the fine-error "
+                               "potential -c log(1 + |e| / fine_mm), added to the shaping's (0: off)")
+    fine_mm: float = Field(0.2, gt=0, description="settle: the fine-error potential's scale "
+                           "(the log's knee: below it the pull is about linear)")
     error_scale_mm: float = Field(100.0, gt=0)
     effort_weight: float = Field(0.01, ge=0)
     bonus_band_mm: float = Field(1.0, gt=0)
@@ -62,7 +69,7 @@ class RewardConfig(BaseModel):
     @model_validator(mode="after")
     def _settle_fields_act_under_settle(self):
         if self.kind == "measured":
-            stray = sorted({"band_mm", "dwell_s"} & self.model_fields_set)
+            stray = sorted({"band_mm", "dwell_s", *FINE_FIELDS} & self.model_fields_set)
             if stray:
                 raise ValueError(f"{', '.join(stray)}: acts only with kind 'settle' (the measured "
                                  "reward's band is bonus_band_mm)")
@@ -73,6 +80,9 @@ class RewardConfig(BaseModel):
         doc = handler(self)
         if self.kind == "measured":  # the record of a config older than the settle reward
             for key in SETTLE_FIELDS:
+                doc.pop(key, None)
+        if self.fine_weight == 0:
+            for key in FINE_FIELDS:
                 doc.pop(key, None)
         return doc
 
@@ -87,9 +97,11 @@ class RewardConfig(BaseModel):
 
     def settle_params(self, u_max: float, dt_s: float, horizon_steps: int) -> np.ndarray:
         """What :func:`settle_step` takes of this config on a rig: the band (mm), the dwell
-        (steps), the farthest a step at the speed limit moves the pipe (mm) and a failure's cost
-        (the whole episode's steps: at least the rest of it, whenever the failure comes)."""
-        return np.array([self.band_mm, round(self.dwell_s / dt_s), u_max * dt_s, float(horizon_steps)])
+        (steps), the farthest a step at the speed limit moves the pipe (mm), a failure's cost
+        (the whole episode's steps: at least the rest of it, whenever the failure comes) and the
+        fine-error potential's weight and scale."""
+        return np.array([self.band_mm, round(self.dwell_s / dt_s), u_max * dt_s, float(horizon_steps),
+                         self.fine_weight, self.fine_mm])
 
     def settle(self, u_max: float, dt_s: float, horizon_steps: int) -> SettleReward | None:
         """The ``settle`` reward of one env on a rig, None for the ``measured`` kind."""
@@ -143,8 +155,13 @@ def step_reward(x, y, held: bool, command, u_max: float, valid: bool, params) ->
 @njit(cache=True)
 def settle_potential(x, y, params) -> float:
     """The shaping's potential: minus the steps the larger axis's error outside the band needs
-    at the speed limit (each axis has its own limit: about the time-optimal steps to the band)."""
-    return -max(max(abs(x), abs(y)) - params[0], 0.0) / params[2]
+    at the speed limit (each axis has its own limit: about the time-optimal steps to the band),
+    plus the fine-error potential ``-c log(1 + |e| / fine_mm)``: a pull that goes on inside the
+    band, where the first term is flat (0 when ``c`` is)."""
+    phi = -max(max(abs(x), abs(y)) - params[0], 0.0) / params[2]
+    if params[4] > 0.0:
+        phi -= params[4] * math.log1p(math.hypot(x, y) / params[5])
+    return phi
 
 
 @njit(cache=True)

@@ -265,3 +265,33 @@ def test_returns_rank_scripted_policies_as_their_scores_do():
     returns, scores = returns_and_scores({"nominal": 6, "large-offsets": 6}, POLICIES)
     assert spearmanr(returns, scores).statistic >= 0.9, dict(zip(POLICIES, zip(returns, scores,
                                                                                strict=True), strict=True))
+
+
+FINE = {**SETTLE, "fine_weight": 2.0, "fine_mm": 0.2}
+
+
+def test_the_fine_error_potential_pulls_inside_the_band_and_only_shapes():
+    assert "fine_weight" not in RewardConfig(kind="settle").model_dump()  # off: hashes as before
+    with pytest.raises(ValueError, match="fine_weight: acts only with kind 'settle'"):
+        load_env_config(reward={"fine_weight": 1.0})
+    plain, fine = (RewardConfig(**r).settle(100.0, 0.02, 300) for r in (SETTLE, FINE))
+    for reward in (plain, fine):
+        reward.start(0.8, 0.0)
+    # Inside the band the settle reward is flat; the fine potential pays the step toward the axis.
+    assert plain.step(0.1, 0.0, False) == plain.step(0.1, 0.0, False) == -1.0
+    assert fine.step(0.1, 0.0, False) - (-1.0) == pytest.approx(2.0 * (math.log1p(4.0) - math.log1p(0.5)))
+    # Potential-based: over a whole path, the two rewards differ by the potential's ends alone.
+    path = [(50.0, -20.0), (10.0, 3.0), (0.5, 0.2), (2.0, 0.0), (0.05, 0.0)]
+    for reward in (plain, fine):
+        reward.start(120.0, 40.0)
+    gap = sum(fine.step(x, y, False) - plain.step(x, y, False) for x, y in path)
+    assert gap == pytest.approx(-2.0 * (math.log1p(0.05 / 0.2) - math.log1p(math.hypot(120, 40) / 0.2)))
+
+
+def test_approaching_pays_more_than_fleeing_under_the_fine_error_potential_too():
+    gammas, starts = recipe_gammas(), training_starts()
+    new = {name: batched_returns(FINE, starts, pol, gammas)
+           for name, pol in (("approach", _p_law), ("flee", _flee), ("nothing", _nothing))}
+    for g in gammas:
+        a, f, z = (new[name][g] for name in ("approach", "flee", "nothing"))
+        assert (a > f).all() and (a > z).all(), g

@@ -213,3 +213,24 @@ def test_a_few_episodes_from_a_stdin_script_run_in_its_process(tmp_path):
         print(json.dumps({{"ok": [r["ok"] for r in res.values()]}}))
         """, how="stdin", timeout=120)
     assert doc == {"ok": [True] * 6}
+
+
+def test_a_worker_runs_every_blas_library_on_one_thread_even_one_loaded_after_it_starts():
+    """scipy.optimize and scipy.ndimage are imported on first use, so scipy's own OpenBLAS loads
+    after ``init_worker``'s ``threadpool_limits``: it must still come up with one thread (two
+    threads change the calibration's LAPACK results in the last bits)."""
+    script = textwrap.dedent("""
+        import json
+        from pipealign.benchmarks.running.workers import init_worker
+        init_worker()
+        import scipy.ndimage, scipy.optimize  # noqa: F401 - loaded after the limit
+        from threadpoolctl import threadpool_info
+        print(json.dumps([(i["internal_api"], i["filepath"], i["num_threads"])
+                          for i in threadpool_info()]))
+    """)
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=120, env=env, check=True)
+    pools = json.loads(out.stdout.strip().splitlines()[-1])
+    assert any("scipy" in path for _, path, _ in pools), pools  # the late one is among them
+    assert all(n == 1 for _, _, n in pools), pools

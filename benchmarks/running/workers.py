@@ -101,13 +101,22 @@ def registry_handover(needed=()) -> tuple[tuple[str, str, str], ...]:
     return tuple(out)
 
 
+#: What the BLAS libraries (OpenBLAS, scipy's OpenBLAS, MKL, OpenMP's) read as they load.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
 HANDOVER_ERRORS: dict[str, str] = {}  # in a worker: controllers its registry lacks, and why
 
 
 def init_worker(handover: tuple[tuple[str, str, str], ...] = ()) -> None:
     """One thread per worker: OpenBLAS and OpenCV pools would otherwise spin against the other
     workers on the same cores. Then the parent's controllers (``registry_handover``): one
-    that fails to import here fails the tasks that use it (``runner._pool_episode``), not the pool."""
+    that fails to import here fails the tasks that use it (``runner._pool_episode``), not the pool.
+
+    ``threadpool_limits`` reaches only the libraries already loaded; scipy's own OpenBLAS loads
+    later (scipy.optimize and scipy.ndimage are imported on first use), and reads its thread
+    count from the environment as it loads: hence the variables, set first."""
+    for var in BLAS_THREAD_VARIABLES:
+        os.environ[var] = "1"
     import cv2
     from threadpoolctl import threadpool_limits
 
