@@ -84,6 +84,15 @@ def test_inspect_keeps_the_first_scenario_the_failures_and_each_cells_extremes()
     # the worst five (s00 and s07 at 0, s01 and s08 at 0.01, s02), the first (s00), the best (s06)
     assert kept == {many[i] for i in (0, 7, 1, 8, 2, 6)} and INSPECT_PER_CELL == 5
     assert kept_trajectories("all", keys, rows, set()) == set(keys)
+    # A learned entry's five seeds: the first scenario is kept for its first seed alone (the
+    # others' arrays stay in the store), unless a seed's episode is a failure or an extreme.
+    seeds = [("nominal", "ppo", s, seed) for s in ("s0", "s1") for seed in range(5)]
+    scored = [_row("nominal", "ppo", 1.0, scenario=k[2], score=0.5 + 0.01 * i, success=True)
+              for i, k in enumerate(seeds)]
+    scored[3] = _row("nominal", "ppo", 1.0, scenario="s0", score=0.0, success=False)
+    kept = kept_trajectories("inspect", seeds, scored, set())
+    assert kept == {seeds[0], seeds[3], seeds[9]}  # first seed, the failure (the worst), the best
+    assert kept_trajectories("first", seeds, scored, set()) == set(seeds[:5])
 
 
 def test_saturation_counts_against_the_drive_that_really_saturates():

@@ -211,6 +211,12 @@ def kept_trajectories(mode: str, keys: list, rows: list[dict], tracking: set[str
     first = min(k[2] for k in keys)
     kept = {k for k in keys if k[2] == first}
     if mode == "inspect":
+        # One replicate of the first scenario per task x entry (a learned entry's first training
+        # seed): its other seeds' arrays stay in the store, unless a failure or an extreme below.
+        first_rep: dict = {}
+        for k in kept:
+            first_rep[k[:2]] = min(first_rep.get(k[:2], k[3]), k[3])
+        kept = {k for k in kept if k[3] == first_rep[k[:2]]}
         bad: dict = {}
         cells: dict = {}
         for k, r in zip(keys, rows, strict=True):

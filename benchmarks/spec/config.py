@@ -158,9 +158,10 @@ class RunSpec(_Strict):
     """How to run and report (none of it changes an episode, so none of it enters the hash but
     the bootstrap settings). ``trajectories``: ``all`` episodes' arrays in trajectories.npz, or
     only the ``first`` scenario's (for sets of hundreds of episodes, whose full trajectories
-    stay in the episode store), or ``inspect``: the first scenario's, every episode that failed
-    or left a segment unsettled, and each entry's best and worst episode on each task (what a
-    reader needs to inspect a headline failure)."""
+    stay in the episode store), or ``inspect``: the first scenario's first replicate (one training
+    seed of a learned entry), the worst episodes (up to ``report.INSPECT_PER_CELL``) of each
+    task x entry that failed or left a segment unsettled, and each entry's best and worst episode
+    on each task (what a reader needs to inspect a headline failure)."""
 
     workers: int = Field(1, ge=1, le=64)
     trajectories: Literal["all", "first", "inspect"] = "all"
