@@ -13,13 +13,23 @@ to reject (speed noise, a deadband, backlash: the ``lunette`` preset's speed noi
 rig's model is an ideal integrator without any, which proportional action already brings to
 zero error, and an integral would only add a slow tail (a closed-loop pole at its corner, 0.35 s
 on the seed rig, longer than its 0.5 s segments).
+
+A design is kept on disk (:func:`design_cache_file`, one small JSON file) under the digest of
+this file and python-control's version: importing python-control costs 1.5-3 s (scipy.signal,
+pyplot), more than a small run's episodes, and a rig's design never changes while neither does.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
-from functools import lru_cache
+import os
+from functools import cache, lru_cache
+from pathlib import Path
 from typing import TYPE_CHECKING
+
+from ..envs.files import atomic_write
 
 if TYPE_CHECKING:
     import control as ct
@@ -67,9 +77,49 @@ def design(rig, phase_margin_deg: float = 60.0, integral: bool | None = None) ->
     return gains
 
 
+def design_cache_file() -> Path:
+    """Where designs are kept: ``$PIPEALIGN_CACHE``, else ``$XDG_CACHE_HOME/pipealign`` (or
+    ``~/.cache/pipealign``), file ``loop_design.json``."""
+    root = os.environ.get("PIPEALIGN_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "pipealign")
+    return Path(root) / "loop_design.json"
+
+
+@cache
+def _code_digest() -> str:
+    from importlib.metadata import version
+
+    return hashlib.sha256(Path(__file__).read_bytes() + version("control").encode()).hexdigest()[:16]
+
+
 @lru_cache(maxsize=32)
 def _design(tau: float, delay_s: float, phase_margin_deg: float, integral: bool) -> tuple:
-    """The unit plant's gains, cached: the search costs ~0.1 s, once per rig."""
+    """The unit plant's gains, from the disk's cache or the search (~0.1 s, once per rig; then
+    kept). A cache that cannot be read or written is passed by: the search answers."""
+    key = f"{_code_digest()} {tau!r} {delay_s!r} {phase_margin_deg!r} {integral}"
+    path = design_cache_file()
+    try:
+        kept = json.loads(path.read_text())
+        kept = kept if isinstance(kept, dict) else {}
+    except (OSError, ValueError):
+        kept = {}
+    found = kept.get(key)
+    if isinstance(found, list) and found and all(
+            isinstance(p, list) and len(p) == 2 and isinstance(p[0], str)
+            and isinstance(p[1], int | float) and not isinstance(p[1], bool) for p in found):
+        return tuple((k, float(v)) for k, v in found)
+    gains = _search(tau, delay_s, phase_margin_deg, integral)
+    own = {k: v for k, v in kept.items() if k.startswith(_code_digest())}  # older code's go
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, json.dumps({**own, key: gains}, indent=0))
+    except OSError:
+        pass
+    return gains
+
+
+def _search(tau: float, delay_s: float, phase_margin_deg: float, integral: bool) -> tuple:
+    """The unit plant's gains: ``Kp`` by bisection on the phase margin."""
     plant = _axis_plant(tau, delay_s)
     ct = _control()
     s = ct.tf("s")
@@ -89,5 +139,5 @@ def _design(tau: float, delay_s: float, phase_margin_deg: float, integral: bool)
         _, pm, _, _ = margins(mid)
         lo, hi = (mid, hi) if pm > phase_margin_deg else (lo, mid)
     gm, pm, wc, ki = margins(lo)
-    return (("kp", lo), ("ki", ki), ("kd", 0.0), ("phase_margin_deg", float(pm)),
+    return (("kp", lo), ("ki", float(ki)), ("kd", 0.0), ("phase_margin_deg", float(pm)),
             ("gain_margin_db", float(20 * math.log10(gm))), ("crossover_rad_s", float(wc)))

@@ -9,10 +9,12 @@ from pathlib import Path
 
 
 def atomic_write(path: str | Path, data: bytes | str) -> None:
-    """Write ``data`` (text as UTF-8) to ``path`` through ``.<name>.tmp`` and a rename. An
-    OSError names ``path`` (not the temporary file, which is removed)."""
+    """Write ``data`` (text as UTF-8) to ``path`` through ``.<name>.<pid>.<random>.tmp`` and a
+    rename: a name of its own, so two processes writing the same file never write into one
+    temporary (the last rename wins, whole). An OSError names ``path`` (not the temporary
+    file, which is removed)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
     try:
         with open(tmp, "wb") as f:
             f.write(data.encode() if isinstance(data, str) else data)
