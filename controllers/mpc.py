@@ -37,8 +37,6 @@ from collections import deque
 from typing import Literal
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
 from pydantic import Field
 
 from .base import SETPOINT_DESCRIPTION, Controller, ControllerConfig, TaughtSetpoint, register, saturate
@@ -168,10 +166,15 @@ class MPC(TaughtSetpoint, Controller):
         self.has_travel = lun.travel_limit_mm is not None
         if self.has_travel:
             rows.append(self.Gp)
+        import scipy.sparse as sp  # here, not at import: a run without MPC never loads it (0.3-0.6 s)
+
         self._qp = (sp.csc_matrix(np.triu(H)), sp.csc_matrix(np.vstack(rows)))
 
     def _setup_solvers(self) -> None:
+        import osqp
+
         cfg = self.config
+        self._solved = osqp.SolverStatus.OSQP_SOLVED
         P, Acon = self._qp
         lo, hi = self._bounds(np.zeros(self.A.shape[0]))
         # Deterministic: a fixed rho-adaptation interval and an iteration cap (OSQP's defaults
@@ -238,7 +241,7 @@ class MPC(TaughtSetpoint, Controller):
             solver.update(q=q, l=lo, u=hi)
             res = solver.solve(raise_error=False)
             self.solve_times_s.append(res.info.solve_time + res.info.update_time)
-            if res.info.status_val == osqp.SolverStatus.OSQP_SOLVED and np.all(np.isfinite(res.x)):
+            if res.info.status_val == self._solved and np.all(np.isfinite(res.x)):
                 u[axis] = res.x[0]
             else:  # safe fallback: a saturated proportional law on the estimate
                 flag = f"fallback ({res.info.status})"

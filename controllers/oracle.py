@@ -27,7 +27,6 @@ import math
 from functools import lru_cache
 
 import numpy as np
-import scipy.sparse as sp
 from pydantic import Field
 
 from .base import Controller, ControllerConfig, register
@@ -97,6 +96,8 @@ def _plant_lp(offset_mm, lunette, dt: float, steps: int, settle_at: int, band: f
         in_rows += [([(px, 1.0)], -band, band), ([(py, 1.0)], -band, band),
                     ([(px, 1.0), (py, 1.0)], -diag, diag), ([(px, 1.0), (py, -1.0)], -diag, diag)]
 
+    import scipy.sparse as sp  # here, as linprog below: a run whose bounds are stored never loads it
+
     def matrix(rows):
         r = [i for i, (terms, *_) in enumerate(rows) for _ in terms]
         c = [col for terms, *_ in rows for col, _ in terms]
@@ -109,6 +110,7 @@ def _plant_lp(offset_mm, lunette, dt: float, steps: int, settle_at: int, band: f
 
 
 def _feasible(offset_mm, lunette, dt, settle_at, band, mode, lunette0_mm, substeps):
+    import scipy.sparse as sp
     from scipy.optimize import linprog  # here: a run whose bounds are stored never imports it
 
     steps = settle_at + TAIL_STEPS

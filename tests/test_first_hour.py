@@ -219,3 +219,14 @@ def test_a_plot_of_the_same_inputs_is_not_drawn_again_unless_its_png_changed(tmp
     (tmp_path / plots.PLOT_SOURCES).write_text("{not json")  # an unreadable record: drawn again
     plots.boxplots(path, rows)
     assert len(calls) == 4 and path.read_bytes() == first
+
+
+def test_the_bench_job_and_every_law_import_no_heavy_library_until_used():
+    """A small run's fixed cost: python-control (its design is kept on disk), OSQP and
+    scipy.sparse (MPC's, the oracle's), pyplot and torch load only when a run needs them."""
+    heavy = ("control", "osqp", "scipy.sparse", "matplotlib.pyplot", "torch", "scipy.optimize")
+    code = ("import sys; import pipealign.benchmarks.jobs.bench, pipealign.controllers; "
+            f"print([m for m in {heavy!r} if m in sys.modules])")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "[]"
