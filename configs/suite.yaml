@@ -18,6 +18,9 @@ controllers:
   - {name: ppo, label: ppo.suite-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite_tuned}}
   - {name: sac, label: sac.suite-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/sac_suite_tuned}}
   - {name: ppo, label: ppo.memoryless, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite}}
+  # Pure PPO on the settle reward with the fine-error potential, trained on every scored task's
+  # family (configs/ppo_suite_settle.yaml): no study, a fixed recipe chosen on tuning-split curves.
+  - {name: ppo, label: ppo.settle, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite_settle}}
   # PPO's bounded correction on the tuned PID-PBVS (configs/ppo_residual.yaml): not a pure
   # learned entry, the law runs inside it; the same observations as every other entry.
   - {name: ppo_residual, label: ppo_residual.pid-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_residual}}

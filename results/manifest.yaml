@@ -156,6 +156,27 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
     7 minutes a seed on one core, its learning curve included)'
+- name: models-ppo_suite_settle
+  path: results/models/ppo_suite_settle
+  command:
+  - train
+  - configs/ppo_suite_settle.yaml
+  inputs:
+  - configs/ppo_suite_settle.yaml
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_suite_settle/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    7 minutes a seed on one core, its learning curve included)'
 - name: models-ppo_suite_history
   path: results/models/ppo_suite_history
   command:
@@ -495,6 +516,7 @@ artefacts:
   - results/models/ppo_suite_tuned
   - results/models/sac_suite_tuned
   - results/models/ppo_residual
+  - results/models/ppo_suite_settle
   provenance:
   - results/suite/run.json
   check: episodes
