@@ -106,7 +106,8 @@ def _design(tau: float, delay_s: float, phase_margin_deg: float, integral: bool)
     found = kept.get(key)
     if isinstance(found, list) and found and all(
             isinstance(p, list) and len(p) == 2 and isinstance(p[0], str)
-            and isinstance(p[1], int | float) and not isinstance(p[1], bool) for p in found):
+            and isinstance(p[1], int | float) and not isinstance(p[1], bool)
+            and math.isfinite(p[1]) for p in found):  # JSON's NaN is read as a float
         return tuple((k, float(v)) for k, v in found)
     gains = _search(tau, delay_s, phase_margin_deg, integral)
     own = {k: v for k, v in kept.items() if k.startswith(_code_digest())}  # older code's go

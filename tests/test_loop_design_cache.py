@@ -36,7 +36,8 @@ def test_a_kept_design_is_the_searchs_to_the_bit_and_read_without_python_control
     assert gains == repr(searched) and imported == "False"
 
 
-@pytest.mark.parametrize("damage", ["{not json", "[1, 2]", '{"KEY": [["kp", "x"]]}', '{"KEY": 3}'])
+@pytest.mark.parametrize("damage", ["{not json", "[1, 2]", '{"KEY": [["kp", "x"]]}', '{"KEY": 3}',
+                                    '{"KEY": [["kp", NaN]]}', '{"KEY": []}'])
 def test_a_damaged_cache_is_passed_by_and_mended(cache, damage):
     cache.parent.mkdir(parents=True)
     key = f"{loop_design._code_digest()} {ARGS[0]!r} {ARGS[1]!r} {ARGS[2]!r} {ARGS[3]}"

@@ -170,7 +170,7 @@ def test_models_and_tuned_files_come_before_the_benchmarks_that_read_them():
     assert order == ["suite", "paper_tuned"]  # only what was asked, in dependency order
     assert set(R.needs(MANIFEST.named(["suite"])[0], MANIFEST)) == {
         "models-ppo_suite", "models-ppo_suite_tuned", "models-sac_suite_tuned", "models-ppo_residual",
-        "tuned-suite-pid_pbvs", "tuned-suite-ibvs", "tuned-suite-mpc"}
+        "models-ppo_suite_settle", "tuned-suite-pid_pbvs", "tuned-suite-ibvs", "tuned-suite-mpc"}
     everything = [a.name for a in R.order(MANIFEST, ["suite", "models-sac_suite_tuned", "tuned-suite-sac"])]
     at = everything.index
     assert at("tuned-suite-sac") < at("models-sac_suite_tuned") < at("suite")
