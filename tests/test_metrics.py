@@ -157,3 +157,12 @@ def test_normalized_scores_and_probability_of_improvement():
     assert A.probability_of_improvement(b, b, 200, seed=0)[0] == 0.5
     prof = A.performance_profile(a + b, np.array([0.0, 0.6, 0.95]))
     assert prof == pytest.approx([1.0, 0.5, 0.0])
+
+
+def test_wilcoxon_p_is_given_only_where_it_can_reach_five_percent():
+    # 5 pairs all one way: the exact test's least p (2 / 32) is above 0.05, so none is given;
+    # 6 such pairs reach 2 / 64 = 0.031.
+    five = S.paired_comparison(np.arange(1.0, 6.0)[:, None] + 1.0, np.arange(1.0, 6.0)[:, None], 100, seed=1)
+    assert five["pairs"] == 5 and math.isnan(five["wilcoxon_p"])
+    six = S.paired_comparison(np.arange(1.0, 7.0)[:, None] * 1.5, np.arange(1.0, 7.0)[:, None], 100, seed=1)
+    assert six["wilcoxon_p"] == pytest.approx(2 / 64)

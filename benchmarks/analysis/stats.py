@@ -199,6 +199,13 @@ def paired_differences(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(np.isinf(a) & np.isinf(b), 0.0, d)
 
 
+#: The fewest non-zero pairs a Wilcoxon p-value is given for. On 5 or fewer the exact two-sided
+#: test cannot reach 0.05 (its least p is 2 / 2^n: 0.0625 at 5), and the normal approximation
+#: taken under ties is no approximation there: the p-value would only look like evidence. A
+#: small run (quick.yaml's 2 scenarios) then also skips scipy.stats' import (0.6 s).
+MIN_TEST_PAIRS = 6
+
+
 def paired_comparison(a_grid: np.ndarray, b_grid: np.ndarray, samples: int, seed: int,
                       test: bool = True, a_label: str = "a", b_label: str = "b") -> dict:
     """Controller A against B on the same scenarios (rows of the (scenarios, seeds) grids):
@@ -209,7 +216,7 @@ def paired_comparison(a_grid: np.ndarray, b_grid: np.ndarray, samples: int, seed
     label)``), each scenario's value the median over the drawn seeds. With one seed each the
     interval is the scenario-only bootstrap's with the same seed. The Wilcoxon signed-rank
     p-value is on the per-scenario medians (normal approximation when differences tie;
-    ``test=False``, or fewer than two non-zero pairs: NaN)."""
+    ``test=False``, or fewer than :data:`MIN_TEST_PAIRS` non-zero pairs: NaN)."""
     ga, gb = censored(a_grid), censored(b_grid)
     d = paired_differences(median(ga, axis=1), median(gb, axis=1))
     out = {"pairs": int(d.size), "median_difference": median(d) if d.size else math.nan}
@@ -225,7 +232,7 @@ def paired_comparison(a_grid: np.ndarray, b_grid: np.ndarray, samples: int, seed
     out["median_difference_ci"] = (lo, hi)
     nz = d[d != 0]
     out["wilcoxon_p"] = math.nan
-    if test and nz.size >= 2:
+    if test and nz.size >= MIN_TEST_PAIRS:
         x = _finite_stand_in(nz)
         ties = np.unique(np.abs(x)).size < x.size  # the exact null assumes none
         from scipy import stats  # imported here: 0.8 s a process, paid only by the tests that need it

@@ -33,6 +33,7 @@ from pipealign.benchmarks.reports.report import (
     write_tables,
 )
 from pipealign.benchmarks.running import runner
+from pipealign.benchmarks.running.forked import beside
 from pipealign.benchmarks.running.provenance import RunClock, git_state, provenance, uses_torch
 from pipealign.benchmarks.running.store import episode_path, read_stored
 from pipealign.benchmarks.spec.config import VERDICT_FIELDS, BenchConfig, first_error, load_bench_config
@@ -164,9 +165,11 @@ def run_bench(cfg: BenchConfig, out: Path, store: Path, workers: int | None = No
     clock = run_clock(cfg, Path(store), workers)
     origin = provenance(argv or ["run_bench", cfg.name], uses_torch(cfg))  # before any output
     origin["episode_code"] = episode_code(cfg)
+    bounds = runner.bounds_beside_episodes(cfg, Path(store))
     results = runner.run(cfg, Path(store), workers, progress=progress, backend=backend,
                          address=address, retry_failed=retry_failed)
-    summary = _write(Path(out), cfg, results, workers, origin, Path(store))
+    summary = _write(Path(out), cfg, results, workers, origin, Path(store),
+                     bounds() if bounds is not None else None)
     add_timing(Path(out), clock)
     return results, summary
 
@@ -194,10 +197,11 @@ def episode_code(cfg: BenchConfig) -> dict[str, str]:
 
 
 def _write(out: Path, cfg: BenchConfig, results: dict, workers: int, origin: dict,
-           store: Path | None = None) -> list[dict]:
-    bounds = runner.oracle_bounds(cfg, workers, store)  # read from the store where solved before
+           store: Path | None = None, bounds: dict | None = None) -> list[dict]:
+    if bounds is None:  # read from the store where solved before
+        bounds = runner.oracle_bounds(cfg, workers, store)
     sset = ScenarioSet(name=cfg.name, scenarios=tuple(scenarios(cfg)))
-    return write_outputs(out, cfg, results, bounds, sset.content_hash, origin)[1]
+    return write_outputs(out, cfg, results, bounds, sset.content_hash, origin, beside)[1]
 
 
 def _index(out: Path) -> Path | None:

@@ -8,6 +8,7 @@ import hashlib
 import io
 import json
 import pickle
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -80,10 +81,41 @@ def kept_if_unchanged(draw):
         draw(path, *args, **kwargs)
         if not path.is_file():  # nothing written (a test's save_png)
             return
-        index = _read_sources(index_path)
-        index[path.name] = {"inputs": inputs, "png": hashlib.sha256(path.read_bytes()).hexdigest()}
-        atomic_write(index_path, json.dumps(index, indent=0, sort_keys=True).encode())
+        _record_source(index_path, path.name,
+                       {"inputs": inputs, "png": hashlib.sha256(path.read_bytes()).hexdigest()})
     return drawn
+
+
+#: While :func:`collecting_sources` runs: the sources the plots drawn would have recorded, to
+#: be recorded by the caller (a child drawing beside its parent: two writers of one index
+#: would lose each other's entries).
+_COLLECTED: list | None = None
+
+
+def _record_source(index_path: Path, name: str, entry: dict) -> None:
+    if _COLLECTED is not None:
+        _COLLECTED.append((str(index_path), name, entry))
+        return
+    index = _read_sources(index_path)
+    index[name] = entry
+    atomic_write(index_path, json.dumps(index, indent=0, sort_keys=True).encode())
+
+
+def collecting_sources(draw: Callable[[], None]) -> list:
+    """``draw()``, its plots' source records returned instead of written (:func:`record_sources`
+    writes them)."""
+    global _COLLECTED
+    _COLLECTED = []
+    try:
+        draw()
+        return _COLLECTED
+    finally:
+        _COLLECTED = None
+
+
+def record_sources(sources: list) -> None:
+    for index_path, name, entry in sources:
+        _record_source(Path(index_path), name, entry)
 
 
 def _fixed_layout(fig, width_in: float, height_in: float, suptitle: bool = False,
@@ -257,7 +289,11 @@ def task_scores(path: Path, tasks: list[str], entries: list[str], scores: list[t
 
 
 def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict],
-             inspected: list[bool] | None = None, aggregate: list[dict] | None = None) -> None:
+             inspected: list[bool] | None = None, aggregate: list[dict] | None = None,
+             beside: Callable | None = None) -> None:
+    """Every plot of a results folder. ``beside(fn, *args)`` (``running.forked.beside``, or
+    None: all here) runs the trajectory plots (Fig. 7 per entry, the overlay) on the other core
+    while this process draws the rest: half a small run's plotting time."""
     keys = sorted(k for k, r in results.items() if r["ok"])
     if not keys:
         return
@@ -265,17 +301,22 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     first_seed = {}
     for k in keys:  # a trained controller is drawn with its first training seed
         first_seed.setdefault(k[1], k[3])
-    paths = {}
-    for k in keys:
-        if k[0] != variant or k[2] != scenario or k[3] != first_seed[k[1]]:
-            continue
-        a = results[k]["arrays"]
-        fig7(out / f"fig7_{k[1]}.png", f"{k[1]} on {scenario}", a)
-        paths[k[1]] = (a["t_s"], a["true_centre_mm"])
-    overlay(out / "overlay.png", scenario, cfg.band_mm(variant), paths)
+    shown = [k for k in keys if k[0] == variant and k[2] == scenario and k[3] == first_seed[k[1]]]
+
+    def trajectories() -> None:
+        for k in shown:
+            fig7(out / f"fig7_{k[1]}.png", f"{k[1]} on {scenario}", results[k]["arrays"])
+        overlay(out / "overlay.png", scenario, cfg.band_mm(variant),
+                {k[1]: (results[k]["arrays"]["t_s"], results[k]["arrays"]["true_centre_mm"])
+                 for k in shown})
+
+    if beside is not None:
+        pyplot()  # imported once, before the other core starts, for both
+    drawn = (beside or (lambda fn, *a: lambda: fn(*a)))(collecting_sources, trajectories)
     failures(out, results, rows, inspected or [False] * len(rows), cfg.band_mm)
     learning_curves(out / "learning_curves.png", cfg)
     statistics_plots(out, cfg, rows, summary, aggregate)
+    record_sources(drawn())
 
 
 @kept_if_unchanged

@@ -235,10 +235,11 @@ def kept_trajectories(mode: str, keys: list, rows: list[dict], tracking: set[str
 
 
 def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scenario_hash: str,
-                  origin: dict) -> tuple[list[dict], list[dict]]:
+                  origin: dict, beside=None) -> tuple[list[dict], list[dict]]:
     """Every output of a run, from its stored episodes (``results``: ``{task key: episode}``)
     and segment bounds; ``origin``: the run's provenance (``running.provenance``), taken when it
-    started. Nothing here runs an episode: ``pipealign report`` rebuilds a folder with it."""
+    started; ``beside``: ``plots.plot_all``'s. Nothing here runs an episode: ``pipealign
+    report`` rebuilds a folder with it."""
     out.mkdir(parents=True, exist_ok=True)
     keys = sorted(results)
     limits = lunette_limits(cfg)
@@ -281,7 +282,8 @@ def write_outputs(out: Path, cfg: BenchConfig, results: dict, bounds: dict, scen
     from pipealign.benchmarks.reports.html_report import write_report
     from pipealign.benchmarks.reports.plots import plot_all
 
-    plot_all(out, cfg, results, rows, summary, [inspected(r, tracking) for r in rows], aggregate)
+    plot_all(out, cfg, results, rows, summary, [inspected(r, tracking) for r in rows], aggregate,
+             beside)
     write_report(out, cfg, summary, aggregate, record, summary_note(cfg))
     return rows, summary
 

@@ -20,6 +20,7 @@ import json
 import math
 import pickle
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,7 @@ from tqdm import tqdm
 
 from pipealign.benchmarks.running.code_key import episode_code_key
 from pipealign.benchmarks.running.episode import Task, run_episode
+from pipealign.benchmarks.running.forked import beside
 from pipealign.benchmarks.running.store import (
     EpisodeKey,
     clear_partial_writes,
@@ -258,6 +260,7 @@ def run(cfg: BenchConfig, out: Path, workers: int | None = None, progress: bool 
     all_tasks = tasks(cfg)
     keys = episode_keys(cfg, all_tasks)
     results, todo = from_store(cfg, out, all_tasks, keys, retry_failed)
+    tqdm.monitor_interval = 0  # no monitor thread left behind: the report's plots fork (plots.beside)
     bar = tqdm(total=len(all_tasks), initial=len(all_tasks) - len(todo), disable=not progress,
                desc=cfg.name, unit="episode", dynamic_ncols=True)
     failures = 0
@@ -310,15 +313,8 @@ def _few_own(todo: list[Task]) -> bool:
 IN_PROCESS_BOUNDS = 4
 
 
-def oracle_bounds(cfg: BenchConfig, workers: int = 1,
-                  store: Path | None = None) -> dict[tuple[str, str], list[float]]:
-    """The time-optimal bound (s) of every segment, per (variant, scenario id).
-
-    Scenarios that pose the same problem are solved once. With ``store``, each problem's bounds
-    are read from ``<store>/bounds/`` where an earlier run left them (keyed by the problem and
-    the oracle's code key, so other code solves anew) and the new ones are written there; a
-    few problems are solved in this process, more in a pool of ``workers``. The bounds are the
-    same floats whichever way they were found (JSON keeps a float's every bit)."""
+def _bound_jobs(cfg: BenchConfig) -> dict:
+    """Every segment problem of ``cfg``: ``{(variant, scenario id): (lunette, dt, segments, band)}``."""
     jobs = {}
     for var in variants(cfg):
         env_cfg = cfg.variant_env(var)
@@ -337,6 +333,19 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1,
                     offset, lunette0 = sc.disturbance_mm(t0) - before, -before
                 segs.append((tuple(offset), tuple(lunette0), int(round((t1 - t0) / dt))))
             jobs[(var.label, sc.id)] = (lunette, dt, segs, cfg.band_mm(var.label))
+    return jobs
+
+
+def oracle_bounds(cfg: BenchConfig, workers: int = 1,
+                  store: Path | None = None) -> dict[tuple[str, str], list[float]]:
+    """The time-optimal bound (s) of every segment, per (variant, scenario id).
+
+    Scenarios that pose the same problem are solved once. With ``store``, each problem's bounds
+    are read from ``<store>/bounds/`` where an earlier run left them (keyed by the problem and
+    the oracle's code key, so other code solves anew) and the new ones are written there; a
+    few problems are solved in this process, more in a pool of ``workers``. The bounds are the
+    same floats whichever way they were found (JSON keeps a float's every bit)."""
+    jobs = _bound_jobs(cfg)
     unique = {}
     for key, job in jobs.items():
         unique.setdefault(_job_key(job), []).append(key)
@@ -355,6 +364,21 @@ def oracle_bounds(cfg: BenchConfig, workers: int = 1,
         for jk in items:
             cache.put(jk, results[jk])
     return {key: results[jk] for jk, keys in unique.items() for key in keys}
+
+
+def bounds_beside_episodes(cfg: BenchConfig, store: Path | None) -> Callable[[], dict] | None:
+    """:func:`oracle_bounds` of ``cfg`` started on the second core (``forked.beside``), to be
+    solved while the episodes run (quick.yaml's: 1 s, then nothing), when they are few enough
+    for one process (:data:`IN_PROCESS_BOUNDS`, stored ones not counted); returns the call that
+    waits for them, or None when they are many (then solved afterwards in a pool, as before).
+    The bounds are the same floats either way."""
+    cache = BoundsCache(Path(store)) if store is not None else None
+    pending = {_job_key(job) for job in _bound_jobs(cfg).values()}
+    if cache:
+        pending = {jk for jk in pending if cache.get(jk) is None}
+    if len(pending) > IN_PROCESS_BOUNDS:
+        return None
+    return beside(oracle_bounds, cfg, 1, store)
 
 
 class BoundsCache:

@@ -59,6 +59,18 @@ def build_parser() -> argparse.ArgumentParser:
 DEBUG_VARIABLE = "PIPEALIGN_DEBUG"
 
 
+def console_main() -> int:
+    """The ``pipealign`` command: :func:`main`, then the objects of every module it imported
+    are frozen (``gc.freeze``) so that the interpreter's last collection at exit passes them
+    by: it took 0.4 s of a small run's 5 s. Not in :func:`main`, which tests and scripts call
+    in a process that goes on."""
+    import gc
+
+    code = main()
+    gc.freeze()
+    return code
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one verb. Exit status: 0 done; 2 bad input (usage, a config, a file's contents);
     1 the world failed it (a file that cannot be written, a dead worker, no server, out of
