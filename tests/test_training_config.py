@@ -22,3 +22,22 @@ def test_the_reward_row_differs_from_ppo_suite_fast_in_the_reward_and_its_discou
     assert {k for k in differing if not k.startswith("env.reward.")} == {"ppo.gamma", "name", "train.seeds"}
     assert measured_cfg.env.reward.kind == "measured" and measured_cfg.ppo.gamma == 0.98
     assert len(measured_cfg.train.seeds) == 3
+
+
+def test_the_conditions_row_is_ppo_settle_on_the_old_distribution():
+    settle = _flat(load_train_config(CONFIGS / "ppo_suite_settle.yaml").model_dump())
+    old_cfg = load_train_config(CONFIGS / "ppo_suite_settle_old_conditions.yaml")
+    old = _flat(old_cfg.model_dump())
+    differing = {k for k in settle.keys() | old.keys() if settle.get(k) != old.get(k)}
+    assert differing == {"randomisation.families", "randomisation.conditions", "name", "train.seeds"}
+    memoryless = load_train_config(CONFIGS / "ppo_suite.yaml")
+    assert old_cfg.randomisation.conditions == memoryless.randomisation.conditions
+    assert old_cfg.randomisation.families == []
+
+
+def test_the_squashing_row_is_the_tuned_sac_with_plain_tanh():
+    tuned = _flat(load_train_config(CONFIGS / "sac_suite_tuned.yaml").model_dump())
+    tanh_cfg = load_train_config(CONFIGS / "sac_suite_tuned_tanh.yaml")
+    tanh = _flat(tanh_cfg.model_dump())
+    differing = {k for k in tuned.keys() | tanh.keys() if tuned.get(k) != tanh.get(k)}
+    assert differing == {"sac.squashing", "name", "train.seeds"} and tanh_cfg.sac.squashing == "tanh"
