@@ -229,6 +229,7 @@ NOT_RESULTS = [
     (["docs/training.md"], r"(gamma|lambda|tau) [\d.]+(-[\d.]+)?", "hyperparameters and their ranges"),
     (["docs/suite.md", "docs/training.md"], r"r = 0\.99",
      "issue 39's measurement of fast sensing against images, named there; no results file"),
+    (["docs/benchmarks.md"], r"cannot reach 0\.05", "the tests' 5 % level, a constant of the statistics"),
     (["docs/benchmarks.md"], r"target: 5 %|within 1 % of the speed limit|20 % dropped frames",
      "a target, a metric's definition and a fault's size (configs)"),
     (["docs/benchmarks.md"], r"\[0, 0\.04\] and\s+\[0\.49, 0\.54\] s",
