@@ -31,8 +31,8 @@ def fork_is_safe() -> bool:
 
 
 def beside(fn: Callable[..., Any], *args: Any) -> Callable[[], Any]:
-    """Start ``fn(*args)`` in a forked child; returns ``value()``, which waits for the child
-    and returns what ``fn`` returned. Without a safe fork, or when the child failed,
+    """Start ``fn(*args)`` in a forked child; returns ``value()`` (to be called once), which
+    waits for the child and returns what ``fn`` returned. Without a safe fork, or when the child failed,
     ``value()`` calls ``fn(*args)`` here. ``fn`` must not need this process's later state, and
     what it writes must not race this process's own writes."""
     if not fork_is_safe():
@@ -62,7 +62,7 @@ def beside(fn: Callable[..., Any], *args: Any) -> Callable[[], Any]:
         if os.waitstatus_to_exitcode(status) == 0:
             try:
                 return pickle.loads(blob)  # noqa: S301 - our own child's bytes
-            except (pickle.UnpicklingError, EOFError, AttributeError, ImportError):
+            except Exception:  # noqa: BLE001 - a value that does not come back: computed here
                 pass
         return fn(*args)
     return value
