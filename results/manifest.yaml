@@ -177,6 +177,94 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
     7 minutes a seed on one core, its learning curve included)'
+- name: models-ppo_suite_fast
+  path: results/models/ppo_suite_fast
+  command:
+  - train
+  - configs/ppo_suite_fast.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  - --seed
+  - '2'
+  inputs:
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_suite_fast/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    9 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
+- name: models-ppo_suite_fast_measured
+  path: results/models/ppo_suite_fast_measured
+  command:
+  - train
+  - configs/ppo_suite_fast_measured.yaml
+  inputs:
+  - configs/ppo_suite_fast_measured.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_suite_fast_measured/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    9 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
+- name: models-ppo_suite_settle_old_conditions
+  path: results/models/ppo_suite_settle_old_conditions
+  command:
+  - train
+  - configs/ppo_suite_settle_old_conditions.yaml
+  inputs:
+  - configs/ppo_suite_settle_old_conditions.yaml
+  - configs/ppo_suite_settle.yaml
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_suite_settle_old_conditions/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    10 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
+- name: models-sac_suite_tuned_tanh
+  path: results/models/sac_suite_tuned_tanh
+  command:
+  - train
+  - configs/sac_suite_tuned_tanh.yaml
+  inputs:
+  - configs/sac_suite_tuned_tanh.yaml
+  - configs/sac_suite_tuned.yaml
+  - configs/tuned/suite/sac.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_tuned_tanh/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    8 minutes a seed on one core, its learning curve included)'
 - name: models-ppo_suite_history
   path: results/models/ppo_suite_history
   command:
@@ -535,6 +623,13 @@ artefacts:
   - results/models/ppo_suite_tuned
   - results/models/recurrent_ppo_suite
   - results/models/sac_suite_tuned
+  - results/models/sac_suite_tuned_tanh
+  - results/models/ppo_suite_fast_measured
+  - results/models/ppo_suite_fast
+  - results/models/ppo_suite_settle
+  - results/models/ppo_suite_settle_old_conditions
+  - results/models/ppo_residual
+  - configs/tuned/suite/pid_pbvs.yaml
   provenance:
   - results/ablation_learned/run.json
   check: episodes
