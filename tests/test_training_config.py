@@ -41,3 +41,14 @@ def test_the_squashing_row_is_the_tuned_sac_with_plain_tanh():
     tanh = _flat(tanh_cfg.model_dump())
     differing = {k for k in tuned.keys() | tanh.keys() if tuned.get(k) != tanh.get(k)}
     assert differing == {"sac.squashing", "name", "train.seeds"} and tanh_cfg.sac.squashing == "tanh"
+
+
+def test_the_budget_row_is_ppo_settle_with_twice_the_steps():
+    settle_cfg = load_train_config(CONFIGS / "ppo_suite_settle.yaml")
+    long_cfg = load_train_config(CONFIGS / "ppo_suite_settle_8m.yaml")
+    settle, long = _flat(settle_cfg.model_dump()), _flat(long_cfg.model_dump())
+    differing = {k for k in settle.keys() | long.keys() if settle.get(k) != long.get(k)}
+    assert differing == {"train.total_timesteps", "name"}
+    assert long_cfg.train.total_timesteps == 2 * settle_cfg.train.total_timesteps
+    # A constant rate: the first half of each seed's run is ppo.settle's own.
+    assert long_cfg.ppo.lr_schedule == "constant"
