@@ -234,3 +234,36 @@ def test_a_worker_runs_every_blas_library_on_one_thread_even_one_loaded_after_it
     pools = json.loads(out.stdout.strip().splitlines()[-1])
     assert any("scipy" in path for _, path, _ in pools), pools  # the late one is among them
     assert all(n == 1 for _, _, n in pools), pools
+
+
+def test_an_episode_pool_worker_runs_every_blas_library_on_one_thread(tmp_path):
+    """The same as a pool's worker sees it: forked from the forkserver (which preloaded the
+    runner, and so numpy's OpenBLAS, with the machine's thread count), then ``init_worker``, then
+    scipy loaded on first use. The parent runs with the thread variables unset, as a user's
+    shell would, and with more threads than the worker may use."""
+    script = """
+        import json
+        import os
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.pop(var, None)
+        from pipealign.benchmarks.running.workers import EpisodeWorkers
+
+
+        def pools_after_scipy():
+            import cv2
+            import scipy.ndimage, scipy.optimize  # noqa: F401 - loaded after the limit
+            from threadpoolctl import threadpool_info
+            pools = [[i["internal_api"], i["filepath"], i["num_threads"]] for i in threadpool_info()]
+            return pools, cv2.getNumThreads()
+
+
+        if __name__ == "__main__":
+            with EpisodeWorkers(1, pools_after_scipy) as pool:
+                (_, (how, (pools, cv_threads))), = list(pool.map([()]))
+            print(json.dumps({"how": how, "pools": pools, "cv": cv_threads}))
+        """
+    doc = python(tmp_path, script, timeout=120)
+    assert doc["how"] == "done"
+    assert any("scipy" in path for _, path, _ in doc["pools"]), doc
+    assert all(n == 1 for _, _, n in doc["pools"]), doc
+    assert doc["cv"] == 1
