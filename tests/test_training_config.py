@@ -52,3 +52,10 @@ def test_the_budget_row_is_ppo_settle_with_twice_the_steps():
     assert long_cfg.train.total_timesteps == 2 * settle_cfg.train.total_timesteps
     # A constant rate: the first half of each seed's run is ppo.settle's own.
     assert long_cfg.ppo.lr_schedule == "constant"
+
+
+def test_the_decay_row_is_the_budget_row_with_a_linear_rate():
+    long = _flat(load_train_config(CONFIGS / "ppo_suite_settle_8m.yaml").model_dump())
+    linear = _flat(load_train_config(CONFIGS / "ppo_suite_settle_8m_linear.yaml").model_dump())
+    differing = {k for k in long.keys() | linear.keys() if long.get(k) != linear.get(k)}
+    assert differing == {"ppo.lr_schedule", "name"} and linear["ppo.lr_schedule"] == "linear"
