@@ -59,3 +59,10 @@ def test_the_decay_row_is_the_budget_row_with_a_linear_rate():
     linear = _flat(load_train_config(CONFIGS / "ppo_suite_settle_8m_linear.yaml").model_dump())
     differing = {k for k in long.keys() | linear.keys() if long.get(k) != linear.get(k)}
     assert differing == {"ppo.lr_schedule", "name"} and linear["ppo.lr_schedule"] == "linear"
+
+
+def test_the_noise_row_is_the_budget_row_without_the_entropy_bonus():
+    long = _flat(load_train_config(CONFIGS / "ppo_suite_settle_8m.yaml").model_dump())
+    noent = _flat(load_train_config(CONFIGS / "ppo_suite_settle_8m_noent.yaml").model_dump())
+    differing = {k for k in long.keys() | noent.keys() if long.get(k) != noent.get(k)}
+    assert differing == {"ppo.ent_coef", "name"} and long["ppo.ent_coef"] > 0 == noent["ppo.ent_coef"]
