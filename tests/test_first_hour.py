@@ -230,3 +230,20 @@ def test_the_bench_job_and_every_law_import_no_heavy_library_until_used():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip() == "[]"
+
+
+def test_perf_prints_a_figure_that_has_no_target_without_one():
+    """perf --long measures the residual's training speed for the record; no issue set it a
+    target, and the table (printed after minutes of measuring) must not fail on it."""
+    from pipealign.benchmarks.jobs import perf
+
+    fig = {"steps_per_s": 11000.0, "steps_per_cpu_s": 10500.0, "n_envs": 256,
+           "load_before": 0.3, "load_after": 1.1}
+    table = perf.format_table({"640x640": {}, "training": {"ppo_residual": fig, "ppo_suite_fast": fig},
+                               "workloads": {"paper_bench": {"wall_s": 70.0, "on": "2 workers"},
+                                             "some_new_job": {"wall_s": 1.0, "on": "one process"}}})
+    lines = {line.split()[1] if line.startswith("train") else line.split()[0]: line
+             for line in table.splitlines()}
+    assert "11000 env steps/s" in lines["ppo_residual"] and "target" not in lines["ppo_residual"]
+    assert "target: >= 20000/s" in lines["ppo_suite_fast"]
+    assert "target: <= 75 s" in lines["paper_bench"] and "target" not in lines["some_new_job"]

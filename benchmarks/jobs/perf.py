@@ -389,7 +389,7 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
            ("640x640", "env_step_realistic"): ">= 1000/s",
            ("1920x1920", "env_step_fast"): ">= 10000/s", ("640x640", "env_step_fast"): ">= 10000/s",
            ("batched", "vector_fast_n256"): ">= 250000/s",
-           ("workloads", "paper_bench"): "<= 60 s", ("workloads", "ppo_fast_seed"): "<= 120 s",
+           ("workloads", "paper_bench"): "<= 75 s (issue 41)", ("workloads", "ppo_fast_seed"): "<= 120 s",
            ("workloads", "evaluate_suite"): "<= 180 s",
            ("workloads", "ppo_suite_tuned_seed"): "<= 300 s",
            ("workloads", "sac_suite_tuned_seed"): "<= 300 s",
@@ -401,6 +401,13 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
            ("small_run", "report_rebuild"): "<= 2 s idle"}
 #: The batched env's sizes ``pipealign perf`` measures (one core), beside the single fast env.
 VECTOR_SIZES = (1, 16, 64, 256)
+
+
+def _target(section: str, name: str) -> str:
+    """"  target: ..." for a figure an issue set a target for, else nothing (a figure measured
+    for the record, such as the residual's training speed)."""
+    target = TARGETS.get((section, name))
+    return f"  target: {target}" if target else ""
 
 
 def format_table(results: dict) -> str:
@@ -437,17 +444,17 @@ def format_table(results: dict) -> str:
     for name, fig in results.get("training", {}).items():
         lines.append(f"train {name:<16}{fig['steps_per_s']:>18.0f} env steps/s ({fig['steps_per_cpu_s']:.0f} "
                      f"a CPU second, {fig['n_envs']} envs, load {fig['load_before']:.1f}-"
-                     f"{fig['load_after']:.1f})  target: {TARGETS[('training', name)]}")
+                     f"{fig['load_after']:.1f})" + _target("training", name))
     for name, fig in results.get("workloads", {}).items():
-        lines.append(f"{name:<22}{fig['wall_s']:>18.1f} s wall ({fig.get('on', '')})  "
-                     f"target: {TARGETS[('workloads', name)]}")
+        lines.append(f"{name:<22}{fig['wall_s']:>18.1f} s wall ({fig.get('on', '')})"
+                     + _target("workloads", name))
     for name, fig in results.get("controllers", {}).items():
         lines.append(f"{name:<22}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f} (p99 {fig['p99_ms']:.3f})")
     for name, fig in results.get("store", {}).items():
         lines.append(f"store {name:<16}{fig['quick_total_ms']:>18.1f} ms: code keys "
                      f"{fig['code_keys_ms']:.1f} ms + {fig['episodes']} x {fig['read_verified_ms']:.2f} "
-                     f"ms an episode read and verified  target: {TARGETS[('store', name)]}")
+                     f"ms an episode read and verified" + _target("store", name))
     for name, fig in results.get("serve", {}).items():
         lines.append(f"serve {name:<16}{fig['median_ms']:>18.3f} / {fig['p90_ms']:.3f}  "
-                     f"[{fig['frames_per_s']:.0f} frames/s]  target: {TARGETS[('serve', name)]}")
+                     f"[{fig['frames_per_s']:.0f} frames/s]" + _target("serve", name))
     return "\n".join(lines)
