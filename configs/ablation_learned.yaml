@@ -10,7 +10,8 @@
 # reward), that with the fine-error potential and ten times the gradient steps (the suite's
 # ppo.settle, ppo_suite_settle.yaml), the same trained on the old distribution
 # (ppo_suite_settle_old_conditions.yaml: the conditions), the same with twice the steps
-# (ppo_suite_settle_8m.yaml: the budget), and the residual on the tuned
+# (ppo_suite_settle_8m.yaml: the budget), that without the entropy bonus
+# (ppo_suite_settle_8m_noent.yaml: the action noise held), and the residual on the tuned
 # PID-PBVS (the suite's ppo_residual.pid-tuned, ppo_residual.yaml); each row over its seeds.
 #   pipealign bench configs/ablation_learned.yaml   ->  results/ablation_learned/
 include: [suite.yaml]
@@ -28,5 +29,6 @@ controllers:
   - {name: ppo, label: ppo.settle, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite_settle}}
   - {name: ppo, label: ppo.settle-old-conditions, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_suite_settle_old_conditions}}
   - {name: ppo, label: ppo.settle-8m, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_suite_settle_8m}}
+  - {name: ppo, label: ppo.settle-8m-noent, training_seeds: [0, 1, 2], config: {models_dir: results/models/ppo_suite_settle_8m_noent}}
   - {name: ppo_residual, label: ppo_residual.pid-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_residual}}
 run: {baseline: ppo.memoryless}

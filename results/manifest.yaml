@@ -230,6 +230,35 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
     13-15 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
+- name: models-ppo_suite_settle_8m_noent
+  path: results/models/ppo_suite_settle_8m_noent
+  command:
+  - train
+  - configs/ppo_suite_settle_8m_noent.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  - --seed
+  - '2'
+  inputs:
+  - configs/ppo_suite_settle_8m_noent.yaml
+  - configs/ppo_suite_settle_8m.yaml
+  - configs/ppo_suite_settle.yaml
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_suite_settle_8m_noent/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
+    13-15 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
 - name: models-ppo_suite_fast
   path: results/models/ppo_suite_fast
   command:
@@ -682,6 +711,7 @@ artefacts:
   - results/models/ppo_suite_settle
   - results/models/ppo_suite_settle_old_conditions
   - results/models/ppo_suite_settle_8m
+  - results/models/ppo_suite_settle_8m_noent
   - results/models/ppo_residual
   - configs/tuned/suite/pid_pbvs.yaml
   provenance:
