@@ -258,7 +258,7 @@ artefacts:
   check: none
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
-    13-15 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
+    16-19 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
 - name: models-ppo_suite_fast
   path: results/models/ppo_suite_fast
   command:

@@ -65,4 +65,5 @@ def test_the_noise_row_is_the_budget_row_without_the_entropy_bonus():
     long = _flat(load_train_config(CONFIGS / "ppo_suite_settle_8m.yaml").model_dump())
     noent = _flat(load_train_config(CONFIGS / "ppo_suite_settle_8m_noent.yaml").model_dump())
     differing = {k for k in long.keys() | noent.keys() if long.get(k) != noent.get(k)}
-    assert differing == {"ppo.ent_coef", "name"} and long["ppo.ent_coef"] > 0 == noent["ppo.ent_coef"]
+    assert differing == {"ppo.ent_coef", "name"}
+    assert long["ppo.ent_coef"] > 0 and noent["ppo.ent_coef"] == 0

@@ -10,6 +10,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 TINY = """
 name: tiny
 env: {preset: lunette, resolution: 640, sensing: fast, horizon_steps: 150}
@@ -258,12 +260,17 @@ def test_an_episode_pool_worker_runs_every_blas_library_on_one_thread(tmp_path):
 
 
         if __name__ == "__main__":
+            from threadpoolctl import threadpool_info
+            parent = max(i["num_threads"] for i in threadpool_info())  # numpy's, loaded above
             with EpisodeWorkers(1, pools_after_scipy) as pool:
                 (_, (how, (pools, cv_threads))), = list(pool.map([()]))
-            print(json.dumps({"how": how, "pools": pools, "cv": cv_threads}))
+            print(json.dumps({"how": how, "pools": pools, "cv": cv_threads, "parent_blas": parent}))
         """
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one core: every pool runs one thread anyway")
     doc = python(tmp_path, script, timeout=120)
     assert doc["how"] == "done"
+    assert doc["parent_blas"] > 1  # the limit is the worker's, not the machine's
     assert any("scipy" in path for _, path, _ in doc["pools"]), doc
     assert all(n == 1 for _, _, n in doc["pools"]), doc
     assert doc["cv"] == 1
