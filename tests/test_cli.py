@@ -86,7 +86,7 @@ def test_perf_table_puts_each_workload_beside_its_target():
     table = format_table(fig)
     assert "target: 640x640 >= 3000/s" in table
     paper = next(line for line in table.splitlines() if line.startswith("paper_bench"))
-    assert "71.5 s wall" in paper and "<= 60 s" in paper
+    assert "71.5 s wall" in paper and "<= 75 s" in paper
     assert "<= 120 s" in next(line for line in table.splitlines() if line.startswith("ppo_fast"))
 
 
