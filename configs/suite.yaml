@@ -12,15 +12,15 @@ controllers:
   - {name: pid_pbvs, params: tuned, tuned_set: suite}
   - {name: ibvs, params: tuned, tuned_set: suite}
   - {name: mpc, params: tuned, tuned_set: suite}
-  # The learned entries, five training seeds each: PPO and SAC with history, each tuned by its own
-  # study on tune_suite's split (configs/tuned/suite/), and the memoryless PPO of ppo_suite.yaml's
-  # fixed recipe, the one that has no study; all three stand, none chosen on this split.
-  - {name: ppo, label: ppo.suite-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite_tuned}}
+  # The learned entries, five training seeds each, each its method's current recipe (the recipes
+  # they replace stand in configs/ablation_learned.yaml, with what each remedy bought):
+  # pure PPO on the settle reward, trained on every scored task's family, 8M steps without the
+  # entropy bonus (configs/ppo_suite_settle_8m_noent.yaml): no study, a fixed recipe chosen on
+  # tuning-split curves, none on this split.
+  - {name: ppo, label: ppo.settle-8m-noent, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite_settle_8m_noent}}
+  # SAC with history, tuned by its study on tune_suite's split (configs/tuned/suite/sac.yaml): the
+  # only SAC, trained on the old reward and conditions; no SAC recipe on the settle reward yet.
   - {name: sac, label: sac.suite-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/sac_suite_tuned}}
-  - {name: ppo, label: ppo.memoryless, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite}}
-  # Pure PPO on the settle reward with the fine-error potential, trained on every scored task's
-  # family (configs/ppo_suite_settle.yaml): no study, a fixed recipe chosen on tuning-split curves.
-  - {name: ppo, label: ppo.settle, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_suite_settle}}
   # PPO's bounded correction on the tuned PID-PBVS (configs/ppo_residual.yaml): not a pure
   # learned entry, the law runs inside it; the same observations as every other entry.
   - {name: ppo_residual, label: ppo_residual.pid-tuned, training_seeds: [0, 1, 2, 3, 4], config: {models_dir: results/models/ppo_residual}}
@@ -71,8 +71,7 @@ variants:
   - label: low-rate
     purpose: the camera at 12.5 frames per second, the control period tied to it (80 ms, one frame of latency)
     env: {dt_s: 0.08, horizon_steps: 150}
-    kept_because: a camera four times slower than the nominal, the classical entries' test of a slow loop; a diagnostic until the learned entries are trained at camera rates other than the nominal 50 frames/s (a policy trained at a 20 ms period runs here at 80 ms and fails by construction), then scored for every entry
-    role: diagnostic  # decided by construction for the learned entries, and an aggregate averages the same tasks for every entry
+    kept_because: a camera four times slower than the nominal, the test of a slow loop; scored for every entry since a learned entry is trained at both camera rates with the control period in its observation (ppo.settle-8m-noent; an entry trained at 20 ms alone, such as sac.suite-tuned, fails it)
   - label: precision
     purpose: a 0.2 mm settling band instead of 1 mm, with the sensor's real noise (about 0.02 mm std at 640 px); the final approach decides
     band_mm: 0.2

@@ -241,6 +241,10 @@ artefacts:
   - '1'
   - --seed
   - '2'
+  - --seed
+  - '3'
+  - --seed
+  - '4'
   inputs:
   - configs/ppo_suite_settle_8m_noent.yaml
   - configs/ppo_suite_settle_8m.yaml
@@ -258,7 +262,7 @@ artefacts:
   check: none
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
-    16-19 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
+    12-19 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
 - name: models-ppo_suite_fast
   path: results/models/ppo_suite_fast
   command:
@@ -682,11 +686,9 @@ artefacts:
   - configs/tuned/suite/pid_pbvs.yaml
   - configs/tuned/suite/ibvs.yaml
   - configs/tuned/suite/mpc.yaml
-  - results/models/ppo_suite
-  - results/models/ppo_suite_tuned
+  - results/models/ppo_suite_settle_8m_noent
   - results/models/sac_suite_tuned
   - results/models/ppo_residual
-  - results/models/ppo_suite_settle
   provenance:
   - results/suite/run.json
   check: episodes
@@ -711,7 +713,9 @@ artefacts:
   - results/models/ppo_suite_settle
   - results/models/ppo_suite_settle_old_conditions
   - results/models/ppo_suite_settle_8m
-  - results/models/ppo_suite_settle_8m_noent
+  - results/models/ppo_suite_settle_8m_noent/seed0
+  - results/models/ppo_suite_settle_8m_noent/seed1
+  - results/models/ppo_suite_settle_8m_noent/seed2
   - results/models/ppo_residual
   - configs/tuned/suite/pid_pbvs.yaml
   provenance:

@@ -348,8 +348,8 @@ def test_the_leaderboards_budget_table_gives_a_learned_entry_its_study_and_its_f
     sac = rows["sac.suite-tuned"]
     assert sac["tuned_file"] == "tuned/suite/sac.yaml" and sac["steps_budget"] == study["budget_steps"]
     assert sac["trials"] == study["trials_complete"] + study["trials_pruned"]
-    assert sac["final_training"].startswith("5 x ") and rows["ppo.memoryless"]["trials"] == "-"
-    assert re.match(r"5 x [\d,]+ steps", rows["ppo.memoryless"]["final_training"])
+    assert sac["final_training"].startswith("5 x ") and rows["ppo.settle-8m-noent"]["trials"] == "-"
+    assert re.match(r"5 x 8,011,776 steps", rows["ppo.settle-8m-noent"]["final_training"])
     assert "final_training" not in rows["mpc.tuned"]  # a classical entry has no training
 
 

@@ -153,8 +153,20 @@ def test_every_committed_artefact_is_in_the_manifest_once():
 @pytest.mark.parametrize("art", [a for a in MANIFEST.artefacts if a.command[0] == "bench"],
                          ids=lambda a: a.name)
 def test_a_benchmarks_declared_inputs_cover_what_its_config_reads(art):
-    missing = set(R.bench_inputs(ROOT / art.command[1])) - set(art.inputs)
+    # a model folder covers its seed folders; a declared seed folder covers only itself
+    missing = [i for i in R.bench_inputs(ROOT / art.command[1])
+               if not any(i == d or i.startswith(d.rstrip("/") + "/") for d in art.inputs)]
     assert not missing, f"{art.name}: inputs lack {sorted(missing)}"
+
+
+def test_a_seed_trained_after_a_benchmark_leaves_it_current_if_it_does_not_play_it(tmp_path):
+    """The ablation plays seeds 0-2 of a five-seed folder: seeds 3 and 4 are not what it read."""
+    reads = R.bench_inputs(ROOT / "configs" / "ablation_learned.yaml")
+    noent = [i for i in reads if i.startswith("results/models/ppo_suite_settle_8m_noent/")]
+    assert noent == [f"results/models/ppo_suite_settle_8m_noent/seed{s}" for s in (0, 1, 2)]
+    art = MANIFEST.named(["ablation_learned"])[0]
+    assert "results/models/ppo_suite_settle_8m_noent/seed3" not in art.inputs
+    assert not any(i == "results/models/ppo_suite_settle_8m_noent" for i in art.inputs)
 
 
 def test_a_key_every_includer_replaces_is_not_read_from_the_included_file():
@@ -169,8 +181,8 @@ def test_models_and_tuned_files_come_before_the_benchmarks_that_read_them():
     order = [a.name for a in R.order(MANIFEST, ["suite", "paper_tuned"])]
     assert order == ["suite", "paper_tuned"]  # only what was asked, in dependency order
     assert set(R.needs(MANIFEST.named(["suite"])[0], MANIFEST)) == {
-        "models-ppo_suite", "models-ppo_suite_tuned", "models-sac_suite_tuned", "models-ppo_residual",
-        "models-ppo_suite_settle", "tuned-suite-pid_pbvs", "tuned-suite-ibvs", "tuned-suite-mpc"}
+        "models-ppo_suite_settle_8m_noent", "models-sac_suite_tuned", "models-ppo_residual",
+        "tuned-suite-pid_pbvs", "tuned-suite-ibvs", "tuned-suite-mpc"}
     everything = [a.name for a in R.order(MANIFEST, ["suite", "models-sac_suite_tuned", "tuned-suite-sac"])]
     at = everything.index
     assert at("tuned-suite-sac") < at("models-sac_suite_tuned") < at("suite")
