@@ -67,3 +67,13 @@ def test_the_noise_row_is_the_budget_row_without_the_entropy_bonus():
     differing = {k for k in long.keys() | noent.keys() if long.get(k) != noent.get(k)}
     assert differing == {"ppo.ent_coef", "name"}
     assert long["ppo.ent_coef"] > 0 and noent["ppo.ent_coef"] == 0
+
+
+def test_the_settle_sac_is_the_fast_sac_with_ppo_settles_fine_error_potential():
+    fast = _flat(load_train_config(CONFIGS / "sac_suite_fast.yaml").model_dump())
+    settle_cfg = load_train_config(CONFIGS / "sac_suite_settle.yaml")
+    settle = _flat(settle_cfg.model_dump())
+    differing = {k for k in fast.keys() | settle.keys() if fast.get(k) != settle.get(k)}
+    assert differing == {"env.reward.fine_weight", "env.reward.fine_mm", "name"}
+    ppo = load_train_config(CONFIGS / "ppo_suite_settle.yaml").env.reward
+    assert settle_cfg.env.reward == ppo and settle_cfg.sac.squashing == "tanh"
