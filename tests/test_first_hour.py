@@ -136,6 +136,30 @@ def test_every_failure_plot_draws_its_tasks_band(tmp_path, monkeypatch):
     assert bands, "the failure plot does not draw the task's 0.7 mm band"
 
 
+
+# -- a report rebuilt in place keeps no plot of an entry it no longer has ---------------------
+
+def test_a_rebuilt_folder_drops_the_plots_of_entries_it_did_not_draw(tmp_path):
+    for name in ("fig7_ppo.settle.png", "failure_ppo.settle.png", "fig7_mpc.png",
+                 "failure_mpc.png", "overlay.png", "fig7_notes.txt"):
+        (tmp_path / name).write_bytes(b"x")
+    (tmp_path / "failure_dir.png").mkdir()  # not a plot: left alone
+    gone = plots.drop_other_entry_plots(tmp_path, {"fig7_mpc.png"})
+    assert gone == ["failure_mpc.png", "failure_ppo.settle.png", "fig7_ppo.settle.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "failure_dir.png", "fig7_mpc.png", "fig7_notes.txt", "overlay.png"]
+
+
+def test_the_committed_suite_holds_plots_of_its_own_entries_only():
+    from pipealign.benchmarks.spec.config import load_bench_config
+
+    root = Path(__file__).resolve().parents[1]
+    entries = {c.key for c in load_bench_config(root / "configs" / "suite.yaml").controllers}
+    folder = root / "results" / "suite"
+    named = {re.sub(r"^(fig7|failure)_|\.png$", "", p.name)
+             for pattern in ("fig7_*.png", "failure_*.png") for p in folder.glob(pattern)}
+    assert named and named <= entries, sorted(named - entries)
+
 # -- small runs: the bounds, the numerics record ----------------------------------------------
 
 @pytest.fixture(scope="module")

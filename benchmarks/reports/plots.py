@@ -222,11 +222,12 @@ def profiles(path: Path, rows: list[dict]) -> None:
 
 
 def failures(out: Path, results: dict, rows: list[dict], inspected: list[bool],
-             band_mm) -> None:
+             band_mm) -> list[str]:
     """Per entry with any episode to inspect (``report.inspected``: failed, or unsettled on a
     settling task), its worst one (the lowest score, then the first by key), as
     ``failure_<entry>.png``: report.html shows them. Each shows its task's settling band,
-    ``band_mm(task)`` (``BenchConfig.band_mm``), on ``fig7``'s fourth panel."""
+    ``band_mm(task)`` (``BenchConfig.band_mm``), on ``fig7``'s fourth panel. Returns the
+    files' names."""
     worst: dict = {}
     for r, bad in zip(rows, inspected, strict=True):
         key = (r["variant"], r["controller"], r["scenario"], r["training_seed"])
@@ -240,6 +241,18 @@ def failures(out: Path, results: dict, rows: list[dict], inspected: list[bool],
         fig7(out / f"failure_{controller}.png", f"{controller} on {key[0]}/{key[2]}"
              + (f" seed {key[3]}" if key[3] else "") + f": {why}", res["arrays"],
              band_mm=band_mm(key[0]))
+    return [f"failure_{c}.png" for c in sorted(worst)]
+
+
+def drop_other_entry_plots(out: Path, kept: set[str]) -> list[str]:
+    """Remove the per-entry plots (``fig7_*.png``, ``failure_*.png``) that this run did not
+    draw: an entry no longer in the config, or one with nothing left to inspect, keeps no plot
+    of an earlier run beside the new report. Returns the names removed."""
+    gone = sorted(p.name for pattern in ("fig7_*.png", "failure_*.png") for p in out.glob(pattern)
+                  if p.name not in kept and p.is_file())
+    for name in gone:
+        (out / name).unlink()
+    return gone
 
 
 def suite_plots(out: Path, cfg, rows: list[dict], aggregate: list[dict]) -> None:
@@ -313,10 +326,11 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     if beside is not None:
         pyplot()  # imported once, before the other core starts, for both
     drawn = (beside or (lambda fn, *a: lambda: fn(*a)))(collecting_sources, trajectories)
-    failures(out, results, rows, inspected or [False] * len(rows), cfg.band_mm)
+    failed = failures(out, results, rows, inspected or [False] * len(rows), cfg.band_mm)
     learning_curves(out / "learning_curves.png", cfg)
     statistics_plots(out, cfg, rows, summary, aggregate)
     record_sources(drawn())
+    drop_other_entry_plots(out, {f"fig7_{k[1]}.png" for k in shown} | set(failed))
 
 
 @kept_if_unchanged
