@@ -230,6 +230,32 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
     13-15 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
+- name: models-sac_suite_settle
+  path: results/models/sac_suite_settle
+  command:
+  - train
+  - configs/sac_suite_settle.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  inputs:
+  - configs/sac_suite_settle.yaml
+  - configs/sac_suite_fast.yaml
+  - configs/sac_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_settle/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; two pilot seeds on no benchmark, committed for their learning curves, and `--stale`
+    retrains (about 11 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
 - name: models-ppo_suite_settle_8m_noent
   path: results/models/ppo_suite_settle_8m_noent
   command:
