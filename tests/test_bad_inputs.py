@@ -145,9 +145,13 @@ def test_the_committed_configs_still_validate():
     from pipealign.benchmarks.spec.train_config import TrainConfig, load_train_config
 
     training = set(TrainConfig.model_fields) - set(BenchConfig.model_fields)
+
+    def keys(path: Path) -> set[str]:  # its own and its includes' (a recipe may only include)
+        doc = yaml.safe_load(path.read_text()) or {}
+        return set(doc).union(*(keys(path.parent / i) for i in doc.get("include") or []))
+
     for path in sorted((ROOT / "configs").glob("*.yaml")):
-        doc = yaml.safe_load(path.read_text())
-        (load_train_config if training & set(doc) else load_bench_config)(path)
+        (load_train_config if training & keys(path) else load_bench_config)(path)
 
 
 @pytest.mark.parametrize("field", ["pipe_diameter_mm", "random_radius_mm", "wall_margin_mm"])

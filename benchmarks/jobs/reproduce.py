@@ -471,8 +471,7 @@ def _rank(v: float) -> float:
 
 
 def bench_inputs(config_path: Path) -> list[str]:
-    """What a benchmark config reads, from the repository: the file and its includes, the tuned
-    files of its ``params: tuned`` controllers and the seed folders its learned ones play."""
+    """What a benchmark config reads: its file, includes, tuned files and played seed folders."""
     from pipealign.benchmarks.spec.config import load_bench_config
     from pipealign.controllers import controller_class
     from pipealign.controllers.ppo import LearnedController
@@ -493,10 +492,9 @@ def bench_inputs(config_path: Path) -> list[str]:
         if c.tuned_from:
             out.append(str((config_path.parent / c.tuned_from).resolve().relative_to(root)))
         kind = controller_class(c.name)
-        if isinstance(kind, type) and issubclass(kind, LearnedController):  # ppo, sac, recurrent_ppo
-            # The seed folders it plays: a seed trained later changes nothing it read.
-            seeds = c.training_seeds or [(c.config or {}).get("training_seed", 0)]
-            out += [f"{kind.models_dir_of(c.config).rstrip('/')}/seed{s}" for s in seeds]
+        if isinstance(kind, type) and issubclass(kind, LearnedController):  # a later seed: unread
+            out += [str(Path(kind.models_dir_of(c.config)) / f.name)
+                    for f in kind.seed_folders(c.config, c.training_seeds).values()]
     if cfg.fig7 is not None:  # its report compares the run with the digitized figure
         out.append("docs/fig7_digitized.csv")
     return list(dict.fromkeys(out))
