@@ -137,6 +137,18 @@ def test_every_failure_plot_draws_its_tasks_band(tmp_path, monkeypatch):
 
 
 
+
+def test_the_aggregate_plot_takes_an_interval_that_misses_its_point(tmp_path, monkeypatch):
+    """With one scenario a task the interval equals the point up to rounding, or a percentile
+    interval may leave it: the plot draws the bar to the point, never refuses (the wheel's
+    `evaluate --scenarios 1` did)."""
+    drawn = {}
+    monkeypatch.setattr(plots, "save_png", lambda fig, path: drawn.setdefault(path.name, fig))
+    est = 0.7281437125748503
+    plots.aggregate_intervals.__wrapped__(tmp_path / "aggregate.png", [
+        ("law", est, est + 1e-16, est + 1e-16), ("other", 0.5, 0.52, 0.6), ("fine", 0.4, 0.3, 0.5)])
+    assert "aggregate.png" in drawn
+
 # -- a report rebuilt in place keeps no plot of an entry it no longer has ---------------------
 
 def test_a_rebuilt_folder_drops_the_plots_of_entries_it_did_not_draw(tmp_path):

@@ -275,7 +275,10 @@ def aggregate_intervals(path: Path, agg: list[tuple]) -> None:
     y = np.arange(len(agg))
     est = np.array([a[1] for a in agg])
     lo, hi = np.array([a[2] for a in agg]), np.array([a[3] for a in agg])
-    ax.errorbar(est, y, xerr=[est - lo, hi - est], fmt="o", capsize=4, lw=2)
+    # A percentile interval need not hold its point estimate (one scenario a task: equal up to
+    # rounding): the bar then ends at the point.
+    ax.errorbar(est, y, xerr=[np.maximum(est - lo, 0.0), np.maximum(hi - est, 0.0)], fmt="o",
+                capsize=4, lw=2)
     ax.set(yticks=y, yticklabels=[a[0] for a in agg], xlabel="aggregate score: the "
            "mean of the scored tasks' IQMs (95 % interval)", title="the suite's aggregate")
     ax.grid(axis="x", alpha=0.3)
