@@ -68,6 +68,37 @@ def test_training_resumes_from_a_checkpoint(tmp_path):
         train(cfg, tmp_path / "c", seed=0, progress=False, resume=tmp_path / "nope.zip")
 
 
+def test_a_config_that_resumes_each_seed_goes_on_from_that_seeds_model(tmp_path, capsys):
+    """``train.resume_from`` (the 12M recipe's way of going on from the committed 8M models):
+    every seed from its own model, each missing one named before any seed trains."""
+    import yaml
+
+    from pipealign.cli import main
+
+    base = tiny_config(total_timesteps=512).model_dump(mode="json")
+    for seed in (0, 1):
+        train(TrainConfig.model_validate(base), tmp_path / "a" / f"seed{seed}", seed=seed, progress=False)
+    doc = {**base, "train": {**base["train"], "total_timesteps": 768, "seeds": [0, 1],
+                             "resume_from": str(tmp_path / "a" / "seed{seed}" / "model.zip")}}
+    (tmp_path / "on.yaml").write_text(yaml.safe_dump(doc))
+    assert main(["train", str(tmp_path / "on.yaml"), "--out", str(tmp_path / "b"), "--no-progress"]) == 0
+    for seed in (0, 1):
+        rec = json.loads((tmp_path / "b" / f"seed{seed}" / "run.json").read_text())
+        assert rec["resumed_from"] == str(tmp_path / "a" / f"seed{seed}" / "model.zip")
+        assert rec["total_timesteps"] == 768 and rec["env_steps"] == 256
+    (tmp_path / "a" / "seed1" / "model.zip").unlink()
+    capsys.readouterr()
+    assert main(["train", str(tmp_path / "on.yaml"), "--out", str(tmp_path / "c"), "--no-progress"]) != 0
+    err = capsys.readouterr().err
+    assert "train.resume_from" in err and "seed1" in err and not (tmp_path / "c" / "seed0").exists()
+    with pytest.raises(ValueError, match="with {seed}"):
+        tiny_config(resume_from=str(tmp_path / "a" / "seed0" / "model.zip"))
+    with pytest.raises(ValueError, match="no other braces"):
+        tiny_config(resume_from="runs/{run}/seed{seed}/model.zip")
+    # a run that starts anew dumps as before the key existed
+    assert "resume_from" not in tiny_config().model_dump()["train"]
+
+
 @pytest.mark.skipif(not (SHIPPED / "seed0" / "model.zip").is_file(), reason="no shipped model")
 def test_shipped_model_acts_deterministically():
     env = PipeAlignEnv(resolution=640, sensing="fast")

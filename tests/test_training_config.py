@@ -1,11 +1,13 @@
 """Ablation recipes that repeat another's keys (an include cannot take a reward out) stay that
 recipe but for what they ablate."""
 
+import json
 from pathlib import Path
 
 from pipealign.benchmarks.spec.train_config import load_train_config
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
 
 
 def _flat(doc, prefix=""):
@@ -67,6 +69,20 @@ def test_the_noise_row_is_the_budget_row_without_the_entropy_bonus():
     differing = {k for k in long.keys() | noent.keys() if long.get(k) != noent.get(k)}
     assert differing == {"ppo.ent_coef", "name"}
     assert long["ppo.ent_coef"] > 0 and noent["ppo.ent_coef"] == 0
+
+
+def test_the_12m_recipe_is_the_8m_noent_recipe_run_on_from_its_committed_models():
+    noent = _flat(load_train_config(CONFIGS / "ppo_suite_settle_8m_noent.yaml").model_dump())
+    cfg = load_train_config(CONFIGS / "ppo_suite_settle_12m_noent.yaml")
+    longer = _flat(cfg.model_dump())
+    differing = {k for k in noent.keys() | longer.keys() if noent.get(k) != longer.get(k)}
+    assert differing == {"train.total_timesteps", "train.resume_from", "name"}
+    assert longer["train.total_timesteps"] > noent["train.total_timesteps"]
+    for seed in cfg.train.seeds:  # each seed's own committed 8M model, at the 8M run's end
+        model = cfg.train.resumed(seed)
+        assert model == Path("results/models/ppo_suite_settle_8m_noent") / f"seed{seed}" / "model.zip"
+        rec = json.loads((ROOT / model.parent / "run.json").read_text())
+        assert rec["total_timesteps"] >= noent["train.total_timesteps"] and rec["seed"] == seed
 
 
 def test_the_settle_sac_is_the_fast_sac_with_ppo_settles_fine_error_potential():

@@ -371,6 +371,13 @@ def train_command(args) -> int:
     seeds = args.seed or cfg.train.seeds
     if args.resume and len(seeds) != 1:
         raise ValueError("--resume continues one run: give exactly one --seed")
+    if args.resume and cfg.train.resume_from:
+        raise ValueError(f"--resume: the config resumes each seed already (train.resume_from "
+                         f"{cfg.train.resume_from!r}); give one or the other")
+    resumes = {s: Path(args.resume) if args.resume else cfg.train.resumed(s) for s in seeds}
+    missing = [str(r) for r in resumes.values() if r is not None and not r.is_file()]
+    if missing:  # every seed's, before any trains
+        raise ValueError(f"train.resume_from: {', '.join(missing)} not found")
     out = Path(args.out or Path("runs") / "train" / cfg.name)
     from pipealign.benchmarks.running.provenance import provenance
 
@@ -378,7 +385,7 @@ def train_command(args) -> int:
     # record says so even if the tree changes while the seeds train.
     origin = provenance(["pipealign", *args.argv])
     for seed in seeds:
-        rec = train(cfg, out / f"seed{seed}", seed, Path(args.resume) if args.resume else None,
+        rec = train(cfg, out / f"seed{seed}", seed, resumes[seed],
                     progress=not args.no_progress, argv=["pipealign", *args.argv], origin=origin)
         print(f"seed {seed}: {rec['env_steps']} steps in {rec['wall_time_s']:.0f} s "
               f"({rec['steps_per_s']:.0f} steps/s) -> {out / f'seed{seed}'}")

@@ -143,6 +143,32 @@ class TrainRunSpec(_Strict):
     seeds: list[int] = [0, 1, 2]
     torch_threads: int = Field(1, ge=1, le=64, description="torch's intra-op threads for the "
                                "updates (the rollout's small batches gain nothing from more)")
+    resume_from: str | None = Field(None, description="each seed goes on from this model (a "
+                                    "path with {seed}, e.g. results/models/X/seed{seed}/model.zip, "
+                                    "its normalisation beside it) up to total_timesteps")
+
+    @model_validator(mode="after")
+    def _resume_names_the_seed(self):
+        if self.resume_from is not None:
+            try:
+                one = self.resume_from.format(seed=0)
+            except (KeyError, IndexError, ValueError):
+                one = None
+            if one is None or one == self.resume_from:
+                raise ValueError(f"resume_from: {self.resume_from!r} must name each seed's model "
+                                 "with {seed} and no other braces")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _record(self, handler):
+        doc = handler(self)
+        if self.resume_from is None:  # a run that starts anew dumps as before the key existed
+            doc.pop("resume_from", None)
+        return doc
+
+    def resumed(self, seed: int) -> Path | None:
+        """The model seed ``seed`` goes on from, None for a run that starts anew."""
+        return None if self.resume_from is None else Path(self.resume_from.format(seed=seed))
 
 
 class TrainConfig(_Strict):
