@@ -156,6 +156,57 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
     7 minutes a seed on one core, its learning curve included)'
+- name: models-ppo_residual_settle
+  path: results/models/ppo_residual_settle
+  command:
+  - train
+  - configs/ppo_residual_settle.yaml
+  - --seed
+  - '0'
+  inputs:
+  - configs/ppo_residual_settle.yaml
+  - configs/ppo_residual.yaml
+  - configs/tuned/suite/pid_pbvs.yaml
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_residual_settle/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; a pilot seed on no benchmark, committed for its learning curve, and `--stale` retrains
+    (about 7 minutes with two seeds sharing the 2 cores, its learning curve included)'
+- name: models-ppo_residual_settle_wide
+  path: results/models/ppo_residual_settle_wide
+  command:
+  - train
+  - configs/ppo_residual_settle_wide.yaml
+  - --seed
+  - '0'
+  inputs:
+  - configs/ppo_residual_settle_wide.yaml
+  - configs/ppo_residual_settle.yaml
+  - configs/ppo_residual.yaml
+  - configs/tuned/suite/pid_pbvs.yaml
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_residual_settle_wide/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; a pilot seed on no benchmark, committed for its learning curve, and `--stale` retrains
+    (about 7 minutes with two seeds sharing the 2 cores, its learning curve included)'
 - name: models-ppo_suite_settle
   path: results/models/ppo_suite_settle
   command:
