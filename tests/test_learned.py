@@ -339,6 +339,23 @@ def test_keep_best_keeps_the_checkpoint_of_the_curves_best_point(tmp_path, monke
         train(cfg, run, seed=0, progress=False, resume=run / "model_last.zip")
 
 
+def test_a_resumed_runs_curve_starts_past_the_resumed_steps(tmp_path, monkeypatch):
+    """Counting from 0, a run resumed at N steps scored the same model once for each multiple
+    of ``every`` below N (sixteen copies of the 8M point in a 12M run resumed at 8M)."""
+    from pipealign.benchmarks.jobs import curves
+
+    monkeypatch.setattr(curves.SplitScore, "score",
+                        lambda self, models_dir, training_seed=0: (0.5, [{"score": 0.5, "success": False}]))
+    split = tmp_path / "split.yaml"
+    split.write_text(f"include: [{ROOT / 'configs' / 'tune_suite.yaml'}]\ntuning: {{variants: [nominal]}}\n")
+    cfg = tiny("ppo", curve={"config": str(split), "every": 128})
+    first = cfg.model_copy(update={"train": cfg.train.model_copy(update={"total_timesteps": 256})})
+    train(first, tmp_path / "a", seed=0, progress=False)
+    assert [p["env_steps"] for p in read_curve(tmp_path / "a")] == [128, 256]
+    train(cfg, tmp_path / "b", seed=0, progress=False, resume=tmp_path / "a" / "model.zip")
+    assert [p["env_steps"] for p in read_curve(tmp_path / "b")] == [384, 512]
+
+
 def test_the_leaderboards_budget_table_gives_a_learned_entry_its_study_and_its_final_training():
     from pipealign.benchmarks.reports.report import tuning_budgets
     from pipealign.benchmarks.spec.config import load_bench_config

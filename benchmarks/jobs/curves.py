@@ -126,6 +126,11 @@ class _CurveCallback(BaseCallback):
         write_curve(self.out, self.curve.points)
         return value
 
+    def _on_training_start(self) -> None:
+        # A resumed run's first point is the first multiple of ``every`` past its start (counting
+        # from 0 it scored the same model once per multiple already passed).
+        self.next_at = (int(self.model.num_timesteps) // self.curve.every + 1) * self.curve.every
+
     def _on_step(self) -> bool:
         # The training's last step comes before its last update: that point is the end's.
         if self.num_timesteps < self.next_at or self.num_timesteps >= self.model._total_timesteps:
