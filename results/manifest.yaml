@@ -281,6 +281,36 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; the benchmarks that use the model are what is checked, and `--stale` retrains (about
     13-15 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
+- name: models-ppo_suite_settle_12m_noent
+  path: results/models/ppo_suite_settle_12m_noent
+  command:
+  - train
+  - configs/ppo_suite_settle_12m_noent.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  inputs:
+  - configs/ppo_suite_settle_12m_noent.yaml
+  - configs/ppo_suite_settle_8m_noent.yaml
+  - configs/ppo_suite_settle_8m.yaml
+  - configs/ppo_suite_settle.yaml
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  - results/models/ppo_suite_settle_8m_noent/seed0
+  - results/models/ppo_suite_settle_8m_noent/seed1
+  provenance:
+  - results/models/ppo_suite_settle_12m_noent/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; two seeds on no benchmark, committed for their learning curves (the budget past 8M), and
+    `--stale` retrains them from the 8M models (about 6 minutes a seed with two seeds sharing the 2 cores)'
 - name: models-sac_suite_settle
   path: results/models/sac_suite_settle
   command:
