@@ -66,6 +66,15 @@ def test_training_resumes_from_a_checkpoint(tmp_path):
     assert rec["total_timesteps"] == 768 and rec["env_steps"] == 256
     with pytest.raises(ValueError, match="not found"):
         train(cfg, tmp_path / "c", seed=0, progress=False, resume=tmp_path / "nope.zip")
+    # the resuming config's hyperparameters act, not the checkpoint's
+    from stable_baselines3 import PPO
+
+    slower = cfg.model_copy(update={"ppo": cfg.ppo.model_copy(update={"learning_rate": 1e-5, "n_epochs": 1})})
+    train(slower, tmp_path / "d", seed=0, progress=False,
+          resume=tmp_path / "a" / "checkpoints" / "ppo_512_steps.zip")
+    resumed = PPO.load(tmp_path / "d" / "model.zip", device="cpu")
+    assert resumed.learning_rate == 1e-5 and resumed.n_epochs == 1
+    assert resumed.policy.optimizer.param_groups[0]["lr"] == 1e-5
 
 
 def test_a_config_that_resumes_each_seed_goes_on_from_that_seeds_model(tmp_path, capsys):

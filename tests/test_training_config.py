@@ -85,6 +85,14 @@ def test_the_12m_recipe_is_the_8m_noent_recipe_run_on_from_its_committed_models(
         assert rec["total_timesteps"] >= noent["train.total_timesteps"] and rec["seed"] == seed
 
 
+def test_the_low_rate_recipe_is_the_12m_recipe_at_a_lower_rate():
+    longer = _flat(load_train_config(CONFIGS / "ppo_suite_settle_12m_noent.yaml").model_dump())
+    slower = _flat(load_train_config(CONFIGS / "ppo_suite_settle_12m_noent_lowlr.yaml").model_dump())
+    differing = {k for k in longer.keys() | slower.keys() if longer.get(k) != slower.get(k)}
+    assert differing == {"ppo.learning_rate", "name"}
+    assert slower["ppo.learning_rate"] < longer["ppo.learning_rate"]
+
+
 def test_the_settle_sac_is_the_fast_sac_with_ppo_settles_fine_error_potential():
     fast = _flat(load_train_config(CONFIGS / "sac_suite_fast.yaml").model_dump())
     settle_cfg = load_train_config(CONFIGS / "sac_suite_settle.yaml")

@@ -139,6 +139,16 @@ def sac_interface(cfg: TrainConfig, venv):
     return SquashedActions(venv, cfg.sac_.squashing)
 
 
+def ppo_arguments(cfg: TrainConfig) -> dict:
+    """PPO's (and RecurrentPPO's) hyperparameters of ``cfg`` as SB3 takes them."""
+    p = cfg.ppo_
+    lr = p.learning_rate if p.lr_schedule == "constant" else (lambda left: p.learning_rate * left)
+    return {"learning_rate": lr, "n_steps": p.n_steps, "batch_size": p.batch_size,
+            "n_epochs": p.n_epochs, "gamma": p.gamma, "gae_lambda": p.gae_lambda,
+            "clip_range": p.clip_range, "ent_coef": p.ent_coef, "vf_coef": p.vf_coef,
+            "max_grad_norm": p.max_grad_norm}
+
+
 def build_model(cfg: TrainConfig, venv, seed: int):
     """A fresh model of ``cfg.algorithm`` on ``venv`` (its reward normalised, the features not:
     a running mean would break the symmetric networks' oddness)."""
@@ -165,11 +175,7 @@ def build_model(cfg: TrainConfig, venv, seed: int):
         return model, venv
     p = cfg.ppo_
     venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=p.gamma)
-    lr = p.learning_rate if p.lr_schedule == "constant" else (lambda left: p.learning_rate * left)
-    kwargs = {"learning_rate": lr, "n_steps": p.n_steps, "batch_size": p.batch_size,
-              "n_epochs": p.n_epochs, "gamma": p.gamma, "gae_lambda": p.gae_lambda,
-              "clip_range": p.clip_range, "ent_coef": p.ent_coef, "vf_coef": p.vf_coef,
-              "max_grad_norm": p.max_grad_norm, **common}
+    kwargs = {**ppo_arguments(cfg), **common}
     if cfg.algorithm == "recurrent_ppo":
         from sb3_contrib import RecurrentPPO
 
@@ -328,7 +334,10 @@ def _resume(cfg: TrainConfig, checkpoint: Path, venv):
         raise ValueError(f"--resume: no normalisation statistics beside {checkpoint}")
     try:
         venv = restored_normalisation(read_normalisation(stats), venv)
-        model = algorithm_class(cfg.algorithm).load(checkpoint, env=venv, device="cpu")
+        # The config's hyperparameters, not the checkpoint's: a recipe that goes on from a
+        # model with another rate (say) trains at its own.
+        model = algorithm_class(cfg.algorithm).load(checkpoint, env=venv, device="cpu",
+                                                    **ppo_arguments(cfg))
     except (ValueError, KeyError, EOFError, OSError) as exc:
         raise ValueError(f"--resume: cannot continue from {checkpoint}: {exc}") from exc
     return model, venv
