@@ -93,6 +93,16 @@ def test_the_low_rate_recipe_is_the_12m_recipe_at_a_lower_rate():
     assert slower["ppo.learning_rate"] < longer["ppo.learning_rate"]
 
 
+def test_the_sac_pilots_differ_from_the_settle_sac_in_updates_per_env_step_alone():
+    settle = _flat(load_train_config(CONFIGS / "sac_suite_settle.yaml").model_dump())
+    for name, steps, total in (("sac_suite_settle_utd8", 8, 1_000_000), ("sac_suite_settle_utd4", 4, None)):
+        pilot = _flat(load_train_config(CONFIGS / f"{name}.yaml").model_dump())
+        differing = {k for k in settle.keys() | pilot.keys() if settle.get(k) != pilot.get(k)}
+        assert differing == {"sac.gradient_steps", "name"} | ({"train.total_timesteps"} if total else set())
+        assert pilot["sac.gradient_steps"] == steps and pilot["sac.train_freq"] == settle["sac.train_freq"]
+        assert pilot["train.total_timesteps"] == (total or settle["train.total_timesteps"])
+
+
 def test_the_settle_sac_is_the_fast_sac_with_ppo_settles_fine_error_potential():
     fast = _flat(load_train_config(CONFIGS / "sac_suite_fast.yaml").model_dump())
     settle_cfg = load_train_config(CONFIGS / "sac_suite_settle.yaml")
