@@ -311,6 +311,37 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; two seeds on no benchmark, committed for their learning curves (the budget past 8M), and
     `--stale` retrains them from the 8M models (about 6 minutes a seed with two seeds sharing the 2 cores)'
+- name: models-ppo_suite_settle_12m_noent_lowlr
+  path: results/models/ppo_suite_settle_12m_noent_lowlr
+  command:
+  - train
+  - configs/ppo_suite_settle_12m_noent_lowlr.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  inputs:
+  - configs/ppo_suite_settle_12m_noent_lowlr.yaml
+  - configs/ppo_suite_settle_12m_noent.yaml
+  - configs/ppo_suite_settle_8m_noent.yaml
+  - configs/ppo_suite_settle_8m.yaml
+  - configs/ppo_suite_settle.yaml
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  - results/models/ppo_suite_settle_8m_noent/seed0
+  - results/models/ppo_suite_settle_8m_noent/seed1
+  provenance:
+  - results/models/ppo_suite_settle_12m_noent_lowlr/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; two seeds on no benchmark, committed for their learning curves, and `--stale` retrains
+    them from the 8M models (about 6 minutes a seed with two seeds sharing the 2 cores)'
 - name: models-sac_suite_settle
   path: results/models/sac_suite_settle
   command:
