@@ -278,13 +278,38 @@ def algorithm_class(name: str):
     return {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC}[name]
 
 
+class ActingOnlyOptimizer:
+    """The optimizer of a model loaded to act, in the place of the Adam it trained with: SB3
+    builds a policy's optimizer on load, and torch's first optimizer imports ``torch._dynamo``
+    (1.5-1.8 s of each benchmark worker). Acting never steps it; its saved state is dropped."""
+
+    def __init__(self, params, **kwargs):
+        pass
+
+    def load_state_dict(self, state_dict, strict: bool = True) -> None:
+        pass
+
+
+def acting_only(path: Path) -> dict:
+    """SB3 ``custom_objects`` that load the model at ``path`` with :class:`ActingOnlyOptimizer`
+    (the rest of its saved ``policy_kwargs`` kept: the network is the one it trained)."""
+    import zipfile
+
+    from stable_baselines3.common.save_util import json_to_data
+
+    with zipfile.ZipFile(path) as archive:
+        kwargs = json_to_data(archive.read("data").decode()).get("policy_kwargs") or {}
+    return {"policy_kwargs": {**kwargs, "optimizer_class": ActingOnlyOptimizer}}
+
+
 @lru_cache(maxsize=16)
 def load_policy(model_dir: Path, algorithm: str = "ppo"):
     """(SB3 model, observation normaliser or None) of a model directory (cached: a benchmark
     builds a controller per episode, and loading costs more than an episode's inference)."""
     check_model_dir(model_dir, algorithm)
     try:
-        model = algorithm_class(algorithm).load(model_dir / "model.zip", device="cpu")
+        model = algorithm_class(algorithm).load(model_dir / "model.zip", device="cpu",
+                                                custom_objects=acting_only(model_dir / "model.zip"))
         norm = read_normalisation(normalisation_path(model_dir))
     except Exception as exc:  # a truncated or foreign file: say which
         raise ValueError(f"model: cannot load {model_dir} as {algorithm}: {exc}") from exc

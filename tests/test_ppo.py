@@ -145,6 +145,35 @@ def test_the_policys_deterministic_action_is_sb3s_distribution_mode():
         assert policy._predict(x[:4, 0], deterministic=False).shape == (4, 2)  # sampling: SB3's
 
 
+def test_a_model_loaded_to_act_holds_sb3s_network_without_its_optimizer():
+    """``load_policy`` puts ``ActingOnlyOptimizer`` in the place of Adam, so that a benchmark
+    worker never imports ``torch._dynamo`` (1.5-1.8 s); the network and its actions are SB3's
+    own load's, to the bit, for each algorithm the suite plays."""
+    import subprocess
+    import sys
+
+    import torch
+
+    from pipealign.controllers.ppo import ActingOnlyOptimizer, algorithm_class, load_policy
+
+    models = ROOT / "results" / "models"
+    for folder, algorithm in ((SHIPPED / "seed0", "ppo"), (models / "ppo_residual" / "seed0", "ppo"),
+                              (models / "sac_suite_tuned" / "seed0", "sac")):
+        model = load_policy(folder, algorithm)[0]
+        sb3 = algorithm_class(algorithm).load(folder / "model.zip", device="cpu")
+        ours, theirs = model.policy.state_dict(), sb3.policy.state_dict()
+        assert ours.keys() == theirs.keys() and all(torch.equal(ours[k], theirs[k]) for k in ours)
+        x = np.random.default_rng(1).normal(0, 2, (16, *model.observation_space.shape)).astype(np.float32)
+        assert np.array_equal(model.predict(x, deterministic=True)[0], sb3.predict(x, deterministic=True)[0])
+        optimizers = [getattr(model.policy, "optimizer", None), *(getattr(getattr(model.policy, n, None),
+                      "optimizer", None) for n in ("actor", "critic"))]
+        assert all(o is None or isinstance(o, ActingOnlyOptimizer) for o in optimizers)
+    probe = ("import sys; from pathlib import Path; from pipealign.controllers.ppo import load_policy; "
+             f"load_policy(Path({str(SHIPPED / 'seed0')!r})); print('torch._dynamo' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
 def test_train_and_eval_scenarios_are_disjoint():
     cfg = tiny_config(n_envs=4)
     spec, h = cfg.randomisation, 12.0
