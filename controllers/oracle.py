@@ -157,14 +157,13 @@ def min_settling_steps(offset_mm, lunette, dt: float, max_steps: int, band: floa
         hi, _ = min_settling_steps(offset_mm, lunette, dt, max_steps, band, "exact", lunette0)
         if hi is None:
             hi = max_steps
-    else:  # galloping from below: N is usually far under max_steps, and short LPs are cheap
-        n = 16
-        while n < max_steps and solve(n) is None:
-            lo, n = n, 2 * n
-        hi = min(n, max_steps)
-    best = solve(hi)
-    if best is None:
-        return None, None
+        best = solve(hi)
+        if best is None:
+            return None, None
+    else:
+        lo, hi, best = _bracket(solve, _steps_guess(offset_mm, lunette, dt, band, max_steps), max_steps)
+        if best is None:
+            return None, None
     if mode == "relaxed" and hi > 16 and solve(hi - 16) is None:  # a few steps under the plan
         lo = hi - 16
     while hi - lo > 1:
@@ -175,6 +174,41 @@ def min_settling_steps(offset_mm, lunette, dt: float, max_steps: int, band: floa
         else:
             hi, best = mid, plan
     return hi, best
+
+
+def _steps_guess(offset_mm, lunette, dt: float, band: float, max_steps: int) -> int:
+    """About the exact plan's N: the larger axis's travel at the speed limit, plus the lag, the
+    ramp to full speed and the delay (within a few steps on the lunette's long moves)."""
+    vmax = lunette.speed_limit_mm_s or 1e4
+    ramp = vmax / lunette.accel_limit_mm_s2 if lunette.accel_limit_mm_s2 else 0.0
+    travel = max(max(abs(float(offset_mm[0])), abs(float(offset_mm[1]))) - band, 0.0) / vmax
+    n = math.ceil((travel + lunette.tau_s + ramp) / dt) + lunette.command_delay_steps
+    return min(max(n, 1), max_steps)
+
+
+def _bracket(solve, guess: int, max_steps: int):
+    """``(lo, hi, plan)``: ``lo`` infeasible (0: the offset outside the band), ``hi`` feasible
+    with its plan, found from ``guess`` outwards in doubling strides; ``(lo, max_steps, None)``
+    when even ``max_steps`` is infeasible. The exact plan's feasibility is monotone in N (a plan
+    that ends at rest in the band stays there with zero commands), so the bisection between
+    them finds the same least N, and its plan, whatever the guess."""
+    plan, step = solve(guess), 4
+    if plan is not None:
+        lo, hi, best = 0, guess, plan
+        while hi - step > 0:
+            below = solve(hi - step)
+            if below is None:
+                return hi - step, hi, best
+            hi, best, step = hi - step, below, 2 * step
+        return lo, hi, best
+    lo = guess
+    while lo < max_steps:
+        n = min(lo + step, max_steps)
+        plan = solve(n)
+        if plan is not None:
+            return lo, n, plan
+        lo, step = n, 2 * step
+    return lo, max_steps, None
 
 
 @lru_cache(maxsize=64)

@@ -268,3 +268,37 @@ def test_a_field_the_chosen_mode_ignores_is_refused(name, config, message):
 
     with pytest.raises(ValueError, match=message):
         controller_config(name, config)
+
+
+def test_the_exact_plans_search_from_a_guess_finds_what_bisection_from_zero_finds():
+    """``min_settling_steps`` in ``exact`` mode starts from a guess near N (4-5 LPs, not 9-13);
+    the playable plan's feasibility is monotone in N, so the least N and its plan are those
+    of plain bisection over every N, to the bit, on lunettes with and without an acceleration
+    limit, a command delay, a speed limit, a travel limit and the seed's move time."""
+    from pipealign.controllers import oracle
+    from pipealign.envs.rig import PRESETS, LunetteConfig
+
+    nominal = PipeAlignEnv(**FAST).rig_model()
+    lunettes = [(nominal.lunette, nominal.dt_s),
+                (nominal.lunette.model_copy(update={"accel_limit_mm_s2": 150.0, "tau_s": 1.5}), nominal.dt_s),
+                (nominal.lunette.model_copy(update={"command_delay_steps": 2, "speed_limit_mm_s": 80.0}), 0.08),
+                (LunetteConfig(**PRESETS["seed"]["lunette"]), 0.01)]
+    rng = np.random.default_rng(5)
+    for lunette, dt in lunettes:
+        for offset in [(-300.0, -250.0), (420.0, 0.0), (3.0, -2.0), (0.4, 0.1),
+                       *map(tuple, rng.uniform(-400, 400, (2, 2)))]:
+            max_steps = 60 if dt == 0.01 else 300
+            tried = []
+
+            def solve(n, offset=offset, lunette=lunette, dt=dt, tried=tried):
+                tried.append(n)
+                return oracle._feasible(offset, lunette, dt, n, 0.5, "exact", (0.0, 0.0), 1)
+
+            lo, hi, best = -1, max_steps, solve(max_steps)  # the reference: no guess
+            while best is not None and hi - lo > 1:
+                mid = (lo + hi) // 2
+                plan = solve(mid)
+                lo, hi, best = (mid, hi, best) if plan is None else (lo, mid, plan)
+            n, plan = min_settling_steps(offset, lunette, dt, max_steps, 0.5, "exact", (0.0, 0.0))
+            assert n == (hi if best is not None else None), (lunette, offset)
+            assert (plan is None and best is None) or np.array_equal(plan, best), (lunette, offset)
