@@ -160,6 +160,9 @@ def test_a_rebuilt_folder_drops_the_plots_of_entries_it_did_not_draw(tmp_path):
     assert gone == ["failure_mpc.png", "failure_ppo.settle.png", "fig7_ppo.settle.png"]
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "failure_dir.png", "fig7_mpc.png", "fig7_notes.txt", "overlay.png"]
+    # a run none of whose episodes ran draws nothing, and leaves no earlier run's plot either
+    plots.plot_all(tmp_path, None, {("nominal", "mpc", "s0", 0): {"ok": False}}, [], [])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["failure_dir.png", "fig7_notes.txt", "overlay.png"]
 
 
 def test_the_committed_suite_holds_plots_of_its_own_entries_only():

@@ -311,7 +311,8 @@ def plot_all(out: Path, cfg, results: dict, rows: list[dict], summary: list[dict
     None: all here) runs the trajectory plots (Fig. 7 per entry, the overlay) on the other core
     while this process draws the rest: half a small run's plotting time."""
     keys = sorted(k for k, r in results.items() if r["ok"])
-    if not keys:
+    if not keys:  # nothing to draw: an earlier run's per-entry plots would pass for this one's
+        drop_other_entry_plots(out, set())
         return
     variant, scenario = keys[0][0], keys[0][2]
     first_seed = {}
