@@ -368,6 +368,56 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; two pilot seeds on no benchmark, committed for their learning curves, and `--stale`
     retrains (about 11 minutes a seed with two seeds sharing the 2 cores, its learning curve included)'
+- name: models-sac_suite_settle_utd8
+  path: results/models/sac_suite_settle_utd8
+  command:
+  - train
+  - configs/sac_suite_settle_utd8.yaml
+  - --seed
+  - '0'
+  inputs:
+  - configs/sac_suite_settle_utd8.yaml
+  - configs/sac_suite_settle.yaml
+  - configs/sac_suite_fast.yaml
+  - configs/sac_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_settle_utd8/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; a pilot seed on no benchmark, committed for its learning curve alone (no model.zip: it
+    settles nothing), and `--stale` retrains (about 15 minutes with two seeds sharing the 2 cores)'
+- name: models-sac_suite_settle_utd4
+  path: results/models/sac_suite_settle_utd4
+  command:
+  - train
+  - configs/sac_suite_settle_utd4.yaml
+  - --seed
+  - '0'
+  inputs:
+  - configs/sac_suite_settle_utd4.yaml
+  - configs/sac_suite_settle.yaml
+  - configs/sac_suite_fast.yaml
+  - configs/sac_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_settle_utd4/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; a pilot seed on no benchmark, committed for its learning curve alone (no model.zip: it
+    settles nothing), and `--stale` retrains (about 17 minutes with two seeds sharing the 2 cores)'
 - name: models-ppo_suite_settle_8m_noent
   path: results/models/ppo_suite_settle_8m_noent
   command:
