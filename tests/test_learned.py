@@ -407,3 +407,20 @@ def test_every_seed_of_one_train_records_the_code_its_process_loaded(tmp_path, m
     commits = {json.loads((tmp_path / "run" / f"seed{s}" / "run.json").read_text())["git_commit"]
                for s in (0, 1)}
     assert len(taken) == 1 and commits == {"loaded-1"}
+
+
+def test_a_sac_recipe_can_train_on_the_reward_as_it_is(tmp_path):
+    """``sac.norm_reward: false`` (the scale pilot): the training env passes the reward through
+    unscaled, the saved normalisation says so, and the model acts as a controller."""
+    from pipealign.controllers.ppo import read_normalisation
+
+    doc = tiny("sac").model_dump(mode="json")
+    doc["sac"]["norm_reward"] = False
+    train(TrainConfig.model_validate(doc), tmp_path / "seed0", seed=0, progress=False)
+    norm = read_normalisation(tmp_path / "seed0" / "vecnormalize.npz")
+    assert not norm.norm_reward and not norm.norm_obs
+    env = PipeAlignEnv(sensing="fast", resolution=640)
+    ctl = make_controller("sac", env.rig_model(), {"models_dir": str(tmp_path)})
+    assert ctl.act(_observation([30.0, -12.0], [0.0, 0.0])).shape == (2,)
+    on = tiny("sac")
+    assert on.sac.norm_reward and "norm_reward" not in on.model_dump()["sac"]

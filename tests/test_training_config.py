@@ -103,6 +103,16 @@ def test_the_sac_pilots_differ_from_the_settle_sac_in_updates_per_env_step_alone
         assert pilot["train.total_timesteps"] == (total or settle["train.total_timesteps"])
 
 
+def test_the_sac_scale_pilots_differ_from_the_settle_sac_in_what_they_name():
+    settle = _flat(load_train_config(CONFIGS / "sac_suite_settle.yaml").model_dump())
+    for name, key, value in (("sac_suite_settle_raw", "sac.norm_reward", False),
+                             ("sac_suite_settle_g98", "sac.gamma", 0.98)):
+        pilot = _flat(load_train_config(CONFIGS / f"{name}.yaml").model_dump())
+        differing = {k for k in settle.keys() | pilot.keys() if settle.get(k) != pilot.get(k)}
+        assert differing == {key, "name"} and pilot[key] == value
+    assert "sac.norm_reward" not in settle  # on, as every committed model's: recorded as before
+
+
 def test_the_settle_sac_is_the_fast_sac_with_ppo_settles_fine_error_potential():
     fast = _flat(load_train_config(CONFIGS / "sac_suite_fast.yaml").model_dump())
     settle_cfg = load_train_config(CONFIGS / "sac_suite_settle.yaml")

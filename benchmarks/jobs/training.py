@@ -164,7 +164,8 @@ def build_model(cfg: TrainConfig, venv, seed: int):
         from pipealign.controllers.sac_policy import SymmetricSACPolicy
 
         h = cfg.sac_
-        venv = VecNormalize(sac_interface(cfg, venv), norm_obs=False, norm_reward=True, gamma=h.gamma)
+        venv = VecNormalize(sac_interface(cfg, venv), norm_obs=False, norm_reward=h.norm_reward,
+                            gamma=h.gamma)
         kwargs = {"net_arch": list(h.net_arch), "log_std_init": h.log_std_init}
         if h.squashing != "signed-square":  # the older models' policy_kwargs as they were
             kwargs["squashing"] = h.squashing

@@ -61,12 +61,16 @@ class SACHyperparameters(_Strict):
     squashing: Literal["signed-square", "tanh"] = Field(
         "signed-square", description="the command of the actor's tanh (controllers/sac_policy.py): "
         "signed-square, the committed models'; tanh, plain tanh reaching the speed limit")
+    norm_reward: bool = Field(True, description="the reward divided by its discounted return's "
+                              "running spread (SB3's VecNormalize), as every committed model's was")
 
     @model_serializer(mode="wrap")
     def _record(self, handler):
         doc = handler(self)
         if self.squashing == "signed-square":  # recorded as before the choice: studies keep their names
             doc.pop("squashing", None)
+        if self.norm_reward:  # the same: recorded as before the key existed
+            doc.pop("norm_reward", None)
         return doc
 
 
