@@ -279,9 +279,9 @@ def test_the_exact_plans_search_from_a_guess_finds_what_bisection_from_zero_find
     from pipealign.envs.rig import PRESETS, LunetteConfig
 
     nominal = PipeAlignEnv(**FAST).rig_model()
-    lunettes = [(nominal.lunette, nominal.dt_s),
-                (nominal.lunette.model_copy(update={"accel_limit_mm_s2": 150.0, "tau_s": 1.5}), nominal.dt_s),
-                (nominal.lunette.model_copy(update={"command_delay_steps": 2, "speed_limit_mm_s": 80.0}), 0.08),
+    heavy = nominal.lunette.model_copy(update={"accel_limit_mm_s2": 150.0, "tau_s": 1.5})
+    delayed = nominal.lunette.model_copy(update={"command_delay_steps": 2, "speed_limit_mm_s": 80.0})
+    lunettes = [(nominal.lunette, nominal.dt_s), (heavy, nominal.dt_s), (delayed, 0.08),
                 (LunetteConfig(**PRESETS["seed"]["lunette"]), 0.01)]
     rng = np.random.default_rng(5)
     for lunette, dt in lunettes:
