@@ -418,6 +418,56 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; a pilot seed on no benchmark, committed for its learning curve alone (no model.zip: it
     settles nothing), and `--stale` retrains (about 17 minutes with two seeds sharing the 2 cores)'
+- name: models-sac_suite_settle_raw
+  path: results/models/sac_suite_settle_raw
+  command:
+  - train
+  - configs/sac_suite_settle_raw.yaml
+  - --seed
+  - '0'
+  inputs:
+  - configs/sac_suite_settle_raw.yaml
+  - configs/sac_suite_settle.yaml
+  - configs/sac_suite_fast.yaml
+  - configs/sac_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_settle_raw/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; a pilot seed on no benchmark, committed for its learning curve alone (no model.zip),
+    and `--stale` retrains (about 8 minutes with two seeds sharing the 2 cores)'
+- name: models-sac_suite_settle_g98
+  path: results/models/sac_suite_settle_g98
+  command:
+  - train
+  - configs/sac_suite_settle_g98.yaml
+  - --seed
+  - '0'
+  inputs:
+  - configs/sac_suite_settle_g98.yaml
+  - configs/sac_suite_settle.yaml
+  - configs/sac_suite_fast.yaml
+  - configs/sac_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_settle_g98/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; a pilot seed on no benchmark, committed for its learning curve alone (no model.zip),
+    and `--stale` retrains (about 8 minutes with two seeds sharing the 2 cores)'
 - name: models-ppo_suite_settle_8m_noent
   path: results/models/ppo_suite_settle_8m_noent
   command:

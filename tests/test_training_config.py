@@ -111,6 +111,13 @@ def test_the_sac_scale_pilots_differ_from_the_settle_sac_in_what_they_name():
         differing = {k for k in settle.keys() | pilot.keys() if settle.get(k) != pilot.get(k)}
         assert differing == {key, "name"} and pilot[key] == value
     assert "sac.norm_reward" not in settle  # on, as every committed model's: recorded as before
+    raw = _flat(load_train_config(CONFIGS / "sac_suite_settle_raw.yaml").model_dump())
+    lr = _flat(load_train_config(CONFIGS / "sac_suite_settle_raw_lr.yaml").model_dump())
+    assert {k for k in raw.keys() | lr.keys() if raw.get(k) != lr.get(k)} == {"sac.learning_rate", "name"}
+    utd = _flat(load_train_config(CONFIGS / "sac_suite_settle_raw_lr_utd4.yaml").model_dump())
+    assert {k for k in lr.keys() | utd.keys() if lr.get(k) != utd.get(k)} == {
+        "sac.gradient_steps", "train.total_timesteps", "name"}
+    assert lr["sac.learning_rate"] < raw["sac.learning_rate"] and utd["sac.gradient_steps"] == 4
 
 
 def test_the_settle_sac_is_the_fast_sac_with_ppo_settles_fine_error_potential():
