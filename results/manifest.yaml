@@ -468,6 +468,59 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; a pilot seed on no benchmark, committed for its learning curve alone (no model.zip),
     and `--stale` retrains (about 8 minutes with two seeds sharing the 2 cores)'
+- name: models-sac_suite_settle_raw_lr
+  path: results/models/sac_suite_settle_raw_lr
+  command:
+  - train
+  - configs/sac_suite_settle_raw_lr.yaml
+  - --seed
+  - '0'
+  inputs:
+  - configs/sac_suite_settle_raw_lr.yaml
+  - configs/sac_suite_settle_raw.yaml
+  - configs/sac_suite_settle.yaml
+  - configs/sac_suite_fast.yaml
+  - configs/sac_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_settle_raw_lr/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; a pilot seed on no benchmark, committed for its learning curve alone (no model.zip),
+    and `--stale` retrains (about 7-10 minutes with two seeds sharing the 2 cores)'
+- name: models-sac_suite_settle_raw_lr_utd4
+  path: results/models/sac_suite_settle_raw_lr_utd4
+  command:
+  - train
+  - configs/sac_suite_settle_raw_lr_utd4.yaml
+  - --seed
+  - '0'
+  inputs:
+  - configs/sac_suite_settle_raw_lr_utd4.yaml
+  - configs/sac_suite_settle_raw_lr.yaml
+  - configs/sac_suite_settle_raw.yaml
+  - configs/sac_suite_settle.yaml
+  - configs/sac_suite_fast.yaml
+  - configs/sac_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_settle_raw_lr_utd4/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; a pilot seed on no benchmark, committed for its learning curve alone (no model.zip),
+    and `--stale` retrains (about 7-10 minutes with two seeds sharing the 2 cores)'
 - name: models-ppo_suite_settle_8m_noent
   path: results/models/ppo_suite_settle_8m_noent
   command:
