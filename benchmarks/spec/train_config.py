@@ -208,6 +208,12 @@ class TrainConfig(_Strict):
         if self.residual is not None and self.algorithm != "ppo":
             raise ValueError(f"residual: a correction trained by PPO (controller ppo_residual); "
                              f"algorithm is {self.algorithm!r}")
+        if self.train.resume_from is not None and self.algorithm == "sac":
+            raise ValueError("train.resume_from: SAC's replay buffer is not checkpointed, so a SAC "
+                             "seed cannot go on from a model; train it anew")
+        if self.train.resume_from is not None and self.curve is not None and self.curve.keep == "best":
+            raise ValueError("train.resume_from: curve.keep: best chooses among the whole run's "
+                             "points, which a resumed run did not score")
         if self.randomisation.families and self.train.vec_env != "batched":
             raise ValueError("randomisation.families: each family's env is built by the batched "
                              f"training env; set train.vec_env: batched (got {self.train.vec_env!r})")
