@@ -107,7 +107,8 @@ def test_a_config_that_resumes_each_seed_goes_on_from_that_seeds_model(tmp_path,
     for bad, why in (({"algorithm": "sac", "ppo": None}, "replay buffer"),
                      ({"curve": {"config": "configs/tune_suite.yaml", "keep": "best"}}, "keep: best")):
         with pytest.raises(ValueError, match=f"train.resume_from: .*{why}"):
-            TrainConfig.model_validate({**base, **bad, "train": {**base["train"], "resume_from": "m/{seed}.zip"}})
+            resuming = {**base["train"], "resume_from": "m/{seed}.zip"}
+            TrainConfig.model_validate({**base, **bad, "train": resuming})
     # a run that starts anew dumps as before the key existed
     assert "resume_from" not in tiny_config().model_dump()["train"]
 
