@@ -158,12 +158,10 @@ def min_settling_steps(offset_mm, lunette, dt: float, max_steps: int, band: floa
         if hi is None:
             hi = max_steps
         best = solve(hi)
-        if best is None:
-            return None, None
     else:
         lo, hi, best = _bracket(solve, _steps_guess(offset_mm, lunette, dt, band, max_steps), max_steps)
-        if best is None:
-            return None, None
+    if best is None:
+        return None, None
     if mode == "relaxed" and hi > 16 and solve(hi - 16) is None:  # a few steps under the plan
         lo = hi - 16
     while hi - lo > 1:

@@ -387,7 +387,8 @@ def train_command(args) -> int:
     resumes = {s: Path(args.resume) if args.resume else cfg.train.resumed(s) for s in seeds}
     missing = [str(r) for r in resumes.values() if r is not None and not r.is_file()]
     if missing:  # every seed's, before any trains
-        raise ValueError(f"train.resume_from: {', '.join(missing)} not found")
+        raise ValueError(f"{'--resume' if args.resume else 'train.resume_from'}: "
+                         f"{', '.join(missing)} not found")
     out = Path(args.out or Path("runs") / "train" / cfg.name)
     from pipealign.benchmarks.running.provenance import provenance
 
