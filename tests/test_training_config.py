@@ -120,6 +120,14 @@ def test_the_sac_scale_pilots_differ_from_the_settle_sac_in_what_they_name():
     assert lr["sac.learning_rate"] < raw["sac.learning_rate"] and utd["sac.gradient_steps"] == 4
 
 
+def test_the_fixed_entropy_sac_pilot_differs_from_the_raw_sac_in_what_it_names():
+    raw = _flat(load_train_config(CONFIGS / "sac_suite_settle_raw.yaml").model_dump())
+    ent = _flat(load_train_config(CONFIGS / "sac_suite_settle_raw_ent.yaml").model_dump())
+    differing = {k for k in raw.keys() | ent.keys() if raw.get(k) != ent.get(k)}
+    assert differing == {"sac.ent_coef", "train.total_timesteps", "curve.keep", "name"}
+    assert raw["sac.ent_coef"] == "auto" and ent["sac.ent_coef"] == 0.02 and ent["curve.keep"] == "best"
+
+
 def test_the_settle_sac_is_the_fast_sac_with_ppo_settles_fine_error_potential():
     fast = _flat(load_train_config(CONFIGS / "sac_suite_fast.yaml").model_dump())
     settle_cfg = load_train_config(CONFIGS / "sac_suite_settle.yaml")
