@@ -239,6 +239,39 @@ def test_perf_prints_the_fixed_costs_of_a_small_run():
     assert "target: <= 2 s idle" in table
 
 
+def test_perf_small_runs_records_each_figures_median_range_and_share_under_target(tmp_path, monkeypatch):
+    """``perf --small-runs N``: N fresh small runs, each figure's median and range, how many met
+    the target, and the provenance the page quoting it needs; written atomically with --out."""
+    from pipealign.benchmarks.jobs import perf
+
+    walls = iter([4.0, 1.0, 6.0, 2.5, 4.8, 1.9])  # (quick, rebuild) per run
+    monkeypatch.setattr(perf, "small_run_benchmark", lambda root: {
+        "bench_quick_empty_store": {"wall_s": next(walls), "load_1m": 0.4},
+        "report_rebuild": {"wall_s": next(walls), "load_1m": 0.5},
+        "import_bench_job": {"wall_s": 0.7, "load_1m": 0.5}})
+    out = tmp_path / "perf" / "small_runs.json"
+    assert main(["perf", "--small-runs", "3", "--out", str(out)]) == 0
+    record = json.loads(out.read_text())
+    quick, rebuild = record["summary"]["bench_quick_empty_store"], record["summary"]["report_rebuild"]
+    assert (quick["median_s"], quick["min_s"], quick["max_s"]) == (4.8, 4.0, 6.0)
+    assert quick["under_target"] == "2 of 3" and rebuild["under_target"] == "2 of 3"
+    assert record["summary"]["import_bench_job"]["under_target"] is None  # no target set
+    assert len(record["runs"]) == 3 and "git_commit" in record and "numerics" in record
+    assert record["targets"]["report_rebuild"] == "<= 2 s idle"
+    assert not list(out.parent.glob("*.tmp*"))
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["perf", "--small-runs", "0"], "--small-runs: 0: at least 1 run"),
+    (["perf", "--out", "x.json"], "--out: writes the --small-runs record"),
+    (["perf", "--small-runs", "2", "--long"], "--small-runs: times the small runs alone")])
+def test_perf_small_runs_refuses_bad_arguments_in_one_line(argv, says, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert says in err and len(err.splitlines()) == 1 and not (tmp_path / "x.json").exists()
+
+
 def test_a_plot_of_the_same_inputs_is_not_drawn_again_unless_its_png_changed(tmp_path, monkeypatch):
     calls = []
     real = plots.save_png

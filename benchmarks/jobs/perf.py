@@ -287,6 +287,51 @@ def small_run_benchmark(root: Path) -> dict:
     return figures
 
 
+def small_runs(repeats: int) -> dict:
+    """``pipealign perf --small-runs N``: :func:`small_run_benchmark` ``repeats`` times, each in a
+    fresh scratch folder, with every figure's median and range over them and the run's
+    provenance (commit, machine, numerics): the record ``docs/performance.md`` quotes
+    (``results/perf/small_runs.json``). Several runs because this machine's speed drifts by up
+    to twice over a day for the same work; the median is the figure, the range its spread."""
+    from pipealign.benchmarks.running.provenance import provenance
+
+    if repeats < 1:
+        raise ValueError(f"--small-runs: {repeats}: at least 1 run")
+    origin = provenance(["perf", "--small-runs", str(repeats)], torch=False)  # before any run
+    runs = []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory(prefix="pipealign-perf-") as root:
+            runs.append(small_run_benchmark(Path(root)))
+    summary = {}
+    for name in runs[0]:
+        wall = [r[name]["wall_s"] for r in runs]
+        summary[name] = {"median_s": round(float(np.median(wall)), 2), "min_s": min(wall),
+                         "max_s": max(wall), "under_target": _under_target(name, wall)}
+    return {**origin, "runs": runs, "summary": summary,
+            "targets": {name: t for (section, name), t in TARGETS.items() if section == "small_run"}}
+
+
+def _under_target(name: str, wall: list[float]) -> str | None:
+    """How many of the runs met the figure's target ("4 of 5"), None for a figure without one."""
+    target = TARGETS.get(("small_run", name))
+    if target is None:
+        return None
+    limit = float(target.split()[1])
+    return f"{sum(w <= limit for w in wall)} of {len(wall)}"
+
+
+def format_small_runs(record: dict) -> str:
+    """The table ``pipealign perf --small-runs`` prints: each figure's median and range."""
+    loads = ", ".join(str(r["bench_quick_empty_store"]["load_1m"]) for r in record["runs"])
+    lines = [f"{'small run (fresh process each)':<32}{'median s':>10}{'range s':>16}   target",
+             f"{len(record['runs'])} runs, load {loads} at each run's start"]
+    for name, fig in record["summary"].items():
+        target = TARGETS.get(("small_run", name))
+        lines.append(f"{name:<32}{fig['median_s']:>10.2f}{fig['min_s']:>8.2f}-{fig['max_s']:<7.2f}"
+                     + (f"   {target} ({fig['under_target']} under it)" if target else ""))
+    return "\n".join(lines)
+
+
 def workload_benchmark(root: Path) -> dict:
     """Whole jobs timed as a user runs them (together about 17 minutes): ``pipealign bench
     configs/paper.yaml`` from an empty episode store on its 2 workers (report included),

@@ -12,8 +12,28 @@ GROUP = "performance"
 
 def cmd_perf(args) -> int:
     from pipealign.benchmarks.jobs import perf
+    if args.small_runs is not None:
+        return _small_runs(args, perf)
+    if args.out is not None:
+        raise ValueError("--out: writes the --small-runs record; give --small-runs N with it")
     results = perf.run(repeats=args.repeats, long=args.long)
     print(strict_json(results) if args.json else perf.format_table(results) + "\n", end="")
+    return 0
+
+
+def _small_runs(args, perf) -> int:
+    from pathlib import Path
+
+    from pipealign.envs.files import atomic_write
+
+    if args.long:
+        raise ValueError("--small-runs: times the small runs alone; --long times them once among "
+                         "the workloads: give one of the two")
+    record = perf.small_runs(args.small_runs)
+    if args.out is not None:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(Path(args.out), strict_json(record, indent=1) + "\n")
+    print(strict_json(record) if args.json else perf.format_small_runs(record) + "\n", end="")
     return 0
 
 
@@ -21,6 +41,9 @@ def perf_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeats", type=int, default=300, help="timed frames per stage")
     p.add_argument("--long", action="store_true", help="also time paper.yaml and a PPO seed")
+    p.add_argument("--small-runs", type=int, metavar="N", help="time only a small run's fixed costs "
+                   "(issue 41's targets), N times each in a fresh process: median and range")
+    p.add_argument("--out", metavar="FILE", help="with --small-runs: write its record (JSON) here")
 
 
 VERBS = (
