@@ -246,7 +246,7 @@ def test_perf_small_runs_records_each_figures_median_range_and_share_under_targe
 
     walls = iter([4.0, 1.0, 6.0, 2.5, 4.8, 1.9])  # (quick, rebuild) per run
     monkeypatch.setattr(perf, "small_run_benchmark", lambda root: {
-        "bench_quick_empty_store": {"wall_s": next(walls), "load_1m": 0.4},
+        "bench_quick_empty_store": {"wall_s": next(walls), "load_1m": 0.4, "cpu_s": 5.0},
         "report_rebuild": {"wall_s": next(walls), "load_1m": 0.5},
         "import_bench_job": {"wall_s": 0.7, "load_1m": 0.5}})
     out = tmp_path / "perf" / "small_runs.json"
@@ -256,6 +256,7 @@ def test_perf_small_runs_records_each_figures_median_range_and_share_under_targe
     assert (quick["median_s"], quick["min_s"], quick["max_s"]) == (4.8, 4.0, 6.0)
     assert quick["under_target"] == "2 of 3" and rebuild["under_target"] == "2 of 3"
     assert record["summary"]["import_bench_job"]["under_target"] is None  # no target set
+    assert quick["cpu_median_s"] == 5.0 and "cpu_median_s" not in rebuild  # recorded where measured
     assert len(record["runs"]) == 3 and "git_commit" in record and "numerics" in record
     assert record["targets"]["report_rebuild"] == "<= 2 s idle"
     assert not list(out.parent.glob("*.tmp*"))

@@ -248,6 +248,14 @@ def _load_1m() -> float | None:
         return None
 
 
+def _children_cpu_s() -> float:
+    """User and system CPU seconds of this process's waited-for children (and theirs)."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def small_run_benchmark(root: Path) -> dict:
     """The fixed costs of a small run, each beside the 1-minute load average it started at
     (``os.getloadavg``: on a shared machine the figures are the load's as much as the code's):
@@ -269,13 +277,16 @@ def small_run_benchmark(root: Path) -> dict:
                 "import_bench_job": None}
     figures = {}
     for name, argv in commands.items():
-        load, t0 = _load_1m(), time.perf_counter()
+        load, t0, cpu0 = _load_1m(), time.perf_counter(), _children_cpu_s()
         command = ([sys.executable, "-m", "pipealign.cli", *argv] if argv else
                    [sys.executable, "-c", "import pipealign.benchmarks.jobs.bench"])
         done = subprocess.run(command, cwd=repo, stdout=subprocess.DEVNULL)
         if done.returncode:  # its own message is on stderr above
             raise ValueError(f"--long: `{' '.join(command[2:5])}` failed (exit {done.returncode})")
-        figures[name] = {"wall_s": round(time.perf_counter() - t0, 2), "load_1m": load}
+        # CPU seconds beside the wall time: the same work taking twice the CPU time is the
+        # machine's slow spell, not the code's (docs/performance.md, Small runs).
+        figures[name] = {"wall_s": round(time.perf_counter() - t0, 2), "load_1m": load,
+                         "cpu_s": round(_children_cpu_s() - cpu0, 2)}
     cfg = load_bench_config(repo / "configs/quick.yaml")
     for name, where in (("bounds_solved", None), ("bounds_from_store", store)):
         load, t0 = _load_1m(), time.perf_counter()
@@ -307,6 +318,10 @@ def small_runs(repeats: int) -> dict:
         wall = [r[name]["wall_s"] for r in runs]
         summary[name] = {"median_s": round(float(np.median(wall)), 2), "min_s": min(wall),
                          "max_s": max(wall), "under_target": _under_target(name, wall)}
+        cpu = [r[name]["cpu_s"] for r in runs if "cpu_s" in r[name]]
+        if cpu:  # a command's own CPU time (the phases timed in this process have none)
+            summary[name] |= {"cpu_median_s": round(float(np.median(cpu)), 2), "cpu_min_s": min(cpu),
+                              "cpu_max_s": max(cpu)}
     return {**origin, "runs": runs, "summary": summary,
             "targets": {name: t for (section, name), t in TARGETS.items() if section == "small_run"}}
 
@@ -327,8 +342,10 @@ def format_small_runs(record: dict) -> str:
              f"{len(record['runs'])} runs, load {loads} at each run's start"]
     for name, fig in record["summary"].items():
         target = TARGETS.get(("small_run", name))
+        cpu = (f"  CPU {fig['cpu_median_s']:.2f} s ({fig['cpu_min_s']:.2f}-{fig['cpu_max_s']:.2f})"
+               if "cpu_median_s" in fig else "")
         lines.append(f"{name:<32}{fig['median_s']:>10.2f}{fig['min_s']:>8.2f}-{fig['max_s']:<7.2f}"
-                     + (f"   {target} ({fig['under_target']} under it)" if target else ""))
+                     + (f"   {target} ({fig['under_target']} under it)" if target else "") + cpu)
     return "\n".join(lines)
 
 
