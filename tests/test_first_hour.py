@@ -239,7 +239,8 @@ def test_perf_prints_the_fixed_costs_of_a_small_run():
     assert "target: <= 2 s idle" in table
 
 
-def test_perf_small_runs_records_each_figures_median_range_and_share_under_target(tmp_path, monkeypatch):
+def test_perf_small_runs_records_each_figures_median_range_and_share_under_target(tmp_path, monkeypatch,
+                                                                                capsys):
     """``perf --small-runs N``: N fresh small runs, each figure's median and range, how many met
     the target, and the provenance the page quoting it needs; written atomically with --out."""
     from pipealign.benchmarks.jobs import perf
@@ -249,8 +250,13 @@ def test_perf_small_runs_records_each_figures_median_range_and_share_under_targe
         "bench_quick_empty_store": {"wall_s": next(walls), "load_1m": 0.4, "cpu_s": 5.0},
         "report_rebuild": {"wall_s": next(walls), "load_1m": 0.5},
         "import_bench_job": {"wall_s": 0.7, "load_1m": 0.5}})
+    cold = []
+    monkeypatch.setattr(perf, "_first_run", lambda root: cold.append(root) or {
+        "bench_quick_empty_numba_cache": {"wall_s": 28.0, "load_1m": 0.4, "cpu_s": 27.0}})
     out = tmp_path / "perf" / "small_runs.json"
     assert main(["perf", "--small-runs", "3", "--out", str(out)]) == 0
+    assert len(cold) == 1  # the first run with numba's cache empty: once, not per repeat
+    assert "every kernel compiled" in capsys.readouterr().out
     record = json.loads(out.read_text())
     quick, rebuild = record["summary"]["bench_quick_empty_store"], record["summary"]["report_rebuild"]
     assert (quick["median_s"], quick["min_s"], quick["max_s"]) == (4.8, 4.0, 6.0)
@@ -259,6 +265,7 @@ def test_perf_small_runs_records_each_figures_median_range_and_share_under_targe
     assert quick["cpu_median_s"] == 5.0 and "cpu_median_s" not in rebuild  # recorded where measured
     assert len(record["runs"]) == 3 and "git_commit" in record and "numerics" in record
     assert record["targets"]["report_rebuild"] == "<= 2 s idle"
+    assert record["first_run"]["bench_quick_empty_numba_cache"]["wall_s"] == 28.0
     assert not list(out.parent.glob("*.tmp*"))
 
 

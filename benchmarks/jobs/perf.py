@@ -313,6 +313,8 @@ def small_runs(repeats: int) -> dict:
     for _ in range(repeats):
         with tempfile.TemporaryDirectory(prefix="pipealign-perf-") as root:
             runs.append(small_run_benchmark(Path(root)))
+    with tempfile.TemporaryDirectory(prefix="pipealign-perf-") as root:
+        first = _first_run(Path(root))
     summary = {}
     for name in runs[0]:
         wall = [r[name]["wall_s"] for r in runs]
@@ -322,8 +324,23 @@ def small_runs(repeats: int) -> dict:
         if cpu:  # a command's own CPU time (the phases timed in this process have none)
             summary[name] |= {"cpu_median_s": round(float(np.median(cpu)), 2), "cpu_min_s": min(cpu),
                               "cpu_max_s": max(cpu)}
-    return {**origin, "runs": runs, "summary": summary,
+    return {**origin, "runs": runs, "summary": summary, "first_run": first,
             "targets": {name: t for (section, name), t in TARGETS.items() if section == "small_run"}}
+
+
+def _first_run(root: Path) -> dict:
+    """``pipealign bench configs/quick.yaml`` as a fresh install's first run meets it: numba's
+    cache empty (``NUMBA_CACHE_DIR`` a new folder), so every kernel it calls is compiled."""
+    repo = Path(__file__).resolve().parents[2]
+    argv = [sys.executable, "-m", "pipealign.cli", "bench", str(repo / "configs/quick.yaml"),
+            "--store", str(root / "store"), "--out", str(root / "quick"), "--no-progress"]
+    load, t0, cpu0 = _load_1m(), time.perf_counter(), _children_cpu_s()
+    done = subprocess.run(argv, cwd=repo, stdout=subprocess.DEVNULL,
+                          env={**os.environ, "NUMBA_CACHE_DIR": str(root / "numba")})
+    if done.returncode:
+        raise ValueError(f"--small-runs: the first run (numba's cache empty) failed (exit {done.returncode})")
+    return {"bench_quick_empty_numba_cache": {"wall_s": round(time.perf_counter() - t0, 2),
+                                              "load_1m": load, "cpu_s": round(_children_cpu_s() - cpu0, 2)}}
 
 
 def _under_target(name: str, wall: list[float]) -> str | None:
@@ -346,6 +363,9 @@ def format_small_runs(record: dict) -> str:
                if "cpu_median_s" in fig else "")
         lines.append(f"{name:<32}{fig['median_s']:>10.2f}{fig['min_s']:>8.2f}-{fig['max_s']:<7.2f}"
                      + (f"   {target} ({fig['under_target']} under it)" if target else "") + cpu)
+    for name, fig in record.get("first_run", {}).items():
+        lines.append(f"{name:<32}{fig['wall_s']:>10.2f}{'(once)':>16}   a fresh install's first run, "
+                     f"every kernel compiled  CPU {fig['cpu_s']:.2f} s")
     return "\n".join(lines)
 
 

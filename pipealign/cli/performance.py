@@ -42,7 +42,8 @@ def perf_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=int, default=300, help="timed frames per stage")
     p.add_argument("--long", action="store_true", help="also time paper.yaml and a PPO seed")
     p.add_argument("--small-runs", type=int, metavar="N", help="time only a small run's fixed costs "
-                   "(issue 41's targets), N times each in a fresh process: median and range")
+                   "(issue 41's targets), N times each in a fresh process: median and range; then once "
+                   "with numba's cache empty, as a fresh install's first run")
     p.add_argument("--out", metavar="FILE", help="with --small-runs: write its record (JSON) here")
 
 
