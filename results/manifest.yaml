@@ -1087,3 +1087,19 @@ artefacts:
   out: none
   why_not_checked: 'a page ranking the controllers across the results folders, built from their aggregate.csv
     files (every bench into results/ rebuilds it): the folders are what is checked'
+- name: perf-small_runs
+  path: results/perf/small_runs.json
+  command:
+  - perf
+  - --small-runs
+  - '7'
+  inputs:
+  - configs/quick.yaml
+  - configs/parts/env_lunette.yaml
+  provenance:
+  - results/perf/small_runs.json
+  check: none
+  why_not_checked: 'wall and CPU times are the machine''s and its hour''s, not the code''s alone (this
+    machine''s speed drifts by up to twice for the same work): nothing to compare within a tolerance;
+    the record keeps every run, its load and its CPU time, and `--stale` measures again (about 1.5 minutes)'
+  out: file
