@@ -1103,3 +1103,31 @@ artefacts:
     machine''s speed drifts by up to twice for the same work): nothing to compare within a tolerance;
     the record keeps every run, its load and its CPU time, and `--stale` measures again (about 1.5 minutes)'
   out: file
+- name: models-sac_suite_settle_raw_ent
+  path: results/models/sac_suite_settle_raw_ent
+  command:
+  - train
+  - configs/sac_suite_settle_raw_ent.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  inputs:
+  - configs/sac_suite_settle_raw_ent.yaml
+  - configs/sac_suite_settle_raw.yaml
+  - configs/sac_suite_settle.yaml
+  - configs/sac_suite_fast.yaml
+  - configs/sac_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/sac_suite.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/sac_suite_settle_raw_ent/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; two pilot seeds on no benchmark, committed for their learning curves alone (no
+    model.zip), and `--stale` retrains (about 7 minutes with the two seeds sharing the 2 cores)'
