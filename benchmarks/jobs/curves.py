@@ -109,7 +109,8 @@ class _CurveCallback(BaseCallback):
         self.curve, self.out = curve, out
         self.next_at, self.t0 = curve.every, time.perf_counter()
 
-    def _point(self) -> float:
+    def point(self) -> float:
+        """Score the model now: a point of the curve (and, with keep: best, maybe the kept one)."""
         steps, curve = int(self.num_timesteps), self.curve
         folder = self.out / "curve_models" / f"step{steps}"
         try:
@@ -136,7 +137,7 @@ class _CurveCallback(BaseCallback):
         if self.num_timesteps < self.next_at or self.num_timesteps >= self.model._total_timesteps:
             return True
         self.next_at += self.curve.every
-        value = self._point()
+        value = self.point()
         trial = self.curve.trial
         if trial is not None:
             trial.report(value, len(self.curve.points))
@@ -148,7 +149,7 @@ class _CurveCallback(BaseCallback):
     def _on_training_end(self) -> None:
         if not self.curve.pruned and (not self.curve.points
                                 or self.curve.points[-1]["env_steps"] != self.num_timesteps):
-            self._point()
+            self.point()
 
 
 def write_curve(out: Path, points: list[dict]) -> None:

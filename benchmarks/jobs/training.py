@@ -242,16 +242,18 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
                      eval_freq=max(cfg.train.eval_freq // n, 1), log_path=str(out / "eval"),
                      deterministic=True, verbose=0),
     ]
-    if curve is not None:
-        callbacks.append(curve.callback(out))
+    curve_points = curve.callback(out) if curve is not None else None
+    if curve_points is not None:
+        callbacks.append(curve_points)
     atomic_write(out / "config.json", strict_json(cfg.model_dump(mode="json"), indent=1))
     t0 = time.perf_counter()
+    imitation = _imitate(cfg, model, seed, curve_points) if cfg.imitation is not None else None
     start_steps = model.num_timesteps
     model.learn(cfg.train.total_timesteps - start_steps if resume else cfg.train.total_timesteps,
                 callback=CallbackList(callbacks + list(extra_callbacks)), progress_bar=progress,
-                reset_num_timesteps=resume is None)
+                reset_num_timesteps=resume is None and imitation is None)
     wall = time.perf_counter() - t0
-    steps = model.num_timesteps - start_steps
+    steps = model.num_timesteps - (start_steps if imitation is None else 0)
     kept = curve.best if curve is not None else None  # curve.keep: best's point; the last beside it
     model.save(out / ("model_last.zip" if kept else "model.zip"))
     save_normalisation(venv, out / ("vecnormalize_last.npz" if kept else "vecnormalize.npz"))
@@ -266,6 +268,8 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
               "curve_scoring_s": round(scoring, 1), "training_time_s": round(wall - scoring, 1),
               "env_steps": int(steps), "steps_per_s": round(steps / max(wall - scoring, 1e-9), 1),
               "total_timesteps": int(model.num_timesteps), **origin}
+    if imitation is not None:  # its env steps are the run's too: the budget counts them
+        record["imitation"] = imitation
     if cfg.algorithm == "sac" and cfg.sac_.squashing != "signed-square":
         record["squashing"] = cfg.sac_.squashing  # the model's policy_kwargs have it too
     if curve is not None and curve.points:
@@ -278,6 +282,21 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
                           "score": round(kept["score"], 6)}
     atomic_write(out / "run.json", strict_json(record, indent=1))
     plot_training_curve(out)
+    return record
+
+
+def _imitate(cfg: TrainConfig, model, seed: int, curve_points) -> dict:
+    """The warm start by imitation (``imitation.py``) before the RL: the model's step count
+    starts past the imitation's env steps, and the learning curve's first point scores the
+    imitated policy (a ``curve.keep: best`` run may keep it, if the RL after does not beat it)."""
+    from pipealign.benchmarks.jobs.imitation import imitate
+
+    record = imitate(cfg, model, seed)
+    model.num_timesteps = record["env_steps"]
+    if curve_points is not None:
+        curve_points.init_callback(model)
+        curve_points.num_timesteps = model.num_timesteps
+        curve_points.point()
     return record
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_serializer, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_serializer, model_validator
 
 from pipealign.benchmarks.spec.config import load_validated
 from pipealign.controllers.residual import ResidualSpec
@@ -175,6 +175,41 @@ class TrainRunSpec(_Strict):
         return None if self.resume_from is None else Path(self.resume_from.format(seed=seed))
 
 
+class ImitationSpec(_Strict):
+    """Imitation of a classical teacher before the RL (``benchmarks/jobs/imitation.py``): DAgger
+    (Ross, Gordon & Bagnell 2011) on the recipe's own training envs, the teacher relabelling the
+    states the learner visits. The first iteration's rollouts are the teacher's; every later
+    one's are the learner's. Each iteration then fits the policy's mean action to the teacher's
+    on every state gathered so far (squared error)."""
+
+    teacher: str = Field(description="a registered classical controller (not learned, not an "
+                         "oracle): what the policy imitates")
+    params: dict = Field({}, description="its config (``tuned`` lays a pipealign tune output's "
+                         "params here)")
+    tuned: str | None = Field(None, description="the pipealign tune output the params came from")
+    iterations: int = Field(8, ge=1, le=100, description="DAgger's iterations: the first rolls "
+                            "out the teacher, the rest the learner")
+    steps: int = Field(300, ge=1, description="steps of the batched env per iteration (each "
+                       "n_envs env steps)")
+    epochs: int = Field(6, ge=1, le=1000, description="passes over the gathered states per iteration")
+    batch_size: int = Field(2048, ge=8)
+    learning_rate: float = Field(1e-3, gt=0)
+
+    @field_validator("teacher")
+    @classmethod
+    def _classical(cls, name: str) -> str:
+        from pydantic import ValidationError
+
+        try:  # the residual's law's test: registered, classical, reading observations only
+            return ResidualSpec(controller=name).controller
+        except ValidationError as exc:
+            raise ValueError(exc.errors()[0]["msg"].removeprefix("Value error, ")) from None
+
+    def as_law(self) -> ResidualSpec:
+        """The teacher as the batched env runs a law per row (``sb3_vec.BatchedPolicyVecEnv``)."""
+        return ResidualSpec(controller=self.teacher, params=self.params, bound=1.0, tuned=self.tuned)
+
+
 class TrainConfig(_Strict):
     """A training run of a learned baseline (``pipealign train``)."""
 
@@ -195,6 +230,8 @@ class TrainConfig(_Strict):
     tuned: str | None = Field(None, description="a pipealign tune output whose params it trains with")
     residual: ResidualSpec | None = Field(None, description="a residual policy: the classical law "
                                           "whose command the action corrects (controllers/residual.py)")
+    imitation: ImitationSpec | None = Field(None, description="imitation of a classical teacher "
+                                            "before the RL (DAgger): a policy warm-started by it")
 
     @model_validator(mode="after")
     def _one_algorithm(self):
@@ -214,10 +251,27 @@ class TrainConfig(_Strict):
         if self.train.resume_from is not None and self.curve is not None and self.curve.keep == "best":
             raise ValueError("train.resume_from: curve.keep: best chooses among the whole run's "
                              "points, which a resumed run did not score")
+        if self.imitation is not None and (self.algorithm != "ppo" or self.residual is not None):
+            raise ValueError("imitation: a pure PPO policy's warm start (algorithm ppo, no residual); "
+                             f"algorithm is {self.algorithm!r}"
+                             + (" with a residual" if self.residual is not None else ""))
+        if self.imitation is not None and self.train.vec_env != "batched":
+            raise ValueError("imitation: the teacher runs in the batched training env; set "
+                             f"train.vec_env: batched (got {self.train.vec_env!r})")
+        if self.imitation is not None and self.train.resume_from is not None:
+            raise ValueError("imitation: a run that goes on from a model (train.resume_from) "
+                             "imitates nothing; drop one of the two")
         if self.randomisation.families and self.train.vec_env != "batched":
             raise ValueError("randomisation.families: each family's env is built by the batched "
                              f"training env; set train.vec_env: batched (got {self.train.vec_env!r})")
         return self
+
+    @model_serializer(mode="wrap")
+    def _record_as_before(self, handler):
+        doc = handler(self)
+        if self.imitation is None:  # a recipe without it dumps as before the key existed
+            doc.pop("imitation", None)
+        return doc
 
     @property
     def controller(self) -> str:
@@ -242,7 +296,8 @@ def load_train_config(path: str | Path, overrides: list[str] = ()) -> TrainConfi
     a ``tuned`` file's ``params`` (a ``pipealign tune`` output) laid over the recipe."""
     cfg = load_validated(TrainConfig, path, overrides)
     cfg = with_tuned(cfg, Path(path)) if cfg.tuned else cfg
-    return with_residual_law(cfg, Path(path)) if cfg.residual and cfg.residual.tuned else cfg
+    cfg = with_residual_law(cfg, Path(path)) if cfg.residual and cfg.residual.tuned else cfg
+    return with_teacher_params(cfg, Path(path)) if cfg.imitation and cfg.imitation.tuned else cfg
 
 
 def _tuned_file(name: str, path: Path) -> Path:
@@ -253,26 +308,42 @@ def _tuned_file(name: str, path: Path) -> Path:
 def with_residual_law(cfg: TrainConfig, path: Path) -> TrainConfig:
     """``residual.tuned``'s params (a classical ``pipealign tune`` output of ``residual.controller``)
     under the recipe's own ``residual.params``."""
+    r = cfg.residual
+    params = _tuned_law_params("residual", r.controller, r.tuned, r.params, path)
+    return cfg.model_copy(update={"residual": r.model_copy(update={"params": params})})
+
+
+def with_teacher_params(cfg: TrainConfig, path: Path) -> TrainConfig:
+    """``imitation.tuned``'s params (a ``pipealign tune`` output of ``imitation.teacher``) under
+    the recipe's own ``imitation.params``."""
+    m = cfg.imitation
+    params = _tuned_law_params("imitation", m.teacher, m.tuned, m.params, path, "teacher")
+    return cfg.model_copy(update={"imitation": m.model_copy(update={"params": params})})
+
+
+def _tuned_law_params(section: str, controller: str, tuned: str, own: dict, path: Path,
+                      role: str = "controller") -> dict:
+    """A classical ``pipealign tune`` output's params for ``controller``, the recipe's ``own`` on
+    top, validated; ValueError naming ``section``.tuned."""
     import yaml
 
-    r = cfg.residual
     try:
-        doc = yaml.safe_load(_tuned_file(r.tuned, path).read_text())
+        doc = yaml.safe_load(_tuned_file(tuned, path).read_text())
     except OSError:
-        raise ValueError(f"residual.tuned: {r.tuned} not found") from None
+        raise ValueError(f"{section}.tuned: {tuned} not found") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("params"), dict):
-        raise ValueError(f"residual.tuned: {r.tuned} is not a pipealign tune output (no params)")
-    if doc.get("controller") != r.controller:
-        raise ValueError(f"residual.tuned: {r.tuned} tuned {doc.get('controller')!r}, and "
-                         f"residual.controller is {r.controller!r}")
-    params = {**doc["params"], **r.params}
+        raise ValueError(f"{section}.tuned: {tuned} is not a pipealign tune output (no params)")
+    if doc.get("controller") != controller:
+        raise ValueError(f"{section}.tuned: {tuned} tuned {doc.get('controller')!r}, and "
+                         f"{section}.{role} is {controller!r}")
+    params = {**doc["params"], **own}
     try:
         from pipealign.controllers import controller_config
 
-        controller_config(r.controller, params)
+        controller_config(controller, params)
     except ValueError as exc:
-        raise ValueError(f"residual.tuned: {r.tuned}'s params: {exc}") from None
-    return cfg.model_copy(update={"residual": r.model_copy(update={"params": params})})
+        raise ValueError(f"{section}.tuned: {tuned}'s params: {exc}") from None
+    return params
 
 
 def with_tuned(cfg: TrainConfig, path: Path) -> TrainConfig:
