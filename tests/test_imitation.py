@@ -54,7 +54,7 @@ def test_dagger_fits_the_policy_to_the_teacher_on_the_states_it_visits_itself():
     cfg = dagger_config()
     model, _ = build_model(cfg, training_envs(cfg), seed=0)
     # The teacher's actions on states the untrained policy does not choose between.
-    env = training_envs(cfg.model_copy(update={"residual": cfg.imitation.as_law()})).venv
+    env = training_envs(imitation.teacher_config(cfg)).venv
     obs = env.reset()
     xs, ys = [], []
     for _ in range(30):
@@ -64,14 +64,15 @@ def test_dagger_fits_the_policy_to_the_teacher_on_the_states_it_visits_itself():
     x, y = np.concatenate(xs), np.concatenate(ys)
     before = _gap(model.policy, x, y)
     critic = model.policy.value_net.weight.detach().clone()
-    record = imitation.imitate(cfg, model, seed=0)
+    record = imitation.imitate(cfg, model, 0, training_envs(imitation.teacher_config(cfg)))
     assert [i["states"] for i in record["iterations"]] == [160, 320, 480]
     assert [i["rolled_out_by"] for i in record["iterations"]] == ["teacher", "policy", "policy"]
     assert record["env_steps"] == 3 * 40 * 4 and record["teacher"] == "pid_pbvs"
     assert _gap(model.policy, x, y) < 0.2 * before  # it learned the teacher's law
     torch.testing.assert_close(model.policy.value_net.weight, critic)  # the critic left for the RL
     again, _ = build_model(cfg, training_envs(cfg), seed=0)
-    imitation.imitate(cfg, again, seed=0)  # the same seed: the same policy, to the bit
+    # the same seed: the same policy, to the bit
+    imitation.imitate(cfg, again, 0, training_envs(imitation.teacher_config(cfg)))
     for a, b in zip(model.policy.parameters(), again.policy.parameters(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
 

@@ -49,13 +49,17 @@ def follow(law, executed: np.ndarray) -> None:
         law.u_prev = np.array(executed, np.float64)
 
 
-def imitate(cfg: TrainConfig, model, seed: int) -> dict:
-    """Fit ``model``'s policy (a PPO of ``cfg``) to ``cfg.imitation``'s teacher by DAgger; the
-    record of what it ran (env steps, states, the fit's last loss per iteration, seconds)."""
-    from pipealign.benchmarks.jobs.training import training_envs
+def teacher_config(cfg: TrainConfig) -> TrainConfig:
+    """``cfg`` with its teacher as a residual's law: its training envs (``training_envs``) run
+    the teacher beside every sub-env, the env the DAgger rolls out in."""
+    return cfg.model_copy(update={"residual": cfg.imitation.as_law()})
 
+
+def imitate(cfg: TrainConfig, model, seed: int, env) -> dict:
+    """Fit ``model``'s policy (a PPO of ``cfg``) to ``cfg.imitation``'s teacher by DAgger in
+    ``env`` (the training envs of :func:`teacher_config`; closed here); the record of what it
+    ran (env steps, states, the fit's last loss per iteration, seconds)."""
     spec = cfg.imitation
-    env = training_envs(cfg.model_copy(update={"residual": spec.as_law()}))
     venv = env.venv  # under SB3's VecMonitor: the batched env, or its families side by side
     parts = _rows(venv)
     limit = np.concatenate([np.full((p.num_envs, 1), p.speed_limit) for p in parts])

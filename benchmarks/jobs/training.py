@@ -289,9 +289,9 @@ def _imitate(cfg: TrainConfig, model, seed: int, curve_points) -> dict:
     """The warm start by imitation (``imitation.py``) before the RL: the model's step count
     starts past the imitation's env steps, and the learning curve's first point scores the
     imitated policy (a ``curve.keep: best`` run may keep it, if the RL after does not beat it)."""
-    from pipealign.benchmarks.jobs.imitation import imitate
+    from pipealign.benchmarks.jobs.imitation import imitate, teacher_config
 
-    record = imitate(cfg, model, seed)
+    record = imitate(cfg, model, seed, training_envs(teacher_config(cfg)))
     model.num_timesteps = record["env_steps"]
     if curve_points is not None:
         curve_points.init_callback(model)
