@@ -64,7 +64,9 @@ def test_dagger_fits_the_policy_to_the_teacher_on_the_states_it_visits_itself():
     x, y = np.concatenate(xs), np.concatenate(ys)
     before = _gap(model.policy, x, y)
     critic = model.policy.value_net.weight.detach().clone()
-    record = imitation.imitate(cfg, model, 0, training_envs(imitation.teacher_config(cfg)))
+    lines = []
+    record = imitation.imitate(cfg, model, 0, training_envs(imitation.teacher_config(cfg)), lines.append)
+    assert len(lines) == 3 and lines[-1].startswith("imitation: iteration 3 of 3, 480 states")
     assert [i["states"] for i in record["iterations"]] == [160, 320, 480]
     assert [i["rolled_out_by"] for i in record["iterations"]] == ["teacher", "policy", "policy"]
     assert record["env_steps"] == 3 * 40 * 4 and record["teacher"] == "pid_pbvs"

@@ -55,10 +55,11 @@ def teacher_config(cfg: TrainConfig) -> TrainConfig:
     return cfg.model_copy(update={"residual": cfg.imitation.as_law()})
 
 
-def imitate(cfg: TrainConfig, model, seed: int, env) -> dict:
+def imitate(cfg: TrainConfig, model, seed: int, env, say=None) -> dict:
     """Fit ``model``'s policy (a PPO of ``cfg``) to ``cfg.imitation``'s teacher by DAgger in
     ``env`` (the training envs of :func:`teacher_config`; closed here); the record of what it
-    ran (env steps, states, the fit's last loss per iteration, seconds)."""
+    ran (env steps, states, the fit's last loss per iteration, seconds). ``say``: a line per
+    iteration (minutes each on 2 cores), for a run that shows its progress."""
     spec = cfg.imitation
     venv = env.venv  # under SB3's VecMonitor: the batched env, or its families side by side
     parts = _rows(venv)
@@ -110,6 +111,9 @@ def imitate(cfg: TrainConfig, model, seed: int, env) -> dict:
             loss = total / len(x)
         record["iterations"].append({"states": int(len(x)), "loss": round(loss, 6),
                                      "rolled_out_by": "teacher" if it == 0 else "policy"})
+        if say is not None:
+            say(f"imitation: iteration {it + 1} of {spec.iterations}, {len(x):,} states, "
+                f"loss {loss:.5f}, {time.perf_counter() - t0:.0f} s")
     env.close()
     record |= {"teacher": spec.teacher, "env_steps": int(spec.iterations * spec.steps * venv.num_envs),
                "wall_time_s": round(time.perf_counter() - t0, 1)}

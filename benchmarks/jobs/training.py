@@ -247,7 +247,8 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
         callbacks.append(curve_points)
     atomic_write(out / "config.json", strict_json(cfg.model_dump(mode="json"), indent=1))
     t0 = time.perf_counter()
-    imitation = _imitate(cfg, model, seed, curve_points) if cfg.imitation is not None else None
+    imitation = (_imitate(cfg, model, seed, curve_points, progress) if cfg.imitation is not None
+                 else None)
     start_steps = model.num_timesteps
     model.learn(cfg.train.total_timesteps - start_steps if resume else cfg.train.total_timesteps,
                 callback=CallbackList(callbacks + list(extra_callbacks)), progress_bar=progress,
@@ -285,13 +286,13 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
     return record
 
 
-def _imitate(cfg: TrainConfig, model, seed: int, curve_points) -> dict:
+def _imitate(cfg: TrainConfig, model, seed: int, curve_points, progress: bool) -> dict:
     """The warm start by imitation (``imitation.py``) before the RL: the model's step count
     starts past the imitation's env steps, and the learning curve's first point scores the
     imitated policy (a ``curve.keep: best`` run may keep it, if the RL after does not beat it)."""
     from pipealign.benchmarks.jobs.imitation import imitate, teacher_config
 
-    record = imitate(cfg, model, seed, training_envs(teacher_config(cfg)))
+    record = imitate(cfg, model, seed, training_envs(teacher_config(cfg)), print if progress else None)
     model.num_timesteps = record["env_steps"]
     if curve_points is not None:
         curve_points.init_callback(model)
