@@ -1131,3 +1131,33 @@ artefacts:
   why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
     the same seed; two pilot seeds on no benchmark, committed for their learning curves alone (no
     model.zip), and `--stale` retrains (about 7 minutes with the two seeds sharing the 2 cores)'
+- name: models-ppo_suite_dagger_mpc
+  path: results/models/ppo_suite_dagger_mpc
+  command:
+  - train
+  - configs/ppo_suite_dagger_mpc.yaml
+  - --seed
+  - '0'
+  - --seed
+  - '1'
+  inputs:
+  - configs/ppo_suite_dagger_mpc.yaml
+  - configs/tuned/suite/mpc.yaml
+  - configs/ppo_suite_settle_8m_noent.yaml
+  - configs/ppo_suite_settle_8m.yaml
+  - configs/ppo_suite_settle.yaml
+  - configs/ppo_suite_fast.yaml
+  - configs/ppo_suite_v2.yaml
+  - configs/parts/suite_training.yaml
+  - configs/ppo_suite.yaml
+  - configs/ppo.yaml
+  - configs/parts/env_lunette.yaml
+  - configs/tune_suite.yaml
+  - configs/suite.yaml
+  provenance:
+  - results/models/ppo_suite_dagger_mpc/seed*/run.json
+  check: none
+  why_not_checked: 'training is chaotic in the last bit: another BLAS or CPU trains another policy from
+    the same seed; two pilot seeds on no benchmark yet, committed for their curves and models, and
+    `--stale` retrains (about 21-23 minutes a seed with two seeds sharing the 2 cores, 17-19 of them
+    the imitation)'

@@ -8,8 +8,8 @@ the tuned MPC say) runs beside every sub-env as a residual's law does (one contr
 teacher says what it would have commanded on each state the policy reached. After each
 iteration the policy's mean action is fitted (squared error) to the teacher's on every state
 gathered so far. Cloning the teacher's own rollouts alone fails here: a policy that sees its
-previous command learns to repeat it, and on its own states it stalls (the first pilot's
-policy stopped 11-150 mm off).
+previous command learns to repeat it, and on its own states it stalled tens of millimetres off
+the axis (docs/training.md).
 
 The teacher's command is mapped into the policy's action space through the signed square's
 inverse (``ppo_features.command_of_action``), so the fitted policy commands what the teacher
