@@ -243,15 +243,15 @@ def test_perf_small_runs_records_each_figures_median_range_and_share_under_targe
                                                                                 capsys):
     """``perf --small-runs N``: N fresh small runs, each figure's median and range, how many met
     the target, and the provenance the page quoting it needs; written atomically with --out."""
-    from pipealign.benchmarks.jobs import perf
+    from pipealign.benchmarks.jobs import small_runs
 
     walls = iter([4.0, 1.0, 6.0, 2.5, 4.8, 1.9])  # (quick, rebuild) per run
-    monkeypatch.setattr(perf, "small_run_benchmark", lambda root: {
+    monkeypatch.setattr(small_runs, "small_run_benchmark", lambda root, flag: {
         "bench_quick_empty_store": {"wall_s": next(walls), "load_1m": 0.4, "cpu_s": 5.0},
         "report_rebuild": {"wall_s": next(walls), "load_1m": 0.5},
         "import_bench_job": {"wall_s": 0.7, "load_1m": 0.5}})
     cold = []
-    monkeypatch.setattr(perf, "_first_run", lambda root: cold.append(root) or {
+    monkeypatch.setattr(small_runs, "first_run", lambda root: cold.append(root) or {
         "bench_quick_empty_numba_cache": {"wall_s": 28.0, "load_1m": 0.4, "cpu_s": 27.0}})
     out = tmp_path / "perf" / "small_runs.json"
     assert main(["perf", "--small-runs", "3", "--out", str(out)]) == 0
@@ -272,7 +272,8 @@ def test_perf_small_runs_records_each_figures_median_range_and_share_under_targe
 @pytest.mark.parametrize("argv, says", [
     (["perf", "--small-runs", "0"], "--small-runs: 0: at least 1 run"),
     (["perf", "--out", "x.json"], "--out: writes the --small-runs record"),
-    (["perf", "--small-runs", "2", "--long"], "--small-runs: times the small runs alone")])
+    (["perf", "--small-runs", "2", "--long"], "--small-runs: times the small runs alone"),
+    (["perf", "--small-runs", "2", "--out", "."], "--out: . is a folder")])
 def test_perf_small_runs_refuses_bad_arguments_in_one_line(argv, says, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2

@@ -44,6 +44,23 @@ def test_a_teacher_that_estimates_on_its_own_command_is_told_the_one_that_ran():
     assert not hasattr(pid, "u_prev")
 
 
+def test_a_rollout_runs_the_command_it_chose_even_against_the_teachers():
+    """DAgger's rollouts are the policy's own: a command opposite to the teacher's, a whole
+    speed limit from it or more, runs as it is (not law + a bounded correction)."""
+    cfg = dagger_config()
+    env = training_envs(imitation.teacher_config(cfg)).venv
+    env.reset()
+    for _ in range(3):
+        env.step(np.zeros((4, 2)))
+    law = env.law_commands.copy()
+    chosen = -np.sign(law) * env.speed_limit  # the far side of the box from the teacher
+    chosen[law == 0] = env.speed_limit
+    env.command_async(chosen * 1.5)  # past the limit: clipped to it
+    obs, *_ = env.step_wait()
+    np.testing.assert_allclose(obs[:, 4:6] * env.speed_limit, chosen, atol=1e-4)
+    env.close()
+
+
 def _gap(policy, x, y) -> float:
     with torch.no_grad():
         a = deterministic_action(policy, torch.from_numpy(x)).numpy()
@@ -82,6 +99,8 @@ def test_dagger_fits_the_policy_to_the_teacher_on_the_states_it_visits_itself():
 def test_a_training_run_counts_the_imitations_env_steps_and_records_it(tmp_path):
     cfg = dagger_config(iterations=1, steps=16, epochs=1)
     rec = train(cfg, tmp_path / "seed0", seed=0, progress=False)
+    with pytest.raises(ValueError, match="--resume: a checkpoint of an imitation recipe"):
+        train(cfg, tmp_path / "again", seed=0, resume=tmp_path / "seed0" / "model.zip", progress=False)
     run = json.loads((tmp_path / "seed0" / "run.json").read_text())
     assert run["imitation"]["env_steps"] == 16 * 4 and run["imitation"]["teacher"] == "pid_pbvs"
     assert rec["total_timesteps"] >= 16 * 4 + 256  # the imitation's steps, then the RL's
@@ -92,8 +111,10 @@ def test_a_training_run_counts_the_imitations_env_steps_and_records_it(tmp_path)
     ({"algorithm": "sac", "ppo": None, "sac": {}}, "imitation: a pure PPO policy's warm start"),
     ({"residual": {"controller": "pid_pbvs"}}, "with a residual"),
     ({"train": {"vec_env": "dummy"}}, "imitation: the teacher runs in the batched training env"),
-    ({"imitation": {"teacher": "ppo"}}, "teacher"),
-    ({"imitation": {"teacher": "time_optimal_oracle"}}, "teacher"),
+    ({"imitation": {"teacher": "ppo"}}, "'ppo': a teacher is a classical controller that reads observations"),
+    ({"imitation": {"teacher": "time_optimal_oracle"}}, "a teacher is a classical controller"),
+    ({"imitation": {"teacher": "no_such_law"}}, "'no_such_law' is not a registered controller"),
+    ({"ppo": {"lr_schedule": "linear"}}, "a decaying ppo.lr_schedule"),
     ({"imitation": {"teacher": "mpc", "iterations": 0}}, "imitation.iterations"),
 ])
 def test_an_imitation_the_recipe_cannot_run_is_refused_naming_the_field(change, says, tmp_path):

@@ -55,6 +55,28 @@ def teacher_config(cfg: TrainConfig) -> TrainConfig:
     return cfg.model_copy(update={"residual": cfg.imitation.as_law()})
 
 
+def _fit(policy, optimiser, shuffle, x: np.ndarray, y: np.ndarray, spec) -> float:
+    """``spec.epochs`` passes of minibatches fitting the policy's mean action to ``y`` on ``x``;
+    the last pass's mean squared error."""
+    x, y = torch.from_numpy(x), torch.from_numpy(y)
+    loss = 0.0
+    for _ in range(spec.epochs):
+        order = torch.randperm(len(x), generator=shuffle)
+        total = 0.0
+        for i in range(0, len(x), spec.batch_size):
+            idx = order[i:i + spec.batch_size]
+            features = policy.extract_features(x[idx], policy.pi_features_extractor)
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            # Past the box the command saturates: fitting beyond it would buy nothing.
+            batch_loss = ((mean.clamp(-1.2, 1.2) - y[idx]) ** 2).mean()
+            optimiser.zero_grad()
+            batch_loss.backward()
+            optimiser.step()
+            total += float(batch_loss.detach()) * len(idx)
+        loss = total / len(x)
+    return loss
+
+
 def imitate(cfg: TrainConfig, model, seed: int, env, say=None) -> dict:
     """Fit ``model``'s policy (a PPO of ``cfg``) to ``cfg.imitation``'s teacher by DAgger in
     ``env`` (the training envs of :func:`teacher_config`; closed here); the record of what it
@@ -71,50 +93,35 @@ def imitate(cfg: TrainConfig, model, seed: int, env, say=None) -> dict:
     shuffle = torch.Generator().manual_seed(seed)
     states, targets, record = [], [], {"iterations": []}
     t0 = time.perf_counter()
-    venv.seed(seed)
-    obs = venv.reset()
-    for it in range(spec.iterations):
-        loss = 0.0
-        for _ in range(spec.steps):
-            law = np.concatenate([p._law for p in parts])  # the teacher on the current frame
-            states.append(obs.copy())
-            targets.append(teacher_action(law, limit))
-            if it == 0:
-                wanted = law
-            else:
-                a = np.clip(deterministic_action(policy, torch.from_numpy(obs)).numpy(), -1.0, 1.0)
-                wanted = a * np.abs(a) * limit
-            # The env runs law + bound * limit * r (bound 1): r so that the policy's command runs.
-            r = np.clip((wanted - law) / limit, -1.0, 1.0)
-            executed = np.clip(law + r * limit, -limit, limit)
-            venv.step_async(r)
-            row = 0
-            for p in parts:
-                for law_ctl in p.residual.laws:
-                    follow(law_ctl, executed[row])
-                    row += 1
-            obs, _, _, _ = venv.step_wait()
-        x, y = torch.from_numpy(np.concatenate(states)), torch.from_numpy(np.concatenate(targets))
-        for _ in range(spec.epochs):
-            order = torch.randperm(len(x), generator=shuffle)
-            total = 0.0
-            for i in range(0, len(x), spec.batch_size):
-                idx = order[i:i + spec.batch_size]
-                features = policy.extract_features(x[idx], policy.pi_features_extractor)
-                mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
-                # Past the box the command saturates: fitting beyond it would buy nothing.
-                batch_loss = ((mean.clamp(-1.2, 1.2) - y[idx]) ** 2).mean()
-                optimiser.zero_grad()
-                batch_loss.backward()
-                optimiser.step()
-                total += float(batch_loss.detach()) * len(idx)
-            loss = total / len(x)
-        record["iterations"].append({"states": int(len(x)), "loss": round(loss, 6),
-                                     "rolled_out_by": "teacher" if it == 0 else "policy"})
-        if say is not None:
-            say(f"imitation: iteration {it + 1} of {spec.iterations}, {len(x):,} states, "
-                f"loss {loss:.5f}, {time.perf_counter() - t0:.0f} s")
-    env.close()
+    try:
+        venv.seed(seed)
+        obs = venv.reset()
+        for it in range(spec.iterations):
+            for _ in range(spec.steps):
+                law = np.concatenate([p.law_commands for p in parts])  # the teacher, this frame
+                states.append(obs.copy())
+                targets.append(teacher_action(law, limit))
+                if it == 0:
+                    ran = law
+                else:  # the policy's own command runs, whatever the teacher would have done
+                    a = np.clip(deterministic_action(policy, torch.from_numpy(obs)).numpy(), -1.0, 1.0)
+                    ran = np.clip(a * np.abs(a) * limit, -limit, limit)
+                row = 0
+                for p in parts:
+                    p.command_async(ran[row:row + p.num_envs])
+                    for law_ctl in p.residual.laws:
+                        follow(law_ctl, ran[row])
+                        row += 1
+                obs, _, _, _ = venv.step_wait()
+            loss = _fit(policy, optimiser, shuffle, np.concatenate(states), np.concatenate(targets), spec)
+            record["iterations"].append({"states": int(sum(len(s) for s in states)), "loss": round(loss, 6),
+                                         "rolled_out_by": "teacher" if it == 0 else "policy"})
+            if say is not None:
+                n = record["iterations"][-1]["states"]
+                say(f"imitation: iteration {it + 1} of {spec.iterations}, {n:,} states, "
+                    f"loss {loss:.5f}, {time.perf_counter() - t0:.0f} s")
+    finally:
+        env.close()
     record |= {"teacher": spec.teacher, "env_steps": int(spec.iterations * spec.steps * venv.num_envs),
                "wall_time_s": round(time.perf_counter() - t0, 1)}
     return record

@@ -20,6 +20,7 @@ from unittest import mock
 import cv2
 import numpy as np
 
+from pipealign.benchmarks.jobs.small_runs import SMALL_RUN_TARGETS, small_run_benchmark
 from pipealign.envs.sensing.camera import OcamCamera
 from pipealign.envs.sensing.circlefit import robust_fit
 from pipealign.envs.sensing.geometry import SensorGeometry
@@ -241,134 +242,6 @@ def store_key_benchmark(repeats: int = 5) -> dict:
             "quick_total_ms": round(keys_ms + len(todo) * read_ms, 1), "episodes": len(todo)}
 
 
-def _load_1m() -> float | None:
-    try:
-        return round(os.getloadavg()[0], 2)
-    except OSError:
-        return None
-
-
-def _children_cpu_s() -> float:
-    """User and system CPU seconds of this process's waited-for children (and theirs)."""
-    import resource
-
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
-
-
-def small_run_benchmark(root: Path) -> dict:
-    """The fixed costs of a small run, each beside the 1-minute load average it started at
-    (``os.getloadavg``: on a shared machine the figures are the load's as much as the code's):
-    ``pipealign bench configs/quick.yaml`` from an empty store and again from the full one,
-    ``pipealign report`` rebuilding its folder, each in a fresh process; and the phases every
-    run pays: importing the bench job (a fresh process), the segments' time-optimal bounds
-    solved (the first run) and read back from the store (every later one), and the numerics
-    record of a run without a learned entry (torch not imported)."""
-    from pipealign.benchmarks.running import provenance, runner
-    from pipealign.benchmarks.spec.config import load_bench_config
-
-    repo = Path(__file__).resolve().parents[2]
-    store, out = root / "store", root / "quick"
-    commands = {"bench_quick_empty_store": ["bench", str(repo / "configs/quick.yaml"), "--store",
-                                            str(store), "--out", str(out), "--no-progress"],
-                "bench_quick_full_store": ["bench", str(repo / "configs/quick.yaml"), "--store",
-                                           str(store), "--out", str(out), "--no-progress"],
-                "report_rebuild": ["report", str(out), "--store", str(store)],
-                "import_bench_job": None}
-    figures = {}
-    for name, argv in commands.items():
-        load, t0, cpu0 = _load_1m(), time.perf_counter(), _children_cpu_s()
-        command = ([sys.executable, "-m", "pipealign.cli", *argv] if argv else
-                   [sys.executable, "-c", "import pipealign.benchmarks.jobs.bench"])
-        done = subprocess.run(command, cwd=repo, stdout=subprocess.DEVNULL)
-        if done.returncode:  # its own message is on stderr above
-            raise ValueError(f"--long: `{' '.join(command[2:5])}` failed (exit {done.returncode})")
-        # CPU seconds beside the wall time: the same work taking twice the CPU time is the
-        # machine's slow spell, not the code's (docs/performance.md, Small runs).
-        figures[name] = {"wall_s": round(time.perf_counter() - t0, 2), "load_1m": load,
-                         "cpu_s": round(_children_cpu_s() - cpu0, 2)}
-    cfg = load_bench_config(repo / "configs/quick.yaml")
-    for name, where in (("bounds_solved", None), ("bounds_from_store", store)):
-        load, t0 = _load_1m(), time.perf_counter()
-        runner.oracle_bounds(cfg, cfg.run.workers, where)
-        figures[name] = {"wall_s": round(time.perf_counter() - t0, 2), "load_1m": load}
-    load, t0 = _load_1m(), time.perf_counter()
-    provenance.numerics(torch=provenance.uses_torch(cfg))
-    figures["numerics_record"] = {"wall_s": round(time.perf_counter() - t0, 2), "load_1m": load}
-    return figures
-
-
-def small_runs(repeats: int) -> dict:
-    """``pipealign perf --small-runs N``: :func:`small_run_benchmark` ``repeats`` times, each in a
-    fresh scratch folder, with every figure's median and range over them and the run's
-    provenance (commit, machine, numerics): the record ``docs/performance.md`` quotes
-    (``results/perf/small_runs.json``). Several runs because this machine's speed drifts by up
-    to twice over a day for the same work; the median is the figure, the range its spread."""
-    from pipealign.benchmarks.running.provenance import provenance
-
-    if repeats < 1:
-        raise ValueError(f"--small-runs: {repeats}: at least 1 run")
-    origin = provenance(["perf", "--small-runs", str(repeats)], torch=False)  # before any run
-    runs = []
-    for _ in range(repeats):
-        with tempfile.TemporaryDirectory(prefix="pipealign-perf-") as root:
-            runs.append(small_run_benchmark(Path(root)))
-    with tempfile.TemporaryDirectory(prefix="pipealign-perf-") as root:
-        first = _first_run(Path(root))
-    summary = {}
-    for name in runs[0]:
-        wall = [r[name]["wall_s"] for r in runs]
-        summary[name] = {"median_s": round(float(np.median(wall)), 2), "min_s": min(wall),
-                         "max_s": max(wall), "under_target": _under_target(name, wall)}
-        cpu = [r[name]["cpu_s"] for r in runs if "cpu_s" in r[name]]
-        if cpu:  # a command's own CPU time (the phases timed in this process have none)
-            summary[name] |= {"cpu_median_s": round(float(np.median(cpu)), 2), "cpu_min_s": min(cpu),
-                              "cpu_max_s": max(cpu)}
-    return {**origin, "runs": runs, "summary": summary, "first_run": first,
-            "targets": {name: t for (section, name), t in TARGETS.items() if section == "small_run"}}
-
-
-def _first_run(root: Path) -> dict:
-    """``pipealign bench configs/quick.yaml`` as a fresh install's first run meets it: numba's
-    cache empty (``NUMBA_CACHE_DIR`` a new folder), so every kernel it calls is compiled."""
-    repo = Path(__file__).resolve().parents[2]
-    argv = [sys.executable, "-m", "pipealign.cli", "bench", str(repo / "configs/quick.yaml"),
-            "--store", str(root / "store"), "--out", str(root / "quick"), "--no-progress"]
-    load, t0, cpu0 = _load_1m(), time.perf_counter(), _children_cpu_s()
-    done = subprocess.run(argv, cwd=repo, stdout=subprocess.DEVNULL,
-                          env={**os.environ, "NUMBA_CACHE_DIR": str(root / "numba")})
-    if done.returncode:
-        raise ValueError(f"--small-runs: the first run (numba's cache empty) failed (exit {done.returncode})")
-    return {"bench_quick_empty_numba_cache": {"wall_s": round(time.perf_counter() - t0, 2),
-                                              "load_1m": load, "cpu_s": round(_children_cpu_s() - cpu0, 2)}}
-
-
-def _under_target(name: str, wall: list[float]) -> str | None:
-    """How many of the runs met the figure's target ("4 of 5"), None for a figure without one."""
-    target = TARGETS.get(("small_run", name))
-    if target is None:
-        return None
-    limit = float(target.split()[1])
-    return f"{sum(w <= limit for w in wall)} of {len(wall)}"
-
-
-def format_small_runs(record: dict) -> str:
-    """The table ``pipealign perf --small-runs`` prints: each figure's median and range."""
-    loads = ", ".join(str(r["bench_quick_empty_store"]["load_1m"]) for r in record["runs"])
-    lines = [f"{'small run (fresh process each)':<32}{'median s':>10}{'range s':>16}   target",
-             f"{len(record['runs'])} runs, load {loads} at each run's start"]
-    for name, fig in record["summary"].items():
-        target = TARGETS.get(("small_run", name))
-        cpu = (f"  CPU {fig['cpu_median_s']:.2f} s ({fig['cpu_min_s']:.2f}-{fig['cpu_max_s']:.2f})"
-               if "cpu_median_s" in fig else "")
-        lines.append(f"{name:<32}{fig['median_s']:>10.2f}{fig['min_s']:>8.2f}-{fig['max_s']:<7.2f}"
-                     + (f"   {target} ({fig['under_target']} under it)" if target else "") + cpu)
-    for name, fig in record.get("first_run", {}).items():
-        lines.append(f"{name:<32}{fig['wall_s']:>10.2f}{'(once)':>16}   a fresh install's first run, "
-                     f"every kernel compiled  CPU {fig['cpu_s']:.2f} s")
-    return "\n".join(lines)
-
-
 def workload_benchmark(root: Path) -> dict:
     """Whole jobs timed as a user runs them (together about 17 minutes): ``pipealign bench
     configs/paper.yaml`` from an empty episode store on its 2 workers (report included),
@@ -417,7 +290,6 @@ def training_benchmark(recipe: str, overrides: list[str], steps: int) -> dict:
     replay, and updates; no evaluation, checkpoint or curve) over ``steps`` env steps in this
     process, with the machine's load average beside it (a shared machine's figure is read
     with its load)."""
-    import os
 
     import torch
 
@@ -479,8 +351,7 @@ TARGETS = {("1920x1920", "pipeline"): "<= 2 ms", ("640x640", "pipeline"): "<= 0.
            ("training", "ppo_suite_fast"): ">= 20000/s", ("training", "ppo_suite_fast_batched"): ">= 20000/s",
            ("training", "sac_suite_fast"): ">= 1500/s (5 x the tuned SAC's 300)",
            ("store", "quick_key"): "<= 250 ms (5 % of a 5 s quick bench)",
-           ("small_run", "bench_quick_empty_store"): "<= 5 s idle",
-           ("small_run", "report_rebuild"): "<= 2 s idle"}
+           **{("small_run", name): t for name, t in SMALL_RUN_TARGETS.items()}}
 #: The batched env's sizes ``pipealign perf`` measures (one core), beside the single fast env.
 VECTOR_SIZES = (1, 16, 64, 256)
 

@@ -58,6 +58,18 @@ class BatchedPolicyVecEnv(VecEnv):
         self._seed = seed
         return [None if seed is None else seed + i for i in range(self.num_envs)]
 
+    @property
+    def law_commands(self) -> np.ndarray:
+        """A residual recipe's law's command on each row's current frame (mm/s, (N, 2)); zeros
+        without a law."""
+        return self._law
+
+    def command_async(self, commands: np.ndarray) -> None:
+        """Step with these speed commands (mm/s, one row per sub-env, clipped to the limit), not
+        through the action's map: an imitation's rollout of whichever command it chose."""
+        c = np.asarray(commands, np.float64).reshape(self.num_envs, 2)
+        self._actions = np.clip(c, -self.speed_limit, self.speed_limit)
+
     def step_async(self, actions: np.ndarray) -> None:
         a = np.asarray(actions, np.float64).reshape(self.num_envs, 2)
         self._actions = (command_of_action(a, self.speed_limit) if self.residual is None  # all rows at once
@@ -128,6 +140,18 @@ class ConcatVecEnv(VecEnv):
     def seed(self, seed: int | None = None):
         return sum((p.seed(None if seed is None else seed + int(a))
                     for p, a in zip(self.parts, self.bounds, strict=False)), [])
+
+    @property
+    def law_commands(self) -> np.ndarray:
+        """A residual recipe's law's command on each row's current frame (mm/s, (N, 2)); zeros
+        without a law."""
+        return self._law
+
+    def command_async(self, commands: np.ndarray) -> None:
+        """Step with these speed commands (mm/s, one row per sub-env, clipped to the limit), not
+        through the action's map: an imitation's rollout of whichever command it chose."""
+        c = np.asarray(commands, np.float64).reshape(self.num_envs, 2)
+        self._actions = np.clip(c, -self.speed_limit, self.speed_limit)
 
     def step_async(self, actions: np.ndarray) -> None:
         for p, a in zip(self.parts, self._split(np.asarray(actions)), strict=True):

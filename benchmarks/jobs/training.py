@@ -215,6 +215,9 @@ def train(cfg: TrainConfig, out: Path, seed: int, resume: Path | None = None,
         raise ValueError(f"--resume: {resume} not found")
     if resume is not None and cfg.algorithm == "sac":
         raise ValueError("--resume: SAC's replay buffer is not checkpointed; train the seed anew")
+    if resume is not None and cfg.imitation is not None:
+        raise ValueError("--resume: a checkpoint of an imitation recipe has imitated already; "
+                         "train the seed anew (or go on from it with a recipe without imitation)")
     if resume is not None and cfg.curve is not None and cfg.curve.keep == "best":
         raise ValueError("--resume: curve.keep: best chooses among the whole run's points, which a "
                          "resumed run did not score; train the seed anew")

@@ -203,7 +203,11 @@ class ImitationSpec(_Strict):
         try:  # the residual's law's test: registered, classical, reading observations only
             return ResidualSpec(controller=name).controller
         except ValidationError as exc:
-            raise ValueError(exc.errors()[0]["msg"].removeprefix("Value error, ")) from None
+            msg = exc.errors()[0]["msg"].removeprefix("Value error, ")
+            if "not a registered controller" in msg:
+                raise ValueError(msg) from None
+            raise ValueError(f"{name!r}: a teacher is a classical controller that reads "
+                             "observations only (not learned, not an oracle)") from None
 
     def as_law(self) -> ResidualSpec:
         """The teacher as the batched env runs a law per row (``sb3_vec.BatchedPolicyVecEnv``)."""
@@ -255,6 +259,9 @@ class TrainConfig(_Strict):
             raise ValueError("imitation: a pure PPO policy's warm start (algorithm ppo, no residual); "
                              f"algorithm is {self.algorithm!r}"
                              + (" with a residual" if self.residual is not None else ""))
+        if self.imitation is not None and self.ppo_.lr_schedule != "constant":
+            raise ValueError("imitation: the RL after it counts its steps from the imitation's, so "
+                             "a decaying ppo.lr_schedule would start part-way down; use constant")
         if self.imitation is not None and self.train.vec_env != "batched":
             raise ValueError("imitation: the teacher runs in the batched training env; set "
                              f"train.vec_env: batched (got {self.train.vec_env!r})")

@@ -13,7 +13,7 @@ GROUP = "performance"
 def cmd_perf(args) -> int:
     from pipealign.benchmarks.jobs import perf
     if args.small_runs is not None:
-        return _small_runs(args, perf)
+        return _small_runs(args)
     if args.out is not None:
         raise ValueError("--out: writes the --small-runs record; give --small-runs N with it")
     results = perf.run(repeats=args.repeats, long=args.long)
@@ -21,19 +21,27 @@ def cmd_perf(args) -> int:
     return 0
 
 
-def _small_runs(args, perf) -> int:
+def _small_runs(args) -> int:
     from pathlib import Path
 
+    from pipealign.benchmarks.jobs import small_runs
     from pipealign.envs.files import atomic_write
 
     if args.long:
         raise ValueError("--small-runs: times the small runs alone; --long times them once among "
                          "the workloads: give one of the two")
-    record = perf.small_runs(args.small_runs)
-    if args.out is not None:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(Path(args.out), strict_json(record, indent=1) + "\n")
-    print(strict_json(record) if args.json else perf.format_small_runs(record) + "\n", end="")
+    if args.small_runs < 1:
+        raise ValueError(f"--small-runs: {args.small_runs}: at least 1 run")
+    out = Path(args.out) if args.out is not None else None
+    if out is not None:  # before minutes of runs: a path that cannot be written fails now
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if out.is_dir():
+            raise ValueError(f"--out: {out} is a folder: name the record's file, e.g. "
+                             f"{out / 'small_runs.json'}")
+    record = small_runs.small_runs(args.small_runs)
+    if out is not None:
+        atomic_write(out, strict_json(record, indent=1) + "\n")
+    print(strict_json(record) if args.json else small_runs.format_small_runs(record) + "\n", end="")
     return 0
 
 
