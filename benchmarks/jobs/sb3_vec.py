@@ -141,18 +141,6 @@ class ConcatVecEnv(VecEnv):
         return sum((p.seed(None if seed is None else seed + int(a))
                     for p, a in zip(self.parts, self.bounds, strict=False)), [])
 
-    @property
-    def law_commands(self) -> np.ndarray:
-        """A residual recipe's law's command on each row's current frame (mm/s, (N, 2)); zeros
-        without a law."""
-        return self._law
-
-    def command_async(self, commands: np.ndarray) -> None:
-        """Step with these speed commands (mm/s, one row per sub-env, clipped to the limit), not
-        through the action's map: an imitation's rollout of whichever command it chose."""
-        c = np.asarray(commands, np.float64).reshape(self.num_envs, 2)
-        self._actions = np.clip(c, -self.speed_limit, self.speed_limit)
-
     def step_async(self, actions: np.ndarray) -> None:
         for p, a in zip(self.parts, self._split(np.asarray(actions)), strict=True):
             p.step_async(a)
